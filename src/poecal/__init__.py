@@ -1,0 +1,43 @@
+"""poecal: kinematic calibration of serial robot arms with the product-of-exponentials formula.
+
+Implements Okamura & Park, "Kinematic Calibration and the Product of Exponentials
+Formula".  Twists are ``(omega, v)``; lengths in metres, angles in radians.
+"""
+
+from poecal import robots
+from poecal.calibration.measurements import Measurements
+from poecal.errors import DataError, IdentifiabilityError, ModelError, OutputError, PoecalError
+from poecal.kinematics import (
+    Joint,
+    Marker,
+    RobotModel,
+    forward_kinematics,
+    forward_kinematics_body,
+    jacobian_body,
+    jacobian_space,
+    marker_positions,
+)
+from poecal.lie import se3, so3
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "__version__",
+    "se3",
+    "so3",
+    "Joint",
+    "Marker",
+    "RobotModel",
+    "Measurements",
+    "forward_kinematics",
+    "forward_kinematics_body",
+    "jacobian_space",
+    "jacobian_body",
+    "marker_positions",
+    "robots",
+    "PoecalError",
+    "ModelError",
+    "DataError",
+    "IdentifiabilityError",
+    "OutputError",
+]

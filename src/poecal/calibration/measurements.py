@@ -1,0 +1,121 @@
+"""Measurement sets: joint readings with measured tool poses or marker positions.
+
+All values SI (metres, radians) and in the instrument's (world) frame; the
+model's ``base`` maps the robot base frame into that frame.  Readers for files
+live in :mod:`poecal.io.measurements_csv`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from poecal.errors import DataError
+
+__all__ = ["Measurements"]
+
+Kind = Literal["pose", "position"]
+
+
+@dataclass(frozen=True, eq=False)
+class Measurements:
+    """A set of ``m`` measurements.
+
+    Attributes
+    ----------
+    q : ndarray, shape (m, n)
+        Joint readings (rad; m for prismatic joints).
+    kind : {"pose", "position"}
+    poses : ndarray, shape (m, 4, 4), or None
+        Measured tool poses (``kind == "pose"``).
+    positions : ndarray, shape (m, 3), or None
+        Measured marker positions (``kind == "position"``).
+    marker : ndarray of int, shape (m,), or None
+        Index into ``model.markers`` of the marker each row measured
+        (``kind == "position"``; ``-1`` means the tool-frame origin).
+    sigma_position : ndarray, shape (m,), or None
+        Per-row position standard deviation (m); ``None`` uses the solver default.
+    sigma_rotation : ndarray, shape (m,), or None
+        Per-row rotation standard deviation (rad), pose data only.
+    source : str or None
+        File the data came from, for messages.
+    rows : ndarray of int, shape (m,)
+        1-based line numbers in ``source`` (header = line 1), for messages.
+    """
+
+    q: np.ndarray
+    kind: Kind
+    poses: np.ndarray | None = None
+    positions: np.ndarray | None = None
+    marker: np.ndarray | None = None
+    sigma_position: np.ndarray | None = None
+    sigma_rotation: np.ndarray | None = None
+    source: str | None = None
+    rows: np.ndarray = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        q = np.array(self.q, dtype=float)
+        if q.ndim != 2:
+            raise DataError(f"joint readings must be an (m, n) table, got shape {q.shape}",
+                            source=self.source)
+        m = q.shape[0]
+        rows = np.arange(2, m + 2) if self.rows is None else np.asarray(self.rows, dtype=int)
+        object.__setattr__(self, "rows", rows)
+        object.__setattr__(self, "q", q)
+        if self.kind == "pose":
+            if self.poses is None or np.shape(self.poses) != (m, 4, 4):
+                raise DataError("pose data need poses of shape (m, 4, 4)", source=self.source)
+            object.__setattr__(self, "poses", np.array(self.poses, dtype=float))
+        elif self.kind == "position":
+            if self.positions is None or np.shape(self.positions) != (m, 3):
+                raise DataError("position data need positions of shape (m, 3)",
+                                source=self.source)
+            object.__setattr__(self, "positions", np.array(self.positions, dtype=float))
+            marker = np.full(m, -1) if self.marker is None else np.asarray(self.marker, int)
+            object.__setattr__(self, "marker", marker)
+        else:
+            raise DataError(f"unknown measurement kind {self.kind!r}", source=self.source)
+        for name in ("sigma_position", "sigma_rotation"):
+            val = getattr(self, name)
+            if val is not None:
+                val = np.broadcast_to(np.asarray(val, dtype=float), (m,)).copy()
+                if np.any(~np.isfinite(val)) or np.any(val <= 0):
+                    bad = int(np.flatnonzero(~(np.isfinite(val) & (val > 0)))[0])
+                    raise DataError(f"{name} must be positive", source=self.source,
+                                    where=f"row {rows[bad]}")
+                object.__setattr__(self, name, val)
+
+    def __len__(self) -> int:
+        return int(self.q.shape[0])
+
+    @property
+    def n_residuals(self) -> int:
+        """Scalar equations the set contributes: 6 per pose, 3 per position."""
+        return len(self) * (6 if self.kind == "pose" else 3)
+
+    def subset(self, index: ArrayLike) -> Measurements:
+        """The measurements at ``index`` (integer or boolean array)."""
+        idx = np.asarray(index)
+
+        def pick(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else a[idx]
+
+        return Measurements(q=self.q[idx], kind=self.kind, poses=pick(self.poses),
+                            positions=pick(self.positions), marker=pick(self.marker),
+                            sigma_position=pick(self.sigma_position),
+                            sigma_rotation=pick(self.sigma_rotation), source=self.source,
+                            rows=self.rows[idx])
+
+    @classmethod
+    def from_poses(cls, q: ArrayLike, poses: ArrayLike, **kw) -> Measurements:
+        return cls(q=np.asarray(q, float), kind="pose", poses=np.asarray(poses, float), **kw)
+
+    @classmethod
+    def from_positions(cls, q: ArrayLike, positions: ArrayLike, marker: ArrayLike | None = None,
+                       **kw) -> Measurements:
+        return cls(q=np.asarray(q, float), kind="position",
+                   positions=np.asarray(positions, float),
+                   marker=None if marker is None else np.asarray(marker, int), **kw)

@@ -1,0 +1,25 @@
+"""Robot model and kinematics: the POE chain (eq 10-12)."""
+
+from poecal.kinematics.fk import (
+    forward_kinematics,
+    forward_kinematics_body,
+    joint_exponentials,
+    link_poses,
+    marker_positions,
+)
+from poecal.kinematics.jacobian import jacobian_body, jacobian_space, space_jacobian_and_pose
+from poecal.kinematics.model import Joint, Marker, RobotModel
+
+__all__ = [
+    "Joint",
+    "Marker",
+    "RobotModel",
+    "forward_kinematics",
+    "forward_kinematics_body",
+    "joint_exponentials",
+    "link_poses",
+    "marker_positions",
+    "jacobian_space",
+    "jacobian_body",
+    "space_jacobian_and_pose",
+]
