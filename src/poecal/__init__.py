@@ -5,6 +5,22 @@ Formula".  Twists are ``(omega, v)``; lengths in metres, angles in radians.
 """
 
 from poecal import robots
+from poecal.calibration import (
+    SUBSETS,
+    CalibrationResult,
+    ErrorStats,
+    Identifiability,
+    ParameterSpec,
+    Perturbation,
+    TrackerNoise,
+    Weights,
+    analyze,
+    calibrate,
+    perturb_model,
+    random_configurations,
+    simulate_measurements,
+    validate,
+)
 from poecal.calibration.measurements import Measurements
 from poecal.errors import DataError, IdentifiabilityError, ModelError, OutputError, PoecalError
 from poecal.kinematics import (
@@ -29,6 +45,20 @@ __all__ = [
     "Marker",
     "RobotModel",
     "Measurements",
+    "calibrate",
+    "validate",
+    "analyze",
+    "CalibrationResult",
+    "ErrorStats",
+    "Identifiability",
+    "ParameterSpec",
+    "SUBSETS",
+    "Weights",
+    "Perturbation",
+    "TrackerNoise",
+    "perturb_model",
+    "random_configurations",
+    "simulate_measurements",
     "forward_kinematics",
     "forward_kinematics_body",
     "jacobian_space",

@@ -1,0 +1,444 @@
+"""The calibration API: ``calibrate``, ``validate``, ``analyze`` and their results.
+
+A typical session::
+
+    import poecal
+    nominal = poecal.robots.load("puma560")
+    meas = poecal.io.load_measurements("tracker.csv", nominal)
+    result = poecal.calibrate(nominal, meas)
+    print(result.before.position_rms, "->", result.after.position_rms)
+    poecal.io.dump_model(result.model, "calibrated.yaml")
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from poecal.calibration.chain import chain_state
+from poecal.calibration.identifiability import (
+    NullDirection,
+    ScaledSVD,
+    describe_null_space,
+    observability_indices,
+    scaled_svd,
+)
+from poecal.calibration.measurements import Measurements
+from poecal.calibration.parameters import Block
+from poecal.calibration.registration import register_base
+from poecal.calibration.residuals import Weights, measurement_errors, residuals
+from poecal.calibration.solvers import Iteration, solve
+from poecal.calibration.spec import ParameterSpec
+from poecal.errors import IdentifiabilityError
+from poecal.kinematics.model import RobotModel
+
+__all__ = [
+    "ErrorStats",
+    "Identifiability",
+    "CalibrationResult",
+    "calibrate",
+    "validate",
+    "analyze",
+    "expected_rank",
+    "predicted_position_std",
+]
+
+
+@dataclass(frozen=True)
+class ErrorStats:
+    """Error statistics of a model on a measurement set (SI units)."""
+
+    n: int
+    position_rms: float
+    position_max: float
+    position_mean: float
+    rotation_rms: float | None = None
+    rotation_max: float | None = None
+
+    @classmethod
+    def of(cls, errors: dict[str, np.ndarray]) -> ErrorStats:
+        p = errors["position"]
+        rot = errors.get("rotation")
+        return cls(
+            n=int(p.size),
+            position_rms=float(np.sqrt(np.mean(p**2))),
+            position_max=float(p.max()),
+            position_mean=float(p.mean()),
+            rotation_rms=None if rot is None else float(np.sqrt(np.mean(rot**2))),
+            rotation_max=None if rot is None else float(rot.max()),
+        )
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in
+                ("n", "position_rms", "position_max", "position_mean", "rotation_rms",
+                 "rotation_max")}
+
+
+def validate(model: RobotModel, meas: Measurements) -> ErrorStats:
+    """Error statistics of ``model`` on ``meas`` without fitting anything."""
+    return ErrorStats.of(measurement_errors(model, meas))
+
+
+@dataclass(frozen=True, eq=False)
+class Identifiability:
+    """What the data can determine about the chosen parameters.
+
+    Attributes
+    ----------
+    n_parameters : int
+    rank : int
+        Numerical rank of the scaled identification Jacobian on the data.
+    expected_rank : int
+        Rank the same parameters reach with generic, plentiful data of this kind
+        (e.g. ``4r + 2p + 6`` for the full set with full-pose data).
+    condition_number : float
+    singular_values : ndarray
+    observability : dict
+        O1-O5.
+    null_directions : list of NullDirection
+    labels : tuple of str
+    unidentifiable : ndarray of bool
+        Parameters not separately identifiable (kept at their starting value).
+    """
+
+    n_parameters: int
+    rank: int
+    expected_rank: int
+    condition_number: float
+    singular_values: np.ndarray
+    observability: dict
+    null_directions: list[NullDirection]
+    labels: tuple[str, ...]
+    unidentifiable: np.ndarray
+
+    @property
+    def data_deficient(self) -> bool:
+        """True when the data see fewer directions than generic data would."""
+        return self.rank < self.expected_rank
+
+    def describe(self) -> list[str]:
+        return [d.describe() for d in self.null_directions]
+
+    def as_dict(self) -> dict:
+        return {
+            "parameters": self.n_parameters,
+            "rank": self.rank,
+            "expected_rank": self.expected_rank,
+            "condition_number": self.condition_number,
+            "observability": self.observability,
+            "singular_values": self.singular_values.tolist(),
+            "unidentifiable_directions": self.describe(),
+        }
+
+
+def _labels(blocks: tuple[Block, ...]) -> tuple[str, ...]:
+    return tuple(lab for b in blocks for lab in b.labels)
+
+
+def _random_configs(model: RobotModel, n: int, rng: np.random.Generator) -> np.ndarray:
+    lo = np.array([j.limits[0] if j.limits else -np.pi for j in model.joints])
+    hi = np.array([j.limits[1] if j.limits else np.pi for j in model.joints])
+    lo = np.where(np.isfinite(lo), lo, -np.pi)
+    hi = np.where(np.isfinite(hi), hi, np.pi)
+    return rng.uniform(lo, hi, size=(n, model.n_joints))
+
+
+def expected_rank(model: RobotModel, meas: Measurements, spec: ParameterSpec,
+                  weights: Weights = Weights(), rtol: float = 1e-9,
+                  rng: np.random.Generator | None = None) -> int:
+    """Generic rank of the chosen parameters for data of ``meas``' kind and markers.
+
+    Evaluated on simulated, noise-free data at random configurations within the
+    joint limits (``rng`` defaults to a fixed seed, so the answer is repeatable).
+    """
+    rng = np.random.default_rng(12345) if rng is None else rng
+    blocks = spec.build(model, meas)
+    p = sum(b.size for b in blocks)
+    if meas.kind == "pose":
+        n_conf = max(60, 2 * p)
+        q = _random_configs(model, n_conf, rng)
+        sim = Measurements.from_poses(q, np.broadcast_to(np.eye(4), (n_conf, 4, 4)))
+    else:
+        markers = np.unique(meas.marker)
+        n_conf = max(60, 2 * p)
+        q = np.repeat(_random_configs(model, n_conf, rng), len(markers), axis=0)
+        mk = np.tile(markers, n_conf)
+        sim = Measurements.from_positions(q, np.zeros((len(q), 3)), mk)
+    res = residuals(model, sim, blocks, weights)
+    return scaled_svd(res.J, rtol).rank
+
+
+def _identifiability(svd: ScaledSVD, labels: tuple[str, ...], n_meas: int,
+                     expected: int) -> Identifiability:
+    s = svd.s[: svd.n_parameters]
+    return Identifiability(
+        n_parameters=svd.n_parameters,
+        rank=svd.rank,
+        expected_rank=expected,
+        condition_number=svd.condition_number,
+        singular_values=s,
+        observability=observability_indices(s, n_meas),
+        null_directions=describe_null_space(svd, labels),
+        labels=labels,
+        unidentifiable=svd.unidentifiable_mask(),
+    )
+
+
+def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSpec = "full", *,
+            weights: Weights = Weights(), rtol: float = 1e-9) -> Identifiability:
+    """Identifiability of ``parameters`` from the configurations of ``meas``, without fitting.
+
+    Only the joint readings (and which markers are read) matter, so this
+    answers "are my poses good enough?" before a measurement campaign.
+    """
+    spec = parameters if isinstance(parameters, ParameterSpec) else ParameterSpec.named(parameters)
+    blocks = spec.build(model, meas)
+    res = residuals(model, meas, blocks, weights)
+    svd = scaled_svd(res.J, rtol)
+    return _identifiability(svd, _labels(blocks), len(meas),
+                            expected_rank(model, meas, spec, weights, rtol))
+
+
+def predicted_position_std(model: RobotModel, blocks: tuple[Block, ...], covariance: np.ndarray,
+                           q: np.ndarray, point: np.ndarray | None = None) -> np.ndarray:
+    """Standard deviation (m) of the predicted position of a tool point at ``q``.
+
+    ``sqrt(trace(J_p C J_p^T))`` with ``J_p`` the derivative of the point's world
+    position with respect to the parameters and ``C`` their covariance; shape
+    ``(N,)`` for ``q`` of shape ``(N, n)``.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    N = q.shape[0]
+    st = chain_state(model, q)
+    pt = np.zeros(3) if point is None else np.asarray(point, float)
+    x = np.einsum("nij,j->ni", st.T[:, :3, :3], pt) + st.T[:, :3, 3]
+    cols = []
+    for b in blocks:
+        tw = b.twist_columns(st)
+        if tw is None:
+            # Marker coordinates: only the measured point itself would move; a
+            # prediction at a generic tool point does not depend on them.
+            cols.append(np.zeros((N, 3, b.size)))
+            continue
+        cols.append(tw[:, 3:, :] + np.cross(tw[:, :3, :], x[:, :, None], axis=1))
+    Jp = np.concatenate(cols, axis=2)
+    var = np.einsum("nip,pq,niq->n", Jp, covariance, Jp)
+    return np.sqrt(np.maximum(var, 0.0))
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationResult:
+    """Everything a calibration produced.
+
+    Attributes
+    ----------
+    model : RobotModel
+        The calibrated model (predicts the data through ``base @ f(q) @ marker``).
+    nominal : RobotModel
+        The model calibration started from, as given.
+    start : RobotModel
+        The starting model after registration (equal to ``nominal`` if none).
+    registered : bool
+    before, after : ErrorStats
+        Errors of ``nominal`` and of ``model`` on the calibration data.
+    identifiability : Identifiability
+        At the solution.
+    blocks : tuple of Block
+        The parameter blocks at the solution (the covariance refers to them).
+    covariance : ndarray, shape (p, p)
+        ``(J^T J)^+`` of the sigma-scaled problem (a priori sigmas).
+    variance_factor : float
+        ``chi^2 / (rows - rank)``: about 1 when the sigmas are right.
+    change : ndarray, shape (p,)
+        Total parameter change from ``start`` (sum of the steps).
+    history : tuple of Iteration
+    converged : bool
+    message : str
+    outliers : ndarray of int
+        Indices of measurements whose scaled residual exceeds ``outlier_threshold``.
+    measurement_weights : ndarray
+        Final robust-loss weights (all 1 for the linear loss).
+    options : dict
+    """
+
+    model: RobotModel
+    nominal: RobotModel
+    start: RobotModel
+    registered: bool
+    before: ErrorStats
+    after: ErrorStats
+    identifiability: Identifiability
+    blocks: tuple[Block, ...]
+    covariance: np.ndarray
+    variance_factor: float
+    change: np.ndarray
+    history: tuple[Iteration, ...]
+    converged: bool
+    message: str
+    outliers: np.ndarray
+    scaled_errors: np.ndarray
+    measurement_weights: np.ndarray
+    options: dict = field(default_factory=dict)
+
+    @property
+    def iterations(self) -> int:
+        return max(len(self.history) - 1, 0)
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return _labels(self.blocks)
+
+    @property
+    def standard_errors(self) -> np.ndarray:
+        return np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
+
+    @property
+    def correlations(self) -> np.ndarray:
+        s = self.standard_errors
+        with np.errstate(invalid="ignore", divide="ignore"):
+            C = self.covariance / np.outer(s, s)
+        return np.where(np.outer(s, s) > 0, C, 0.0)
+
+    def predicted_accuracy(self, q: np.ndarray, point: np.ndarray | None = None) -> np.ndarray:
+        """Position standard deviation (m) of the calibrated model at configurations ``q``."""
+        return predicted_position_std(self.model, self.blocks, self.covariance, q, point)
+
+    def parameter_table(self) -> list[dict]:
+        """One row per parameter: label, unit, change, standard error, identifiable."""
+        units = [u for b in self.blocks for u in b.units]
+        se = self.standard_errors
+        return [
+            {"parameter": lab, "unit": u, "change": float(c), "std_error": float(s),
+             "identifiable": not bool(bad)}
+            for lab, u, c, s, bad in zip(self.labels, units, self.change, se,
+                                         self.identifiability.unidentifiable)
+        ]
+
+    def summary(self) -> dict:
+        """The JSON summary of ``poecal calibrate --json``."""
+        ident = self.identifiability
+        return {
+            "poses": int(self.before.n),
+            "parameters": ident.n_parameters,
+            "identifiable": ident.rank,
+            "expected_identifiable": ident.expected_rank,
+            "iterations": self.iterations,
+            "converged": self.converged,
+            "message": self.message,
+            "registered": self.registered,
+            "before": self.before.as_dict(),
+            "after": self.after.as_dict(),
+            "variance_factor": self.variance_factor,
+            "identifiability": ident.as_dict(),
+            "outliers": self.outliers.tolist(),
+            "parameter_table": self.parameter_table(),
+            "history": [{"iteration": h.iteration, "cost": h.cost, "step": h.step_norm,
+                         "damping": h.damping} for h in self.history],
+            "options": self.options,
+        }
+
+
+def _should_register(model: RobotModel, meas: Measurements, register: bool | str) -> bool:
+    if register == "auto":
+        before = validate(model, meas).position_rms
+        after = validate(register_base(model, meas), meas).position_rms
+        return after < 0.5 * before
+    return bool(register)
+
+
+def calibrate(model: RobotModel, meas: Measurements, *,
+              parameters: str | ParameterSpec = "full", method: str = "ils",
+              loss: str = "linear", f_scale: float = 3.0, weights: Weights = Weights(),
+              register: bool | str = "auto", estimate_markers: bool = True,
+              rtol: float = 1e-9, max_iterations: int = 50, ftol: float = 1e-12,
+              xtol: float = 1e-12, outlier_threshold: float = 3.0,
+              callback: Callable[[Iteration], None] | None = None) -> CalibrationResult:
+    """Calibrate ``model`` on ``meas``.
+
+    Parameters
+    ----------
+    model : RobotModel
+        Nominal model; its ``base`` maps the robot base into the measurement frame.
+    meas : Measurements
+        Full poses or marker positions in the measurement frame.
+    parameters : str or ParameterSpec
+        ``"full"`` (default, minimal identifiable POE set), ``"offsets"``,
+        ``"offsets+tool"``, ``"offsets+base+tool"``, ``"full+base"`` or ``"paper"``
+        (the paper's ``7n + 6`` with the rank-revealing solve).
+    method : {"ils", "lm"}
+        The paper's iterated least squares or Levenberg-Marquardt.
+    loss : {"linear", "huber", "soft_l1", "cauchy"}
+        Robust loss, per measurement, bending at ``f_scale`` sigmas.
+    weights : Weights
+        Default measurement sigmas (overridden by per-row sigmas in ``meas``).
+    register : bool or "auto"
+        First fit the base frame in closed form (Kabsch/Horn).  ``"auto"`` does
+        so when it at least halves the initial position error.
+    rtol : float
+        Relative singular-value threshold of the identifiable subspace.
+    outlier_threshold : float
+        A measurement whose RMS scaled residual per row exceeds this (in sigmas)
+        is reported as an outlier.
+
+    Returns
+    -------
+    CalibrationResult
+    """
+    if isinstance(parameters, ParameterSpec):
+        spec = parameters
+    else:
+        spec = ParameterSpec.named(parameters, markers=estimate_markers)
+    blocks0 = spec.build(model, meas)
+    n_par = sum(b.size for b in blocks0)
+    exp_rank = expected_rank(model, meas, spec, weights, rtol)
+    rows = meas.n_residuals
+    if rows < exp_rank:
+        raise IdentifiabilityError(
+            f"{len(meas)} measurements give {rows} equations, fewer than the {exp_rank} "
+            f"identifiable parameters ({n_par} in the '{parameters}' set); "
+            "measure more configurations",
+            source=meas.source,
+        )
+    registered = _should_register(model, meas, register)
+    start = register_base(model, meas) if registered else model
+    out = solve(start, meas, spec, method=method, weights=weights, loss=loss, f_scale=f_scale,
+                rtol=rtol, max_iterations=max_iterations, ftol=ftol, xtol=xtol,
+                callback=callback)
+    rank = out.svd.rank
+    if rank == 0:
+        raise IdentifiabilityError("no parameter is identifiable from these data",
+                                   source=meas.source)
+    ident = _identifiability(out.svd, _labels(out.blocks), len(meas), exp_rank)
+    # Covariance of the unweighted (a priori sigma) problem at the solution.
+    r = out.residuals.r
+    svd_cov = out.svd if np.all(out.measurement_weights == 1) else scaled_svd(out.residuals.J,
+                                                                               rtol)
+    dof = max(r.size - rank, 1)
+    rpm = out.residuals.rows_per_measurement
+    scaled = np.sqrt(np.sum(r.reshape(-1, rpm) ** 2, axis=1) / rpm)
+    return CalibrationResult(
+        model=out.model,
+        nominal=model,
+        start=start,
+        registered=registered,
+        before=validate(model, meas),
+        after=validate(out.model, meas),
+        identifiability=ident,
+        blocks=out.blocks,
+        covariance=svd_cov.covariance(),
+        variance_factor=float(r @ r) / dof,
+        change=out.total_step,
+        history=out.history,
+        converged=out.converged,
+        message=out.message,
+        outliers=np.flatnonzero(scaled > outlier_threshold),
+        scaled_errors=scaled,
+        measurement_weights=out.measurement_weights,
+        options={"parameters": parameters if isinstance(parameters, str) else "custom",
+                 "method": method, "loss": loss, "f_scale": f_scale,
+                 "sigma_position_m": weights.position_m,
+                 "sigma_rotation_rad": weights.rotation_rad, "rtol": rtol,
+                 "register": register, "estimate_markers": estimate_markers},
+    )

@@ -1,0 +1,158 @@
+"""Identifiability: rank, conditioning, observability indices, null directions.
+
+All quantities are computed on the identification Jacobian whose rows are
+scaled by the measurement standard deviations and whose columns are scaled to
+unit norm (so radians and metres compare, and the rank decision does not depend
+on units).  The pseudo-inverse truncated at that rank is what the solvers use,
+so a direction reported here as unidentifiable is exactly a direction the
+solvers never move.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+__all__ = ["ScaledSVD", "scaled_svd", "observability_indices", "describe_null_space",
+           "NullDirection"]
+
+
+@dataclass(frozen=True, eq=False)
+class ScaledSVD:
+    """SVD of a column-scaled Jacobian ``J D = U S V^T`` truncated at ``rank``.
+
+    Attributes
+    ----------
+    col_scale : ndarray, shape (p,)
+        ``D`` (diagonal): 1 / column norm, 0 for all-zero columns.
+    s : ndarray, shape (min(m, p),)
+        Singular values of ``J D``, descending.
+    U, Vt : ndarray
+        Thin SVD factors.
+    rank : int
+        Number of singular values above ``rtol * s[0]``.
+    """
+
+    col_scale: np.ndarray
+    s: np.ndarray
+    U: np.ndarray
+    Vt: np.ndarray
+    rank: int
+    rtol: float
+
+    @property
+    def n_parameters(self) -> int:
+        return int(self.col_scale.size)
+
+    @property
+    def condition_number(self) -> float:
+        """``s_1 / s_rank`` over the identifiable subspace (inf if rank 0)."""
+        return float(self.s[0] / self.s[self.rank - 1]) if self.rank else float("inf")
+
+    def solve(self, r: np.ndarray, damping: float = 0.0) -> np.ndarray:
+        """Minimum-norm ``dp`` minimizing ``|J dp + r|`` (Gauss-Newton step ``-J^+ r``).
+
+        With ``damping > 0`` the Levenberg-Marquardt step in the scaled
+        variables: singular values ``s / (s^2 + damping)``.
+        """
+        k = self.rank
+        s = self.s[:k]
+        f = s / (s * s + damping) if damping else 1.0 / s
+        z = f * (self.U[:, :k].T @ r)
+        return -self.col_scale * (self.Vt[:k].T @ z)
+
+    def covariance(self) -> np.ndarray:
+        """``(J^T J)^+`` over the identifiable subspace, in the original parameters."""
+        k = self.rank
+        W = self.Vt[:k].T / self.s[:k]
+        return (self.col_scale[:, None] * W) @ (W.T * self.col_scale[None, :])
+
+    def null_basis(self) -> np.ndarray:
+        """Orthonormal basis of unidentifiable scaled directions, shape ``(p, p - rank)``."""
+        return self.Vt[self.rank:].T
+
+    def unidentifiable_mask(self, tol: float = 1e-3) -> np.ndarray:
+        """Parameters with a component in the null space (not separately identifiable)."""
+        N = self.null_basis()
+        if N.shape[1] == 0:
+            return np.zeros(self.n_parameters, dtype=bool)
+        return np.linalg.norm(N, axis=1) > tol
+
+
+def scaled_svd(J: np.ndarray, rtol: float = 1e-9) -> ScaledSVD:
+    """Column-scaled, rank-revealing SVD of ``J`` (rows already divided by sigma)."""
+    norms = np.linalg.norm(J, axis=0)
+    D = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
+    U, s, Vt = np.linalg.svd(J * D, full_matrices=False)
+    if Vt.shape[0] < J.shape[1]:  # fewer rows than parameters: complete V
+        full = scipy.linalg.null_space(Vt)
+        Vt = np.vstack([Vt, full.T])
+        s = np.concatenate([s, np.zeros(J.shape[1] - s.size)])
+        U = np.hstack([U, np.zeros((U.shape[0], J.shape[1] - U.shape[1]))])
+    rank = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+    return ScaledSVD(col_scale=D, s=s, U=U, Vt=Vt, rank=rank, rtol=rtol)
+
+
+def observability_indices(s: np.ndarray, n_measurements: int) -> dict[str, float]:
+    """Observability indices O1-O5 (Sun & Hollerbach) of the singular values ``s``.
+
+    ``O1 = (s_1 ... s_L)^(1/L) / sqrt(m)`` with ``L`` the number of parameters
+    and ``m`` the number of measurements; ``O2 = s_L / s_1``; ``O3 = s_L``;
+    ``O4 = s_L^2 / s_1``; ``O5 = 1 / sum(1 / s_i)``.  Any index is 0 when a
+    parameter is unidentifiable (``s_L = 0``).
+    """
+    s = np.asarray(s, dtype=float)
+    L = s.size
+    sL = float(s[-1]) if L else 0.0
+    s1 = float(s[0]) if L else 0.0
+    with np.errstate(divide="ignore"):
+        logs = np.log(np.maximum(s, 1e-300))
+    o1 = float(np.exp(logs.mean()) / np.sqrt(n_measurements)) if sL > 0 else 0.0
+    return {
+        "O1": o1,
+        "O2": sL / s1 if s1 > 0 else 0.0,
+        "O3": sL,
+        "O4": sL * sL / s1 if s1 > 0 else 0.0,
+        "O5": float(1.0 / np.sum(1.0 / s)) if sL > 0 else 0.0,
+    }
+
+
+@dataclass(frozen=True)
+class NullDirection:
+    """One unidentifiable direction: ``pivot`` cannot be told apart from ``partners``."""
+
+    pivot: str
+    partners: tuple[tuple[str, float], ...]
+
+    def describe(self) -> str:
+        if not self.partners:
+            return f"{self.pivot}: not seen by the data (no measurement depends on it)"
+        parts = ", ".join(f"{lab} ({c:+.2f})" for lab, c in self.partners)
+        return f"{self.pivot}: cannot be separated from {parts}"
+
+
+def describe_null_space(svd: ScaledSVD, labels: tuple[str, ...],
+                        threshold: float = 0.05) -> list[NullDirection]:
+    """Unidentifiable directions in words.
+
+    The null basis is brought to reduced echelon form by QR with column
+    pivoting, so each direction has one pivot parameter with coefficient 1 and
+    reads "pivot can be traded for this combination of others".  Coefficients
+    are in the column-scaled variables (comparable across units).
+    """
+    N = svd.null_basis()
+    k = N.shape[1]
+    if k == 0:
+        return []
+    _, _, piv = scipy.linalg.qr(N.T, pivoting=True, mode="economic")
+    piv = piv[:k]
+    B = N @ np.linalg.inv(N[piv, :])  # identity at the pivot rows
+    out = []
+    for j, p in enumerate(piv):
+        col = B[:, j]
+        others = [(labels[i], float(-col[i])) for i in np.argsort(-np.abs(col))
+                  if i != p and abs(col[i]) > threshold]
+        out.append(NullDirection(labels[p], tuple(others[:6])))
+    return out

@@ -1,0 +1,312 @@
+"""Parameter blocks: the composable pieces of the parameter vector.
+
+A calibration's parameter vector is the concatenation of blocks.  Each block
+knows its size, a label for every entry (for reports and for describing
+unidentifiable directions), the Jacobian columns it contributes, and how to
+apply an increment to a model (a retraction that keeps the model valid).  New
+error sources -- joint compliance, gear harmonics -- are new blocks: they only
+need :meth:`Block.twist_columns` (how the world-frame tool twist moves per unit
+parameter) and :meth:`Block.apply`.
+
+Columns are world-frame spatial twists ``dT T^{-1}`` per unit parameter,
+``(N, 6, size)``, ordered ``(omega, v)``; :mod:`poecal.calibration.residuals`
+turns them into rotation and position rows.
+
+Blocks
+------
+* :class:`JointOffsets` -- ``dx_i`` of eq 18; columns ``r_k`` of eq 21.
+* :class:`JointAxes` -- the minimal, constraint-preserving screw update: 4 per
+  revolute or helical axis (two tilts, two shifts of the line), 2 per prismatic
+  direction (two tilts).  A perturbed screw is ``Ad_{exp(xi)} A``, so revolute
+  stays revolute (``|omega| = 1``, ``omega . v = 0``), helical keeps its pitch
+  and prismatic stays prismatic (``omega = 0``).  Column: ``Ad_{P_{k-1}} xi -
+  Ad_{P_k} xi``, from ``exp(Ad_X A t) = X exp(A t) X^{-1}``.
+* :class:`RawScrews` -- the paper's ``dA_i`` (6 per joint, eq 22) with the
+  constraints re-imposed after each step.
+* :class:`ToolFrame` -- ``M <- M exp(delta)``, ``delta`` a tool-frame twist.
+* :class:`BaseFrame` -- ``base <- exp(delta) base``, ``delta`` a world twist.
+* :class:`Markers` -- tool-frame coordinates of the non-fixed markers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from poecal.calibration.chain import ChainState
+from poecal.kinematics.model import RobotModel
+from poecal.lie import se3
+
+__all__ = [
+    "Block",
+    "JointOffsets",
+    "JointAxes",
+    "RawScrews",
+    "ToolFrame",
+    "BaseFrame",
+    "Markers",
+    "axis_generators",
+]
+
+_AXES = "xyz"
+
+
+def _fmt(v: np.ndarray) -> str:
+    return "(" + ", ".join(f"{x:+.2f}" for x in v) + ")"
+
+
+def _perp_basis(w: np.ndarray, ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors ``a, b`` with ``(a, b, w)`` right-handed and orthonormal.
+
+    The helper axis is chosen from ``ref`` (default ``w``), so that a basis built
+    for a slightly moved axis (``ref`` = the nominal one) changes continuously.
+    """
+    e = np.eye(3)[int(np.argmin(np.abs(w if ref is None else ref)))]
+    a = np.cross(w, e)
+    a /= np.linalg.norm(a)
+    return a, np.cross(w, a)
+
+
+def axis_generators(screw: np.ndarray, joint_type: str,
+                    ref_axis: np.ndarray | None = None) -> tuple[np.ndarray, list[str]]:
+    """Twists that move a joint's screw axis without changing its type, shape ``(6, g)``.
+
+    Revolute/helical (g = 4): rotations about ``a`` and ``b`` through the axis
+    point ``p = omega x v`` and translations along ``a`` and ``b``, with ``a, b``
+    perpendicular to the axis.  Prismatic (g = 2): rotations of the direction
+    about ``a`` and ``b``.  The other two motions (about and along the axis)
+    leave the line unchanged and so are not parameters.
+    """
+    if joint_type == "prismatic":
+        u = screw[3:]
+        a, b = _perp_basis(u, ref_axis)
+        G = np.zeros((6, 2))
+        G[:3, 0], G[:3, 1] = a, b
+        return G, [f"direction tilt about {_fmt(a)} (rad)", f"direction tilt about {_fmt(b)} (rad)"]
+    w = screw[:3]
+    p = np.cross(w, screw[3:])
+    a, b = _perp_basis(w, ref_axis)
+    G = np.zeros((6, 4))
+    G[:3, 0], G[3:, 0] = a, np.cross(p, a)
+    G[:3, 1], G[3:, 1] = b, np.cross(p, b)
+    G[3:, 2] = a
+    G[3:, 3] = b
+    return G, [
+        f"axis tilt about {_fmt(a)} (rad)",
+        f"axis tilt about {_fmt(b)} (rad)",
+        f"axis shift along {_fmt(a)} (m)",
+        f"axis shift along {_fmt(b)} (m)",
+    ]
+
+
+@dataclass(frozen=True, eq=False)
+class Block:
+    """Base class of a parameter block (see module docstring)."""
+
+    name: str
+    labels: tuple[str, ...]
+    units: tuple[str, ...]
+
+    @property
+    def size(self) -> int:
+        return len(self.labels)
+
+    def twist_columns(self, st: ChainState) -> np.ndarray | None:
+        """World-frame tool twist per unit parameter, ``(N, 6, size)``."""
+        raise NotImplementedError
+
+    def marker_columns(self, st: ChainState, marker: np.ndarray) -> np.ndarray | None:
+        """Direct derivative of measured marker positions ``(N, 3, size)``, or None."""
+        return None
+
+    def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
+        raise NotImplementedError
+
+
+@dataclass(frozen=True, eq=False)
+class JointOffsets(Block):
+    """Joint zero offsets ``dx_i`` (eq 18); column ``r_k`` of eq 21."""
+
+    joints: tuple[int, ...] = ()
+
+    @classmethod
+    def build(cls, model: RobotModel, joints: tuple[int, ...] | None = None) -> JointOffsets:
+        idx = tuple(range(model.n_joints)) if joints is None else tuple(joints)
+        labels = tuple(f"joint {model.joints[i].name}: zero offset "
+                       f"({'m' if model.joints[i].type == 'prismatic' else 'rad'})" for i in idx)
+        units = tuple("m" if model.joints[i].type == "prismatic" else "rad" for i in idx)
+        return cls("joint offsets", labels, units, idx)
+
+    def twist_columns(self, st: ChainState) -> np.ndarray:
+        S = st.model.screws
+        cols = [st.ad_prefix(i, S[i]) for i in self.joints]
+        return np.stack(cols, axis=-1)
+
+    def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
+        off = np.array(model.offsets)
+        off[list(self.joints)] += delta
+        return model.with_offsets(off)
+
+
+@dataclass(frozen=True, eq=False)
+class JointAxes(Block):
+    """Minimal screw-axis parameters (4 per revolute/helical, 2 per prismatic joint)."""
+
+    joints: tuple[int, ...] = ()
+    generators: tuple[np.ndarray, ...] = ()
+
+    @classmethod
+    def build(cls, model: RobotModel, joints: tuple[int, ...] | None = None, *,
+              reference: RobotModel | None = None) -> JointAxes:
+        """Generators at ``model``'s axes, oriented after ``reference``'s (default ``model``)."""
+        idx = tuple(range(model.n_joints)) if joints is None else tuple(joints)
+        ref = model if reference is None else reference
+        labels: list[str] = []
+        units: list[str] = []
+        gens = []
+        for i in idx:
+            j = model.joints[i]
+            G, lab = axis_generators(j.screw, j.type, ref.joints[i].axis)
+            gens.append(G)
+            labels += [f"joint {j.name}: {s}" for s in lab]
+            units += ["rad" if "tilt" in s else "m" for s in lab]
+        return cls("joint axes", tuple(labels), tuple(units), idx, tuple(gens))
+
+    def twist_columns(self, st: ChainState) -> np.ndarray:
+        cols = [st.ad_prefix(i, G) - st.ad_prefix(i + 1, G)
+                for i, G in zip(self.joints, self.generators)]
+        return np.concatenate(cols, axis=-1)
+
+    def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
+        screws = np.array(model.screws)
+        pos = 0
+        for i, G in zip(self.joints, self.generators):
+            g = G.shape[1]
+            X = se3.exp(G @ delta[pos : pos + g])
+            screws[i] = se3.adjoint(X) @ screws[i]
+            pos += g
+        return _with_projected_screws(model, screws)
+
+
+def _with_projected_screws(model: RobotModel, screws: np.ndarray) -> RobotModel:
+    """Re-impose each joint's constraint (|omega| = 1, pitch kept; prismatic omega = 0)."""
+    out = []
+    for j, s in zip(model.joints, screws):
+        s = np.array(s)
+        if j.type == "prismatic":
+            s[:3] = 0.0
+            s[3:] /= np.linalg.norm(s[3:])
+        else:
+            n = np.linalg.norm(s[:3])
+            s /= n  # the pitch omega.v / |omega|^2 is scale invariant
+            w = s[:3]
+            pitch = 0.0 if j.type == "revolute" else j.pitch
+            s[3:] += (pitch - w @ s[3:]) * w
+        out.append(dataclasses.replace(j, screw=s))
+    return model.replace(joints=tuple(out))
+
+
+@dataclass(frozen=True, eq=False)
+class RawScrews(Block):
+    """The paper's raw screw increments ``dA_i`` (eq 18, 22): 6 per joint.
+
+    Redundant by construction (the constraints remove 2 per revolute joint and
+    4 per prismatic joint, the joint offsets duplicate more); use with the
+    rank-revealing solver, which never moves unidentifiable directions.
+    """
+
+    joints: tuple[int, ...] = ()
+
+    @classmethod
+    def build(cls, model: RobotModel, joints: tuple[int, ...] | None = None) -> RawScrews:
+        idx = tuple(range(model.n_joints)) if joints is None else tuple(joints)
+        labels = tuple(f"joint {model.joints[i].name}: d{c}" for i in idx
+                       for c in ("wx", "wy", "wz", "vx", "vy", "vz"))
+        units = tuple(u for _ in idx for u in ("1", "1", "1", "m", "m", "m"))
+        return cls("raw screws", labels, units, idx)
+
+    def twist_columns(self, st: ChainState) -> np.ndarray:
+        S = st.model.screws
+        t = st.q + st.model.offsets
+        cols = []
+        for i in self.joints:
+            Q = t[:, i, None, None] * se3.left_jacobian(S[i] * t[:, i, None])  # eq 22
+            Ad = se3.adjoint(st.prefix[i])
+            cols.append(Ad @ Q)
+        return np.concatenate(cols, axis=-1)
+
+    def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
+        screws = np.array(model.screws)
+        for k, i in enumerate(self.joints):
+            screws[i] += delta[6 * k : 6 * k + 6]
+        return _with_projected_screws(model, screws)
+
+
+_TWIST_LABELS = tuple(f"rotation about {a}" for a in _AXES) + tuple(f"position {a}" for a in _AXES)
+_TWIST_UNITS = ("rad", "rad", "rad", "m", "m", "m")
+
+
+@dataclass(frozen=True, eq=False)
+class ToolFrame(Block):
+    """Tool frame ``M <- M exp(delta)``, ``delta`` in tool-frame axes (6)."""
+
+    @classmethod
+    def build(cls, model: RobotModel) -> ToolFrame:
+        return cls("tool frame", tuple(f"tool: {s} (tool frame)" for s in _TWIST_LABELS),
+                   _TWIST_UNITS)
+
+    def twist_columns(self, st: ChainState) -> np.ndarray:
+        return st.ad_tool(np.eye(6))
+
+    def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
+        return model.replace(home=model.home @ se3.exp(delta))
+
+
+@dataclass(frozen=True, eq=False)
+class BaseFrame(Block):
+    """Robot base in the measurement frame, ``base <- exp(delta) base`` (6)."""
+
+    @classmethod
+    def build(cls, model: RobotModel) -> BaseFrame:
+        return cls("base frame", tuple(f"base: {s} (measurement frame)" for s in _TWIST_LABELS),
+                   _TWIST_UNITS)
+
+    def twist_columns(self, st: ChainState) -> np.ndarray:
+        return np.broadcast_to(np.eye(6), (st.q.shape[0], 6, 6))
+
+    def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
+        return model.replace(base=se3.exp(delta) @ model.base)
+
+
+@dataclass(frozen=True, eq=False)
+class Markers(Block):
+    """Tool-frame coordinates of the markers not marked ``fixed`` (3 each, metres)."""
+
+    markers: tuple[int, ...] = ()
+
+    @classmethod
+    def build(cls, model: RobotModel, markers: tuple[int, ...] | None = None) -> Markers:
+        idx = (tuple(i for i, m in enumerate(model.markers) if not m.fixed)
+               if markers is None else tuple(markers))
+        labels = tuple(f"marker {model.markers[i].name}: {a} (tool frame, m)"
+                       for i in idx for a in _AXES)
+        return cls("markers", labels, ("m",) * len(labels), idx)
+
+    def twist_columns(self, st: ChainState) -> None:
+        return None
+
+    def marker_columns(self, st: ChainState, marker: np.ndarray) -> np.ndarray:
+        N = st.q.shape[0]
+        out = np.zeros((N, 3, self.size))
+        R = st.T[:, :3, :3]
+        for k, i in enumerate(self.markers):
+            rows = marker == i
+            out[rows, :, 3 * k : 3 * k + 3] = R[rows]
+        return out
+
+    def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
+        pos = {model.markers[i].name: model.markers[i].position + delta[3 * k : 3 * k + 3]
+               for k, i in enumerate(self.markers)}
+        return model.with_markers(pos)

@@ -1,0 +1,67 @@
+"""Closed-form registration of the model's base frame to the measurement frame.
+
+Before calibrating against data taken in an instrument's frame (a laser tracker
+metres away and rotated), the nominal model is moved rigidly onto the data:
+Kabsch/Horn on corresponding points, by SVD.  Poses contribute their origin and
+three points along their axes, so orientation counts too.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from poecal.calibration.measurements import Measurements
+from poecal.errors import IdentifiabilityError
+from poecal.kinematics.fk import forward_kinematics
+from poecal.kinematics.model import RobotModel
+from poecal.lie import se3
+
+__all__ = ["kabsch", "register_base"]
+
+
+def kabsch(x: np.ndarray, y: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
+    """Rigid transform ``T`` minimizing ``sum w |T x - y|^2`` (Kabsch/Horn), ``(4, 4)``.
+
+    Parameters
+    ----------
+    x, y : ndarray, shape (k, 3)
+        Corresponding points, ``k >= 3`` not collinear.
+    """
+    w = np.ones(len(x)) if w is None else np.asarray(w, float)
+    w = w / w.sum()
+    cx = w @ x
+    cy = w @ y
+    H = (x - cx).T @ ((y - cy) * w[:, None])
+    U, s, Vt = np.linalg.svd(H)
+    if s[1] < 1e-12 * max(s[0], 1e-300):
+        raise IdentifiabilityError(
+            "cannot register the model to the data: the measured points are collinear"
+        )
+    d = np.sign(np.linalg.det(Vt.T @ U.T))
+    R = Vt.T @ np.diag([1.0, 1.0, d]) @ U.T
+    return se3.from_rotation_translation(R, cy - R @ cx)
+
+
+def _points(model: RobotModel, meas: Measurements, arm: float) -> tuple[np.ndarray, np.ndarray]:
+    T = forward_kinematics(model, meas.q)  # base frame
+    if meas.kind == "pose":
+        offs = np.vstack([np.zeros(3), arm * np.eye(3)])  # origin and three axis points
+        x = np.einsum("nij,kj->nki", T[:, :3, :3], offs) + T[:, None, :3, 3]
+        y = (np.einsum("nij,kj->nki", meas.poses[:, :3, :3], offs)
+             + meas.poses[:, None, :3, 3])
+        return x.reshape(-1, 3), y.reshape(-1, 3)
+    pts = np.zeros((len(meas), 3))
+    has = meas.marker >= 0
+    if np.any(has):
+        pts[has] = model.marker_positions[meas.marker[has]]
+    x = np.einsum("nij,nj->ni", T[:, :3, :3], pts) + T[:, :3, 3]
+    return x, meas.positions
+
+
+def register_base(model: RobotModel, meas: Measurements, *, arm_m: float = 0.1) -> RobotModel:
+    """The model with ``base`` set to the rigid fit of its predictions onto ``meas``.
+
+    ``arm_m`` is the distance of the axis points used for pose data (metres).
+    """
+    x, y = _points(model, meas, arm_m)
+    return model.replace(base=kabsch(x, y))

@@ -1,0 +1,182 @@
+"""Errors between model and measurements, and the identification Jacobian.
+
+Two error forms are provided:
+
+* :func:`pose_error_twist` -- the paper's ``y = log(T_a T_n^{-1})`` (section 3.1),
+  and :func:`identification_jacobian` -- its matrix ``A`` of eq 21-24 over all
+  ``7n + 6`` parameters ``(dx_i, dA_i, dGamma)`` of eq 18.
+* :func:`residuals` -- what the solvers minimize: per pose the rotation error
+  ``log(R_model R_meas^T)`` and the position error ``p_model - p_meas`` (per
+  marker, the position error alone), each divided by its standard deviation,
+  with the exact derivative with respect to any set of parameter blocks.  The
+  two forms agree to first order (``y`` expressed at the tool point); this one
+  reports in metres and radians and weighs them meaningfully.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from poecal.calibration.chain import ChainState, chain_state
+from poecal.calibration.measurements import Measurements
+from poecal.calibration.parameters import Block
+from poecal.kinematics.fk import _prefixes, check_joints, joint_exponentials
+from poecal.kinematics.model import RobotModel
+from poecal.lie import se3, so3
+
+__all__ = [
+    "Weights",
+    "pose_error_twist",
+    "identification_jacobian",
+    "Residuals",
+    "residuals",
+    "measurement_errors",
+]
+
+
+@dataclass(frozen=True)
+class Weights:
+    """Default measurement standard deviations.
+
+    ``position_m`` (10 µm) and ``rotation_rad`` (0.1 mrad) are a good laser
+    tracker's; per-row ``sigma_*`` columns of the data override them.
+    """
+
+    position_m: float = 10e-6
+    rotation_rad: float = 1e-4
+
+
+def pose_error_twist(T_meas: np.ndarray, T_model: np.ndarray) -> np.ndarray:
+    """The paper's error ``y = log(T_a T_n^{-1})`` (section 3.1), shape ``(..., 6)``."""
+    return se3.log(np.asarray(T_meas) @ se3.inverse(T_model))
+
+
+def identification_jacobian(model: RobotModel, q: np.ndarray) -> np.ndarray:
+    """The paper's ``A = [r_1 .. r_n | Q_1 .. Q_n | Q_M]`` of eq 21-24, ``(..., 6, 7n+6)``.
+
+    Columns are ordered as ``p`` of eq 18: ``dx_1..dx_n``, then ``(dw_i, dv_i)``
+    per joint, then ``(dw_M, dv_M) = dGamma`` with ``M = exp(Gamma)``.  Rows are the
+    base-frame twist ``df f^{-1}`` (the model's ``base`` is not applied).
+    """
+    q = check_joints(model, q)
+    n = model.n_joints
+    E = joint_exponentials(model, q)
+    P = [np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4))] + _prefixes(E)
+    t = q + model.offsets
+    S = model.screws
+    out = np.empty(q.shape[:-1] + (6, 7 * n + 6))
+    for k in range(n):
+        Ad = se3.adjoint(P[k])
+        out[..., :, k] = Ad @ S[k]  # eq 21
+        Q = t[..., k, None, None] * se3.left_jacobian(S[k] * t[..., k, None])
+        out[..., :, n + 6 * k : n + 6 * k + 6] = Ad @ Q  # eq 22
+    gamma = se3.log(model.home)
+    out[..., :, 7 * n :] = se3.adjoint(P[n]) @ se3.left_jacobian(gamma)  # eq 23
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Residuals:
+    """Scaled residual vector and Jacobian of one evaluation.
+
+    Attributes
+    ----------
+    r : ndarray, shape (m_rows,)
+        ``(model - measured) / sigma``, rows grouped per measurement.
+    J : ndarray, shape (m_rows, p) or None
+        ``dr / dp`` for the concatenated blocks.
+    rows_per_measurement : int
+        6 for pose data (rotation x3, position x3), 3 for positions.
+    """
+
+    r: np.ndarray
+    J: np.ndarray | None
+    rows_per_measurement: int
+
+    @property
+    def cost(self) -> float:
+        return 0.5 * float(self.r @ self.r)
+
+
+def _sigmas(meas: Measurements, weights: Weights | None) -> tuple[np.ndarray, np.ndarray]:
+    m = len(meas)
+    if weights is None:  # unscaled errors
+        return np.ones(m), np.ones(m)
+    sp = meas.sigma_position if meas.sigma_position is not None else np.full(m, weights.position_m)
+    sr = meas.sigma_rotation if meas.sigma_rotation is not None else np.full(m,
+                                                                             weights.rotation_rad)
+    return sp, sr
+
+
+def _marker_points(model: RobotModel, marker: np.ndarray) -> np.ndarray:
+    pts = np.zeros((len(marker), 3))
+    if model.markers:
+        mp = model.marker_positions
+        has = marker >= 0
+        pts[has] = mp[marker[has]]
+    return pts
+
+
+def residuals(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] = (),
+              weights: Weights | None = Weights(), *, jacobian: bool = True,
+              state: ChainState | None = None) -> Residuals:
+    """Scaled residuals of ``model`` on ``meas`` and their Jacobian over ``blocks``.
+
+    Pose rows: ``log(R_model R_meas^T) / sigma_rot`` and ``(p_model - p_meas) /
+    sigma_pos``; position rows ``(x_model - x_meas) / sigma_pos``.  The Jacobian is
+    exact: a world twist ``(w, v)`` of the tool moves a point ``x`` by ``w x x + v``
+    and the rotation error by ``J_l^{-1}(err) w``.  ``weights=None`` gives
+    unscaled errors (metres, radians), ignoring any per-row sigmas.
+    """
+    st = chain_state(model, meas.q) if state is None else state
+    sp, sr = _sigmas(meas, weights)
+    N = len(meas)
+    T = st.T
+    if meas.kind == "pose":
+        rot = so3.log(T[:, :3, :3] @ np.swapaxes(meas.poses[:, :3, :3], -1, -2))
+        pos = T[:, :3, 3] - meas.poses[:, :3, 3]
+        r = np.concatenate([rot / sr[:, None], pos / sp[:, None]], axis=1)
+        x = T[:, :3, 3]
+        rpm = 6
+    else:
+        pts = _marker_points(st.model, meas.marker)
+        x = np.einsum("nij,nj->ni", T[:, :3, :3], pts) + T[:, :3, 3]
+        r = (x - meas.positions) / sp[:, None]
+        rpm = 3
+    if not jacobian or not blocks:
+        return Residuals(r.reshape(-1), None if not jacobian else np.zeros((N * rpm, 0)), rpm)
+
+    cols = []
+    Jl_inv = so3.left_jacobian_inverse(rot) if meas.kind == "pose" else None
+    for b in blocks:
+        tw = b.twist_columns(st)
+        if tw is None:
+            direct = b.marker_columns(st, meas.marker)
+            if meas.kind == "pose":
+                c = np.concatenate([np.zeros_like(direct), direct / sp[:, None, None]], axis=1)
+            else:
+                c = direct / sp[:, None, None]
+            cols.append(c)
+            continue
+        w, v = tw[:, :3, :], tw[:, 3:, :]
+        dpos = v + np.cross(w, x[:, :, None], axis=1)
+        if meas.kind == "pose":
+            drot = Jl_inv @ w
+            c = np.concatenate([drot / sr[:, None, None], dpos / sp[:, None, None]], axis=1)
+        else:
+            c = dpos / sp[:, None, None]
+        cols.append(c)
+    J = np.concatenate(cols, axis=2).reshape(N * rpm, -1)
+    return Residuals(r.reshape(-1), J, rpm)
+
+
+def measurement_errors(model: RobotModel, meas: Measurements) -> dict[str, np.ndarray]:
+    """Unscaled per-measurement errors: ``position`` (m) and, for poses, ``rotation`` (rad)."""
+    res = residuals(model, meas, (), None, jacobian=False)
+    r = res.r.reshape(len(meas), res.rows_per_measurement)
+    if meas.kind == "pose":
+        return {"position": np.linalg.norm(r[:, 3:], axis=1),
+                "rotation": np.linalg.norm(r[:, :3], axis=1)}
+    return {"position": np.linalg.norm(r, axis=1)}

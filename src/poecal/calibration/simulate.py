@@ -1,0 +1,124 @@
+"""Simulated robots and measurements, for planning, demos and tests.
+
+Randomness comes only from the ``numpy.random.Generator`` passed in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from poecal.calibration.measurements import Measurements
+from poecal.calibration.parameters import JointAxes
+from poecal.kinematics.fk import forward_kinematics
+from poecal.kinematics.model import RobotModel
+from poecal.lie import se3, so3
+
+__all__ = ["Perturbation", "perturb_model", "random_configurations", "simulate_measurements",
+           "TrackerNoise"]
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """Size of the geometric errors of a simulated "true" robot (standard deviations).
+
+    ``position_m`` shifts every axis and the tool, ``angle_rad`` tilts every
+    axis and the tool; ``offset_rad`` perturbs the joint zero offsets (metres
+    for prismatic joints use ``position_m``); ``marker_m`` moves the markers;
+    ``base_m``/``base_rad`` move the base frame.
+    """
+
+    position_m: float = 5e-3
+    angle_rad: float = np.deg2rad(1.0)
+    offset_rad: float = np.deg2rad(1.0)
+    marker_m: float = 1e-3
+    base_m: float = 0.0
+    base_rad: float = 0.0
+
+
+def perturb_model(model: RobotModel, rng: np.random.Generator,
+                  size: Perturbation = Perturbation()) -> RobotModel:
+    """A "true" robot: ``model`` with random errors of ``size`` on every parameter."""
+    axes = JointAxes.build(model)
+    units = np.array(axes.units)
+    delta = rng.normal(size=axes.size) * np.where(units == "rad", size.angle_rad, size.position_m)
+    true = axes.apply(model, delta)
+    off_scale = np.array([size.position_m if j.type == "prismatic" else size.offset_rad
+                          for j in model.joints])
+    true = true.with_offsets(model.offsets + rng.normal(size=model.n_joints) * off_scale)
+    tool = np.concatenate([rng.normal(size=3) * size.angle_rad,
+                           rng.normal(size=3) * size.position_m])
+    true = true.replace(home=true.home @ se3.exp(tool))
+    if model.markers:
+        moved = {m.name: m.position + (0 if m.fixed else rng.normal(size=3) * size.marker_m)
+                 for m in model.markers}
+        true = true.with_markers(moved)
+    if size.base_m or size.base_rad:
+        b = np.concatenate([rng.normal(size=3) * size.base_rad, rng.normal(size=3) * size.base_m])
+        true = true.replace(base=se3.exp(b) @ true.base)
+    return true
+
+
+def random_configurations(model: RobotModel, n: int, rng: np.random.Generator,
+                          margin: float = 0.0) -> np.ndarray:
+    """``n`` joint configurations uniform within the limits (±pi, ±0.5 m without limits)."""
+    lo, hi = [], []
+    for j in model.joints:
+        if j.limits is not None:
+            a, b = j.limits
+        else:
+            a, b = (-0.5, 0.5) if j.type == "prismatic" else (-np.pi, np.pi)
+        pad = margin * (b - a)
+        lo.append(a + pad)
+        hi.append(b - pad)
+    return rng.uniform(lo, hi, size=(n, model.n_joints))
+
+
+@dataclass(frozen=True)
+class TrackerNoise:
+    """Measurement noise: position ``a + b * distance`` (m, distance to the instrument
+    at the measurement-frame origin), rotation ``rotation_rad`` (rad), per axis."""
+
+    position_m: float = 15e-6
+    position_per_m: float = 6e-6
+    rotation_rad: float = 5e-5
+
+
+def simulate_measurements(true_model: RobotModel, q: np.ndarray, rng: np.random.Generator, *,
+                          kind: str = "pose", noise: TrackerNoise | None = TrackerNoise(),
+                          markers: list[str] | None = None) -> Measurements:
+    """Measurements of ``true_model`` at configurations ``q`` with ``noise``.
+
+    For ``kind="position"`` every configuration measures every marker in
+    ``markers`` (default: all of the model's markers, or the tool origin if it
+    has none), one row per marker.  Per-row ``sigma_position`` is the noise
+    model's standard deviation at that point (the a priori sigma of each row).
+    """
+    q = np.asarray(q, dtype=float)
+    T = forward_kinematics(true_model, q, frame="world")
+    if kind == "pose":
+        poses = T.copy()
+        sp = np.full(len(q), 1e-6)
+        sr = np.full(len(q), 1e-6)
+        if noise is not None:
+            dist = np.linalg.norm(T[:, :3, 3], axis=1)
+            sp = noise.position_m + noise.position_per_m * dist
+            sr = np.full(len(q), noise.rotation_rad)
+            poses[:, :3, 3] += rng.normal(size=(len(q), 3)) * sp[:, None]
+            poses[:, :3, :3] = so3.exp(rng.normal(size=(len(q), 3)) * sr[:, None]) @ T[:, :3, :3]
+        return Measurements.from_poses(q, poses, sigma_position=sp, sigma_rotation=sr)
+    names = list(true_model.marker_names) if markers is None else list(markers)
+    idx = [true_model.marker_names.index(n) for n in names] if names else [-1]
+    mk = np.tile(np.array(idx), len(q))
+    qq = np.repeat(q, len(idx), axis=0)
+    TT = np.repeat(T, len(idx), axis=0)
+    pts = np.zeros((len(mk), 3))
+    if names:
+        pts = true_model.marker_positions[mk]
+    x = np.einsum("nij,nj->ni", TT[:, :3, :3], pts) + TT[:, :3, 3]
+    sp = np.full(len(x), 1e-6)
+    if noise is not None:
+        sp = noise.position_m + noise.position_per_m * np.linalg.norm(x, axis=1)
+        x = x + rng.normal(size=x.shape) * sp[:, None]
+    return Measurements.from_positions(qq, x, mk, sigma_position=sp)

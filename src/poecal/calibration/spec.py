@@ -1,0 +1,97 @@
+"""Which parameters a calibration estimates: named subsets and custom sets.
+
+The default ``"full"`` set is the identifiable, minimal POE parameterization:
+4 per revolute (and helical) axis, 2 per prismatic axis and 6 for the tool frame
+-- ``4r + 2p + 6`` parameters, the identifiable count for full-pose data.  Joint
+offsets and the base frame are not in it because they are exactly redundant
+with it: ``exp(A_k (x + o)) = exp(A_k x) exp(A_k o)`` moves an offset into the
+following screws and ``M``; ``base exp(A_i x) = exp(Ad_base A_i x) base`` moves
+the base into every screw and ``M``.  With marker (position-only) data, the free
+markers take the place of the tool frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from poecal.calibration.measurements import Measurements
+from poecal.calibration.parameters import (
+    BaseFrame,
+    Block,
+    JointAxes,
+    JointOffsets,
+    Markers,
+    RawScrews,
+    ToolFrame,
+)
+from poecal.errors import PoecalError
+from poecal.kinematics.model import RobotModel
+
+__all__ = ["ParameterSpec", "SUBSETS"]
+
+SUBSETS = ("offsets", "offsets+tool", "offsets+base+tool", "full", "full+base", "paper")
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """Flags for the blocks to estimate; :meth:`build` makes them for a model.
+
+    Attributes
+    ----------
+    offsets, axes, raw_screws, tool, base : bool
+    markers : bool
+        Estimate the non-fixed markers that the data measure.
+    """
+
+    offsets: bool = False
+    axes: bool = True
+    raw_screws: bool = False
+    tool: bool = True
+    base: bool = False
+    markers: bool = True
+
+    @classmethod
+    def named(cls, name: str, *, markers: bool = True) -> ParameterSpec:
+        """A named subset: ``offsets``, ``offsets+tool``, ``offsets+base+tool``,
+        ``full`` (default), ``full+base`` (redundant base kept, for study) or
+        ``paper`` (the paper's 7n+6: offsets, raw screws, tool)."""
+        table = {
+            "offsets": cls(offsets=True, axes=False, tool=False, markers=False),
+            "offsets+tool": cls(offsets=True, axes=False, tool=True, markers=markers),
+            "offsets+base+tool": cls(offsets=True, axes=False, tool=True, base=True,
+                                     markers=markers),
+            "full": cls(markers=markers),
+            "full+base": cls(base=True, markers=markers),
+            "paper": cls(offsets=True, axes=False, raw_screws=True, tool=True, markers=markers),
+        }
+        key = name.strip().lower().replace(" ", "")
+        if key not in table:
+            raise PoecalError(f"unknown parameter set {name!r}; choose one of {', '.join(SUBSETS)}")
+        return table[key]
+
+    def build(self, model: RobotModel, meas: Measurements,
+              reference: RobotModel | None = None) -> tuple[Block, ...]:
+        """Blocks at ``model``; ``reference`` (the starting model) orients axis generators."""
+        blocks: list[Block] = []
+        if self.offsets:
+            blocks.append(JointOffsets.build(model))
+        if self.axes:
+            blocks.append(JointAxes.build(model, reference=reference))
+        if self.raw_screws:
+            blocks.append(RawScrews.build(model))
+        free_markers: tuple[int, ...] = ()
+        if meas.kind == "position" and self.markers:
+            seen = set(np.unique(meas.marker[meas.marker >= 0]).tolist())
+            free_markers = tuple(i for i, m in enumerate(model.markers)
+                                 if i in seen and not m.fixed)
+        # With free markers the tool frame is redundant with them (they are
+        # points fixed in it); with fixed or no markers the tool frame is estimated.
+        if self.tool and not free_markers:
+            blocks.append(ToolFrame.build(model))
+        if self.base:
+            blocks.append(BaseFrame.build(model))
+        if free_markers:
+            blocks.append(Markers.build(model, free_markers))
+        return tuple(blocks)
