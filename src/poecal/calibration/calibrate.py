@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from poecal.calibration.chain import chain_state
+from poecal.calibration.chain import chain_state, cross_columns
 from poecal.calibration.identifiability import (
     NullDirection,
     ScaledSVD,
@@ -167,7 +167,7 @@ def expected_rank(model: RobotModel, meas: Measurements, spec: ParameterSpec,
         mk = np.tile(markers, n_conf)
         sim = Measurements.from_positions(q, np.zeros((len(q), 3)), mk)
     res = residuals(model, sim, blocks, weights)
-    return scaled_svd(res.J, rtol).rank
+    return scaled_svd(res.J, rtol, np.zeros(res.J.shape[0])).rank
 
 
 def _identifiability(svd: ScaledSVD, labels: tuple[str, ...], n_meas: int,
@@ -196,7 +196,7 @@ def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSp
     spec = parameters if isinstance(parameters, ParameterSpec) else ParameterSpec.named(parameters)
     blocks = spec.build(model, meas)
     res = residuals(model, meas, blocks, weights)
-    svd = scaled_svd(res.J, rtol)
+    svd = scaled_svd(res.J, rtol, res.r)
     return _identifiability(svd, _labels(blocks), len(meas),
                             expected_rank(model, meas, spec, weights, rtol))
 
@@ -222,7 +222,7 @@ def predicted_position_std(model: RobotModel, blocks: tuple[Block, ...], covaria
             # prediction at a generic tool point does not depend on them.
             cols.append(np.zeros((N, 3, b.size)))
             continue
-        cols.append(tw[:, 3:, :] + np.cross(tw[:, :3, :], x[:, :, None], axis=1))
+        cols.append(tw[:, 3:, :] + cross_columns(tw[:, :3, :], x))
     Jp = np.concatenate(cols, axis=2)
     var = np.einsum("nip,pq,niq->n", Jp, covariance, Jp)
     return np.sqrt(np.maximum(var, 0.0))
@@ -414,7 +414,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     # Covariance of the unweighted (a priori sigma) problem at the solution.
     r = out.residuals.r
     svd_cov = out.svd if np.all(out.measurement_weights == 1) else scaled_svd(out.residuals.J,
-                                                                               rtol)
+                                                                               rtol, r)
     dof = max(r.size - rank, 1)
     rpm = out.residuals.rows_per_measurement
     scaled = np.sqrt(np.sum(r.reshape(-1, rpm) ** 2, axis=1) / rpm)

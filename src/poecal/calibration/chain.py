@@ -14,10 +14,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from poecal.kinematics.fk import _prefixes, joint_exponentials
-from poecal.kinematics.jacobian import adjoint_apply
 from poecal.kinematics.model import RobotModel
 
-__all__ = ["ChainState", "chain_state"]
+__all__ = ["ChainState", "chain_state", "cross_columns"]
+
+
+def cross_columns(w: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``w_j x x`` for column stacks ``w`` of shape ``(N, 3, g)`` and points ``x`` ``(N, 3)``.
+
+    Written out per component: ``np.cross`` with an ``axis`` argument spends
+    most of its time moving axes for arrays this small.
+    """
+    x0, x1, x2 = x[:, 0, None], x[:, 1, None], x[:, 2, None]
+    w0, w1, w2 = w[:, 0], w[:, 1], w[:, 2]
+    return np.stack([w1 * x2 - w2 * x1, w2 * x0 - w0 * x2, w0 * x1 - w1 * x0], axis=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,14 +58,21 @@ class ChainState:
 
         Returns shape (N, 6) or (N, 6, g).
         """
-        Tk = self.prefix[k]
         if xi.ndim == 1:
-            return adjoint_apply(Tk, np.broadcast_to(xi, (Tk.shape[0], 6)))
-        return adjoint_apply(Tk, xi)
+            return _ad_columns(self.prefix[k], xi[:, None])[..., 0]
+        return _ad_columns(self.prefix[k], xi)
 
     def ad_tool(self, xi: np.ndarray) -> np.ndarray:
         """``Ad_T xi`` for tool-frame twists ``xi`` of shape (6, g) -> (N, 6, g)."""
-        return adjoint_apply(self.T, xi)
+        return _ad_columns(self.T, xi)
+
+
+def _ad_columns(T: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """``Ad_T G`` for poses ``(N, 4, 4)`` and constant twist columns ``(6, g)`` (eq 8)."""
+    R = T[..., :3, :3]
+    Rw = R @ G[:3]
+    Rv = R @ G[3:]
+    return np.concatenate([Rw, Rv - cross_columns(Rw, T[..., :3, 3])], axis=-2)
 
 
 def chain_state(model: RobotModel, q: np.ndarray) -> ChainState:

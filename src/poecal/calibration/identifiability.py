@@ -30,17 +30,20 @@ class ScaledSVD:
     s : ndarray, shape (min(m, p),)
         Singular values of ``J D``, descending.
     U, Vt : ndarray
-        Thin SVD factors.
+        Thin SVD factors (``U`` is None when reduced by QR, see :func:`scaled_svd`).
+    Utr : ndarray or None
+        ``U^T r`` for the ``r`` given to :func:`scaled_svd`.
     rank : int
         Number of singular values above ``rtol * s[0]``.
     """
 
     col_scale: np.ndarray
     s: np.ndarray
-    U: np.ndarray
+    U: np.ndarray | None
     Vt: np.ndarray
     rank: int
     rtol: float
+    Utr: np.ndarray | None = None
 
     @property
     def n_parameters(self) -> int:
@@ -51,16 +54,25 @@ class ScaledSVD:
         """``s_1 / s_rank`` over the identifiable subspace (inf if rank 0)."""
         return float(self.s[0] / self.s[self.rank - 1]) if self.rank else float("inf")
 
-    def solve(self, r: np.ndarray, damping: float = 0.0) -> np.ndarray:
+    def solve(self, r: np.ndarray | None = None, damping: float = 0.0) -> np.ndarray:
         """Minimum-norm ``dp`` minimizing ``|J dp + r|`` (Gauss-Newton step ``-J^+ r``).
 
-        With ``damping > 0`` the Levenberg-Marquardt step in the scaled
-        variables: singular values ``s / (s^2 + damping)``.
+        ``r`` defaults to the residual given to :func:`scaled_svd`.  With
+        ``damping > 0`` the Levenberg-Marquardt step in the scaled variables:
+        singular values ``s / (s^2 + damping)``.
         """
         k = self.rank
         s = self.s[:k]
         f = s / (s * s + damping) if damping else 1.0 / s
-        z = f * (self.U[:, :k].T @ r)
+        if r is None:
+            if self.Utr is None:
+                raise ValueError("no residual: pass r here or to scaled_svd")
+            Utr = self.Utr[:k]
+        else:
+            if self.U is None:
+                raise ValueError("U was not formed: pass r to scaled_svd instead")
+            Utr = self.U[:, :k].T @ r
+        z = f * Utr
         return -self.col_scale * (self.Vt[:k].T @ z)
 
     def covariance(self) -> np.ndarray:
@@ -81,10 +93,38 @@ class ScaledSVD:
         return np.linalg.norm(N, axis=1) > tol
 
 
-def scaled_svd(J: np.ndarray, rtol: float = 1e-9) -> ScaledSVD:
-    """Column-scaled, rank-revealing SVD of ``J`` (rows already divided by sigma)."""
+def _tall_qr_r(A: np.ndarray, chunk: int = 256) -> np.ndarray:
+    """``R`` of ``A = Q R`` for a tall ``A``, by a batched QR of row chunks (TSQR).
+
+    One QR of the stacked chunk factors gives the same ``R`` (up to row signs,
+    which the SVD that follows does not see) at a fraction of LAPACK's cost for
+    a single very tall, narrow matrix.
+    """
+    m, p = A.shape
+    k = m // chunk
+    if k < 2 or chunk < p:
+        return np.linalg.qr(A, mode="r")
+    R = np.linalg.qr(A[: k * chunk].reshape(k, chunk, p), mode="r").reshape(-1, p)
+    return np.linalg.qr(np.vstack([R, A[k * chunk :]]), mode="r")
+
+
+def scaled_svd(J: np.ndarray, rtol: float = 1e-9, r: np.ndarray | None = None) -> ScaledSVD:
+    """Column-scaled, rank-revealing SVD of ``J`` (rows already divided by sigma).
+
+    With ``r`` given, a tall ``J`` is first reduced by a QR factorization of
+    ``[J D | r]`` (``p + 1`` columns): the SVD is then of the small triangular
+    factor and ``U`` is returned only as ``U^T Q^T`` applied to ``r``, stored in
+    :attr:`ScaledSVD.Utr`.  Same singular values and steps, a fraction of the cost.
+    """
     norms = np.linalg.norm(J, axis=0)
     D = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
+    m, p = J.shape
+    if r is not None and m > 2 * (p + 1):
+        Raug = _tall_qr_r(np.column_stack([J * D, r]))
+        Ur, s, Vt = np.linalg.svd(Raug[:p, :p])
+        Utr = Ur.T @ Raug[:p, p]
+        rank = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+        return ScaledSVD(col_scale=D, s=s, U=None, Vt=Vt, rank=rank, rtol=rtol, Utr=Utr)
     U, s, Vt = np.linalg.svd(J * D, full_matrices=False)
     if Vt.shape[0] < J.shape[1]:  # fewer rows than parameters: complete V
         full = scipy.linalg.null_space(Vt)
@@ -92,7 +132,8 @@ def scaled_svd(J: np.ndarray, rtol: float = 1e-9) -> ScaledSVD:
         s = np.concatenate([s, np.zeros(J.shape[1] - s.size)])
         U = np.hstack([U, np.zeros((U.shape[0], J.shape[1] - U.shape[1]))])
     rank = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
-    return ScaledSVD(col_scale=D, s=s, U=U, Vt=Vt, rank=rank, rtol=rtol)
+    Utr = None if r is None else U.T @ r
+    return ScaledSVD(col_scale=D, s=s, U=U, Vt=Vt, rank=rank, rtol=rtol, Utr=Utr)
 
 
 def observability_indices(s: np.ndarray, n_measurements: int) -> dict[str, float]:

@@ -31,6 +31,7 @@ Blocks
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,6 +58,15 @@ def _fmt(v: np.ndarray) -> str:
     return "(" + ", ".join(f"{x:+.2f}" for x in v) + ")"
 
 
+@functools.lru_cache(maxsize=4096)
+def _axis_labels(joint_type: str, a: tuple[float, ...], b: tuple[float, ...]) -> tuple[str, ...]:
+    a_, b_ = _fmt(np.array(a)), _fmt(np.array(b))
+    if joint_type == "prismatic":
+        return (f"direction tilt about {a_} (rad)", f"direction tilt about {b_} (rad)")
+    return (f"axis tilt about {a_} (rad)", f"axis tilt about {b_} (rad)",
+            f"axis shift along {a_} (m)", f"axis shift along {b_} (m)")
+
+
 def _perp_basis(w: np.ndarray, ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors ``a, b`` with ``(a, b, w)`` right-handed and orthonormal.
 
@@ -77,14 +87,20 @@ def axis_generators(screw: np.ndarray, joint_type: str,
     point ``p = omega x v`` and translations along ``a`` and ``b``, with ``a, b``
     perpendicular to the axis.  Prismatic (g = 2): rotations of the direction
     about ``a`` and ``b``.  The other two motions (about and along the axis)
-    leave the line unchanged and so are not parameters.
+    leave the line unchanged and so are not parameters.  Also returns a label
+    per generator.
     """
+    G, a, b = _generators(screw, joint_type, ref_axis)
+    return G, list(_axis_labels(joint_type, tuple(a.round(2)), tuple(b.round(2))))
+
+
+def _generators(screw: np.ndarray, joint_type: str,
+                ref_axis: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if joint_type == "prismatic":
-        u = screw[3:]
-        a, b = _perp_basis(u, ref_axis)
+        a, b = _perp_basis(screw[3:], ref_axis)
         G = np.zeros((6, 2))
         G[:3, 0], G[:3, 1] = a, b
-        return G, [f"direction tilt about {_fmt(a)} (rad)", f"direction tilt about {_fmt(b)} (rad)"]
+        return G, a, b
     w = screw[:3]
     p = np.cross(w, screw[3:])
     a, b = _perp_basis(w, ref_axis)
@@ -93,12 +109,22 @@ def axis_generators(screw: np.ndarray, joint_type: str,
     G[:3, 1], G[3:, 1] = b, np.cross(p, b)
     G[3:, 2] = a
     G[3:, 3] = b
-    return G, [
-        f"axis tilt about {_fmt(a)} (rad)",
-        f"axis tilt about {_fmt(b)} (rad)",
-        f"axis shift along {_fmt(a)} (m)",
-        f"axis shift along {_fmt(b)} (m)",
-    ]
+    return G, a, b
+
+
+@functools.lru_cache(maxsize=64)
+def _reference_labels(reference: RobotModel) -> tuple[tuple[str, ...], ...]:
+    """Labels of every joint's axis generators, from the reference (starting) model.
+
+    The labels name directions of the reference axes, so they stay the same
+    while the solver moves the axes; cached because the model is immutable.
+    """
+    out = []
+    for j in reference.joints:
+        _, a, b = _generators(j.screw, j.type, None)
+        out.append(tuple(f"joint {j.name}: {s}" for s in
+                         _axis_labels(j.type, tuple(a.round(2)), tuple(b.round(2)))))
+    return tuple(out)
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,15 +189,16 @@ class JointAxes(Block):
         """Generators at ``model``'s axes, oriented after ``reference``'s (default ``model``)."""
         idx = tuple(range(model.n_joints)) if joints is None else tuple(joints)
         ref = model if reference is None else reference
+        ref_labels = _reference_labels(ref)
         labels: list[str] = []
         units: list[str] = []
         gens = []
         for i in idx:
             j = model.joints[i]
-            G, lab = axis_generators(j.screw, j.type, ref.joints[i].axis)
+            G, _, _ = _generators(j.screw, j.type, ref.joints[i].axis)
             gens.append(G)
-            labels += [f"joint {j.name}: {s}" for s in lab]
-            units += ["rad" if "tilt" in s else "m" for s in lab]
+            labels += ref_labels[i]
+            units += ["rad" if "tilt" in s else "m" for s in ref_labels[i]]
         return cls("joint axes", tuple(labels), tuple(units), idx, tuple(gens))
 
     def twist_columns(self, st: ChainState) -> np.ndarray:

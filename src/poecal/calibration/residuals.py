@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.chain import ChainState, chain_state
+from poecal.calibration.chain import ChainState, chain_state, cross_columns
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
 from poecal.kinematics.fk import _prefixes, check_joints, joint_exponentials
@@ -161,7 +161,7 @@ def residuals(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] =
             cols.append(c)
             continue
         w, v = tw[:, :3, :], tw[:, 3:, :]
-        dpos = v + np.cross(w, x[:, :, None], axis=1)
+        dpos = v + cross_columns(w, x)
         if meas.kind == "pose":
             drot = Jl_inv @ w
             c = np.concatenate([drot / sr[:, None, None], dpos / sp[:, None, None]], axis=1)

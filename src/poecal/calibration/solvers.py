@@ -130,33 +130,37 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
         if loss != "linear":
             w_meas = reweight(res.r)
         r, J = _weighted(res, w_meas)
-        svd = scaled_svd(J, rtol)
+        svd = scaled_svd(J, rtol, r)
         cost = 0.5 * float(r @ r)
         if svd.rank == 0:
             raise PoecalError("no parameter is identifiable from these data")
         accepted = False
         step = np.zeros_like(total)
-        new_model, new_res = model, res
+        new_model, new_res, new_blocks = model, res, blocks
+        # Candidates are evaluated with their Jacobian, so an accepted step
+        # costs one chain evaluation per iteration.
         if method == "ils":
             alpha = 1.0
-            full = svd.solve(r)
+            full = svd.solve()
             for _ in range(8):
                 step = alpha * full
                 cand = _apply(model, blocks, step)
-                cres = residuals(cand, meas, (), weights, jacobian=False)
+                cblocks = spec.build(cand, meas, start)
+                cres = residuals(cand, meas, cblocks, weights)
                 if cost_of(cres.r, w_meas) <= cost * (1 + 1e-12) or alpha < 0.01:
                     accepted = True
-                    new_model = cand
+                    new_model, new_res, new_blocks = cand, cres, cblocks
                     break
                 alpha *= 0.5
         else:
             for _ in range(12):
-                step = svd.solve(r, damping=lam * svd.s[0] ** 2)
+                step = svd.solve(damping=lam * svd.s[0] ** 2)
                 cand = _apply(model, blocks, step)
-                cres = residuals(cand, meas, (), weights, jacobian=False)
+                cblocks = spec.build(cand, meas, start)
+                cres = residuals(cand, meas, cblocks, weights)
                 if cost_of(cres.r, w_meas) < cost or cost == 0.0:
                     accepted = True
-                    new_model = cand
+                    new_model, new_res, new_blocks = cand, cres, cblocks
                     lam = max(lam / 10.0, 1e-12)
                     break
                 lam *= 10.0
@@ -170,11 +174,8 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
             message = "no step lowers the cost further"
             break
         total = total + step
-        model = new_model
-        blocks = spec.build(model, meas, start)
-        new_res = residuals(model, meas, blocks, weights)
-        new_cost = cost_of(new_res.r, w_meas)
-        res = new_res
+        model, blocks, res = new_model, new_blocks, new_res
+        new_cost = cost_of(res.r, w_meas)
         if cost - new_cost <= ftol * max(cost, 1e-300):
             converged, message = True, "relative cost decrease below ftol"
             break
@@ -184,7 +185,7 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
     if loss != "linear":
         w_meas = reweight(res.r)
     r, J = _weighted(res, w_meas)
-    svd = scaled_svd(J, rtol)
+    svd = scaled_svd(J, rtol, r)
     history.append(Iteration(len(history), 0.5 * float(r @ r), 0.0, 0.0, True))
     return SolveOutput(model=model, blocks=blocks, svd=svd, residuals=res,
                        history=tuple(history), converged=converged, message=message,
