@@ -12,6 +12,7 @@ A typical session::
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -22,6 +23,7 @@ from poecal.calibration.identifiability import (
     NullDirection,
     ScaledSVD,
     describe_null_space,
+    null_pivots,
     observability_indices,
     scaled_svd,
 )
@@ -100,7 +102,8 @@ class Identifiability:
     null_directions : list of NullDirection
     labels : tuple of str
     unidentifiable : ndarray of bool
-        Parameters not separately identifiable (kept at their starting value).
+        One parameter per unidentifiable direction: these are held at their
+        starting value, the others are solved for.
     """
 
     n_parameters: int
@@ -170,19 +173,27 @@ def expected_rank(model: RobotModel, meas: Measurements, spec: ParameterSpec,
     return scaled_svd(res.J, rtol, np.zeros(res.J.shape[0])).rank
 
 
-def _identifiability(svd: ScaledSVD, labels: tuple[str, ...], n_meas: int,
+def _priority(blocks: tuple[Block, ...]) -> np.ndarray:
+    return np.concatenate([np.full(b.size, b.hold_priority) for b in blocks])
+
+
+def _identifiability(svd: ScaledSVD, blocks: tuple[Block, ...], n_meas: int,
                      expected: int) -> Identifiability:
     s = svd.s[: svd.n_parameters]
+    labels = _labels(blocks)
+    priority = _priority(blocks)
     return Identifiability(
         n_parameters=svd.n_parameters,
         rank=svd.rank,
         expected_rank=expected,
         condition_number=svd.condition_number,
         singular_values=s,
-        observability=observability_indices(s, n_meas),
-        null_directions=describe_null_space(svd, labels),
+        # Singular values below the rank threshold are numerically zero.
+        observability=observability_indices(np.where(np.arange(s.size) < svd.rank, s, 0.0),
+                                            n_meas),
+        null_directions=describe_null_space(svd, labels, priority=priority),
         labels=labels,
-        unidentifiable=svd.unidentifiable_mask(),
+        unidentifiable=np.isin(np.arange(svd.n_parameters), null_pivots(svd, priority)),
     )
 
 
@@ -197,7 +208,7 @@ def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSp
     blocks = spec.build(model, meas)
     res = residuals(model, meas, blocks, weights)
     svd = scaled_svd(res.J, rtol, res.r)
-    return _identifiability(svd, _labels(blocks), len(meas),
+    return _identifiability(svd, blocks, len(meas),
                             expected_rank(model, meas, spec, weights, rtol))
 
 
@@ -410,12 +421,16 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     if rank == 0:
         raise IdentifiabilityError("no parameter is identifiable from these data",
                                    source=meas.source)
-    ident = _identifiability(out.svd, _labels(out.blocks), len(meas), exp_rank)
-    # Covariance of the unweighted (a priori sigma) problem at the solution.
+    ident = _identifiability(out.svd, out.blocks, len(meas), exp_rank)
+    ident = dataclasses.replace(ident, unidentifiable=~out.free)
+    # Covariance of the a priori sigma problem at the solution, over the
+    # parameters that were solved for (held ones have none).
     r = out.residuals.r
-    svd_cov = out.svd if np.all(out.measurement_weights == 1) else scaled_svd(out.residuals.J,
-                                                                               rtol, r)
-    dof = max(r.size - rank, 1)
+    free = out.free
+    svd_free = scaled_svd(out.residuals.J[:, free], rtol, r)
+    cov = np.zeros((free.size, free.size))
+    cov[np.ix_(free, free)] = svd_free.covariance()
+    dof = max(r.size - int(free.sum()), 1)
     rpm = out.residuals.rows_per_measurement
     scaled = np.sqrt(np.sum(r.reshape(-1, rpm) ** 2, axis=1) / rpm)
     return CalibrationResult(
@@ -427,7 +442,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         after=validate(out.model, meas),
         identifiability=ident,
         blocks=out.blocks,
-        covariance=svd_cov.covariance(),
+        covariance=cov,
         variance_factor=float(r @ r) / dof,
         change=out.total_step,
         history=out.history,

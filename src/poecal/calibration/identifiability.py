@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-__all__ = ["ScaledSVD", "scaled_svd", "observability_indices", "describe_null_space",
+__all__ = ["ScaledSVD", "scaled_svd", "observability_indices", "describe_null_space", "null_pivots",
            "NullDirection"]
 
 
@@ -174,8 +174,24 @@ class NullDirection:
         return f"{self.pivot}: cannot be separated from {parts}"
 
 
-def describe_null_space(svd: ScaledSVD, labels: tuple[str, ...],
-                        threshold: float = 0.05) -> list[NullDirection]:
+def null_pivots(svd: ScaledSVD, priority: np.ndarray | None = None) -> np.ndarray:
+    """One parameter index per unidentifiable direction (QR with column pivoting).
+
+    Holding these parameters fixed leaves a full-rank problem in the others;
+    they are the parameters most involved in the null space, rows weighted by
+    ``priority`` (higher: held first).
+    """
+    N = svd.null_basis()
+    k = N.shape[1]
+    if k == 0:
+        return np.zeros(0, dtype=int)
+    W = N if priority is None else N * np.asarray(priority, float)[:, None]
+    _, _, piv = scipy.linalg.qr(W.T, pivoting=True, mode="economic")
+    return np.sort(piv[:k])
+
+
+def describe_null_space(svd: ScaledSVD, labels: tuple[str, ...], threshold: float = 0.05,
+                        priority: np.ndarray | None = None) -> list[NullDirection]:
     """Unidentifiable directions in words.
 
     The null basis is brought to reduced echelon form by QR with column
@@ -184,11 +200,9 @@ def describe_null_space(svd: ScaledSVD, labels: tuple[str, ...],
     are in the column-scaled variables (comparable across units).
     """
     N = svd.null_basis()
-    k = N.shape[1]
-    if k == 0:
+    if N.shape[1] == 0:
         return []
-    _, _, piv = scipy.linalg.qr(N.T, pivoting=True, mode="economic")
-    piv = piv[:k]
+    piv = null_pivots(svd, priority)
     B = N @ np.linalg.inv(N[piv, :])  # identity at the pivot rows
     out = []
     for j, p in enumerate(piv):

@@ -135,6 +135,11 @@ class Block:
     labels: tuple[str, ...]
     units: tuple[str, ...]
 
+    #: When data cannot separate parameters, those of the block with the higher
+    #: priority are held at their starting value first: a joint axis keeps its
+    #: nominal geometry and the catch-all frames (tool, markers) absorb the rest.
+    hold_priority = 1.0
+
     @property
     def size(self) -> int:
         return len(self.labels)
@@ -155,6 +160,7 @@ class Block:
 class JointOffsets(Block):
     """Joint zero offsets ``dx_i`` (eq 18); column ``r_k`` of eq 21."""
 
+    hold_priority = 3.0
     joints: tuple[int, ...] = ()
 
     @classmethod
@@ -180,6 +186,7 @@ class JointOffsets(Block):
 class JointAxes(Block):
     """Minimal screw-axis parameters (4 per revolute/helical, 2 per prismatic joint)."""
 
+    hold_priority = 10.0
     joints: tuple[int, ...] = ()
     generators: tuple[np.ndarray, ...] = ()
 
@@ -244,6 +251,7 @@ class RawScrews(Block):
     rank-revealing solver, which never moves unidentifiable directions.
     """
 
+    hold_priority = 10.0
     joints: tuple[int, ...] = ()
 
     @classmethod
@@ -294,6 +302,8 @@ class ToolFrame(Block):
 @dataclass(frozen=True, eq=False)
 class BaseFrame(Block):
     """Robot base in the measurement frame, ``base <- exp(delta) base`` (6)."""
+
+    hold_priority = 5.0
 
     @classmethod
     def build(cls, model: RobotModel) -> BaseFrame:

@@ -2,10 +2,12 @@
 
 Both iterate on the model itself: at each iteration the parameter blocks are
 rebuilt at the current model, the step is found in the identifiable subspace of
-the scaled Jacobian (truncated SVD, see :mod:`poecal.calibration.identifiability`)
-and applied through each block's retraction (``P' = P + p`` of eq 25, with the
-revolute/prismatic constraints kept exactly).  Unidentifiable directions get a
-zero step, so they never drift.
+the scaled Jacobian (see :mod:`poecal.calibration.identifiability`) and applied
+through each block's retraction (``P' = P + p`` of eq 25, with the
+revolute/prismatic constraints kept exactly).  When the data cannot determine
+some directions, one parameter per unidentifiable direction (the pivot of
+:func:`~poecal.calibration.identifiability.null_pivots`) is held at its
+starting value and the rest is solved in full rank, so nothing drifts.
 
 Robust losses (Huber, soft-L1, Cauchy) are applied by iteratively reweighting
 whole measurements (one weight per pose or per marker reading), with
@@ -19,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.identifiability import ScaledSVD, scaled_svd
+from poecal.calibration.identifiability import ScaledSVD, null_pivots, scaled_svd
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
 from poecal.calibration.residuals import Residuals, Weights, residuals
@@ -67,6 +69,7 @@ class SolveOutput:
     message: str
     total_step: np.ndarray
     measurement_weights: np.ndarray
+    free: np.ndarray
 
 
 def _apply(model: RobotModel, blocks: tuple[Block, ...], dp: np.ndarray) -> RobotModel:
@@ -126,14 +129,27 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
     def cost_of(r: np.ndarray, w: np.ndarray) -> float:
         return 0.5 * float(np.sum(w * np.sum(r.reshape(-1, rpm) ** 2, axis=1)))
 
+    # Parameters the data cannot determine are held at their starting value:
+    # the pivots of the null space (see describe_null_space) leave the problem.
+    free = np.ones(total.size, dtype=bool)
+    priority = np.concatenate([np.full(b.size, b.hold_priority) for b in blocks])
+
+    def reduced_svd(J: np.ndarray, r: np.ndarray) -> ScaledSVD:
+        while True:
+            svd = scaled_svd(J[:, free], rtol, r)
+            if svd.rank == 0:
+                raise PoecalError("no parameter is identifiable from these data")
+            if svd.rank == int(free.sum()):
+                return svd
+            idx = np.flatnonzero(free)
+            free[idx[null_pivots(svd, priority[free])]] = False
+
     for it in range(max_iterations):
         if loss != "linear":
             w_meas = reweight(res.r)
         r, J = _weighted(res, w_meas)
-        svd = scaled_svd(J, rtol, r)
+        svd = reduced_svd(J, r)
         cost = 0.5 * float(r @ r)
-        if svd.rank == 0:
-            raise PoecalError("no parameter is identifiable from these data")
         accepted = False
         step = np.zeros_like(total)
         new_model, new_res, new_blocks = model, res, blocks
@@ -141,7 +157,8 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
         # costs one chain evaluation per iteration.
         if method == "ils":
             alpha = 1.0
-            full = svd.solve()
+            full = np.zeros_like(total)
+            full[free] = svd.solve()
             for _ in range(8):
                 step = alpha * full
                 cand = _apply(model, blocks, step)
@@ -154,7 +171,8 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
                 alpha *= 0.5
         else:
             for _ in range(12):
-                step = svd.solve(damping=lam * svd.s[0] ** 2)
+                step = np.zeros_like(total)
+                step[free] = svd.solve(damping=lam * svd.s[0] ** 2)
                 cand = _apply(model, blocks, step)
                 cblocks = spec.build(cand, meas, start)
                 cres = residuals(cand, meas, cblocks, weights)
@@ -164,7 +182,8 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
                     lam = max(lam / 10.0, 1e-12)
                     break
                 lam *= 10.0
-        scaled_step = float(np.linalg.norm(step / np.where(svd.col_scale > 0, svd.col_scale, 1)))
+        scaled_step = float(np.linalg.norm(step[free] / np.where(svd.col_scale > 0,
+                                                                   svd.col_scale, 1)))
         info = Iteration(it, cost, scaled_step, 0.0 if method == "ils" else lam, accepted)
         history.append(info)
         if callback is not None:
@@ -189,4 +208,4 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
     history.append(Iteration(len(history), 0.5 * float(r @ r), 0.0, 0.0, True))
     return SolveOutput(model=model, blocks=blocks, svd=svd, residuals=res,
                        history=tuple(history), converged=converged, message=message,
-                       total_step=total, measurement_weights=w_meas)
+                       total_step=total, measurement_weights=w_meas, free=free)
