@@ -1,15 +1,43 @@
-"""Built-in robot models, loadable by name: ``poecal.robots.load("puma560")``."""
+"""Built-in robot models, loadable by name: ``poecal.robots.load("puma560")``.
+
+=========  ==============================================================  ======
+name       model                                                           source
+=========  ==============================================================  ======
+elbow3r    3R elbow of Okamura & Park, Example 1                           Python
+ur5        UR5 of Modern Robotics Example 4.5                              Python
+puma560    PUMA 560, standard DH as in Corke's toolbox                     DH file
+ur10       UR10, pybotics' modified-DH table (converted to metres)         DH file
+panda      Franka Panda / FR3, Franka's modified DH + 0.107 m flange       DH file
+           (alias ``fr3``)
+irb120     ABB IRB 120, datasheet geometry                                 POE file
+scara      RRPR SCARA with Epson LS3-like numbers                          POE file
+=========  ==============================================================  ======
+
+The file-based models live in ``poecal/robots/data`` in the formats of
+:mod:`poecal.io.dh` and :mod:`poecal.io.model_file`; they double as examples.
+Every built-in has joint limits where known and three laser-tracker markers
+``smr1..smr3`` (tool frame, 50 mm along the tool z axis on a 60 mm circle) so that
+position-only calibration works out of the box.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from importlib import resources
 
 import numpy as np
 
 from poecal.errors import ModelError
-from poecal.kinematics.model import Joint, RobotModel
+from poecal.kinematics.model import Joint, Marker, RobotModel
 
-__all__ = ["load", "names"]
+__all__ = ["load", "names", "DEFAULT_MARKERS"]
+
+#: Default tool-frame marker positions (m): a triangle of radius 60 mm, 50 mm out.
+DEFAULT_MARKERS: tuple[Marker, ...] = (
+    Marker("smr1", np.array([0.06, 0.0, 0.05])),
+    Marker("smr2", np.array([-0.03, 0.052, 0.05])),
+    Marker("smr3", np.array([-0.03, -0.052, 0.05])),
+)
 
 
 def elbow3r(L1: float = 1.0, L2: float = 1.0) -> RobotModel:
@@ -21,40 +49,67 @@ def elbow3r(L1: float = 1.0, L2: float = 1.0) -> RobotModel:
     )
     home = np.eye(4)
     home[0, 3] = L1 + L2
-    return RobotModel(joints, home, name="3R elbow (Okamura & Park, Example 1)")
+    return RobotModel(joints, home, name="3R elbow (Okamura & Park, Example 1)",
+                      markers=DEFAULT_MARKERS)
 
 
 def ur5() -> RobotModel:
-    """UR5 of Modern Robotics Example 4.5 (metres)."""
+    """UR5 of Modern Robotics Example 4.5 (metres), joint limits +-2 pi."""
     W1, W2, L1, L2, H1, H2 = 0.109, 0.082, 0.425, 0.392, 0.089, 0.095
+    lim = (-2 * np.pi, 2 * np.pi)
     joints = (
-        Joint.revolute("shoulder_pan", [0, 0, 1], [0, 0, 0]),
-        Joint.revolute("shoulder_lift", [0, 1, 0], [0, 0, H1]),
-        Joint.revolute("elbow", [0, 1, 0], [L1, 0, H1]),
-        Joint.revolute("wrist_1", [0, 1, 0], [L1 + L2, 0, H1]),
-        Joint.revolute("wrist_2", [0, 0, -1], [L1 + L2, W1, 0]),
-        Joint.revolute("wrist_3", [0, 1, 0], [L1 + L2, 0, H1 - H2]),
+        Joint.revolute("shoulder_pan", [0, 0, 1], [0, 0, 0], limits=lim),
+        Joint.revolute("shoulder_lift", [0, 1, 0], [0, 0, H1], limits=lim),
+        Joint.revolute("elbow", [0, 1, 0], [L1, 0, H1], limits=lim),
+        Joint.revolute("wrist_1", [0, 1, 0], [L1 + L2, 0, H1], limits=lim),
+        Joint.revolute("wrist_2", [0, 0, -1], [L1 + L2, W1, 0], limits=lim),
+        Joint.revolute("wrist_3", [0, 1, 0], [L1 + L2, 0, H1 - H2], limits=lim),
     )
     home = np.array([[-1, 0, 0, L1 + L2], [0, 0, 1, W1 + W2], [0, 1, 0, H1 - H2], [0, 0, 0, 1]],
                     dtype=float)
-    return RobotModel(joints, home, name="UR5 (Modern Robotics Example 4.5)")
+    return RobotModel(joints, home, name="UR5 (Modern Robotics Example 4.5)",
+                      markers=DEFAULT_MARKERS)
+
+
+def _from_data(filename: str) -> Callable[[], RobotModel]:
+    def make() -> RobotModel:
+        from poecal.io.model_file import load_model
+
+        ref = resources.files(__name__).joinpath("data", filename)
+        with resources.as_file(ref) as path:
+            return load_model(path)
+
+    make.__doc__ = f"The built-in model in ``poecal/robots/data/{filename}``."
+    return make
 
 
 _BUILTINS: dict[str, Callable[[], RobotModel]] = {
     "elbow3r": elbow3r,
     "ur5": ur5,
+    "puma560": _from_data("puma560.yaml"),
+    "ur10": _from_data("ur10.yaml"),
+    "panda": _from_data("panda.yaml"),
+    "irb120": _from_data("irb120.yaml"),
+    "scara": _from_data("scara.yaml"),
 }
+_ALIASES = {"fr3": "panda", "franka": "panda", "puma": "puma560"}
 
 
 def names() -> list[str]:
-    """Names accepted by :func:`load`."""
+    """Names accepted by :func:`load` (aliases not included)."""
     return sorted(_BUILTINS)
 
 
+def _key(name: str) -> str:
+    return name.lower().replace("-", "").replace("_", "").replace(" ", "")
+
+
 def load(name: str) -> RobotModel:
-    """A built-in robot by name (case-insensitive), e.g. ``load("ur5")``."""
-    key = name.lower().replace("-", "").replace("_", "").replace(" ", "")
+    """A built-in robot by name (case-insensitive, ``-``/``_`` ignored), e.g. ``load("ur5")``."""
+    key = _key(name)
+    key = _ALIASES.get(key, key)
     for k, f in _BUILTINS.items():
-        if k.replace("_", "") == key:
+        if _key(k) == key:
             return f()
-    raise ModelError(f"unknown built-in robot {name!r}; available: {', '.join(names())}")
+    raise ModelError(f"unknown built-in robot {name!r}; available: {', '.join(names())} "
+                     f"(aliases: {', '.join(sorted(_ALIASES))})")

@@ -1,0 +1,271 @@
+"""Checked reading of YAML/JSON documents: numbers, vectors, poses, units, keys.
+
+Every failure is a :class:`poecal.errors.ModelError` naming the file (``source``),
+the field (``where``, e.g. ``joints[2].axis``) and the problem.  Shared by
+:mod:`poecal.io.model_file` and :mod:`poecal.io.dh`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from poecal.errors import ModelError
+from poecal.io.atomic import atomic_write_text
+from poecal.lie import so3
+
+LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
+ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
+UNIT_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Units:
+    """Scale factors from file units to SI: ``si = file_value * length``."""
+
+    length_name: str = "m"
+    angle_name: str = "rad"
+
+    @property
+    def length(self) -> float:
+        return LENGTH_UNITS[self.length_name]
+
+    @property
+    def angle(self) -> float:
+        return ANGLE_UNITS[self.angle_name]
+
+    def from_angle(self, x: float) -> float:
+        return float(np.rad2deg(x)) if self.angle_name == "deg" else float(x)
+
+    def to_angle(self, x: float) -> float:
+        return float(np.deg2rad(x)) if self.angle_name == "deg" else float(x)
+
+    def from_length(self, x):
+        return np.asarray(x, float) * 1e3 if self.length_name == "mm" else np.asarray(x, float)
+
+    def to_length(self, x):
+        # Division by 1000 is correctly rounded (175 mm -> 0.175 exactly, not 0.17500000000000002).
+        return np.asarray(x, float) / 1e3 if self.length_name == "mm" else np.asarray(x, float)
+
+    @property
+    def is_si(self) -> bool:
+        return self.length_name == "m" and self.angle_name == "rad"
+
+    def as_dict(self) -> dict[str, str]:
+        return {"length": self.length_name, "angle": self.angle_name}
+
+
+class Reader:
+    """Field checks bound to one source file (for messages)."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def error(self, message: str, where: str | None) -> ModelError:
+        return ModelError(message, source=self.source, where=where)
+
+    # -- structure -----------------------------------------------------------------
+    def mapping(self, value: Any, where: str | None) -> Mapping[str, Any]:
+        if not isinstance(value, Mapping):
+            raise self.error(f"expected a mapping of keys to values, got {_kind(value)}", where)
+        return value
+
+    def keys(self, d: Mapping[str, Any], where: str | None, *, required: Iterable[str] = (),
+             optional: Iterable[str] = ()) -> None:
+        required, optional = list(required), list(optional)
+        allowed = required + optional
+        for k in d:
+            if k not in allowed:
+                hint = _closest(str(k), allowed)
+                raise self.error(f"unknown key {k!r}{hint}; allowed keys: {', '.join(allowed)}",
+                                 _join(where, str(k)))
+        for k in required:
+            if k not in d:
+                raise self.error(f"missing required key {k!r}", _join(where, k))
+
+    def string(self, value: Any, where: str) -> str:
+        if not isinstance(value, str) or not value.strip():
+            raise self.error(f"expected a non-empty string, got {_kind(value)}", where)
+        return value
+
+    # -- numbers -------------------------------------------------------------------
+    def number(self, value: Any, where: str) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(f"expected a number, got {_kind(value)}", where)
+        x = float(value)
+        if not math.isfinite(x):
+            raise self.error(f"must be finite, got {x}", where)
+        return x
+
+    def vector(self, value: Any, n: int, where: str) -> np.ndarray:
+        if not isinstance(value, (list, tuple)) or len(value) != n:
+            raise self.error(f"expected a list of {n} numbers, got {_kind(value)}", where)
+        return np.array([self.number(v, f"{where}[{i}]") for i, v in enumerate(value)])
+
+    def matrix(self, value: Any, shape: tuple[int, int], where: str) -> np.ndarray:
+        if not isinstance(value, (list, tuple)) or len(value) != shape[0]:
+            raise self.error(f"expected {shape[0]} rows of {shape[1]} numbers, got "
+                             f"{_kind(value)}", where)
+        return np.array([self.vector(r, shape[1], f"{where}[{i}]") for i, r in enumerate(value)])
+
+    def unit_vector(self, value: Any, where: str) -> np.ndarray:
+        v = self.vector(value, 3, where)
+        n = float(np.linalg.norm(v))
+        if n < 1e-12:
+            raise self.error("axis has zero length", where)
+        if abs(n - 1.0) > UNIT_TOL:
+            u = v / n
+            raise self.error(f"axis must be a unit vector within {UNIT_TOL:g}, |axis| = {n:.9g}; "
+                             f"normalize it: [{', '.join(repr(round(float(x), 12)) for x in u)}]",
+                             where)
+        return v
+
+    def limits(self, value: Any, where: str, scale) -> tuple[float, float]:
+        lo, hi = self.vector(value, 2, where)
+        if lo > hi:
+            raise self.error(f"lower limit {lo:g} is above upper limit {hi:g}", where)
+        return scale(lo), scale(hi)
+
+    # -- units and poses -----------------------------------------------------------
+    def units(self, value: Any, where: str = "units") -> Units:
+        if value is None:
+            return Units()
+        d = self.mapping(value, where)
+        self.keys(d, where, optional=("length", "angle"))
+        length = d.get("length", "m")
+        angle = d.get("angle", "rad")
+        if length not in LENGTH_UNITS:
+            raise self.error(f"unknown length unit {length!r}; use one of "
+                             f"{', '.join(LENGTH_UNITS)}", f"{where}.length")
+        if angle not in ANGLE_UNITS:
+            raise self.error(f"unknown angle unit {angle!r}; use one of "
+                             f"{', '.join(ANGLE_UNITS)}", f"{where}.angle")
+        return Units(length, angle)
+
+    def pose(self, value: Any, where: str, units: Units) -> np.ndarray:
+        """``{position, quaternion | rpy | matrix}`` -> 4x4 (rotation optional = identity)."""
+        d = self.mapping(value, where)
+        self.keys(d, where, required=("position",), optional=("quaternion", "rpy", "matrix"))
+        rot_keys = [k for k in ("quaternion", "rpy", "matrix") if k in d]
+        if len(rot_keys) > 1:
+            raise self.error(f"give one of quaternion, rpy or matrix, not {' and '.join(rot_keys)}",
+                             where)
+        T = np.eye(4)
+        T[:3, 3] = units.to_length(self.vector(d["position"], 3, f"{where}.position"))
+        if "quaternion" in d:
+            w = f"{where}.quaternion"
+            q = self.vector(d["quaternion"], 4, w)
+            n = float(np.linalg.norm(q))
+            if abs(n - 1.0) > UNIT_TOL:
+                raise self.error(f"quaternion [x, y, z, w] must have norm 1 within {UNIT_TOL:g}, "
+                                 f"got {n:.9g}", w)
+            T[:3, :3] = so3.from_quaternion_xyzw(q)
+        elif "rpy" in d:
+            rpy = self.vector(d["rpy"], 3, f"{where}.rpy")
+            T[:3, :3] = so3.from_rpy_radians([units.to_angle(a) for a in rpy])
+        elif "matrix" in d:
+            w = f"{where}.matrix"
+            R = self.matrix(d["matrix"], (3, 3), w)
+            err = float(np.abs(R.T @ R - np.eye(3)).max())
+            if err > UNIT_TOL:
+                raise self.error(f"rotation matrix is not orthonormal (max |R^T R - I| = "
+                                 f"{err:.3g})", w)
+            if np.linalg.det(R) < 0:
+                raise self.error("rotation matrix has determinant -1 (a reflection)", w)
+            T[:3, :3] = R
+        return T
+
+
+def pose_to_spec(T: np.ndarray, units: Units) -> dict[str, Any]:
+    """A pose as ``{position, matrix}`` (the matrix keeps every bit; quaternions do not)."""
+    T = np.asarray(T, float)
+    out: dict[str, Any] = {"position": floats(units.from_length(T[:3, 3]))}
+    if not np.array_equal(T[:3, :3], np.eye(3)):
+        out["matrix"] = [floats(r) for r in T[:3, :3]]
+    return out
+
+
+def floats(a) -> list[float]:
+    """Plain Python floats (``+ 0.0`` turns ``-0.0`` into ``0.0`` for tidier files)."""
+    return [float(x) + 0.0 for x in np.asarray(a, float).ravel()]
+
+
+def _kind(value: Any) -> str:
+    if value is None:
+        return "nothing (null)"
+    if isinstance(value, str):
+        return f"the string {value!r}"
+    if isinstance(value, bool):
+        return f"the boolean {value}"
+    if isinstance(value, (list, tuple)):
+        return f"a list of {len(value)} items"
+    if isinstance(value, Mapping):
+        return "a mapping"
+    return f"{value!r}"
+
+
+def _join(where: str | None, key: str) -> str:
+    return f"{where}.{key}" if where else key
+
+
+def _closest(key: str, allowed: list[str]) -> str:
+    import difflib
+
+    m = difflib.get_close_matches(key, allowed, n=1)
+    return f" (did you mean {m[0]!r}?)" if m else ""
+
+
+# -- documents --------------------------------------------------------------------------
+def is_json(path: str | os.PathLike) -> bool:
+    return Path(path).suffix.lower() == ".json"
+
+
+def read_document(path: str | os.PathLike) -> Any:
+    """Parse a YAML (or ``.json``) file; every failure is a one-line ModelError."""
+    import yaml
+
+    source = os.fspath(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ModelError("file not found", source=source) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ModelError(f"cannot read: {e}", source=source) from None
+    if not text.strip():
+        raise ModelError("file is empty", source=source)
+    if is_json(path):
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ModelError(f"invalid JSON: {e.msg}", source=source,
+                             where=f"line {e.lineno}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else None
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise ModelError(f"invalid YAML: {problem}", source=source, where=where) from None
+
+
+def write_document(data: Mapping[str, Any], path: str | os.PathLike, *,
+                   inputs: Iterable[str | os.PathLike] = ()) -> Path:
+    """Write ``data`` as JSON (``.json``) or YAML (anything else), atomically.
+
+    Floats are written with ``repr`` (shortest string that reads back to the same
+    double), so SI values survive a round trip exactly.
+    """
+    import yaml
+
+    if is_json(path):
+        text = json.dumps(data, indent=2) + "\n"
+    else:
+        text = yaml.safe_dump(dict(data), sort_keys=False, default_flow_style=None, width=100)
+    return atomic_write_text(path, text, inputs=inputs)

@@ -1,0 +1,9 @@
+"""Warnings of the io layer (not errors: the input is read, but looks suspicious)."""
+
+from __future__ import annotations
+
+__all__ = ["UnitsWarning"]
+
+
+class UnitsWarning(UserWarning):
+    """A column's values look like the wrong unit (degrees in a radians column, ...)."""

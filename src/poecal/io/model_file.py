@@ -1,0 +1,251 @@
+"""The poecal model file: a POE robot model in YAML (or JSON with the same schema).
+
+Schema (``poecal: 1``)::
+
+    poecal: 1
+    name: ABB IRB 120 (nominal)          # optional (default: the file name)
+    units: {length: m, angle: rad}       # optional; length m | mm, angle rad | deg
+    joints:
+      - {name: j1, type: revolute,  axis: [0, 0, 1], point: [0, 0, 0], offset: 0.0,
+         limits: [-2.87, 2.87]}
+      - {name: j2, type: prismatic, axis: [0, 1, 0]}
+      - {name: j3, type: helical,   axis: [0, 0, 1], point: [0, 0, 0.3], pitch: 0.01}
+      - {name: j4, type: revolute,  screw: [0, 0, 1, 0, -0.3, 0]}   # raw (omega, v)
+    tool:                                # home pose M of the tool frame, base frame
+      position: [0.3, 0, 0.6]
+      quaternion: [0, 0, 0, 1]           # x, y, z, w; or rpy: [r, p, y]; or matrix: 3x3;
+                                         # none of them = identity rotation
+    markers:                             # optional, tool-frame coordinates
+      smr1: [0.0, 0.01, 0.05]
+      smr2: {position: [0.02, 0.0, 0.05], fixed: true}
+    base: {position: [...], quaternion: [...]}   # optional: robot base in measurement frame
+
+Meaning (eq 10 of Okamura & Park): joint ``i`` has the screw
+``(omega, -omega x point + pitch * omega)`` (pitch 0 for revolute joints, ``point``
+default the origin) or ``(0, axis)`` for a prismatic joint, and
+``f(q) = exp([S_1](q_1 + offset_1)) ... exp([S_n](q_n + offset_n)) M``.
+``screw: [wx, wy, wz, vx, vy, vz]`` may replace ``axis``/``point``/``pitch``.
+
+Units
+-----
+With ``units: {length: mm, angle: deg}`` these are read in millimetres: ``point``,
+``position`` (tool, base, markers), prismatic ``offset`` and ``limits``, the ``v``
+part of a revolute/helical ``screw``; and in degrees: revolute/helical ``offset``
+and ``limits``, and ``rpy``.  A ``pitch`` is always length per **radian**
+(mm/rad in a mm file), like the ``v`` of a screw; a prismatic ``screw``'s ``v`` is
+a unit direction and is not scaled.  Axes, quaternions and matrices carry no unit.
+
+Checks
+------
+``axis`` must be unit within 1e-6 (the message suggests the normalized vector;
+it is then normalized exactly), quaternions must have norm 1 within 1e-6,
+matrices must be orthonormal within 1e-6 with determinant +1, all numbers finite.
+Unknown keys are errors (a typo must not be ignored silently).  Every problem is
+a :class:`poecal.errors.ModelError` ``"<file>: <field>: <problem>"``.
+
+A file whose top-level key is ``dh: 1`` is a DH table (:mod:`poecal.io.dh`);
+:func:`load_model` reads both.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from poecal.errors import ModelError
+from poecal.io._schema import Reader, Units, floats, pose_to_spec, read_document, write_document
+from poecal.kinematics.model import Joint, Marker, RobotModel
+
+__all__ = ["load_model", "dump_model", "model_from_dict", "model_to_dict", "FORMAT_VERSION"]
+
+FORMAT_VERSION = 1
+_TOP_KEYS = ("poecal", "name", "units", "joints", "tool", "markers", "base")
+_JOINT_KEYS = ("name", "type", "axis", "point", "pitch", "screw", "offset", "limits")
+_TYPES = ("revolute", "prismatic", "helical")
+
+
+def load_model(path: str | os.PathLike) -> RobotModel:
+    """Read a model file (``poecal: 1`` YAML/JSON, or a ``dh: 1`` DH table).
+
+    Parameters
+    ----------
+    path : path-like
+        ``.yaml``/``.yml`` (YAML) or ``.json`` (JSON).
+
+    Returns
+    -------
+    RobotModel
+
+    Raises
+    ------
+    ModelError
+        One line naming the file, the field and the problem.
+    """
+    doc = read_document(path)
+    source = os.fspath(path)
+    if isinstance(doc, Mapping) and "dh" in doc and "poecal" not in doc:
+        from poecal.io.dh import table_from_dict
+
+        return table_from_dict(doc, source=source).to_model()
+    return model_from_dict(doc, source=source, default_name=Path(path).stem)
+
+
+def dump_model(model: RobotModel, path: str | os.PathLike, *,
+               units: Mapping[str, str] | None = None,
+               inputs: Iterable[str | os.PathLike] = ()) -> Path:
+    """Write ``model`` to ``path`` (JSON if it ends in ``.json``, else YAML), atomically.
+
+    Parameters
+    ----------
+    units : mapping, optional
+        ``{"length": "mm", "angle": "deg"}`` to write in those units; SI by default.
+        Only SI files round-trip bit for bit.
+    inputs : iterable of path-like
+        Files the model came from; overwriting one is refused (OutputError).
+    """
+    return write_document(model_to_dict(model, units=units), path, inputs=inputs)
+
+
+# -- dict <-> model ---------------------------------------------------------------------
+def model_from_dict(doc: Any, *, source: str = "<model>", default_name: str = "robot"
+                    ) -> RobotModel:
+    """Build a :class:`RobotModel` from the parsed document (see the module docstring)."""
+    r = Reader(source)
+    d = r.mapping(doc, None)
+    r.keys(d, None, required=("poecal", "joints", "tool"), optional=_TOP_KEYS)
+    if d["poecal"] != FORMAT_VERSION or isinstance(d["poecal"], bool):
+        raise r.error(f"unsupported format version {d['poecal']!r}; this poecal reads "
+                      f"version {FORMAT_VERSION}", "poecal")
+    name = r.string(d["name"], "name") if "name" in d else default_name
+    units = r.units(d.get("units"))
+    joints_doc = d["joints"]
+    if not isinstance(joints_doc, list) or not joints_doc:
+        raise r.error("expected a non-empty list of joints", "joints")
+    joints = tuple(_joint_from_spec(r, j, f"joints[{i}]", units)
+                   for i, j in enumerate(joints_doc))
+    names = [j.name for j in joints]
+    for i, n in enumerate(names):
+        if names.index(n) != i:
+            raise r.error(f"duplicate joint name {n!r} (also joints[{names.index(n)}])",
+                          f"joints[{i}].name")
+    home = r.pose(d["tool"], "tool", units)
+    base = r.pose(d["base"], "base", units) if "base" in d else np.eye(4)
+    markers = _markers_from_spec(r, d.get("markers"), units)
+    try:
+        return RobotModel(joints, home, name=name, markers=markers, base=base)
+    except ModelError as e:  # should not happen after the checks above
+        raise ModelError(e.message, source=source, where=e.where) from None
+
+
+def _joint_from_spec(r: Reader, spec: Any, where: str, units: Units) -> Joint:
+    d = r.mapping(spec, where)
+    r.keys(d, where, required=("name", "type"), optional=_JOINT_KEYS)
+    name = r.string(d["name"], f"{where}.name")
+    jtype = d["type"]
+    if jtype not in _TYPES:
+        raise r.error(f"unknown joint type {jtype!r}; expected one of {', '.join(_TYPES)}",
+                      f"{where}.type")
+    rotational = jtype != "prismatic"
+    scale = units.to_angle if rotational else (lambda x: float(units.to_length(x)))
+    offset = scale(r.number(d["offset"], f"{where}.offset")) if "offset" in d else 0.0
+    limits = r.limits(d["limits"], f"{where}.limits", scale) if "limits" in d else None
+
+    if "screw" in d:
+        for k in ("axis", "point", "pitch"):
+            if k in d:
+                raise r.error(f"give either screw or axis/point/pitch, not both ({k!r} found)",
+                              f"{where}.{k}")
+        s = r.vector(d["screw"], 6, f"{where}.screw")
+        if rotational:
+            s[3:] = units.to_length(s[3:])
+        try:
+            return Joint(name, jtype, s, offset, limits)
+        except ModelError as e:
+            raise r.error(e.message, f"{where}.screw") from None
+
+    if "axis" not in d:
+        raise r.error("missing required key 'axis' (or give 'screw')", f"{where}.axis")
+    axis = r.unit_vector(d["axis"], f"{where}.axis")
+    if jtype == "prismatic":
+        for k in ("point", "pitch"):
+            if k in d:
+                raise r.error(f"a prismatic joint has no {k}", f"{where}.{k}")
+        return Joint.prismatic(name, axis, offset=offset, limits=limits, normalize=True)
+    point = (units.to_length(r.vector(d["point"], 3, f"{where}.point")) if "point" in d
+             else np.zeros(3))
+    if jtype == "revolute":
+        if "pitch" in d:
+            raise r.error("a revolute joint has no pitch; use type: helical", f"{where}.pitch")
+        return Joint.revolute(name, axis, point, offset=offset, limits=limits, normalize=True)
+    if "pitch" not in d:
+        raise r.error("missing required key 'pitch' for a helical joint", f"{where}.pitch")
+    pitch = float(units.to_length(r.number(d["pitch"], f"{where}.pitch")))
+    return Joint.helical(name, axis, point, pitch=pitch, offset=offset, limits=limits,
+                         normalize=True)
+
+
+def _markers_from_spec(r: Reader, spec: Any, units: Units) -> tuple[Marker, ...]:
+    if spec is None:
+        return ()
+    d = r.mapping(spec, "markers")
+    out = []
+    for name, val in d.items():
+        where = f"markers.{name}"
+        if isinstance(val, Mapping):
+            r.keys(val, where, required=("position",), optional=("fixed",))
+            pos = r.vector(val["position"], 3, f"{where}.position")
+            fixed = val.get("fixed", False)
+            if not isinstance(fixed, bool):
+                raise r.error(f"expected true or false, got {fixed!r}", f"{where}.fixed")
+        else:
+            pos, fixed = r.vector(val, 3, where), False
+        out.append(Marker(str(name), units.to_length(pos), fixed))
+    return tuple(out)
+
+
+def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None) -> dict[str, Any]:
+    """The model as a plain dict of the file schema (floats, lists, strings).
+
+    Joints are written as ``axis``/``point`` (/``pitch``) when that reproduces the
+    screw bit for bit, otherwise as ``screw`` (lossless in SI).  The tool and base
+    rotations are written as matrices (a quaternion would round off).
+    """
+    u = Reader("<units>").units(dict(units)) if units is not None else Units()
+    out: dict[str, Any] = {"poecal": FORMAT_VERSION, "name": model.name}
+    if not u.is_si:
+        out["units"] = u.as_dict()
+    out["joints"] = [_joint_to_spec(j, u) for j in model.joints]
+    out["tool"] = pose_to_spec(model.home, u)
+    if model.markers:
+        out["markers"] = {
+            m.name: ({"position": floats(u.from_length(m.position)), "fixed": True} if m.fixed
+                     else floats(u.from_length(m.position)))
+            for m in model.markers
+        }
+    if not np.array_equal(model.base, np.eye(4)):
+        out["base"] = pose_to_spec(model.base, u)
+    return out
+
+
+def _joint_to_spec(j: Joint, u: Units) -> dict[str, Any]:
+    rotational = j.type != "prismatic"
+    to_file = u.from_angle if rotational else (lambda x: float(u.from_length(x)))
+    spec: dict[str, Any] = {"name": j.name, "type": j.type}
+    spec["axis"] = floats(j.axis)
+    if rotational and np.any(j.point != 0):
+        spec["point"] = floats(u.from_length(j.point))
+    if j.type == "helical":
+        spec["pitch"] = float(u.from_length(j.pitch))
+    if u.is_si:
+        rebuilt = _joint_from_spec(Reader("<check>"), spec, "joint", u)
+        if not np.array_equal(rebuilt.screw, j.screw):
+            spec = {"name": j.name, "type": j.type, "screw": floats(j.screw)}
+    if j.offset != 0.0:
+        spec["offset"] = to_file(j.offset)
+    if j.limits is not None:
+        spec["limits"] = [to_file(j.limits[0]), to_file(j.limits[1])]
+    return spec

@@ -1,0 +1,299 @@
+"""URDF import (a serial chain between two links) and export, with ``xml.etree`` only.
+
+Import
+------
+:func:`load_urdf` walks the kinematic tree from ``tip_link`` up to ``base_link``
+and builds the POE model of that chain in the ``base_link`` frame.  For each
+joint on the path the child frame is ``T_parent @ origin(xyz, rpy) @ motion(q)``
+(URDF ``rpy`` is ``Rz(yaw) Ry(pitch) Rx(roll)``), so at ``q = 0`` the joint frame is
+``J = T_parent @ origin`` and the screw is ``Ad_J (axis, 0)`` for revolute and
+continuous joints and ``Ad_J (0, axis)`` for prismatic joints.  Fixed joints are
+folded into the frames, ``M`` is the ``tip_link`` frame at ``q = 0``.  Axes are
+normalized (URDF axes are often not exactly unit).  Joint names and ``<limit>``
+lower/upper come from the URDF (continuous joints have no limits).  Meshes,
+inertias and everything else are ignored.  Mimic, floating and planar joints on
+the chain are refused.
+
+Export
+------
+:func:`model_to_urdf_string` writes the chain with joint offsets folded in
+(:meth:`RobotModel.with_offsets_folded`), one link per joint, all link frames
+parallel to the base frame at ``q = 0`` and placed on their joint axis, so each
+joint's ``<axis>`` is its screw direction in base coordinates.  A fixed joint
+puts the tool link at ``M``; markers become fixed child links ``<marker name>``
+of the tool link; a non-identity measurement-frame ``base`` becomes a ``world``
+link above the base link.  Helical joints have no URDF counterpart and are
+refused.  Revolute joints without limits are written as ``continuous``.
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+from poecal.errors import ModelError
+from poecal.io.atomic import atomic_write_text
+from poecal.kinematics.model import Joint, RobotModel
+from poecal.lie import se3, so3
+
+__all__ = ["load_urdf", "dump_urdf", "model_to_urdf_string", "urdf_links"]
+
+_MOVABLE = ("revolute", "continuous", "prismatic")
+_REFUSED = ("floating", "planar")
+
+
+class _UJoint:
+    __slots__ = ("name", "type", "parent", "child", "origin", "axis", "limits", "mimic")
+
+    def __init__(self, **kw):
+        for k, v in kw.items():
+            setattr(self, k, v)
+
+
+def _parse(path_or_string: str | os.PathLike) -> tuple[ET.Element, str]:
+    text_like = isinstance(path_or_string, str) and path_or_string.lstrip().startswith("<")
+    source = "<urdf string>" if text_like else os.fspath(path_or_string)
+    try:
+        if text_like:
+            root = ET.fromstring(path_or_string)
+        else:
+            root = ET.parse(path_or_string).getroot()
+    except FileNotFoundError:
+        raise ModelError("file not found", source=source) from None
+    except ET.ParseError as e:
+        line = e.position[0] if getattr(e, "position", None) else None
+        raise ModelError(f"invalid XML: {e}", source=source,
+                         where=f"line {line}" if line else None) from None
+    except OSError as e:
+        raise ModelError(f"cannot read: {e}", source=source) from None
+    if root.tag != "robot":
+        raise ModelError(f"not a URDF: the root element is <{root.tag}>, expected <robot>",
+                         source=source)
+    return root, source
+
+
+def _floats(text: str | None, n: int, default: list[float], source: str, where: str
+            ) -> np.ndarray:
+    if text is None:
+        return np.array(default, float)
+    try:
+        vals = [float(x) for x in text.split()]
+    except ValueError:
+        raise ModelError(f"expected {n} numbers, got {text!r}", source=source,
+                         where=where) from None
+    if len(vals) != n or not np.all(np.isfinite(vals)):
+        raise ModelError(f"expected {n} finite numbers, got {text!r}", source=source, where=where)
+    return np.array(vals)
+
+
+def _origin(el: ET.Element | None, source: str, where: str) -> np.ndarray:
+    T = np.eye(4)
+    if el is None:
+        return T
+    xyz = _floats(el.get("xyz"), 3, [0, 0, 0], source, f"{where} origin xyz")
+    rpy = _floats(el.get("rpy"), 3, [0, 0, 0], source, f"{where} origin rpy")
+    T[:3, :3] = so3.from_rpy_radians(rpy)
+    T[:3, 3] = xyz
+    return T
+
+
+def _read_tree(root: ET.Element, source: str) -> tuple[list[str], dict[str, _UJoint]]:
+    links = [el.get("name") for el in root.findall("link")]
+    by_child: dict[str, _UJoint] = {}
+    for el in root.findall("joint"):
+        name = el.get("name") or "?"
+        where = f"joint {name!r}"
+        parent, child = el.find("parent"), el.find("child")
+        if parent is None or child is None or not parent.get("link") or not child.get("link"):
+            raise ModelError("joint needs <parent link=...> and <child link=...>",
+                             source=source, where=where)
+        jtype = el.get("type") or ""
+        lim = el.find("limit")
+        limits = None
+        if jtype in ("revolute", "prismatic") and lim is not None \
+                and lim.get("lower") is not None and lim.get("upper") is not None:
+            lo = _floats(lim.get("lower"), 1, [0], source, f"{where} limit lower")[0]
+            hi = _floats(lim.get("upper"), 1, [0], source, f"{where} limit upper")[0]
+            limits = (float(lo), float(hi)) if lo <= hi else None
+        axis_el = el.find("axis")
+        j = _UJoint(name=name, type=jtype, parent=parent.get("link"), child=child.get("link"),
+                    origin=_origin(el.find("origin"), source, where),
+                    axis=_floats(None if axis_el is None else axis_el.get("xyz"), 3, [1, 0, 0],
+                                 source, f"{where} axis"),
+                    limits=limits, mimic=el.find("mimic") is not None)
+        if j.child in by_child:
+            raise ModelError(f"link {j.child!r} has two parent joints ({by_child[j.child].name!r}"
+                             f" and {name!r})", source=source, where=where)
+        by_child[j.child] = j
+    return links, by_child
+
+
+def urdf_links(path_or_string: str | os.PathLike) -> list[str]:
+    """Names of the links in a URDF, in file order."""
+    root, source = _parse(path_or_string)
+    return _read_tree(root, source)[0]
+
+
+def _pick_ends(links: list[str], by_child: dict[str, _UJoint], source: str) -> tuple[str, str]:
+    parents = {j.parent for j in by_child.values()}
+    roots = [lk for lk in links if lk not in by_child]
+    leaves = [lk for lk in links if lk not in parents]
+    if len(roots) == 1 and len(leaves) == 1:
+        return roots[0], leaves[0]
+    raise ModelError(f"the URDF is not a single chain (roots: {', '.join(roots) or 'none'}; "
+                     f"leaves: {', '.join(leaves) or 'none'}); choose the chain with "
+                     "--base-link and --tip-link (base_link=, tip_link=)", source=source)
+
+
+def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
+              tip_link: str | None = None, *, name: str | None = None) -> RobotModel:
+    """The POE model of the serial chain from ``base_link`` to ``tip_link`` of a URDF.
+
+    Parameters
+    ----------
+    path_or_string : path-like or str
+        A URDF file, or the XML text itself (a string starting with ``<``).
+    base_link, tip_link : str, optional
+        Ends of the chain.  If omitted the URDF must be a single chain and its
+        unique root and leaf are used.
+    name : str, optional
+        Model name (default: the URDF's robot name).
+
+    Returns
+    -------
+    RobotModel
+        Screws in the ``base_link`` frame; home ``M`` = ``tip_link`` at ``q = 0``.
+
+    Raises
+    ------
+    ModelError
+        Unknown links, no path between them (the message lists the links), mimic,
+        floating or planar joints on the chain, malformed numbers.
+    """
+    root, source = _parse(path_or_string)
+    links, by_child = _read_tree(root, source)
+    if base_link is None or tip_link is None:
+        b, t = _pick_ends(links, by_child, source)
+        base_link = base_link or b
+        tip_link = tip_link or t
+    for lk, what in ((base_link, "base"), (tip_link, "tip")):
+        if lk not in links:
+            raise ModelError(f"no {what} link named {lk!r}; available links: {', '.join(links)}",
+                             source=source)
+    chain: list[_UJoint] = []
+    link = tip_link
+    while link != base_link:
+        j = by_child.get(link)
+        if j is None:
+            raise ModelError(f"no chain of joints from {base_link!r} to {tip_link!r} "
+                             f"({tip_link!r} does not descend from {base_link!r}); available "
+                             f"links: {', '.join(links)}", source=source)
+        chain.append(j)
+        link = j.parent
+    chain.reverse()
+
+    T = np.eye(4)
+    joints: list[Joint] = []
+    for j in chain:
+        where = f"joint {j.name!r}"
+        if j.mimic:
+            raise ModelError("mimic joints are not supported in a calibrated chain; choose "
+                             "another tip link", source=source, where=where)
+        if j.type in _REFUSED:
+            raise ModelError(f"{j.type} joints are not supported (only revolute, continuous, "
+                             "prismatic and fixed)", source=source, where=where)
+        if j.type not in _MOVABLE + ("fixed",):
+            raise ModelError(f"unknown joint type {j.type!r}", source=source, where=where)
+        T = T @ j.origin
+        if j.type == "fixed":
+            continue
+        n = float(np.linalg.norm(j.axis))
+        if n < 1e-12:
+            raise ModelError("axis has zero length", source=source, where=where)
+        a = T[:3, :3] @ (j.axis / n)
+        a = a / np.linalg.norm(a)
+        try:
+            if j.type == "prismatic":
+                joints.append(Joint.prismatic(j.name, a, limits=j.limits, normalize=True))
+            else:
+                joints.append(Joint.revolute(j.name, a, T[:3, 3], limits=j.limits,
+                                             normalize=True))
+        except ModelError as e:
+            raise ModelError(e.message, source=source, where=where) from None
+    if not joints:
+        raise ModelError(f"no movable joints between {base_link!r} and {tip_link!r}",
+                         source=source)
+    return RobotModel(tuple(joints), T, name=name or root.get("name") or "robot")
+
+
+# -- export -----------------------------------------------------------------------------
+def _fmt(x: Iterable[float]) -> str:
+    return " ".join(repr(float(v) + 0.0) for v in x)
+
+
+def _origin_el(parent: ET.Element, T: np.ndarray) -> None:
+    rpy = so3.as_rpy_radians(T[:3, :3]) if not np.array_equal(T[:3, :3], np.eye(3)) \
+        else np.zeros(3)
+    ET.SubElement(parent, "origin", xyz=_fmt(T[:3, 3]), rpy=_fmt(rpy))
+
+
+def _fixed(robot: ET.Element, name: str, parent: str, child: str, T: np.ndarray, *,
+           new_link: str | None = None) -> None:
+    ET.SubElement(robot, "link", name=new_link or child)
+    j = ET.SubElement(robot, "joint", name=name, type="fixed")
+    ET.SubElement(j, "parent", link=parent)
+    ET.SubElement(j, "child", link=child)
+    _origin_el(j, T)
+
+
+def model_to_urdf_string(model: RobotModel, *, base_link: str = "base_link",
+                         tool_link: str = "tool0", robot_name: str | None = None) -> str:
+    """The model's chain as URDF text (see the module docstring for the frames chosen).
+
+    Loading it back with ``load_urdf(text, base_link, tool_link)`` gives the same
+    forward kinematics (to round-off).
+    """
+    if any(j.type == "helical" for j in model.joints):
+        bad = next(j.name for j in model.joints if j.type == "helical")
+        raise ModelError("URDF has no helical joints; cannot export", source=model.name,
+                         where=f"joint {bad!r}")
+    m = model.with_offsets_folded()
+    robot = ET.Element("robot", name=robot_name or model.name)
+    ET.SubElement(robot, "link", name=base_link)
+    if not np.array_equal(m.base, np.eye(4)):
+        _fixed(robot, "world_to_base", "world", base_link, m.base, new_link="world")
+    parent, T_parent = base_link, np.eye(4)
+    for j in m.joints:
+        child = f"{j.name}_link"
+        T = np.eye(4)
+        # On the axis for rotations; prismatic joints keep the parent's origin.
+        T[:3, 3] = j.point if j.type != "prismatic" else T_parent[:3, 3]
+        ET.SubElement(robot, "link", name=child)
+        el = ET.SubElement(robot, "joint", name=j.name,
+                           type="continuous" if j.type == "revolute" and j.limits is None
+                           else j.type)
+        ET.SubElement(el, "parent", link=parent)
+        ET.SubElement(el, "child", link=child)
+        _origin_el(el, se3.inverse(T_parent) @ T)
+        ET.SubElement(el, "axis", xyz=_fmt(j.axis))
+        if j.limits is not None:
+            ET.SubElement(el, "limit", lower=repr(j.limits[0]), upper=repr(j.limits[1]),
+                          effort="0", velocity="0")
+        parent, T_parent = child, T
+    _fixed(robot, f"{tool_link}_fixed_joint", parent, tool_link, se3.inverse(T_parent) @ m.home)
+    for mk in m.markers:
+        T = np.eye(4)
+        T[:3, 3] = mk.position
+        _fixed(robot, f"{mk.name}_fixed_joint", tool_link, mk.name, T)
+    ET.indent(robot)
+    return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
+
+
+def dump_urdf(model: RobotModel, path: str | os.PathLike, *, inputs: Iterable = (),
+              **kw) -> Path:
+    """Write :func:`model_to_urdf_string` to ``path`` atomically."""
+    return atomic_write_text(path, model_to_urdf_string(model, **kw), inputs=inputs)
