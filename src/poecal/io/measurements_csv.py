@@ -129,15 +129,15 @@ def _split_unit(name: str) -> tuple[str, str | None]:
 @dataclass
 class _Columns:
     joints: list[int]              # column index per model joint
-    joint_scale: list[float]
+    joint_unit: list[str | None]   # "mm", "deg" or None (SI)
     pos: list[int] | None
-    pos_scale: float
+    pos_unit: str | None
     quat: list[int] | None
     marker: int | None
     sigma_p: int | None
-    sigma_p_scale: float
+    sigma_p_unit: str | None
     sigma_r: int | None
-    sigma_r_scale: float
+    sigma_r_unit: str | None
 
 
 def _classify(t: _Table, model: RobotModel, *, joints_only: bool) -> _Columns:
@@ -145,11 +145,11 @@ def _classify(t: _Table, model: RobotModel, *, joints_only: bool) -> _Columns:
     where = f"line {t.header_line}"
     names = list(model.joint_names)
     qnames = [f"q{i + 1}" for i in range(n)]
-    joints: dict[int, tuple[int, float]] = {}
-    pos: dict[str, tuple[int, float]] = {}
+    joints: dict[int, tuple[int, str | None]] = {}
+    pos: dict[str, tuple[int, str | None]] = {}
     quat: dict[str, int] = {}
     marker = sigma_p = sigma_r = None
-    sp_scale = sr_scale = 1.0
+    sp_unit = sr_unit = None
     styles = set()
 
     def err(msg: str) -> DataError:
@@ -170,12 +170,11 @@ def _classify(t: _Table, model: RobotModel, *, joints_only: bool) -> _Columns:
             if k in joints:
                 raise err(f"column {h!r} and column {t.header[joints[k][0]]!r} are the same "
                           f"joint {names[k]!r}")
-            scale = math.pi / 180 if unit == "deg" else 1e-3 if unit == "mm" else 1.0
-            joints[k] = (c, scale)
+            joints[k] = (c, unit)
             continue
         if not joints_only:
             if base in _POS and unit in (None, "mm"):
-                pos[base] = (c, 1e-3 if unit == "mm" else 1.0)
+                pos[base] = (c, unit)
                 continue
             if h in _QUAT:
                 quat[h] = c
@@ -184,10 +183,10 @@ def _classify(t: _Table, model: RobotModel, *, joints_only: bool) -> _Columns:
                 marker = c
                 continue
             if base == "sigma_position" and unit in (None, "mm"):
-                sigma_p, sp_scale = c, (1e-3 if unit == "mm" else 1.0)
+                sigma_p, sp_unit = c, unit
                 continue
             if base == "sigma_rotation" and unit in (None, "deg"):
-                sigma_r, sr_scale = c, (math.pi / 180 if unit == "deg" else 1.0)
+                sigma_r, sr_unit = c, unit
                 continue
         m = _qnumber(base)
         if m is not None and m > n:
@@ -204,16 +203,16 @@ def _classify(t: _Table, model: RobotModel, *, joints_only: bool) -> _Columns:
         raise err(f"missing joint column(s) {', '.join(missing)}: the model {model.name!r} has "
                   f"{n} joints ({', '.join(names)}), the file has {len(joints)}")
     cols = _Columns([joints[k][0] for k in range(n)], [joints[k][1] for k in range(n)],
-                    None, 1.0, None, marker, sigma_p, sp_scale, sigma_r, sr_scale)
+                    None, None, None, marker, sigma_p, sp_unit, sigma_r, sr_unit)
     if joints_only:
         return cols
     if len(pos) != 3:
         miss = [p for p in _POS if p not in pos]
         raise err(f"missing position column(s) {', '.join(miss)}")
-    scales = {s for _, s in pos.values()}
-    if len(scales) > 1:
+    pos_units = {u for _, u in pos.values()}
+    if len(pos_units) > 1:
         raise err("x, y, z must use the same unit (all in m or all _mm)")
-    cols.pos, cols.pos_scale = [pos[p][0] for p in _POS], scales.pop()
+    cols.pos, cols.pos_unit = [pos[p][0] for p in _POS], pos_units.pop()
     if quat:
         if len(quat) != 4:
             miss = ", ".join(q for q in _QUAT if q not in quat)
@@ -255,18 +254,31 @@ def _check_widths(t: _Table) -> None:
                             source=t.source, where=f"line {t.lines[r]}")
 
 
+def _to_si(x: np.ndarray, unit: str | None) -> np.ndarray:
+    """Values of a ``_mm``/``_deg``/SI column in SI (``/ 1000`` is correctly rounded)."""
+    if unit == "mm":
+        return x / 1000.0
+    if unit == "deg":
+        return np.deg2rad(x)
+    return x
+
+
 def _joint_matrix(t: _Table, model: RobotModel, cols: _Columns) -> np.ndarray:
     q = np.array([[_cell_float(t, r, c) for c in cols.joints] for r in range(len(t.rows))])
-    for k, (c, s) in enumerate(zip(cols.joints, cols.joint_scale)):
-        if model.joints[k].type != "prismatic" and s == 1.0:
-            big = np.abs(q[:, k]) > _RAD_WARN
-            if np.any(big):
-                h = t.header[c]
-                r = int(np.flatnonzero(big)[0])
-                warnings.warn(UnitsWarning(
-                    f"{t.source}: line {t.lines[r]}: column {h!r} has {q[r, k]:g} rad, which "
-                    f"looks like degrees; rename the column {h}_deg"), stacklevel=3)
-        q[:, k] *= s
+    flagged = []
+    for k, (c, unit) in enumerate(zip(cols.joints, cols.joint_unit)):
+        if model.joints[k].type != "prismatic" and unit is None:
+            big = np.flatnonzero(np.abs(q[:, k]) > _RAD_WARN)
+            if big.size:
+                flagged.append((int(big[0]), t.header[c], q[big[0], k]))
+        q[:, k] = _to_si(q[:, k], unit)
+    if flagged:
+        line = t.lines[min(f[0] for f in flagged)]
+        what = ", ".join(f"column {h!r} has {v:g} rad" for _, h, v in flagged)
+        fix = ", ".join(f"{h}_deg" for _, h, _ in flagged)
+        warnings.warn(UnitsWarning(
+            f"{t.source}: line {line}: {what}, which looks like degrees (more than "
+            f"{_RAD_WARN:.3g}); rename the column(s) {fix}"), stacklevel=3)
     return q
 
 
@@ -299,25 +311,26 @@ def load_measurements(path: str | os.PathLike, model: RobotModel) -> Measurement
     _check_widths(t)
     q = _joint_matrix(t, model, cols)
     m = len(t.rows)
-    pos = np.array([[_cell_float(t, r, c) for c in cols.pos] for r in range(m)]) * cols.pos_scale
-    if cols.pos_scale == 1.0 and np.any(np.abs(pos) > _M_WARN):
+    pos = _to_si(np.array([[_cell_float(t, r, c) for c in cols.pos] for r in range(m)]),
+                 cols.pos_unit)
+    if cols.pos_unit is None and np.any(np.abs(pos) > _M_WARN):
         r = int(np.flatnonzero(np.any(np.abs(pos) > _M_WARN, axis=1))[0])
         warnings.warn(UnitsWarning(
             f"{t.source}: line {t.lines[r]}: positions up to {np.abs(pos).max():g} m look like "
             "millimetres; rename the columns x_mm, y_mm, z_mm"), stacklevel=2)
 
-    def sigma(c: int | None, scale: float, name: str) -> np.ndarray | None:
+    def sigma(c: int | None, unit: str | None, name: str) -> np.ndarray | None:
         if c is None:
             return None
-        s = np.array([_cell_float(t, r, c) for r in range(m)]) * scale
+        s = _to_si(np.array([_cell_float(t, r, c) for r in range(m)]), unit)
         bad = np.flatnonzero(s <= 0)
         if bad.size:
             raise DataError(f"{name} must be positive, got {t.rows[bad[0]][c]}",
                             source=t.source, where=f"line {t.lines[bad[0]]}")
         return s
 
-    sp = sigma(cols.sigma_p, cols.sigma_p_scale, t.header[cols.sigma_p or 0])
-    sr = sigma(cols.sigma_r, cols.sigma_r_scale, t.header[cols.sigma_r or 0])
+    sp = sigma(cols.sigma_p, cols.sigma_p_unit, t.header[cols.sigma_p or 0])
+    sr = sigma(cols.sigma_r, cols.sigma_r_unit, t.header[cols.sigma_r or 0])
     common = dict(sigma_position=sp, sigma_rotation=sr, source=t.source,
                   rows=np.array(t.lines))
     if cols.quat is None:
