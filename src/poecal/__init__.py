@@ -4,10 +4,11 @@ Implements Okamura & Park, "Kinematic Calibration and the Product of Exponential
 Formula".  Twists are ``(omega, v)``; lengths in metres, angles in radians.
 """
 
-from poecal import robots
+from poecal import io, robots
 from poecal.calibration import (
     SUBSETS,
     CalibrationResult,
+    CrossValidation,
     ErrorStats,
     Identifiability,
     ParameterSpec,
@@ -16,6 +17,7 @@ from poecal.calibration import (
     Weights,
     analyze,
     calibrate,
+    cross_validate,
     perturb_model,
     random_configurations,
     simulate_measurements,
@@ -23,6 +25,19 @@ from poecal.calibration import (
 )
 from poecal.calibration.measurements import Measurements
 from poecal.errors import DataError, IdentifiabilityError, ModelError, OutputError, PoecalError
+from poecal.io import (
+    DHTable,
+    UnitsWarning,
+    dump_measurements,
+    dump_model,
+    dump_poses,
+    dump_urdf,
+    load_dh,
+    load_joints,
+    load_measurements,
+    load_model,
+    load_urdf,
+)
 from poecal.kinematics import (
     Joint,
     Marker,
@@ -46,6 +61,8 @@ __all__ = [
     "RobotModel",
     "Measurements",
     "calibrate",
+    "cross_validate",
+    "CrossValidation",
     "validate",
     "analyze",
     "CalibrationResult",
@@ -65,6 +82,18 @@ __all__ = [
     "jacobian_body",
     "marker_positions",
     "robots",
+    "io",
+    "load_model",
+    "dump_model",
+    "load_urdf",
+    "dump_urdf",
+    "load_dh",
+    "DHTable",
+    "load_measurements",
+    "load_joints",
+    "dump_measurements",
+    "dump_poses",
+    "UnitsWarning",
     "PoecalError",
     "ModelError",
     "DataError",

@@ -2,10 +2,12 @@
 
 from poecal.calibration.calibrate import (
     CalibrationResult,
+    CrossValidation,
     ErrorStats,
     Identifiability,
     analyze,
     calibrate,
+    cross_validate,
     expected_rank,
     predicted_position_std,
     validate,
@@ -38,7 +40,8 @@ from poecal.calibration.simulate import (
 from poecal.calibration.spec import SUBSETS, ParameterSpec
 
 __all__ = [
-    "CalibrationResult", "ErrorStats", "Identifiability", "analyze", "calibrate",
+    "CalibrationResult", "CrossValidation", "cross_validate", "ErrorStats", "Identifiability",
+    "analyze", "calibrate",
     "expected_rank", "predicted_position_std", "validate", "Measurements", "BaseFrame",
     "Block", "JointAxes", "JointOffsets", "Markers", "RawScrews", "ToolFrame", "kabsch",
     "register_base", "Weights", "identification_jacobian", "measurement_errors",

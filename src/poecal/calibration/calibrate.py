@@ -45,6 +45,8 @@ __all__ = [
     "analyze",
     "expected_rank",
     "predicted_position_std",
+    "CrossValidation",
+    "cross_validate",
 ]
 
 
@@ -457,3 +459,50 @@ def calibrate(model: RobotModel, meas: Measurements, *,
                  "sigma_rotation_rad": weights.rotation_rad, "rtol": rtol,
                  "register": register, "estimate_markers": estimate_markers},
     )
+
+
+@dataclass(frozen=True)
+class CrossValidation:
+    """k-fold held-out errors: every measurement is predicted by a model fitted without it.
+
+    ``before`` is the starting model on all measurements (nothing is fitted, so
+    nothing is held out); ``after`` pools the held-out errors of the k fits.
+    """
+
+    k: int
+    before: ErrorStats
+    after: ErrorStats
+    fold_after: tuple[ErrorStats, ...]
+
+    def as_dict(self) -> dict:
+        return {"k": self.k, "before": self.before.as_dict(), "after": self.after.as_dict(),
+                "folds": [f.as_dict() for f in self.fold_after]}
+
+
+def cross_validate(model: RobotModel, meas: Measurements, k: int = 5,
+                   rng: np.random.Generator | None = None, **options) -> CrossValidation:
+    """k-fold cross-validation of :func:`calibrate` with ``options``.
+
+    Measurements are shuffled with ``rng`` (default: a fixed seed) and split in
+    ``k`` folds; each fold is predicted by the calibration on the other ``k - 1``.
+    Rows that share a configuration (several markers) stay in the same fold.
+    """
+    if k < 2:
+        raise IdentifiabilityError("cross-validation needs k >= 2 folds")
+    rng = np.random.default_rng(0) if rng is None else rng
+    _, config = np.unique(meas.q, axis=0, return_inverse=True)
+    config = config.reshape(-1)
+    perm = rng.permutation(config.max() + 1)
+    fold_of = (np.argsort(perm) % k)[config]
+    errs: dict[str, list[np.ndarray]] = {}
+    folds = []
+    for f in range(k):
+        test = fold_of == f
+        res = calibrate(model, meas.subset(np.flatnonzero(~test)), **options)
+        e = measurement_errors(res.model, meas.subset(np.flatnonzero(test)))
+        folds.append(ErrorStats.of(e))
+        for key, val in e.items():
+            errs.setdefault(key, []).append(val)
+    pooled = {key: np.concatenate(v) for key, v in errs.items()}
+    return CrossValidation(k=k, before=validate(model, meas), after=ErrorStats.of(pooled),
+                           fold_after=tuple(folds))

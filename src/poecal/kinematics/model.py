@@ -214,9 +214,11 @@ def _pose(T: ArrayLike, what: str) -> np.ndarray:
         raise ModelError("rotation part is not orthonormal with det +1", where=what)
     if np.abs(T[3] - [0, 0, 0, 1]).max() > 1e-12:
         raise ModelError("last row must be [0, 0, 0, 1]", where=what)
-    # Re-orthonormalize so round-off in a file does not leak into exp/log identities.
+    # Re-orthonormalize so round-off in a file does not leak into exp/log
+    # identities; leave rotations that are orthonormal to round-off bit-exact.
     out = np.array(T)
-    out[:3, :3] = so3.project_to_so3(R)
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-14:
+        out[:3, :3] = so3.project_to_so3(R)
     out.setflags(write=False)
     return out
 

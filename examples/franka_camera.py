@@ -1,0 +1,61 @@
+"""Calibrate a Franka Research 3 from real eye-in-hand camera data.
+
+Data: ``../shared/data/franka-camera/camera_in_board.csv`` (114 configurations,
+measured camera pose in the checkerboard frame; see ``../shared/README.md``).
+The prediction of a measurement is ``board_T_base @ f(q) @ flange_T_camera``:
+the model's ``base`` is the robot base in the board frame and its tool frame
+``M`` is the camera.  Both unknown frames start from the guesses in the data's
+README and are calibrated with the arm.
+
+Run from the project root::
+
+    .venv/bin/python examples/franka_camera.py [path/to/camera_in_board.csv]
+
+It prints 5-fold cross-validated held-out errors before and after calibration
+for three parameter sets.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import poecal
+from poecal.lie import se3, so3
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared/data/franka-camera/camera_in_board.csv"
+
+#: Camera pose noise is at the millimetre / milliradian level (a checkerboard
+#: seen by a D405), not a laser tracker's micrometres.
+WEIGHTS = poecal.Weights(position_m=1e-3, rotation_rad=3e-3)
+
+
+def starting_model() -> poecal.RobotModel:
+    """The nominal FR3 with the README's guesses for the camera and board frames."""
+    arm = poecal.robots.load("fr3")
+    flange_T_camera = se3.from_rotation_translation(so3.exp([0.0, 0.0, np.pi / 2]),
+                                                    [0.0945, -0.009, 0.04055])
+    base_T_board = se3.from_rotation_translation(np.eye(3), [0.66025, -0.5905, -0.0097])
+    return arm.replace(name="FR3 + D405 eye-in-hand (nominal)", home=arm.home @ flange_T_camera,
+                       base=se3.inverse(base_T_board), markers=())
+
+
+def main(argv: list[str]) -> int:
+    path = Path(argv[0]) if argv else DATA
+    model = starting_model()
+    meas = poecal.load_measurements(path, model)
+    print(f"{len(meas)} configurations from {path}")
+    print(f"{'parameters':>18s}  {'held-out RMS before':>20s}  {'after (5-fold CV)':>18s}"
+          f"  {'rotation after':>14s}")
+    for parameters in ("offsets+tool", "offsets+base+tool", "full"):
+        cv = poecal.cross_validate(model, meas, k=5, parameters=parameters, weights=WEIGHTS)
+        print(f"{parameters:>18s}  {cv.before.position_rms * 1e3:17.2f} mm  "
+              f"{cv.after.position_rms * 1e3:15.2f} mm  "
+              f"{np.rad2deg(cv.after.rotation_rms):11.3f} deg")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
