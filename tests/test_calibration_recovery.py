@@ -183,3 +183,21 @@ def test_noisy_monte_carlo_matches_covariance_prediction():
         pred2.append(np.mean(res.predicted_accuracy(qh) ** 2))
     ratio = np.sqrt(np.mean(err2) / np.mean(pred2))
     assert 0.9 <= ratio <= 1.1, ratio
+
+
+def test_three_marker_monte_carlo_matches_covariance_prediction():
+    nominal = poecal.robots.load("puma560")
+    rng = np.random.default_rng(77)
+    err2, pred2 = [], []
+    for _ in range(30):
+        true = perturb_model(nominal, rng)
+        q = random_configurations(nominal, 40, rng)
+        meas = simulate_measurements(true, q, rng, kind="position", noise=TrackerNoise())
+        res = poecal.calibrate(nominal, meas, register=False)
+        qh = random_configurations(nominal, 50, rng)
+        x = poecal.marker_positions(res.model, qh, frame="world")[:, 0]
+        xt = poecal.marker_positions(true, qh, frame="world")[:, 0]
+        err2.append(np.mean(np.sum((x - xt) ** 2, axis=1)))
+        pred2.append(np.mean(res.predicted_accuracy(qh, marker=0) ** 2))
+    ratio = np.sqrt(np.mean(err2) / np.mean(pred2))
+    assert 0.9 <= ratio <= 1.1, ratio

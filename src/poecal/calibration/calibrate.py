@@ -215,25 +215,31 @@ def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSp
 
 
 def predicted_position_std(model: RobotModel, blocks: tuple[Block, ...], covariance: np.ndarray,
-                           q: np.ndarray, point: np.ndarray | None = None) -> np.ndarray:
-    """Standard deviation (m) of the predicted position of a tool point at ``q``.
+                           q: np.ndarray, point: np.ndarray | None = None, *,
+                           marker: str | int | None = None) -> np.ndarray:
+    """Standard deviation (m) of the predicted world position of a tool point at ``q``.
 
     ``sqrt(trace(J_p C J_p^T))`` with ``J_p`` the derivative of the point's world
     position with respect to the parameters and ``C`` their covariance; shape
-    ``(N,)`` for ``q`` of shape ``(N, n)``.
+    ``(N,)`` for ``q`` of shape ``(N, n)``.  The point is ``point`` (tool frame,
+    default the tool origin) or the model's ``marker`` (name or index), whose
+    own estimated coordinates then count too.
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
     N = q.shape[0]
     st = chain_state(model, q)
-    pt = np.zeros(3) if point is None else np.asarray(point, float)
+    mk = -1
+    if marker is not None:
+        mk = marker if isinstance(marker, int) else model.marker_names.index(marker)
+        pt = model.marker_positions[mk]
+    else:
+        pt = np.zeros(3) if point is None else np.asarray(point, float)
     x = np.einsum("nij,j->ni", st.T[:, :3, :3], pt) + st.T[:, :3, 3]
     cols = []
     for b in blocks:
         tw = b.twist_columns(st)
         if tw is None:
-            # Marker coordinates: only the measured point itself would move; a
-            # prediction at a generic tool point does not depend on them.
-            cols.append(np.zeros((N, 3, b.size)))
+            cols.append(b.marker_columns(st, np.full(N, mk)))
             continue
         cols.append(tw[:, 3:, :] + cross_columns(tw[:, :3, :], x))
     Jp = np.concatenate(cols, axis=2)
@@ -314,9 +320,16 @@ class CalibrationResult:
             C = self.covariance / np.outer(s, s)
         return np.where(np.outer(s, s) > 0, C, 0.0)
 
-    def predicted_accuracy(self, q: np.ndarray, point: np.ndarray | None = None) -> np.ndarray:
-        """Position standard deviation (m) of the calibrated model at configurations ``q``."""
-        return predicted_position_std(self.model, self.blocks, self.covariance, q, point)
+    def predicted_accuracy(self, q: np.ndarray, point: np.ndarray | None = None, *,
+                           marker: str | int | None = None) -> np.ndarray:
+        """Position standard deviation (m) of the calibrated model at configurations ``q``.
+
+        Of the tool origin, a tool-frame ``point``, or one of the model's markers.
+        Parameters held at their starting value (unidentifiable) contribute
+        nothing, so on data-deficient problems this is a lower bound.
+        """
+        return predicted_position_std(self.model, self.blocks, self.covariance, q, point,
+                                      marker=marker)
 
     def parameter_table(self) -> list[dict]:
         """One row per parameter: label, unit, change, standard error, identifiable."""
