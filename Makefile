@@ -17,7 +17,7 @@ demo: $(BIN)/poecal
 
 ## test: lint and run the whole test suite
 test: $(BIN)/poecal
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check .
 	$(BIN)/pytest -n 2 -q
 
 ## bench: benchmarks against peer libraries (writes docs/benchmarks.md)
