@@ -182,8 +182,12 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
                     lam = max(lam / 10.0, 1e-12)
                     break
                 lam *= 10.0
-        scaled_step = float(np.linalg.norm(step[free] / np.where(svd.col_scale > 0,
-                                                                   svd.col_scale, 1)))
+        # Steps measured in the column-scaled variables (units of residual
+        # change), the same for the step and for the total, as xtol needs.
+        norms = np.zeros_like(total)
+        norms[free] = np.where(svd.col_scale > 0, 1.0 / np.where(svd.col_scale > 0,
+                                                                 svd.col_scale, 1.0), 0.0)
+        scaled_step = float(np.linalg.norm(step * norms))
         info = Iteration(it, cost, scaled_step, 0.0 if method == "ils" else lam, accepted)
         history.append(info)
         if callback is not None:
@@ -198,7 +202,7 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
         if cost - new_cost <= ftol * max(cost, 1e-300):
             converged, message = True, "relative cost decrease below ftol"
             break
-        if scaled_step <= xtol * (1.0 + float(np.linalg.norm(total))):
+        if scaled_step <= xtol * (xtol + float(np.linalg.norm(total * norms))):
             converged, message = True, "step below xtol"
             break
     if loss != "linear":
