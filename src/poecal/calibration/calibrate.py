@@ -432,21 +432,20 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     out = solve(start, meas, spec, method=method, weights=weights, loss=loss, f_scale=f_scale,
                 rtol=rtol, max_iterations=max_iterations, ftol=ftol, xtol=xtol,
                 callback=callback)
-    rank = out.svd.rank
-    if rank == 0:
+    svd = out.svd(rtol)
+    if svd.rank == 0:
         raise IdentifiabilityError("no parameter is identifiable from these data",
                                    source=meas.source)
-    ident = _identifiability(out.svd, out.blocks, len(meas), exp_rank)
+    ident = _identifiability(svd, out.blocks, len(meas), exp_rank)
     ident = dataclasses.replace(ident, unidentifiable=~out.free)
-    # Covariance of the a priori sigma problem at the solution, over the
-    # parameters that were solved for (held ones have none).
-    r = out.residuals.r
+    # Covariance at the solution over the parameters that were solved for
+    # (held ones have none), with the final robust weights if any.
     free = out.free
-    svd_free = scaled_svd(out.residuals.J[:, free], rtol, r)
     cov = np.zeros((free.size, free.size))
-    cov[np.ix_(free, free)] = svd_free.covariance()
+    cov[np.ix_(free, free)] = out.svd(rtol, columns=free).covariance()
+    r = out.r
     dof = max(r.size - int(free.sum()), 1)
-    rpm = out.residuals.rows_per_measurement
+    rpm = out.rows_per_measurement
     scaled = np.sqrt(np.sum(r.reshape(-1, rpm) ** 2, axis=1) / rpm)
     return CalibrationResult(
         model=out.model,

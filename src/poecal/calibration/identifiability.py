@@ -15,8 +15,16 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-__all__ = ["ScaledSVD", "scaled_svd", "observability_indices", "describe_null_space", "null_pivots",
-           "NullDirection"]
+__all__ = [
+    "ScaledSVD",
+    "scaled_svd",
+    "svd_from_r_factor",
+    "r_factor_update",
+    "observability_indices",
+    "describe_null_space",
+    "null_pivots",
+    "NullDirection",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,6 +114,35 @@ def _tall_qr_r(A: np.ndarray, chunk: int = 256) -> np.ndarray:
         return np.linalg.qr(A, mode="r")
     R = np.linalg.qr(A[: k * chunk].reshape(k, chunk, p), mode="r").reshape(-1, p)
     return np.linalg.qr(np.vstack([R, A[k * chunk :]]), mode="r")
+
+
+def svd_from_r_factor(Raug: np.ndarray, rtol: float = 1e-9) -> ScaledSVD:
+    """:func:`scaled_svd` of ``J`` from the triangular factor of ``[J | r]`` alone.
+
+    ``J = Q R`` keeps column norms (``|J e_i| = |R e_i|``) and ``Q^T r`` is the
+    last column of ``Raug``, so a factor accumulated chunk by chunk (see
+    :func:`r_factor_update`) gives the same answer as the full matrix without
+    ever holding it.
+    """
+    p = Raug.shape[1] - 1
+    R = Raug[:p, :p]
+    norms = np.linalg.norm(R, axis=0)
+    D = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
+    Ur, s, Vt = np.linalg.svd(R * D)
+    rank = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
+    return ScaledSVD(col_scale=D, s=s, U=None, Vt=Vt, rank=rank, rtol=rtol,
+                     Utr=Ur.T @ Raug[:p, p])
+
+
+def r_factor_update(R: np.ndarray | None, A: np.ndarray) -> np.ndarray:
+    """Triangular factor of ``[rows behind R; A]``, shape ``(p, p)`` (``p = A.shape[1]``)."""
+    Rc = _tall_qr_r(A)
+    if R is not None:
+        Rc = np.linalg.qr(np.vstack([R, Rc]), mode="r")
+    p = A.shape[1]
+    if Rc.shape[0] < p:  # fewer rows than columns so far
+        Rc = np.vstack([Rc, np.zeros((p - Rc.shape[0], p))])
+    return Rc
 
 
 def scaled_svd(J: np.ndarray, rtol: float = 1e-9, r: np.ndarray | None = None) -> ScaledSVD:

@@ -21,10 +21,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.identifiability import ScaledSVD, null_pivots, scaled_svd
+from poecal.calibration.identifiability import (
+    ScaledSVD,
+    null_pivots,
+    r_factor_update,
+    svd_from_r_factor,
+)
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
-from poecal.calibration.residuals import Residuals, Weights, residuals
+from poecal.calibration.residuals import Weights, residuals
 from poecal.calibration.spec import ParameterSpec
 from poecal.errors import PoecalError
 from poecal.kinematics.model import RobotModel
@@ -60,16 +65,52 @@ class Iteration:
 
 @dataclass(frozen=True, eq=False)
 class SolveOutput:
+    """Result of :func:`solve`.
+
+    Attributes
+    ----------
+    model : RobotModel
+    blocks : tuple of Block
+        Parameter blocks at the solution.
+    r_factor : ndarray, shape (p + 1, p + 1)
+        Triangular factor of the weighted ``[J | r]`` at the solution.
+    r : ndarray
+        Unweighted scaled residuals at the solution.
+    rows_per_measurement : int
+    free : ndarray of bool
+        Parameters solved for (the others were held: unidentifiable).
+    """
+
     model: RobotModel
     blocks: tuple[Block, ...]
-    svd: ScaledSVD
-    residuals: Residuals
+    r_factor: np.ndarray
+    r: np.ndarray
+    rows_per_measurement: int
     history: tuple[Iteration, ...]
     converged: bool
     message: str
     total_step: np.ndarray
     measurement_weights: np.ndarray
     free: np.ndarray
+
+    def svd(self, rtol: float, columns: np.ndarray | None = None) -> ScaledSVD:
+        """Scaled SVD of the weighted Jacobian (of ``columns`` only, if given)."""
+        R = self.r_factor
+        if columns is not None:
+            p = R.shape[1] - 1
+            keep = np.append(np.flatnonzero(columns), p)
+            R = np.linalg.qr(R[:, keep], mode="r")
+        return svd_from_r_factor(R, rtol)
+
+
+@dataclass(frozen=True, eq=False)
+class _Evaluation:
+    model: RobotModel
+    blocks: tuple[Block, ...]
+    R: np.ndarray  # factor of [J_w | r_w] with the evaluation's own weights
+    r: np.ndarray  # unweighted scaled residuals
+    weights: np.ndarray  # robust weights from these residuals
+    cost_with: float  # 0.5 sum w_given e^2, with the weights passed in
 
 
 def _apply(model: RobotModel, blocks: tuple[Block, ...], dp: np.ndarray) -> RobotModel:
@@ -80,16 +121,20 @@ def _apply(model: RobotModel, blocks: tuple[Block, ...], dp: np.ndarray) -> Robo
     return model
 
 
-def _weighted(res: Residuals, w_meas: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-    w_rows = np.repeat(np.sqrt(w_meas), res.rows_per_measurement)
-    J = None if res.J is None else res.J * w_rows[:, None]
-    return res.r * w_rows, J
+def _chunks(meas: Measurements, size: int) -> list[tuple[slice, Measurements]]:
+    if len(meas) <= size:
+        return [(slice(0, len(meas)), meas)]
+    out = []
+    for i in range(0, len(meas), size):
+        j = min(i + size, len(meas))
+        out.append((slice(i, j), meas.subset(np.arange(i, j))))
+    return out
 
 
 def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
           method: str = "ils", weights: Weights = Weights(), loss: str = "linear",
           f_scale: float = 3.0, rtol: float = 1e-9, max_iterations: int = 50,
-          ftol: float = 1e-12, xtol: float = 1e-12,
+          ftol: float = 1e-12, xtol: float = 1e-12, chunk: int = 2048,
           callback: Callable[[Iteration], None] | None = None) -> SolveOutput:
     """Minimize the scaled residuals of ``meas`` over the blocks of ``spec``.
 
@@ -107,36 +152,50 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
     ftol, xtol : float
         Stop when the relative cost decrease is below ``ftol`` or the scaled
         step below ``xtol`` times the scaled parameter size.
+    chunk : int
+        Measurements per block of Jacobian rows.  The Jacobian is never held
+        whole: each chunk is folded into a ``(p+1) x (p+1)`` triangular factor,
+        so memory does not grow with the number of measurements.
     """
     if method not in ("ils", "lm"):
         raise PoecalError(f"unknown method {method!r}; choose 'ils' or 'lm'")
     robust_weights(np.zeros(1), loss)  # validates the name
     rpm = 6 if meas.kind == "pose" else 3
+    chunks = _chunks(meas, chunk)
+    start = model
+
+    def evaluate(m: RobotModel, w_given: np.ndarray) -> _Evaluation:
+        blocks = spec.build(m, meas, start)
+        R = None
+        rs, ws = [], []
+        cost = 0.0
+        for sl, part in chunks:
+            res = residuals(m, part, blocks, weights)
+            e2 = np.sum(res.r.reshape(-1, rpm) ** 2, axis=1)
+            cost += 0.5 * float(w_given[sl] @ e2)
+            w = robust_weights(e2 / rpm / f_scale**2, loss)
+            sw = np.repeat(np.sqrt(w), rpm)
+            R = r_factor_update(R, np.column_stack([res.J * sw[:, None], res.r * sw]))
+            rs.append(res.r)
+            ws.append(w)
+        return _Evaluation(m, blocks, R, np.concatenate(rs), np.concatenate(ws), cost)
+
     history: list[Iteration] = []
-    w_meas = np.ones(len(meas))
     lam = 1e-3
     converged = False
     message = "maximum number of iterations reached"
-    start = model
-    blocks = spec.build(model, meas, start)
-    res = residuals(model, meas, blocks, weights)
-    total = np.zeros(res.J.shape[1])
-
-    def reweight(r: np.ndarray) -> np.ndarray:
-        e2 = np.sum(r.reshape(-1, rpm) ** 2, axis=1) / rpm
-        return robust_weights(e2 / f_scale**2, loss)
-
-    def cost_of(r: np.ndarray, w: np.ndarray) -> float:
-        return 0.5 * float(np.sum(w * np.sum(r.reshape(-1, rpm) ** 2, axis=1)))
-
+    cur = evaluate(model, np.ones(len(meas)))
+    p = cur.R.shape[1] - 1
+    total = np.zeros(p)
     # Parameters the data cannot determine are held at their starting value:
     # the pivots of the null space (see describe_null_space) leave the problem.
-    free = np.ones(total.size, dtype=bool)
-    priority = np.concatenate([np.full(b.size, b.hold_priority) for b in blocks])
+    free = np.ones(p, dtype=bool)
+    priority = np.concatenate([np.full(b.size, b.hold_priority) for b in cur.blocks])
 
-    def reduced_svd(J: np.ndarray, r: np.ndarray) -> ScaledSVD:
+    def reduced_svd(R: np.ndarray) -> ScaledSVD:
         while True:
-            svd = scaled_svd(J[:, free], rtol, r)
+            keep = np.append(np.flatnonzero(free), p)
+            svd = svd_from_r_factor(np.linalg.qr(R[:, keep], mode="r"), rtol)
             if svd.rank == 0:
                 raise PoecalError("no parameter is identifiable from these data")
             if svd.rank == int(free.sum()):
@@ -145,46 +204,38 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
             free[idx[null_pivots(svd, priority[free])]] = False
 
     for it in range(max_iterations):
-        if loss != "linear":
-            w_meas = reweight(res.r)
-        r, J = _weighted(res, w_meas)
-        svd = reduced_svd(J, r)
-        cost = 0.5 * float(r @ r)
+        w_cur = cur.weights  # IRLS: weights from the current residuals
+        svd = reduced_svd(cur.R)
+        cost = 0.5 * float(cur.R[:, p] @ cur.R[:, p])
         accepted = False
-        step = np.zeros_like(total)
-        new_model, new_res, new_blocks = model, res, blocks
+        step = np.zeros(p)
+        nxt = cur
         # Candidates are evaluated with their Jacobian, so an accepted step
         # costs one chain evaluation per iteration.
         if method == "ils":
             alpha = 1.0
-            full = np.zeros_like(total)
+            full = np.zeros(p)
             full[free] = svd.solve()
             for _ in range(8):
                 step = alpha * full
-                cand = _apply(model, blocks, step)
-                cblocks = spec.build(cand, meas, start)
-                cres = residuals(cand, meas, cblocks, weights)
-                if cost_of(cres.r, w_meas) <= cost * (1 + 1e-12) or alpha < 0.01:
-                    accepted = True
-                    new_model, new_res, new_blocks = cand, cres, cblocks
+                cand = evaluate(_apply(cur.model, cur.blocks, step), w_cur)
+                if cand.cost_with <= cost * (1 + 1e-12) or alpha < 0.01:
+                    accepted, nxt = True, cand
                     break
                 alpha *= 0.5
         else:
             for _ in range(12):
-                step = np.zeros_like(total)
+                step = np.zeros(p)
                 step[free] = svd.solve(damping=lam * svd.s[0] ** 2)
-                cand = _apply(model, blocks, step)
-                cblocks = spec.build(cand, meas, start)
-                cres = residuals(cand, meas, cblocks, weights)
-                if cost_of(cres.r, w_meas) < cost or cost == 0.0:
-                    accepted = True
-                    new_model, new_res, new_blocks = cand, cres, cblocks
+                cand = evaluate(_apply(cur.model, cur.blocks, step), w_cur)
+                if cand.cost_with < cost or cost == 0.0:
+                    accepted, nxt = True, cand
                     lam = max(lam / 10.0, 1e-12)
                     break
                 lam *= 10.0
         # Steps measured in the column-scaled variables (units of residual
         # change), the same for the step and for the total, as xtol needs.
-        norms = np.zeros_like(total)
+        norms = np.zeros(p)
         norms[free] = np.where(svd.col_scale > 0, 1.0 / np.where(svd.col_scale > 0,
                                                                  svd.col_scale, 1.0), 0.0)
         scaled_step = float(np.linalg.norm(step * norms))
@@ -197,19 +248,17 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
             message = "no step lowers the cost further"
             break
         total = total + step
-        model, blocks, res = new_model, new_blocks, new_res
-        new_cost = cost_of(res.r, w_meas)
+        new_cost = nxt.cost_with
+        cur = nxt
         if cost - new_cost <= ftol * max(cost, 1e-300):
             converged, message = True, "relative cost decrease below ftol"
             break
         if scaled_step <= xtol * (xtol + float(np.linalg.norm(total * norms))):
             converged, message = True, "step below xtol"
             break
-    if loss != "linear":
-        w_meas = reweight(res.r)
-    r, J = _weighted(res, w_meas)
-    svd = scaled_svd(J, rtol, r)
-    history.append(Iteration(len(history), 0.5 * float(r @ r), 0.0, 0.0, True))
-    return SolveOutput(model=model, blocks=blocks, svd=svd, residuals=res,
-                       history=tuple(history), converged=converged, message=message,
-                       total_step=total, measurement_weights=w_meas, free=free)
+    history.append(Iteration(len(history), 0.5 * float(cur.R[:, p] @ cur.R[:, p]), 0.0, 0.0,
+                             True))
+    return SolveOutput(model=cur.model, blocks=cur.blocks, r_factor=cur.R, r=cur.r,
+                       rows_per_measurement=rpm, history=tuple(history), converged=converged,
+                       message=message, total_step=total, measurement_weights=cur.weights,
+                       free=free)
