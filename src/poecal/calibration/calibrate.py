@@ -20,12 +20,14 @@ import numpy as np
 
 from poecal.calibration.chain import chain_state, cross_columns
 from poecal.calibration.identifiability import (
+    DEFAULT_RTOL,
     NullDirection,
     ScaledSVD,
     describe_null_space,
+    gram,
     null_pivots,
     observability_indices,
-    scaled_svd,
+    svd_from_gram,
 )
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
@@ -151,7 +153,7 @@ def _random_configs(model: RobotModel, n: int, rng: np.random.Generator) -> np.n
 
 
 def expected_rank(model: RobotModel, meas: Measurements, spec: ParameterSpec,
-                  weights: Weights = Weights(), rtol: float = 1e-9,
+                  weights: Weights = Weights(), rtol: float = DEFAULT_RTOL,
                   rng: np.random.Generator | None = None) -> int:
     """Generic rank of the chosen parameters for data of ``meas``' kind and markers.
 
@@ -172,7 +174,7 @@ def expected_rank(model: RobotModel, meas: Measurements, spec: ParameterSpec,
         mk = np.tile(markers, n_conf)
         sim = Measurements.from_positions(q, np.zeros((len(q), 3)), mk)
     res = residuals(model, sim, blocks, weights)
-    return scaled_svd(res.J, rtol, np.zeros(res.J.shape[0])).rank
+    return svd_from_gram(gram(res.J, res.r), rtol).rank
 
 
 def _priority(blocks: tuple[Block, ...]) -> np.ndarray:
@@ -200,7 +202,7 @@ def _identifiability(svd: ScaledSVD, blocks: tuple[Block, ...], n_meas: int,
 
 
 def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSpec = "full", *,
-            weights: Weights = Weights(), rtol: float = 1e-9) -> Identifiability:
+            weights: Weights = Weights(), rtol: float = DEFAULT_RTOL) -> Identifiability:
     """Identifiability of ``parameters`` from the configurations of ``meas``, without fitting.
 
     Only the joint readings (and which markers are read) matter, so this
@@ -209,7 +211,7 @@ def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSp
     spec = parameters if isinstance(parameters, ParameterSpec) else ParameterSpec.named(parameters)
     blocks = spec.build(model, meas)
     res = residuals(model, meas, blocks, weights)
-    svd = scaled_svd(res.J, rtol, res.r)
+    svd = svd_from_gram(gram(res.J, res.r), rtol)
     return _identifiability(svd, blocks, len(meas),
                             expected_rank(model, meas, spec, weights, rtol))
 
@@ -378,7 +380,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
               parameters: str | ParameterSpec = "full", method: str = "ils",
               loss: str = "linear", f_scale: float = 3.0, weights: Weights = Weights(),
               register: bool | str = "auto", estimate_markers: bool = True,
-              rtol: float = 1e-9, max_iterations: int = 50, ftol: float = 1e-12,
+              rtol: float = DEFAULT_RTOL, max_iterations: int = 50, ftol: float = 1e-12,
               xtol: float = 1e-12, outlier_threshold: float = 3.0,
               callback: Callable[[Iteration], None] | None = None) -> CalibrationResult:
     """Calibrate ``model`` on ``meas``.

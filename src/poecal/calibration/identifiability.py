@@ -15,11 +15,15 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+#: Relative singular-value threshold of the identifiable subspace.
+DEFAULT_RTOL = 1e-6
+
 __all__ = [
     "ScaledSVD",
     "scaled_svd",
-    "svd_from_r_factor",
-    "r_factor_update",
+    "svd_from_gram",
+    "gram",
+    "DEFAULT_RTOL",
     "observability_indices",
     "describe_null_space",
     "null_pivots",
@@ -116,36 +120,39 @@ def _tall_qr_r(A: np.ndarray, chunk: int = 256) -> np.ndarray:
     return np.linalg.qr(np.vstack([R, A[k * chunk :]]), mode="r")
 
 
-def svd_from_r_factor(Raug: np.ndarray, rtol: float = 1e-9) -> ScaledSVD:
-    """:func:`scaled_svd` of ``J`` from the triangular factor of ``[J | r]`` alone.
+def svd_from_gram(Gaug: np.ndarray, rtol: float = DEFAULT_RTOL) -> ScaledSVD:
+    """:func:`scaled_svd` of ``J`` from the Gram matrix of ``A = [J | r]`` alone.
 
-    ``J = Q R`` keeps column norms (``|J e_i| = |R e_i|``) and ``Q^T r`` is the
-    last column of ``Raug``, so a factor accumulated chunk by chunk (see
-    :func:`r_factor_update`) gives the same answer as the full matrix without
-    ever holding it.
+    ``Gaug = A^T A`` (``(p+1) x (p+1)``) is accumulated chunk by chunk, so the
+    Jacobian of a large data set is never held whole; with columns scaled to
+    unit norm (``D``), ``D J^T J D = V S^2 V^T`` gives the singular values and
+    right vectors, and ``U^T r = S^{-1} V^T D J^T r``.  Forming ``J^T J`` squares
+    the condition number: singular values are resolved to about ``1e-7 s_1``,
+    which is why the default ``rtol`` is 1e-6 (a direction 10^6 times weaker
+    than the best one is unidentifiable in practice anyway).
     """
-    p = Raug.shape[1] - 1
-    R = Raug[:p, :p]
-    norms = np.linalg.norm(R, axis=0)
+    p = Gaug.shape[0] - 1
+    G = Gaug[:p, :p]
+    norms = np.sqrt(np.maximum(np.diag(G), 0.0))
     D = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
-    Ur, s, Vt = np.linalg.svd(R * D)
+    lam, V = np.linalg.eigh(G * np.outer(D, D))
+    order = np.argsort(lam)[::-1]
+    lam, V = lam[order], V[:, order]
+    s = np.sqrt(np.maximum(lam, 0.0))
     rank = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
-    return ScaledSVD(col_scale=D, s=s, U=None, Vt=Vt, rank=rank, rtol=rtol,
-                     Utr=Ur.T @ Raug[:p, p])
+    g = V.T @ (D * Gaug[:p, p])
+    Utr = np.where(s > 0, g / np.where(s > 0, s, 1.0), 0.0)
+    return ScaledSVD(col_scale=D, s=s, U=None, Vt=V.T, rank=rank, rtol=rtol, Utr=Utr)
 
 
-def r_factor_update(R: np.ndarray | None, A: np.ndarray) -> np.ndarray:
-    """Triangular factor of ``[rows behind R; A]``, shape ``(p, p)`` (``p = A.shape[1]``)."""
-    Rc = _tall_qr_r(A)
-    if R is not None:
-        Rc = np.linalg.qr(np.vstack([R, Rc]), mode="r")
-    p = A.shape[1]
-    if Rc.shape[0] < p:  # fewer rows than columns so far
-        Rc = np.vstack([Rc, np.zeros((p - Rc.shape[0], p))])
-    return Rc
+def gram(J: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``A^T A`` for ``A = [J | r]``, shape ``(p+1, p+1)``."""
+    A = np.column_stack([J, r])
+    return A.T @ A
 
 
-def scaled_svd(J: np.ndarray, rtol: float = 1e-9, r: np.ndarray | None = None) -> ScaledSVD:
+def scaled_svd(J: np.ndarray, rtol: float = DEFAULT_RTOL,
+               r: np.ndarray | None = None) -> ScaledSVD:
     """Column-scaled, rank-revealing SVD of ``J`` (rows already divided by sigma).
 
     With ``r`` given, a tall ``J`` is first reduced by a QR factorization of

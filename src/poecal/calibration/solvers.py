@@ -22,10 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from poecal.calibration.identifiability import (
+    DEFAULT_RTOL,
     ScaledSVD,
     null_pivots,
-    r_factor_update,
-    svd_from_r_factor,
+    svd_from_gram,
 )
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
@@ -72,8 +72,8 @@ class SolveOutput:
     model : RobotModel
     blocks : tuple of Block
         Parameter blocks at the solution.
-    r_factor : ndarray, shape (p + 1, p + 1)
-        Triangular factor of the weighted ``[J | r]`` at the solution.
+    gram : ndarray, shape (p + 1, p + 1)
+        ``A^T A`` of the weighted ``A = [J | r]`` at the solution.
     r : ndarray
         Unweighted scaled residuals at the solution.
     rows_per_measurement : int
@@ -83,7 +83,7 @@ class SolveOutput:
 
     model: RobotModel
     blocks: tuple[Block, ...]
-    r_factor: np.ndarray
+    gram: np.ndarray
     r: np.ndarray
     rows_per_measurement: int
     history: tuple[Iteration, ...]
@@ -95,19 +95,18 @@ class SolveOutput:
 
     def svd(self, rtol: float, columns: np.ndarray | None = None) -> ScaledSVD:
         """Scaled SVD of the weighted Jacobian (of ``columns`` only, if given)."""
-        R = self.r_factor
+        G = self.gram
         if columns is not None:
-            p = R.shape[1] - 1
-            keep = np.append(np.flatnonzero(columns), p)
-            R = np.linalg.qr(R[:, keep], mode="r")
-        return svd_from_r_factor(R, rtol)
+            keep = np.append(np.flatnonzero(columns), G.shape[0] - 1)
+            G = G[np.ix_(keep, keep)]
+        return svd_from_gram(G, rtol)
 
 
 @dataclass(frozen=True, eq=False)
 class _Evaluation:
     model: RobotModel
     blocks: tuple[Block, ...]
-    R: np.ndarray  # factor of [J_w | r_w] with the evaluation's own weights
+    G: np.ndarray  # Gram matrix of [J_w | r_w] with the evaluation's own weights
     r: np.ndarray  # unweighted scaled residuals
     weights: np.ndarray  # robust weights from these residuals
     cost_with: float  # 0.5 sum w_given e^2, with the weights passed in
@@ -133,7 +132,7 @@ def _chunks(meas: Measurements, size: int) -> list[tuple[slice, Measurements]]:
 
 def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
           method: str = "ils", weights: Weights = Weights(), loss: str = "linear",
-          f_scale: float = 3.0, rtol: float = 1e-9, max_iterations: int = 50,
+          f_scale: float = 3.0, rtol: float = DEFAULT_RTOL, max_iterations: int = 50,
           ftol: float = 1e-12, xtol: float = 1e-12, chunk: int = 2048,
           callback: Callable[[Iteration], None] | None = None) -> SolveOutput:
     """Minimize the scaled residuals of ``meas`` over the blocks of ``spec``.
@@ -154,8 +153,8 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
         step below ``xtol`` times the scaled parameter size.
     chunk : int
         Measurements per block of Jacobian rows.  The Jacobian is never held
-        whole: each chunk is folded into a ``(p+1) x (p+1)`` triangular factor,
-        so memory does not grow with the number of measurements.
+        whole: each chunk is folded into the ``(p+1) x (p+1)`` Gram matrix of
+        ``[J | r]``, so memory does not grow with the number of measurements.
     """
     if method not in ("ils", "lm"):
         raise PoecalError(f"unknown method {method!r}; choose 'ils' or 'lm'")
@@ -166,7 +165,7 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
 
     def evaluate(m: RobotModel, w_given: np.ndarray) -> _Evaluation:
         blocks = spec.build(m, meas, start)
-        R = None
+        G = None
         rs, ws = [], []
         cost = 0.0
         for sl, part in chunks:
@@ -175,27 +174,28 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
             cost += 0.5 * float(w_given[sl] @ e2)
             w = robust_weights(e2 / rpm / f_scale**2, loss)
             sw = np.repeat(np.sqrt(w), rpm)
-            R = r_factor_update(R, np.column_stack([res.J * sw[:, None], res.r * sw]))
+            A = np.column_stack([res.J * sw[:, None], res.r * sw])
+            G = A.T @ A if G is None else G + A.T @ A
             rs.append(res.r)
             ws.append(w)
-        return _Evaluation(m, blocks, R, np.concatenate(rs), np.concatenate(ws), cost)
+        return _Evaluation(m, blocks, G, np.concatenate(rs), np.concatenate(ws), cost)
 
     history: list[Iteration] = []
     lam = 1e-3
     converged = False
     message = "maximum number of iterations reached"
     cur = evaluate(model, np.ones(len(meas)))
-    p = cur.R.shape[1] - 1
+    p = cur.G.shape[0] - 1
     total = np.zeros(p)
     # Parameters the data cannot determine are held at their starting value:
     # the pivots of the null space (see describe_null_space) leave the problem.
     free = np.ones(p, dtype=bool)
     priority = np.concatenate([np.full(b.size, b.hold_priority) for b in cur.blocks])
 
-    def reduced_svd(R: np.ndarray) -> ScaledSVD:
+    def reduced_svd(G: np.ndarray) -> ScaledSVD:
         while True:
             keep = np.append(np.flatnonzero(free), p)
-            svd = svd_from_r_factor(np.linalg.qr(R[:, keep], mode="r"), rtol)
+            svd = svd_from_gram(G[np.ix_(keep, keep)], rtol)
             if svd.rank == 0:
                 raise PoecalError("no parameter is identifiable from these data")
             if svd.rank == int(free.sum()):
@@ -205,8 +205,8 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
 
     for it in range(max_iterations):
         w_cur = cur.weights  # IRLS: weights from the current residuals
-        svd = reduced_svd(cur.R)
-        cost = 0.5 * float(cur.R[:, p] @ cur.R[:, p])
+        svd = reduced_svd(cur.G)
+        cost = 0.5 * float(cur.G[p, p])
         accepted = False
         step = np.zeros(p)
         nxt = cur
@@ -256,9 +256,8 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
         if scaled_step <= xtol * (xtol + float(np.linalg.norm(total * norms))):
             converged, message = True, "step below xtol"
             break
-    history.append(Iteration(len(history), 0.5 * float(cur.R[:, p] @ cur.R[:, p]), 0.0, 0.0,
-                             True))
-    return SolveOutput(model=cur.model, blocks=cur.blocks, r_factor=cur.R, r=cur.r,
+    history.append(Iteration(len(history), 0.5 * float(cur.G[p, p]), 0.0, 0.0, True))
+    return SolveOutput(model=cur.model, blocks=cur.blocks, gram=cur.G, r=cur.r,
                        rows_per_measurement=rpm, history=tuple(history), converged=converged,
                        message=message, total_step=total, measurement_weights=cur.weights,
                        free=free)
