@@ -1,0 +1,26 @@
+"""Plain-text tables for the terminal."""
+
+from __future__ import annotations
+
+import poecal
+
+__all__ = ["mm", "stats_table"]
+
+
+def mm(x: float | None) -> str:
+    return "-" if x is None else f"{x * 1e3:.3g} mm"
+
+
+def _mrad(x: float | None) -> str:
+    return "-" if x is None else f"{x * 1e3:.3g} mrad"
+
+
+def stats_table(rows: list[tuple[str, poecal.ErrorStats]]) -> str:
+    """``label  n  position RMS  max  rotation RMS`` for each ``(label, stats)``."""
+    rot = any(s.rotation_rms is not None for _, s in rows)
+    head = ["", "n", "position RMS", "position max"] + (["rotation RMS"] if rot else [])
+    body = [[lab, str(s.n), mm(s.position_rms), mm(s.position_max)]
+            + ([_mrad(s.rotation_rms)] if rot else []) for lab, s in rows]
+    widths = [max(len(r[i]) for r in [head] + body) for i in range(len(head))]
+    fmt = [f"{{:<{widths[0]}}}"] + [f"{{:>{w}}}" for w in widths[1:]]
+    return "\n".join("  ".join(f.format(c) for f, c in zip(fmt, r)) for r in [head] + body)
