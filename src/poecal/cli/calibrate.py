@@ -18,6 +18,7 @@ from poecal.cli._common import (
     weights_from_args,
 )
 from poecal.cli._format import stats_table
+from poecal.errors import IdentifiabilityError
 from poecal.report import calibration_summary, write_report
 
 HELP = "calibrate a model on measurements"
@@ -60,6 +61,9 @@ def add_fit_args(p: argparse.ArgumentParser) -> None:
                      help="never register the base frame first")
     p.add_argument("--max-iterations", type=int, default=50, metavar="N",
                    help="solver iteration limit (default 50)")
+    p.add_argument("--allow-deficient", action="store_true",
+                   help="write the result even when the data determine fewer parameters than "
+                        "generic data would (the undetermined ones stay at their start value)")
 
 
 def fit_options(args: argparse.Namespace) -> dict:
@@ -75,6 +79,20 @@ def run_fit(args, model: poecal.RobotModel, meas: poecal.Measurements
         return poecal.calibrate(model, meas, callback=cb, **opts)
 
 
+def check_identifiable(result: poecal.CalibrationResult, meas: poecal.Measurements,
+                       args: argparse.Namespace) -> None:
+    """Refuse a data-deficient fit unless ``--allow-deficient`` (no output is written)."""
+    ident = result.identifiability
+    if ident.data_deficient and not args.allow_deficient:
+        what = ident.describe()
+        raise IdentifiabilityError(
+            f"the data determine only {ident.rank} of the {ident.expected_rank} identifiable "
+            f"parameters of the '{args.parameters}' set"
+            + (f" (e.g. {what[0]})" if what else "")
+            + "; measure more varied configurations, choose a smaller --parameters set, or "
+              "pass --allow-deficient", source=meas.source)
+
+
 def run(args: argparse.Namespace) -> int:
     inputs = [args.model, args.data, args.holdout]
     with Outputs(inputs) as out:
@@ -85,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
             meas = pio.load_measurements(args.data, model)
             holdout = pio.load_measurements(args.holdout, model) if args.holdout else None
         result = run_fit(args, model, meas)
+        check_identifiable(result, meas, args)
         records = [input_record("model", args.model), input_record("data", args.data)]
         if args.holdout:
             records.append(input_record("holdout", args.holdout))
