@@ -12,6 +12,7 @@ A typical session::
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -22,6 +23,7 @@ from poecal.calibration.identifiability import (
     NullDirection,
     ScaledSVD,
     describe_null_space,
+    null_pivots,
     observability_indices,
     scaled_svd,
 )
@@ -43,6 +45,8 @@ __all__ = [
     "analyze",
     "expected_rank",
     "predicted_position_std",
+    "CrossValidation",
+    "cross_validate",
 ]
 
 
@@ -100,7 +104,8 @@ class Identifiability:
     null_directions : list of NullDirection
     labels : tuple of str
     unidentifiable : ndarray of bool
-        Parameters not separately identifiable (kept at their starting value).
+        One parameter per unidentifiable direction: these are held at their
+        starting value, the others are solved for.
     """
 
     n_parameters: int
@@ -170,19 +175,27 @@ def expected_rank(model: RobotModel, meas: Measurements, spec: ParameterSpec,
     return scaled_svd(res.J, rtol, np.zeros(res.J.shape[0])).rank
 
 
-def _identifiability(svd: ScaledSVD, labels: tuple[str, ...], n_meas: int,
+def _priority(blocks: tuple[Block, ...]) -> np.ndarray:
+    return np.concatenate([np.full(b.size, b.hold_priority) for b in blocks])
+
+
+def _identifiability(svd: ScaledSVD, blocks: tuple[Block, ...], n_meas: int,
                      expected: int) -> Identifiability:
     s = svd.s[: svd.n_parameters]
+    labels = _labels(blocks)
+    priority = _priority(blocks)
     return Identifiability(
         n_parameters=svd.n_parameters,
         rank=svd.rank,
         expected_rank=expected,
         condition_number=svd.condition_number,
         singular_values=s,
-        observability=observability_indices(s, n_meas),
-        null_directions=describe_null_space(svd, labels),
+        # Singular values below the rank threshold are numerically zero.
+        observability=observability_indices(np.where(np.arange(s.size) < svd.rank, s, 0.0),
+                                            n_meas),
+        null_directions=describe_null_space(svd, labels, priority=priority),
         labels=labels,
-        unidentifiable=svd.unidentifiable_mask(),
+        unidentifiable=np.isin(np.arange(svd.n_parameters), null_pivots(svd, priority)),
     )
 
 
@@ -197,7 +210,7 @@ def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSp
     blocks = spec.build(model, meas)
     res = residuals(model, meas, blocks, weights)
     svd = scaled_svd(res.J, rtol, res.r)
-    return _identifiability(svd, _labels(blocks), len(meas),
+    return _identifiability(svd, blocks, len(meas),
                             expected_rank(model, meas, spec, weights, rtol))
 
 
@@ -410,12 +423,16 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     if rank == 0:
         raise IdentifiabilityError("no parameter is identifiable from these data",
                                    source=meas.source)
-    ident = _identifiability(out.svd, _labels(out.blocks), len(meas), exp_rank)
-    # Covariance of the unweighted (a priori sigma) problem at the solution.
+    ident = _identifiability(out.svd, out.blocks, len(meas), exp_rank)
+    ident = dataclasses.replace(ident, unidentifiable=~out.free)
+    # Covariance of the a priori sigma problem at the solution, over the
+    # parameters that were solved for (held ones have none).
     r = out.residuals.r
-    svd_cov = out.svd if np.all(out.measurement_weights == 1) else scaled_svd(out.residuals.J,
-                                                                               rtol, r)
-    dof = max(r.size - rank, 1)
+    free = out.free
+    svd_free = scaled_svd(out.residuals.J[:, free], rtol, r)
+    cov = np.zeros((free.size, free.size))
+    cov[np.ix_(free, free)] = svd_free.covariance()
+    dof = max(r.size - int(free.sum()), 1)
     rpm = out.residuals.rows_per_measurement
     scaled = np.sqrt(np.sum(r.reshape(-1, rpm) ** 2, axis=1) / rpm)
     return CalibrationResult(
@@ -427,7 +444,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         after=validate(out.model, meas),
         identifiability=ident,
         blocks=out.blocks,
-        covariance=svd_cov.covariance(),
+        covariance=cov,
         variance_factor=float(r @ r) / dof,
         change=out.total_step,
         history=out.history,
@@ -442,3 +459,50 @@ def calibrate(model: RobotModel, meas: Measurements, *,
                  "sigma_rotation_rad": weights.rotation_rad, "rtol": rtol,
                  "register": register, "estimate_markers": estimate_markers},
     )
+
+
+@dataclass(frozen=True)
+class CrossValidation:
+    """k-fold held-out errors: every measurement is predicted by a model fitted without it.
+
+    ``before`` is the starting model on all measurements (nothing is fitted, so
+    nothing is held out); ``after`` pools the held-out errors of the k fits.
+    """
+
+    k: int
+    before: ErrorStats
+    after: ErrorStats
+    fold_after: tuple[ErrorStats, ...]
+
+    def as_dict(self) -> dict:
+        return {"k": self.k, "before": self.before.as_dict(), "after": self.after.as_dict(),
+                "folds": [f.as_dict() for f in self.fold_after]}
+
+
+def cross_validate(model: RobotModel, meas: Measurements, k: int = 5,
+                   rng: np.random.Generator | None = None, **options) -> CrossValidation:
+    """k-fold cross-validation of :func:`calibrate` with ``options``.
+
+    Measurements are shuffled with ``rng`` (default: a fixed seed) and split in
+    ``k`` folds; each fold is predicted by the calibration on the other ``k - 1``.
+    Rows that share a configuration (several markers) stay in the same fold.
+    """
+    if k < 2:
+        raise IdentifiabilityError("cross-validation needs k >= 2 folds")
+    rng = np.random.default_rng(0) if rng is None else rng
+    _, config = np.unique(meas.q, axis=0, return_inverse=True)
+    config = config.reshape(-1)
+    perm = rng.permutation(config.max() + 1)
+    fold_of = (np.argsort(perm) % k)[config]
+    errs: dict[str, list[np.ndarray]] = {}
+    folds = []
+    for f in range(k):
+        test = fold_of == f
+        res = calibrate(model, meas.subset(np.flatnonzero(~test)), **options)
+        e = measurement_errors(res.model, meas.subset(np.flatnonzero(test)))
+        folds.append(ErrorStats.of(e))
+        for key, val in e.items():
+            errs.setdefault(key, []).append(val)
+    pooled = {key: np.concatenate(v) for key, v in errs.items()}
+    return CrossValidation(k=k, before=validate(model, meas), after=ErrorStats.of(pooled),
+                           fold_after=tuple(folds))
