@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
-import time
+import resource
 
 import numpy as np
 import pytest
@@ -30,6 +30,11 @@ def sim(tmp_path_factory):
     assert main(["simulate", str(d / "true.yaml"), "-o", str(d / "held.csv"), "--poses", "25",
                  "--perturb-mm", "0", "--perturb-deg", "0", "--seed", "4", "-q"]) == 0
     return d
+
+
+def _children_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
 
 
 def test_version_and_help(capsys):
@@ -59,11 +64,12 @@ def test_usage_error_exits_2(capsys):
 
 
 def test_demo_headline_and_outputs(tmp_path):
-    t0 = time.perf_counter()
+    # CPU time of the whole process (interpreter start included): wall-clock time is
+    # not a fair measure when the test suite runs in parallel.
+    cpu0 = _children_cpu()
     r = run_subprocess("demo", "-o", tmp_path / "out", "--seed", "1")
-    elapsed = time.perf_counter() - t0
     assert r.code == 0, r.err
-    assert elapsed < 10.0
+    assert _children_cpu() - cpu0 < 10.0
     line = next(ln for ln in r.out.splitlines() if ln.startswith("held-out position error:"))
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     before, after = s["holdout"]["before"]["position_rms"], s["holdout"]["after"]["position_rms"]
@@ -155,11 +161,30 @@ def test_convert_round_trips(capsys, tmp_path):
     chain = ["builtin:ur5", tmp_path / "a.yaml", tmp_path / "b.json", tmp_path / "c.urdf",
              tmp_path / "d.yaml"]
     for src, dst in zip(chain[:-1], chain[1:]):
-        r = run_cli(capsys, "convert", src, dst)
+        links = (["--base-link", "base_link", "--tip-link", "tool0",
+                  "--marker-links", "smr1,smr2,smr3"] if str(src).endswith(".urdf") else [])
+        r = run_cli(capsys, "convert", src, dst, *links)
         assert r.code == 0, r.err
-        m = (pio.load_urdf(dst) if str(dst).endswith(".urdf") else pio.load_model(dst))
+        m = (pio.load_urdf(dst, "base_link", "tool0") if str(dst).endswith(".urdf")
+             else pio.load_model(dst))
         np.testing.assert_allclose(poecal.forward_kinematics(m, q, frame="world"), T0,
                                    atol=1e-9)
+    d = pio.load_model(tmp_path / "d.yaml")  # markers survive the URDF (as fixed links)
+    np.testing.assert_allclose(poecal.marker_positions(d, q, frame="world"),
+                               poecal.marker_positions(m0, q, frame="world"), atol=1e-9)
+
+
+def test_convert_dh_table(capsys, tmp_path):
+    table = tmp_path / "arm.dh.yaml"
+    table.write_text("dh: 1\nname: two-link\nconvention: standard\nrows:\n"
+                     "  - {a: 0.5, alpha: 0, d: 0.1}\n  - {a: 0.4, alpha: 0, d: 0}\n")
+    r = run_cli(capsys, "convert", table, tmp_path / "arm.yaml")
+    assert r.code == 0, r.err
+    m = pio.load_model(tmp_path / "arm.yaml")
+    dh = pio.load_dh(table)
+    q = np.array([[0.3, -0.7], [1.0, 2.0]])
+    np.testing.assert_allclose(poecal.forward_kinematics(m, q), pio.dh_forward_kinematics(dh, q),
+                               atol=1e-12)
 
 
 def test_fk_matches_forward_kinematics(capsys, sim, tmp_path):

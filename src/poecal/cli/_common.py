@@ -22,12 +22,7 @@ from pathlib import Path
 import poecal
 from poecal.errors import DataError, ModelError, OutputError
 
-try:  # poecal.io lands on main separately; until then a private stand-in.
-    from poecal import io as pio
-
-    pio.load_model  # noqa: B018
-except (ImportError, AttributeError):  # pragma: no cover - removed after the merge
-    from poecal.cli import _io_shim as pio  # type: ignore[no-redef]
+from poecal import io as pio
 
 __all__ = ["pio", "BUILTIN_PREFIX", "load_model_arg", "dump_model_arg", "Outputs", "sha256",
            "progress", "collect_warnings", "echo", "add_common", "add_model_args",
@@ -56,6 +51,9 @@ def add_model_args(p: argparse.ArgumentParser, name: str = "model") -> None:
                         f"({', '.join(poecal.robots.names())})")
     p.add_argument("--base-link", help="URDF: first link of the chain (default: the root)")
     p.add_argument("--tip-link", help="URDF: last link of the chain (default: the only leaf)")
+    p.add_argument("--marker-links", metavar="A,B,C",
+                   help="URDF: links rigidly attached to the tip link that are tracker markers "
+                        "(their names are the marker names of the data)")
 
 
 def add_weights_args(p: argparse.ArgumentParser) -> None:
@@ -81,9 +79,13 @@ def is_builtin(spec: str) -> bool:
     return spec.lower().startswith(BUILTIN_PREFIX)
 
 
-def load_model_arg(spec: str, base_link: str | None = None,
-                   tip_link: str | None = None) -> poecal.RobotModel:
-    """A model from ``builtin:NAME``, a URDF, or a poecal YAML/JSON (or DH table) file."""
+def load_model_arg(spec: str, base_link: str | None = None, tip_link: str | None = None,
+                   marker_links: str | None = None) -> poecal.RobotModel:
+    """A model from ``builtin:NAME``, a URDF, or a poecal YAML/JSON (or DH table) file.
+
+    For a URDF, ``marker_links`` (comma-separated) names links fixed to the tip
+    link; each becomes a marker at its position in the tool frame.
+    """
     if is_builtin(spec):
         return poecal.robots.load(spec[len(BUILTIN_PREFIX):])
     path = Path(spec)
@@ -91,7 +93,19 @@ def load_model_arg(spec: str, base_link: str | None = None,
         raise ModelError("file not found (for a built-in robot write builtin:NAME, one of "
                          f"{', '.join(poecal.robots.names())})", source=spec)
     if path.suffix.lower() == ".urdf":
-        return pio.load_urdf(path, base_link, tip_link)
+        model = pio.load_urdf(path, base_link, tip_link)
+        if not marker_links:
+            return model
+        markers = []
+        for name in (n.strip() for n in marker_links.split(",") if n.strip()):
+            via = pio.load_urdf(path, base_link, name)
+            if via.joint_names != model.joint_names:
+                raise ModelError(f"link {name!r} is not rigidly attached to the tip link "
+                                 "(its chain has other joints)", source=spec,
+                                 where="--marker-links")
+            T = poecal.se3.inverse(model.home) @ via.home
+            markers.append(poecal.Marker(name, T[:3, 3]))
+        return model.replace(markers=tuple(markers))
     if path.suffix.lower() not in MODEL_EXTENSIONS:
         raise ModelError(f"unknown model file type {path.suffix!r}; expected "
                          f"{', '.join(MODEL_EXTENSIONS)} or builtin:NAME", source=spec)

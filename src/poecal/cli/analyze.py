@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         if args.json not in (None, "-"):
             out.add(args.json)
         with collect_warnings():
-            model = load_model_arg(args.model, args.base_link, args.tip_link)
+            model = load_model_arg(args.model, args.base_link, args.tip_link, args.marker_links)
             meas = pio.load_measurements(args.data, model)
         d = analysis(model, meas, args.parameters, weights_from_args(args))
         d["inputs"] = [input_record("model", args.model), input_record("data", args.data)]

@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         for path in (args.output, args.json, args.report):
             out.add(path)
         with collect_warnings():
-            model = load_model_arg(args.model, args.base_link, args.tip_link)
+            model = load_model_arg(args.model, args.base_link, args.tip_link, args.marker_links)
             meas = pio.load_measurements(args.data, model)
             holdout = pio.load_measurements(args.holdout, model) if args.holdout else None
         result = run_fit(args, model, meas)

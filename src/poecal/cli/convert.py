@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     with Outputs([args.input]) as out:
         out.add(args.output)
         with collect_warnings():
-            model = load_model_arg(args.input, args.base_link, args.tip_link)
+            model = load_model_arg(args.input, args.base_link, args.tip_link, args.marker_links)
         out.write_model(model, args.output)
     echo(args, f"wrote {model.name!r} ({model.n_joints} joints) to {args.output}")
     return 0

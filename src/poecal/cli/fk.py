@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     with Outputs([args.model, args.joints]) as out:
         out.add(args.output)
         with collect_warnings():
-            model = load_model_arg(args.model, args.base_link, args.tip_link)
+            model = load_model_arg(args.model, args.base_link, args.tip_link, args.marker_links)
             q = pio.load_joints(args.joints, model)
         if args.output is None:
             with tempfile.TemporaryDirectory() as tmp:

@@ -57,7 +57,7 @@ def simulate(nominal: poecal.RobotModel, *, poses: int, rng: np.random.Generator
 
 
 def run(args: argparse.Namespace) -> int:
-    model = load_model_arg(args.model, args.base_link, args.tip_link)
+    model = load_model_arg(args.model, args.base_link, args.tip_link, args.marker_links)
     if args.poses < 1:
         raise DataError(f"must be at least 1, got {args.poses}", where="--poses")
     for name in ("noise_um", "noise_um_per_m", "noise_urad", "perturb_mm", "perturb_deg"):

@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
         out.add(args.json)
         out.add(args.report)
         with collect_warnings():
-            model = load_model_arg(args.model, args.base_link, args.tip_link)
+            model = load_model_arg(args.model, args.base_link, args.tip_link, args.marker_links)
             meas = pio.load_measurements(args.data, model)
         stats = poecal.validate(model, meas)
         if args.json or args.report:
