@@ -19,9 +19,8 @@ from poecal.cli.main import COMMANDS, build_parser
 def sim(tmp_path_factory):
     """A simulated tracker data set of the UR5 and a held-out set, via the CLI."""
     d = tmp_path_factory.mktemp("sim")
-    from poecal.cli.main import main
-
     from poecal.cli.demo import demo_robot
+    from poecal.cli.main import main
 
     pio.dump_model(demo_robot("ur5"), d / "ur5.yaml")  # 3 markers, 1.9 m from the tracker
     assert main(["simulate", str(d / "ur5.yaml"), "-o", str(d / "data.csv"), "--poses", "40",

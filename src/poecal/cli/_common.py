@@ -20,9 +20,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import poecal
-from poecal.errors import DataError, ModelError, OutputError
-
 from poecal import io as pio
+from poecal.errors import DataError, ModelError, OutputError
 
 __all__ = ["pio", "BUILTIN_PREFIX", "load_model_arg", "dump_model_arg", "Outputs", "sha256",
            "progress", "collect_warnings", "echo", "add_common", "add_model_args",

@@ -117,9 +117,10 @@ def _identifiability(p: _Page) -> None:
               "from the parameter covariance):</p><table><tr><th class=l>configurations</th>"
               "<th>n</th><th>RMS</th><th>max</th></tr>")
         for k in pa:
-            p.add(f"<tr><td class=l>{_esc(k)}</td><td>{p.num(f'predicted_accuracy.{k}.configurations')}"
-                  f"</td><td>{p.num(f'predicted_accuracy.{k}.position_std_rms', 'um')}</td>"
-                  f"<td>{p.num(f'predicted_accuracy.{k}.position_std_max', 'um')}</td></tr>")
+            key = f"predicted_accuracy.{k}"
+            p.add(f"<tr><td class=l>{_esc(k)}</td><td>{p.num(key + '.configurations')}</td>"
+                  f"<td>{p.num(key + '.position_std_rms', 'um')}</td>"
+                  f"<td>{p.num(key + '.position_std_max', 'um')}</td></tr>")
         p.add("</table>")
     p.img(plots.singular_values(s["identifiability"]["singular_values"],
                                 s["identifiability"]["rank"]), "singular values")
