@@ -79,6 +79,8 @@ def _check_fails(capsys, w: Path, *argv, expect: str, code: int = 2, file: str |
     if file is not None:
         assert file in errors[0]
     assert tree(w) == before  # inputs unchanged, no output, no temp file
+    if os.environ.get("POECAL_SHOW_ERRORS"):
+        print("\nSHOW", errors[0].replace(str(w) + "/", ""))
     return errors[0]
 
 
