@@ -214,3 +214,35 @@ def test_builtin_models_by_name(capsys, tmp_path):
         assert r.code == 0, r.err
     r = run_cli(capsys, "convert", "builtin:nosuchrobot", tmp_path / "x.yaml")
     assert r.code == 2 and "unknown built-in robot" in r.err
+
+
+class _TTY:
+    """A stderr that says it is a terminal."""
+
+    def __init__(self):
+        import io
+
+        self.buf = io.StringIO()
+
+    def isatty(self):
+        return True
+
+    def write(self, s):
+        return self.buf.write(s)
+
+    def flush(self):
+        pass
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_progress_bar_only_on_a_terminal(monkeypatch, sim, tmp_path, quiet):
+    import sys
+
+    from poecal.cli.main import main
+
+    tty = _TTY()
+    monkeypatch.setattr(sys, "stderr", tty)
+    argv = ["calibrate", str(sim / "ur5.yaml"), str(sim / "data.csv"), "-o",
+            str(tmp_path / "c.yaml")] + (["--quiet"] if quiet else [])
+    assert main(argv) == 0
+    assert ("calibrating" in tty.buf.getvalue()) is not quiet
