@@ -62,6 +62,15 @@ class ChainState:
             return _ad_columns(self.prefix[k], xi[:, None])[..., 0]
         return _ad_columns(self.prefix[k], xi)
 
+    def adjoint_tool(self) -> np.ndarray:
+        """``Ad_T`` (eq 8) of the world tool poses, ``(N, 6, 6)``."""
+        R = self.T[..., :3, :3]
+        out = np.zeros(R.shape[:-2] + (6, 6))
+        out[..., :3, :3] = R
+        out[..., 3:, 3:] = R
+        out[..., 3:, :3] = -cross_columns(R, self.T[..., :3, 3])  # [p] R
+        return out
+
     def ad_tool(self, xi: np.ndarray) -> np.ndarray:
         """``Ad_T xi`` for tool-frame twists ``xi`` of shape (6, g) -> (N, 6, g)."""
         return _ad_columns(self.T, xi)

@@ -209,9 +209,21 @@ class JointAxes(Block):
         return cls("joint axes", tuple(labels), tuple(units), idx, tuple(gens))
 
     def twist_columns(self, st: ChainState) -> np.ndarray:
-        cols = [st.ad_prefix(i, G) - st.ad_prefix(i + 1, G)
-                for i, G in zip(self.joints, self.generators)]
-        return np.concatenate(cols, axis=-1)
+        # Column block of joint i is Ad_{P_i} G_i - Ad_{P_{i+1}} G_i.  Each prefix
+        # pose is applied once, to the generators of both joints that use it.
+        gen = dict(zip(self.joints, self.generators))
+        out = {i: 0.0 for i in self.joints}
+        for k in range(st.model.n_joints + 1):
+            before, after = gen.get(k), gen.get(k - 1)
+            if before is None and after is None:
+                continue
+            parts = [g for g in (before, after) if g is not None]
+            A = st.ad_prefix(k, np.hstack(parts))
+            if before is not None:
+                out[k] = out[k] + A[..., : before.shape[1]]
+            if after is not None:
+                out[k - 1] = out[k - 1] - A[..., A.shape[-1] - after.shape[1]:]
+        return np.concatenate([out[i] for i in self.joints], axis=-1)
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
         screws = np.array(model.screws)
@@ -293,7 +305,7 @@ class ToolFrame(Block):
                    _TWIST_UNITS)
 
     def twist_columns(self, st: ChainState) -> np.ndarray:
-        return st.ad_tool(np.eye(6))
+        return st.adjoint_tool()
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
         return model.replace(home=model.home @ se3.exp(delta))
