@@ -219,3 +219,18 @@ def test_bad_xml_and_bad_numbers(tmp_path):
         load_urdf(text)
     with pytest.raises(ModelError, match="missing.urdf: file not found"):
         load_urdf(tmp_path / "missing.urdf")
+
+
+def test_only_one_end_given_picks_the_other_from_the_tree():
+    import poecal
+    from poecal.io.urdf import load_urdf, model_to_urdf_string
+
+    m = poecal.robots.load("ur10")
+    text = model_to_urdf_string(m)  # markers become fixed child links: not a single chain
+    full = load_urdf(text, "base_link", "tool0")
+    only_tip = load_urdf(text, tip_link="tool0")
+    q = np.random.default_rng(1).uniform(-2, 2, size=(10, 6))
+    np.testing.assert_allclose(poecal.forward_kinematics(only_tip, q),
+                               poecal.forward_kinematics(full, q), atol=1e-12)
+    with pytest.raises(poecal.ModelError, match="several leaf links"):
+        load_urdf(text, base_link="base_link")

@@ -138,6 +138,20 @@ def urdf_links(path_or_string: str | os.PathLike) -> list[str]:
     return _read_tree(root, source)[0]
 
 
+def _descendant_leaves(base: str, links: list[str], by_child: dict[str, _UJoint]) -> list[str]:
+    parents = {j.parent for j in by_child.values()}
+    out = []
+    for lk in links:
+        if lk in parents:
+            continue
+        a = lk
+        while a in by_child and a != base:
+            a = by_child[a].parent
+        if a == base and lk != base:
+            out.append(lk)
+    return out
+
+
 def _pick_ends(links: list[str], by_child: dict[str, _UJoint], source: str) -> tuple[str, str]:
     parents = {j.parent for j in by_child.values()}
     roots = [lk for lk in links if lk not in by_child]
@@ -176,10 +190,19 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
     """
     root, source = _parse(path_or_string)
     links, by_child = _read_tree(root, source)
-    if base_link is None or tip_link is None:
-        b, t = _pick_ends(links, by_child, source)
-        base_link = base_link or b
-        tip_link = tip_link or t
+    if tip_link is not None and base_link is None and tip_link in links:
+        # Only the tip given: the chain runs down from the root of its ancestry.
+        base_link = tip_link
+        while base_link in by_child:
+            base_link = by_child[base_link].parent
+    elif base_link is not None and tip_link is None and base_link in links:
+        below = _descendant_leaves(base_link, links, by_child)
+        if len(below) != 1:
+            raise ModelError(f"several leaf links below {base_link!r} ({', '.join(below)}); "
+                             "choose one with --tip-link (tip_link=)", source=source)
+        tip_link = below[0]
+    elif base_link is None or tip_link is None:
+        base_link, tip_link = _pick_ends(links, by_child, source)
     for lk, what in ((base_link, "base"), (tip_link, "tip")):
         if lk not in links:
             raise ModelError(f"no {what} link named {lk!r}; available links: {', '.join(links)}",
