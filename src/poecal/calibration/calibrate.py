@@ -119,6 +119,21 @@ class Identifiability:
     null_directions: list[NullDirection]
     labels: tuple[str, ...]
     unidentifiable: np.ndarray
+    model: RobotModel | None = None
+    blocks: tuple[Block, ...] = ()
+    covariance: np.ndarray | None = None
+
+    def predicted_accuracy(self, q: np.ndarray, point: np.ndarray | None = None, *,
+                           marker: str | int | None = None) -> np.ndarray:
+        """Position std (m) at ``q`` that a calibration on these data would reach.
+
+        From the covariance at the model analyzed (set by :func:`analyze`), with
+        the a priori sigmas; unidentifiable parameters contribute nothing.
+        """
+        if self.covariance is None or self.model is None:
+            raise IdentifiabilityError("no covariance: use poecal.analyze()")
+        return predicted_position_std(self.model, self.blocks, self.covariance, q, point,
+                                      marker=marker)
 
     @property
     def data_deficient(self) -> bool:
@@ -211,9 +226,16 @@ def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSp
     spec = parameters if isinstance(parameters, ParameterSpec) else ParameterSpec.named(parameters)
     blocks = spec.build(model, meas)
     res = residuals(model, meas, blocks, weights)
-    svd = svd_from_gram(gram(res.J, res.r), rtol)
-    return _identifiability(svd, blocks, len(meas),
-                            expected_rank(model, meas, spec, weights, rtol))
+    G = gram(res.J, res.r)
+    svd = svd_from_gram(G, rtol)
+    expected = expected_rank(model, meas, spec, weights, rtol)
+    ident = _identifiability(svd, blocks, len(meas), expected)
+    free = ~ident.unidentifiable
+    keep = np.append(np.flatnonzero(free), G.shape[0] - 1)
+    cov = np.zeros((free.size, free.size))
+    if free.any():
+        cov[np.ix_(free, free)] = svd_from_gram(G[np.ix_(keep, keep)], rtol).covariance()
+    return dataclasses.replace(ident, model=model, blocks=blocks, covariance=cov)
 
 
 def predicted_position_std(model: RobotModel, blocks: tuple[Block, ...], covariance: np.ndarray,

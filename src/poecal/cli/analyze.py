@@ -50,10 +50,7 @@ def analysis(model: poecal.RobotModel, meas: poecal.Measurements, parameters: st
     d["measurements"] = len(meas)
     d["equations"] = meas.n_residuals
     try:
-        # The covariance at the nominal model: a calibration that takes no step.
-        r = poecal.calibrate(model, meas, parameters=parameters, weights=weights,
-                             register=False, max_iterations=0)
-        s = r.predicted_accuracy(np.unique(meas.q, axis=0))
+        s = ident.predicted_accuracy(np.unique(meas.q, axis=0))
         d["predicted_accuracy"] = {"position_std_rms": float(np.sqrt(np.mean(s**2))),
                                    "position_std_max": float(s.max())}
     except IdentifiabilityError as e:
