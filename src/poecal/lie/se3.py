@@ -71,6 +71,19 @@ def exp(xi: ArrayLike) -> np.ndarray:
     Returns
     -------
     ndarray, shape (..., 4, 4)
+
+    Examples
+    --------
+    A quarter turn about z through the point (1, 0, 0):
+
+    >>> import numpy as np
+    >>> T = exp([0, 0, np.pi / 2, 0, -np.pi / 2, 0])
+    >>> T.round(12)[:3]
+    array([[ 0., -1.,  0.,  1.],
+           [ 1.,  0.,  0., -1.],
+           [ 0.,  0.,  1.,  0.]])
+    >>> bool(np.allclose(log(T), [0, 0, np.pi / 2, 0, -np.pi / 2, 0]))
+    True
     """
     xi = np.asarray(xi, dtype=float)
     w, v = xi[..., :3], xi[..., 3:]
