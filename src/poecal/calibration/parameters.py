@@ -67,6 +67,12 @@ def _axis_labels(joint_type: str, a: tuple[float, ...], b: tuple[float, ...]) ->
             f"axis shift along {a_} (m)", f"axis shift along {b_} (m)")
 
 
+def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (``np.cross`` costs microseconds in axis handling)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def _perp_basis(w: np.ndarray, ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors ``a, b`` with ``(a, b, w)`` right-handed and orthonormal.
 
@@ -74,9 +80,9 @@ def _perp_basis(w: np.ndarray, ref: np.ndarray | None = None) -> tuple[np.ndarra
     for a slightly moved axis (``ref`` = the nominal one) changes continuously.
     """
     e = np.eye(3)[int(np.argmin(np.abs(w if ref is None else ref)))]
-    a = np.cross(w, e)
-    a /= np.linalg.norm(a)
-    return a, np.cross(w, a)
+    a = _cross3(w, e)
+    a /= np.sqrt(a @ a)
+    return a, _cross3(w, a)
 
 
 def axis_generators(screw: np.ndarray, joint_type: str,
@@ -102,11 +108,11 @@ def _generators(screw: np.ndarray, joint_type: str,
         G[:3, 0], G[:3, 1] = a, b
         return G, a, b
     w = screw[:3]
-    p = np.cross(w, screw[3:])
+    p = _cross3(w, screw[3:])
     a, b = _perp_basis(w, ref_axis)
     G = np.zeros((6, 4))
-    G[:3, 0], G[3:, 0] = a, np.cross(p, a)
-    G[:3, 1], G[3:, 1] = b, np.cross(p, b)
+    G[:3, 0], G[3:, 0] = a, _cross3(p, a)
+    G[:3, 1], G[3:, 1] = b, _cross3(p, b)
     G[3:, 2] = a
     G[3:, 3] = b
     return G, a, b

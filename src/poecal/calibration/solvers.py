@@ -207,6 +207,11 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
         w_cur = cur.weights  # IRLS: weights from the current residuals
         svd = reduced_svd(cur.G)
         cost = 0.5 * float(cur.G[p, p])
+        # The Gauss-Newton step would lower the cost by |U^T r|^2 / 2 at most:
+        # when that is below ftol, the current point is the solution.
+        if it > 0 and 0.5 * float(svd.Utr[: svd.rank] @ svd.Utr[: svd.rank]) <= ftol * cost:
+            converged, message = True, "predicted cost decrease below ftol"
+            break
         accepted = False
         step = np.zeros(p)
         nxt = cur
