@@ -1,0 +1,66 @@
+"""Part 7: wall time and peak memory of a full calibration vs number of measurements.
+
+Each size runs in a fresh subprocess (``python bench_scale.py N REPEATS``) so that
+``ru_maxrss`` is that calibration's peak resident memory.  6-DOF PUMA 560, full
+poses, the default ``"full"`` parameter set, ILS.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def _child(n: int, repeats: int) -> dict:
+    import numpy as np
+
+    import poecal
+    from _common import builtin_or, puma560
+    from poecal.calibration.simulate import (Perturbation, perturb_model, random_configurations,
+                                             simulate_measurements)
+
+    nominal, _ = builtin_or("puma560", puma560)
+    rng = np.random.default_rng(n)
+    true = perturb_model(nominal, rng, Perturbation(position_m=1e-3, angle_rad=np.deg2rad(0.1),
+                                                    offset_rad=np.deg2rad(0.1)))
+    meas = simulate_measurements(true, random_configurations(nominal, n, rng), rng)
+    rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    times = []
+    res = None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        res = poecal.calibrate(nominal, meas, register=False)
+        times.append(time.perf_counter() - t0)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return {"n": n, "time_s": float(np.median(times)), "times_s": times,
+            "peak_rss_bytes": peak, "rss_before_calibration_bytes": rss_before,
+            "iterations": res.iterations, "after_rms_m": res.after.position_rms}
+
+
+def run(quick: bool = False, extra_env: dict | None = None,
+        sizes: tuple[int, ...] | None = None) -> dict:
+    if sizes is None:
+        sizes = (100, 1000, 10_000) if quick else (100, 1000, 10_000, 100_000)
+    rows = []
+    env = dict(os.environ)
+    env.update(extra_env or {})
+    for n in sizes:
+        reps = 7 if n <= 1000 else (3 if n <= 10_000 else 2)
+        proc = subprocess.run([sys.executable, os.path.join(HERE, "bench_scale.py"), str(n),
+                               str(reps)], capture_output=True, text=True, env=env)
+        if proc.returncode != 0:
+            rows.append({"n": n, "error": proc.stderr[-1500:]})
+            continue
+        rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    return {"rows": rows}
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, HERE)
+    print(json.dumps(_child(int(sys.argv[1]), int(sys.argv[2]))))

@@ -1,0 +1,384 @@
+"""Render benchmark results as docs/benchmarks.md (+ PNG plots) and docs/benchmarks.json."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+
+from _common import fmt_time
+
+PLOTS = "benchmarks"  # sub-folder of docs/ for the PNGs
+
+
+def _mm(x):
+    return "n/a" if x is None else f"{x * 1e3:.4f} mm" if x < 1e-3 else f"{x * 1e3:.3f} mm"
+
+
+def _um(x):
+    return "n/a" if x is None else f"{x * 1e6:.1f} µm"
+
+
+def _table(header, rows):
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return out
+
+
+def _ok(flag):
+    return "met" if flag else "**MISSED**"
+
+
+def targets(res: dict) -> list[tuple[str, str, str]]:
+    """(target, measured, verdict) rows."""
+    P = res["parts"]
+    rows = []
+    kp = P.get("kinematics_peers", {})
+    if "robots" in kp:
+        B = str(max(kp["batches"]))
+        r = kp["robots"]["puma560"]
+        fk = r["fk"]["poecal"][B]["s_per_config"]
+        js = r["jacobian"]["poecal"][B]["s_per_config"]
+        rows.append(("FK ≤ 1.0 µs per configuration in batch (6-DOF)",
+                     f"{fmt_time(fk)} (batch {int(B):,})", _ok(fk <= 1.0e-6)))
+        rows.append(("Space Jacobian ≤ 2.5 µs per configuration in batch (6-DOF)",
+                     f"{fmt_time(js)} (batch {int(B):,})", _ok(js <= 2.5e-6)))
+        mr_fk = r["fk"]["modern_robotics"][B]["s_per_config"] / fk
+        mr_j = r["jacobian"]["modern_robotics"][B]["s_per_config"] / js
+        rows.append(("≥ 300x faster than modern_robotics (FK, Jacobian)",
+                     f"{mr_fk:.0f}x, {mr_j:.0f}x", _ok(min(mr_fk, mr_j) >= 300)))
+        pin_fk = fk / r["fk"]["pinocchio"][B]["s_per_config"]
+        pin_j = js / r["jacobian"]["pinocchio"][B]["s_per_config"]
+        rows.append(("Within 3x of pinocchio per configuration (FK, Jacobian)",
+                     f"poecal/pinocchio = {pin_fk:.2f}, {pin_j:.2f}",
+                     _ok(max(pin_fk, pin_j) <= 3.0)))
+    sc = P.get("scale", {})
+    by_n = {r["n"]: r for r in sc.get("rows", []) if "time_s" in r}
+    if 1000 in by_n:
+        t = by_n[1000]["time_s"]
+        dt = [r for r in sc.get("default_threads", []) if "time_s" in r]
+        extra = f"; {fmt_time(dt[0]['time_s'])} with default BLAS threads" if dt else ""
+        rows.append(("Calibration of 1,000 full poses ≤ 50 ms", f"{fmt_time(t)}{extra}",
+                     _ok(t <= 0.05)))
+    if 100_000 in by_n:
+        r = by_n[100_000]
+        rows.append(("Calibration of 100,000 poses ≤ 5 s and ≤ 1.5 GB peak",
+                     f"{r['time_s']:.1f} s, {r['peak_rss_bytes'] / 2**30:.2f} GiB peak RSS",
+                     _ok(r["time_s"] <= 5 and r["peak_rss_bytes"] <= 1.5 * 2**30)))
+    pb = P.get("pybotics", {})
+    if "speedup" in pb:
+        ratio = pb["heldout_rms_ratio_poecal_over_pybotics"]
+        rows.append(("≥ 100x faster than pybotics at equal or better held-out error",
+                     f"{pb['speedup']:.0f}x; held-out RMS {_mm(pb['poecal']['heldout_rms_m'])} "
+                     f"vs {_mm(pb['pybotics']['heldout_rms_m'])}",
+                     _ok(pb["speedup"] >= 100 and ratio <= 1.0)))
+    ef = P.get("efficiency", {})
+    if "rows" in ef:
+        worst = max(ef["rows"], key=lambda r: abs(r["ratio"] - 1))
+        rows.append(("Held-out RMS within 10% of covariance-predicted",
+                     f"worst ratio {worst['ratio']:.3f} ({worst['poses']} poses, "
+                     f"{worst['noise']})", _ok(abs(worst["ratio"] - 1) <= 0.10)))
+    cv = P.get("convergence", {})
+    if "rows" in cv:
+        sel = [r for r in cv["rows"] if r["position_m"] <= 10e-3 + 1e-12]
+        worst = min(r["registration, base error"] for r in sel)
+        rows.append(("100% convergence up to 10 mm / 2° with registration",
+                     f"{worst * 100:.0f}% (worst of sizes ≤ 10 mm / 2°, "
+                     f"{cv['trials']} trials each)", _ok(worst >= 1.0)))
+    return rows
+
+
+def _plots(res: dict, out: str) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    os.makedirs(os.path.join(out, PLOTS), exist_ok=True)
+    files = {}
+    ef = res["parts"].get("efficiency", {})
+    if "rows" in ef:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for noise in dict.fromkeys(r["noise"] for r in ef["rows"]):
+            rr = [r for r in ef["rows"] if r["noise"] == noise]
+            n = [r["poses"] for r in rr]
+            line = ax.loglog(n, [r["heldout_rms_m"] * 1e6 for r in rr], "o-",
+                             label=f"held-out, {noise}")[0]
+            ax.loglog(n, [r["predicted_rms_m"] * 1e6 for r in rr], "x--", color=line.get_color(),
+                      label=f"covariance-predicted, {noise}")
+        ax.set_xlabel("poses in the calibration")
+        ax.set_ylabel("position RMS error (µm)")
+        ax.set_title("Statistical efficiency (PUMA 560, Monte Carlo)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        f = os.path.join(PLOTS, "efficiency.png")
+        fig.savefig(os.path.join(out, f), dpi=110)
+        plt.close(fig)
+        files["efficiency"] = f
+    cv = res["parts"].get("convergence", {})
+    if "rows" in cv:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        labels = [f"{r['position_m'] * 1e3:g} mm\n{r['angle_deg']:g}°" for r in cv["rows"]]
+        x = np.arange(len(labels))
+        w = 0.8 / len(cv["cases"])
+        for i, c in enumerate(cv["cases"]):
+            ax.bar(x + (i - 1) * w, [r[c] * 100 for r in cv["rows"]], w, label=c)
+        ax.set_xticks(x, labels, fontsize=7)
+        ax.set_ylabel("trials converged (%)")
+        ax.set_ylim(0, 105)
+        ax.set_title("Convergence basin (PUMA 560)")
+        ax.legend(fontsize=7, loc="lower left")
+        fig.tight_layout()
+        f = os.path.join(PLOTS, "convergence.png")
+        fig.savefig(os.path.join(out, f), dpi=110)
+        plt.close(fig)
+        files["convergence"] = f
+    sc = res["parts"].get("scale", {})
+    rows = [r for r in sc.get("rows", []) if "time_s" in r]
+    if rows:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        n = [r["n"] for r in rows]
+        ax.loglog(n, [r["time_s"] for r in rows], "o-", label="wall time (s)")
+        ax.loglog(n, [r["peak_rss_bytes"] / 2**30 for r in rows], "s-", label="peak RSS (GiB)")
+        ax.set_xlabel("full-pose measurements")
+        ax.set_title("Calibration scale (6-DOF)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        f = os.path.join(PLOTS, "scale.png")
+        fig.savefig(os.path.join(out, f), dpi=110)
+        plt.close(fig)
+        files["scale"] = f
+    return files
+
+
+def _machine_lines(res: dict) -> list[str]:
+    m = res["machine"]
+    tp = m.get("threadpools")
+    if isinstance(tp, list):
+        tp = "; ".join(f"{p.get('internal_api')} {p.get('version')} {p.get('architecture')}, "
+                       f"{p.get('num_threads')} thread(s)" for p in tp)
+    return [f"- CPU: {m['cpu']}, {m['cores']} cores, {m.get('memory_gib', '?')} GiB",
+            f"- Python {m['python']}, numpy {m['numpy']}, scipy {m.get('scipy')}, "
+            f"BLAS {m.get('blas')}",
+            f"- threadpoolctl: {tp}",
+            f"- environment: {m['env']} (OPENBLAS_CORETYPE/L2_SIZE unset for the run)"]
+
+
+def headline(res: dict) -> list[str]:
+    lines = _table(["Target", "Measured", "Verdict"], targets(res))
+    return lines
+
+
+def write(res: dict, out: str) -> str:
+    files = _plots(res, out)
+    P = res["parts"]
+    L = ["# Benchmarks", "",
+         f"Generated by `{res['command']}` ({'QUICK smoke run' if res['quick'] else 'full run'}"
+         f", {res['total_s']:.0f} s of benchmarks). Do not edit: rerun `make bench`.", "",
+         "Every timing is a median over repeated runs; every comparison is a ratio of "
+         "figures measured in the same run on the same machine.", "", "## Machine", ""]
+    L += _machine_lines(res)
+    if res.get("setup"):
+        s = res["setup"]
+        L.append(f"- environment setup: {s['total_s']:.0f} s (main venv {s['main_env_s']:.0f} s"
+                 f"{'' if s['main_env_built'] else ', reused'}, pybotics venv "
+                 f"{s['pybotics_env_s']:.0f} s{'' if s['pybotics_env_built'] else ', reused'})")
+    L += ["", "## Targets", ""] + headline(res)
+
+    # ---- kinematics (peers)
+    kp = P.get("kinematics_peers", {})
+    L += ["", "## 1. Kinematics speed per configuration", ""]
+    if "robots" in kp:
+        L.append(f"Tools without a batch API are timed in a Python loop; at the largest batch "
+                 f"the loop runs over the first {kp['loop_cap']:,} configurations. "
+                 "All tools agree with poecal to the printed max abs difference.")
+        for rname, r in kp["robots"].items():
+            L += ["", f"### {r['model']} ({r['n_joints']}-DOF)", ""]
+            hdr = ["Tool", "What"] + [f"batch {int(b):,}" for b in kp["batches"]] + \
+                  ["vs poecal (largest batch)"]
+            rows = []
+            Bmax = str(max(kp["batches"]))
+            for what in ("fk", "jacobian"):
+                base = r[what]["poecal"][Bmax]["s_per_config"]
+                for tool, d in r[what].items():
+                    ratio = d[Bmax]["s_per_config"] / base
+                    rows.append([tool, "FK" if what == "fk" else "space Jacobian"] +
+                                [fmt_time(d[str(b)]["s_per_config"]) +
+                                 ("" if d[str(b)]["batched"] else " (loop)")
+                                 for b in kp["batches"]] +
+                                ["1" if tool == "poecal" else f"{ratio:.1f}x slower" if ratio >= 1
+                                 else f"{1 / ratio:.1f}x faster"])
+            ij = r["identification_jacobian"]
+            p = ij[Bmax]["parameters"]
+            rows.append(["poecal", f"identification Jacobian (6x{p} per pose, full set)"] +
+                        [fmt_time(ij[str(b)]["s_per_config"]) for b in kp["batches"]] + ["-"])
+            L += _table(hdr, rows)
+            agree = ", ".join(f"{k} {v:.1e}" for k, v in r["agreement_max_abs"].items()
+                              if v is not None)
+            L += ["", f"Agreement with poecal (max abs): {agree}."]
+    else:
+        L.append(f"Not run: {kp}")
+    kin = P.get("kinematics")
+    L += ["", "### bench_kinematics.py (FK/Jacobian vs modern_robotics and pinocchio)", ""]
+    if isinstance(kin, dict) and "skipped" not in kin and "error" not in kin:
+        L += ["```json", json.dumps(kin, indent=1, default=str)[:6000], "```"]
+    else:
+        L.append(f"Not included: {kin}")
+
+    # ---- pybotics
+    pb = P.get("pybotics", {})
+    L += ["", "## 2. Calibration against pybotics (same data)", ""]
+    if "poecal" in pb:
+        L.append(f"UR10 (pybotics' MDH table), {pb['n_poses']:,} random poses, "
+                 f"{pb['n_train']}/{pb['n_test']} train/test, tool positions with "
+                 f"{pb['noise_m'] * 1e3:.2f} mm noise per axis, every geometric parameter free "
+                 "(pybotics: 24 MDH + tool 6 + world 6 with `OptimizationHandler`, "
+                 "`optimize_accuracy` and `scipy.optimize.least_squares` as in its examples; "
+                 "poecal: `calibrate(..., parameters='full')`). Held-out errors are against "
+                 "the (noisy) measured test positions; 'vs truth' against the true robot. "
+                 f"Nominal model before calibration: held-out RMS "
+                 f"{_mm(pb['nominal_heldout']['heldout_rms_m'])}.")
+        L.append("")
+        rows = []
+        for name in ("poecal", "pybotics"):
+            d = pb.get(name, {})
+            if "time_s" not in d:
+                rows.append([name, str(d)[:200]] + [""] * 6)
+                continue
+            rank = f"{d['rank']} of {d['parameters']}"
+            if name == "pybotics":
+                rank += f" (cond {d['condition_number']:.1e})"
+            else:
+                rank += f" (cond {d['condition_number']:.1e})"
+            rows.append([name, fmt_time(d["time_s"]), _mm(d["heldout_mean_m"]),
+                         _mm(d["heldout_max_m"]), _mm(d["heldout_rms_m"]),
+                         _mm(d["vs_truth_rms_m"]), rank])
+        L += _table(["Tool", "Wall time", "Held-out mean", "Held-out max", "Held-out RMS",
+                     "RMS vs truth", "Rank of the problem"], rows)
+        if "speedup" in pb:
+            L += ["", f"poecal is **{pb['speedup']:.0f}x** faster; held-out RMS ratio "
+                      f"poecal/pybotics = {pb['heldout_rms_ratio_poecal_over_pybotics']:.3f}. "
+                      f"pybotics: {pb['pybotics']['nfev']} function evaluations, "
+                      f"'{pb['pybotics']['message']}', numpy {pb['pybotics']['numpy']}. "
+                      f"pybotics' residual is one distance per pose with a finite-difference "
+                      f"Jacobian; its rank is counted at rtol 1e-9 of the column-scaled "
+                      f"Jacobian ({pb['pybotics']['rank_rtol_1e-6']} at 1e-6), poecal's from "
+                      "its identifiability analysis."]
+    else:
+        L.append(f"Not run: {pb}")
+
+    # ---- DH vs POE
+    dv = P.get("dh_vs_poe", {})
+    L += ["", "## 3. DH versus POE on nearly parallel axes", ""]
+    if "cases" in dv:
+        c0 = dv["cases"][0]
+        L.append(f"PUMA 560 (axes 2 and 3 parallel) and a variant with axis 3 tilted by 0.01°; "
+                 "true robots with ~0.5 mm / 0.05° errors on every axis, full poses "
+                 f"(σ = {dv['sigma_position_m'] * 1e6:.0f} µm, {dv['sigma_rotation_rad'] * 1e6:.0f}"
+                 f" µrad), {c0['n_train']} training and {c0['n_test']} held-out poses. "
+                 "DH: every standard DH parameter (4 per joint) + base and tool frames, "
+                 "scipy `least_squares(method='lm')`; POE: poecal's full set.")
+        L.append("")
+        rows = []
+        for c in dv["cases"]:
+            p, d = c["poecal"], c["dh"]
+            rows.append([c["robot"], "POE (poecal)", f"{p['rank_at_nominal']} of {p['parameters']}",
+                         f"{p['condition_at_nominal']:.1e}", _mm(c["before"]["heldout_rms_m"]),
+                         _mm(p["heldout_rms_m"]), "n/a (no link lengths)", fmt_time(p["time_s"])])
+            rows.append(["", "DH (LM)", f"{d['rank_at_nominal']} of {d['parameters']}",
+                         f"{d['condition_at_nominal']:.1e}", "", _mm(d["heldout_rms_m"]),
+                         f"d: {d['max_abs_delta_d_m']:.3g} m, a: {d['max_abs_delta_a_m']:.3g} m",
+                         fmt_time(d["time_s"])])
+        L += _table(["Robot", "Model", "Rank at nominal", "Condition at nominal",
+                     "Held-out RMS before", "Held-out RMS after", "Max drift of DH d / a",
+                     "Time"], rows)
+        L += ["", "The DH fit can reach the same held-out error, but only by moving the common "
+                  "normal of the (really skew) axes 2 and 3 far away: the link offsets `d` end "
+                  "up metres from nominal and the problem is singular or nearly so at nominal. "
+                  "The POE parameters stay small and well conditioned."]
+    else:
+        L.append(f"Not run: {dv}")
+
+    # ---- efficiency
+    ef = P.get("efficiency", {})
+    L += ["", "## 4. Statistical efficiency", ""]
+    if "rows" in ef:
+        L.append("Seeded Monte Carlo on a PUMA 560 (1 mm / 0.1° errors, full poses): RMS over "
+                 "trials of the held-out position error (calibrated vs true robot, 200 held-out "
+                 "configurations per trial) against the RMS of `result.predicted_accuracy(q)`.")
+        L.append("")
+        L += _table(["Noise", "Poses", "Trials", "Held-out RMS", "Predicted RMS", "Ratio"],
+                    [[r["noise"], r["poses"], r["trials"], _um(r["heldout_rms_m"]),
+                      _um(r["predicted_rms_m"]), f"{r['ratio']:.3f}"] for r in ef["rows"]])
+        if "efficiency" in files:
+            L += ["", f"![efficiency]({files['efficiency']})"]
+    else:
+        L.append(f"Not run: {ef}")
+
+    # ---- convergence
+    cv = P.get("convergence", {})
+    L += ["", "## 5. Convergence basin", ""]
+    if "rows" in cv:
+        L.append(f"{cv['trials']} trials per size, {cv['poses']} full poses, tracker noise; a "
+                 f"trial converges when the held-out RMS error reaches "
+                 f"{cv['threshold_m'] * 1e3:.1f} mm. Base error where added: {cv['base_error']}.")
+        L.append("")
+        L += _table(["Initial error"] + cv["cases"],
+                    [[f"{r['position_m'] * 1e3:g} mm / {r['angle_deg']:g}°"] +
+                     [f"{r[c] * 100:.0f}%" for c in cv["cases"]] for r in cv["rows"]])
+        if "convergence" in files:
+            L += ["", f"![convergence]({files['convergence']})"]
+    else:
+        L.append(f"Not run: {cv}")
+
+    # ---- PUMA
+    pu = P.get("puma", {})
+    L += ["", "## 6. The paper's headline: PUMA 560", ""]
+    if "rows" in pu:
+        L.append("The paper cites ~1 cm before and 0.3 mm after calibration with the instruments "
+                 f"of its day. Here: {pu['poses']} poses, median over {pu['trials']} simulated "
+                 "robots, errors held out over 500 configurations.")
+        L.append("")
+        L += _table(["Measurement noise", "Before (RMS)", "After (RMS)", "After (max)"],
+                    [[r["noise"], _mm(r["before_rms_m"]), _mm(r["after_rms_m"]),
+                      _mm(r["after_max_m"])] for r in pu["rows"]])
+    else:
+        L.append(f"Not run: {pu}")
+
+    # ---- scale
+    sc = P.get("scale", {})
+    L += ["", "## 7. Scale", ""]
+    if "rows" in sc:
+        L.append("Full calibration (ILS, full set) of a 6-DOF arm from full poses, each size in "
+                 "a fresh process; peak memory is that process's peak RSS (`ru_maxrss`).")
+        L.append("")
+        rows = []
+        for r in sc["rows"]:
+            if "time_s" not in r:
+                rows.append([r["n"], "error", "", ""])
+                continue
+            rows.append([f"{r['n']:,}", fmt_time(r["time_s"]),
+                         f"{r['peak_rss_bytes'] / 2**20:.0f} MiB",
+                         f"{(r['peak_rss_bytes'] - r['rss_before_calibration_bytes']) / 2**20:.0f}"
+                         " MiB", r["iterations"]])
+        L += _table(["Measurements", "Wall time", "Peak RSS", "Added by calibrate",
+                     "Iterations"], rows)
+        for r in sc.get("default_threads", []):
+            if "time_s" in r:
+                L += ["", f"With the default BLAS threads (2), {r['n']:,} poses take "
+                          f"{fmt_time(r['time_s'])} (runs: "
+                          f"{', '.join(fmt_time(t) for t in r['times_s'])})."]
+        if "scale" in files:
+            L += ["", f"![scale]({files['scale']})"]
+    L += ["", "## Run time per part", ""]
+    L += _table(["Part", "Seconds"], [[k, f"{v:.1f}"] for k, v in res["timings_s"].items()])
+    L.append("")
+    md = os.path.join(out, "benchmarks.md")
+    with open(md, "w") as f:
+        f.write("\n".join(L))
+    with open(os.path.join(out, "benchmarks.json"), "w") as f:
+        json.dump(res, f, indent=1, default=str)
+    return md
