@@ -20,9 +20,9 @@ test: $(BIN)/poecal
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/pytest -n 2 -q
 
-## bench: benchmarks against peer libraries (writes docs/benchmarks.md)
-bench: $(BIN)/poecal
-	$(BIN)/python benchmarks/run.py
+## bench: benchmarks against peer libraries (creates benchmarks/.venv*, writes docs/benchmarks.md)
+bench:
+	$(PYTHON) benchmarks/run.py
 
 clean:
 	rm -rf $(VENV) demo-output

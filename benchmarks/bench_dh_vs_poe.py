@@ -20,7 +20,6 @@ import time
 
 import numpy as np
 import scipy.optimize
-
 from _common import PUMA560_DH, dh_fk, poe_from_dh
 
 SIGMA_P = 20e-6
@@ -68,8 +67,12 @@ def _dh_jac_fd(table0, q, poses, p, h=1e-7):
 
 def _case(name, table, rng, n_train, n_test):
     import poecal
-    from poecal.calibration.simulate import (Perturbation, TrackerNoise, perturb_model,
-                                             simulate_measurements)
+    from poecal.calibration.simulate import (
+        Perturbation,
+        TrackerNoise,
+        perturb_model,
+        simulate_measurements,
+    )
 
     nominal = poe_from_dh(table, modified=False, name=name)
     true = perturb_model(nominal, rng, Perturbation(position_m=0.5e-3,

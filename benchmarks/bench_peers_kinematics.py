@@ -12,7 +12,6 @@ cost per configuration does not depend on the batch size).
 from __future__ import annotations
 
 import numpy as np
-
 from _common import PANDA_MDH, PUMA560_DH, joint_frames, median_time, poe_from_dh
 
 BATCHES = (1, 100, 100_000)
@@ -67,97 +66,100 @@ def _per_config(fn_batch, fn_one, Q, loop_cap, quick):
     return t / len(Qs), len(Qs)
 
 
-def run(quick: bool = False) -> dict:
+def _one_robot(kind, batches, loop_cap, quick, rng):
     import modern_robotics as mr
     import pinocchio as pin
-
     import poecal
     from poecal.calibration.residuals import residuals
     from poecal.calibration.spec import ParameterSpec
 
-    loop_cap = 500 if quick else 5_000
+    model, table, modified, tool = _robot(kind)
+    n = model.n_joints
+    rtb_r = _rtb_robot(kind)
+    ets = rtb_r.ets()
+    Slist = model.screws.T.copy()
+    M = np.array(model.home)
+    pmodel, ptool = _pin_model(table, modified, M)
+    pdata = pmodel.createData()
+    jid = pmodel.njoints - 1
+
+    def pin_fk(q, pmodel=pmodel, pdata=pdata, ptool=ptool, jid=jid):
+        pin.forwardKinematics(pmodel, pdata, q)
+        return (pdata.oMi[jid] * ptool).homogeneous
+
+    def pin_jac(q, pmodel=pmodel, pdata=pdata, jid=jid):
+        pin.computeJointJacobians(pmodel, pdata, q)
+        return pin.getJointJacobian(pmodel, pdata, jid, pin.ReferenceFrame.WORLD)
+
+    # correctness first: every tool agrees with poecal on a few configurations
+    qc = rng.uniform(-np.pi, np.pi, size=(5, n))
+    T0 = poecal.forward_kinematics(model, qc)
+    J0 = poecal.jacobian_space(model, qc)
+    check = {
+        "roboticstoolbox DH": max(np.abs(rtb_r.fkine(q).A - T).max() for q, T in zip(qc, T0)),
+        "roboticstoolbox ETS": max(np.abs(ets.eval(q) - T).max() for q, T in zip(qc, T0)),
+        "modern_robotics": max(np.abs(mr.FKinSpace(M, Slist, q) - T).max()
+                               for q, T in zip(qc, T0)),
+        "pinocchio": max(np.abs(pin_fk(q) - T).max() for q, T in zip(qc, T0)),
+        "modern_robotics jacobian": max(np.abs(mr.JacobianSpace(Slist, q) - J).max()
+                                        for q, J in zip(qc, J0)),
+        "pinocchio jacobian": max(np.abs(np.vstack([pin_jac(q)[3:], pin_jac(q)[:3]]) - J).max()
+                                  for q, J in zip(qc, J0)),
+    }
+    check = {k: (None if v is None else float(v)) for k, v in check.items()}
+    # identification-Jacobian set-up: zero-error pose data at the same configurations
+    blocks_cache: dict = {}
+
+    def ident(Q):
+        meas = blocks_cache.get(len(Q))
+        if meas is None:
+            meas = poecal.Measurements.from_poses(Q, poecal.forward_kinematics(model, Q))
+            blocks_cache[len(Q)] = (meas, ParameterSpec.named("full").build(model, meas))
+            meas = blocks_cache[len(Q)]
+        return residuals(model, meas[0], meas[1])
+
+    fk_tools = {
+        "poecal": (lambda Q: poecal.forward_kinematics(model, Q), None),
+        "roboticstoolbox DH": (lambda Q: rtb_r.fkine(Q), None),
+        "roboticstoolbox ETS": (lambda Q: ets.fkine(Q), None),
+        "modern_robotics": (None, lambda q: mr.FKinSpace(M, Slist, q)),
+        "pinocchio": (None, pin_fk),
+    }
+    jac_tools = {
+        "poecal": (lambda Q: poecal.jacobian_space(model, Q), None),
+        "roboticstoolbox DH": (None, lambda q: rtb_r.jacob0(q)),
+        "roboticstoolbox ETS": (None, lambda q: ets.jacob0(q)),
+        "modern_robotics": (None, lambda q: mr.JacobianSpace(Slist, q)),
+        "pinocchio": (None, pin_jac),
+    }
+    res = {"n_joints": n, "model": model.name, "agreement_max_abs": check,
+           "fk": {}, "jacobian": {}, "identification_jacobian": {}}
+    for B in batches:
+        Q = rng.uniform(-np.pi, np.pi, size=(B, n))
+        for name, (fb, fo) in fk_tools.items():
+            t, used = _per_config(fb, fo if fb is None else None, Q, loop_cap, quick)
+            res["fk"].setdefault(name, {})[str(B)] = {"s_per_config": t, "timed": used,
+                                                      "batched": fb is not None}
+        for name, (fb, fo) in jac_tools.items():
+            t, used = _per_config(fb, fo, Q, loop_cap, quick)
+            res["jacobian"].setdefault(name, {})[str(B)] = {"s_per_config": t,
+                                                            "timed": used,
+                                                            "batched": fb is not None}
+        t, used = _per_config(ident, None, Q, loop_cap, quick)
+        p = sum(b.size for b in blocks_cache[B][1])
+        res["identification_jacobian"][str(B)] = {"s_per_config": t, "timed": used,
+                                                  "parameters": p, "rows_per_config": 6}
+        blocks_cache.clear()
+    return res
+
+
+def run(quick: bool = False) -> dict:
+    loop_cap = 300 if quick else 1_000
     batches = (1, 100, 10_000) if quick else BATCHES
     rng = np.random.default_rng(20240601)
     out: dict = {"batches": list(batches), "loop_cap": loop_cap, "robots": {}}
     for kind in ("puma560", "panda"):
-        model, table, modified, tool = _robot(kind)
-        n = model.n_joints
-        rtb_r = _rtb_robot(kind)
-        ets = rtb_r.ets()
-        Slist = model.screws.T.copy()
-        M = np.array(model.home)
-        pmodel, ptool = _pin_model(table, modified, M)
-        pdata = pmodel.createData()
-        jid = pmodel.njoints - 1
-
-        def pin_fk(q, pmodel=pmodel, pdata=pdata, ptool=ptool, jid=jid):
-            pin.forwardKinematics(pmodel, pdata, q)
-            return (pdata.oMi[jid] * ptool).homogeneous
-
-        def pin_jac(q, pmodel=pmodel, pdata=pdata, jid=jid):
-            pin.computeJointJacobians(pmodel, pdata, q)
-            return pin.getJointJacobian(pmodel, pdata, jid, pin.ReferenceFrame.WORLD)
-
-        # correctness first: every tool agrees with poecal on a few configurations
-        qc = rng.uniform(-np.pi, np.pi, size=(5, n))
-        T0 = poecal.forward_kinematics(model, qc)
-        J0 = poecal.jacobian_space(model, qc)
-        check = {
-            "roboticstoolbox DH": max(np.abs(rtb_r.fkine(q).A - T).max() for q, T in zip(qc, T0)),
-            "roboticstoolbox ETS": max(np.abs(ets.eval(q) - T).max() for q, T in zip(qc, T0)),
-            "modern_robotics": max(np.abs(mr.FKinSpace(M, Slist, q) - T).max()
-                                   for q, T in zip(qc, T0)),
-            "pinocchio": max(np.abs(pin_fk(q) - T).max() for q, T in zip(qc, T0)),
-            "modern_robotics jacobian": max(np.abs(mr.JacobianSpace(Slist, q) - J).max()
-                                            for q, J in zip(qc, J0)),
-            "pinocchio jacobian": max(np.abs(np.vstack([pin_jac(q)[3:], pin_jac(q)[:3]]) - J).max()
-                                      for q, J in zip(qc, J0)),
-        }
-        check = {k: (None if v is None else float(v)) for k, v in check.items()}
-        # identification-Jacobian set-up: zero-error pose data at the same configurations
-        blocks_cache: dict = {}
-
-        def ident(Q):
-            meas = blocks_cache.get(len(Q))
-            if meas is None:
-                meas = poecal.Measurements.from_poses(Q, poecal.forward_kinematics(model, Q))
-                blocks_cache[len(Q)] = (meas, ParameterSpec.named("full").build(model, meas))
-                meas = blocks_cache[len(Q)]
-            return residuals(model, meas[0], meas[1])
-
-        fk_tools = {
-            "poecal": (lambda Q: poecal.forward_kinematics(model, Q), None),
-            "roboticstoolbox DH": (lambda Q: rtb_r.fkine(Q), None),
-            "roboticstoolbox ETS": (lambda Q: ets.fkine(Q), None),
-            "modern_robotics": (None, lambda q: mr.FKinSpace(M, Slist, q)),
-            "pinocchio": (None, pin_fk),
-        }
-        jac_tools = {
-            "poecal": (lambda Q: poecal.jacobian_space(model, Q), None),
-            "roboticstoolbox DH": (None, lambda q: rtb_r.jacob0(q)),
-            "roboticstoolbox ETS": (None, lambda q: ets.jacob0(q)),
-            "modern_robotics": (None, lambda q: mr.JacobianSpace(Slist, q)),
-            "pinocchio": (None, pin_jac),
-        }
-        res = {"n_joints": n, "model": model.name, "agreement_max_abs": check,
-               "fk": {}, "jacobian": {}, "identification_jacobian": {}}
-        for B in batches:
-            Q = rng.uniform(-np.pi, np.pi, size=(B, n))
-            for name, (fb, fo) in fk_tools.items():
-                t, used = _per_config(fb, fo if fb is None else None, Q, loop_cap, quick)
-                res["fk"].setdefault(name, {})[str(B)] = {"s_per_config": t, "timed": used,
-                                                          "batched": fb is not None}
-            for name, (fb, fo) in jac_tools.items():
-                t, used = _per_config(fb, fo, Q, loop_cap, quick)
-                res["jacobian"].setdefault(name, {})[str(B)] = {"s_per_config": t,
-                                                                "timed": used,
-                                                                "batched": fb is not None}
-            t, used = _per_config(ident, None, Q, loop_cap, quick)
-            p = sum(b.size for b in blocks_cache[B][1])
-            res["identification_jacobian"][str(B)] = {"s_per_config": t, "timed": used,
-                                                      "parameters": p, "rows_per_config": 6}
-            blocks_cache.clear()
-        out["robots"][kind] = res
+        out["robots"][kind] = _one_robot(kind, batches, loop_cap, quick, rng)
     return out
 
 

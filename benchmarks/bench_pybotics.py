@@ -20,7 +20,6 @@ import tempfile
 import time
 
 import numpy as np
-
 from _common import UR10_MDH, builtin_or, dh_fk, rot_x, rot_z, trans, ur10
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -1,7 +1,7 @@
 """Part 7: wall time and peak memory of a full calibration vs number of measurements.
 
 Each size runs in a fresh subprocess (``python bench_scale.py N REPEATS``) so that
-``ru_maxrss`` is that calibration's peak resident memory.  6-DOF PUMA 560, full
+its peak resident memory (``VmHWM``) is that calibration's.  6-DOF PUMA 560, full
 poses, the default ``"full"`` parameter set, ILS.
 """
 
@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import subprocess
 import sys
 import time
@@ -17,27 +16,40 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
+def _status_bytes(field: str) -> int:
+    """``VmHWM``/``VmRSS`` of this process from /proc (``ru_maxrss`` would include the
+    parent's peak: Linux keeps it across fork and exec)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(field + ":"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
 def _child(n: int, repeats: int) -> dict:
     import numpy as np
-
     import poecal
     from _common import builtin_or, puma560
-    from poecal.calibration.simulate import (Perturbation, perturb_model, random_configurations,
-                                             simulate_measurements)
+    from poecal.calibration.simulate import (
+        Perturbation,
+        perturb_model,
+        random_configurations,
+        simulate_measurements,
+    )
 
     nominal, _ = builtin_or("puma560", puma560)
     rng = np.random.default_rng(n)
     true = perturb_model(nominal, rng, Perturbation(position_m=1e-3, angle_rad=np.deg2rad(0.1),
                                                     offset_rad=np.deg2rad(0.1)))
     meas = simulate_measurements(true, random_configurations(nominal, n, rng), rng)
-    rss_before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    rss_before = _status_bytes("VmHWM")
     times = []
     res = None
     for _ in range(repeats):
         t0 = time.perf_counter()
         res = poecal.calibrate(nominal, meas, register=False)
         times.append(time.perf_counter() - t0)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    peak = _status_bytes("VmHWM")
     return {"n": n, "time_s": float(np.median(times)), "times_s": times,
             "peak_rss_bytes": peak, "rss_before_calibration_bytes": rss_before,
             "iterations": res.iterations, "after_rms_m": res.after.position_rms}

@@ -11,7 +11,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
 from _common import builtin_or, puma560
 
 
@@ -30,8 +29,13 @@ def _heldout(model, true, q):
 def efficiency(quick: bool = False) -> dict:
     """Held-out RMS vs covariance-predicted RMS, over poses and noise levels."""
     import poecal
-    from poecal.calibration.simulate import (Perturbation, TrackerNoise, perturb_model,
-                                             random_configurations, simulate_measurements)
+    from poecal.calibration.simulate import (
+        Perturbation,
+        TrackerNoise,
+        perturb_model,
+        random_configurations,
+        simulate_measurements,
+    )
 
     nominal, source = _nominal()
     poses = (10, 50, 200) if quick else (10, 20, 50, 100, 200, 500)
@@ -71,8 +75,13 @@ CONV_SIZES = ((1e-3, 0.1), (2e-3, 0.5), (5e-3, 1.0), (10e-3, 2.0), (20e-3, 5.0),
 def convergence(quick: bool = False) -> dict:
     """Fraction of trials reaching the noise floor vs the size of the initial error."""
     import poecal
-    from poecal.calibration.simulate import (Perturbation, TrackerNoise, perturb_model,
-                                             random_configurations, simulate_measurements)
+    from poecal.calibration.simulate import (
+        Perturbation,
+        TrackerNoise,
+        perturb_model,
+        random_configurations,
+        simulate_measurements,
+    )
 
     nominal, source = _nominal()
     trials = 6 if quick else 40
@@ -112,8 +121,13 @@ def convergence(quick: bool = False) -> dict:
 def puma_headline(quick: bool = False) -> dict:
     """PUMA 560: ~1 cm before calibration; after, with a modern tracker and paper-era noise."""
     import poecal
-    from poecal.calibration.simulate import (Perturbation, TrackerNoise, perturb_model,
-                                             random_configurations, simulate_measurements)
+    from poecal.calibration.simulate import (
+        Perturbation,
+        TrackerNoise,
+        perturb_model,
+        random_configurations,
+        simulate_measurements,
+    )
 
     nominal, source = _nominal()
     trials = 4 if quick else 20

@@ -6,7 +6,6 @@ import json
 import os
 
 import numpy as np
-
 from _common import fmt_time
 
 PLOTS = "benchmarks"  # sub-folder of docs/ for the PNGs
@@ -195,7 +194,7 @@ def write(res: dict, out: str) -> str:
         L.append(f"Tools without a batch API are timed in a Python loop; at the largest batch "
                  f"the loop runs over the first {kp['loop_cap']:,} configurations. "
                  "All tools agree with poecal to the printed max abs difference.")
-        for rname, r in kp["robots"].items():
+        for r in kp["robots"].values():
             L += ["", f"### {r['model']} ({r['n_joints']}-DOF)", ""]
             hdr = ["Tool", "What"] + [f"batch {int(b):,}" for b in kp["batches"]] + \
                   ["vs poecal (largest batch)"]
@@ -353,7 +352,7 @@ def write(res: dict, out: str) -> str:
     L += ["", "## 7. Scale", ""]
     if "rows" in sc:
         L.append("Full calibration (ILS, full set) of a 6-DOF arm from full poses, each size in "
-                 "a fresh process; peak memory is that process's peak RSS (`ru_maxrss`).")
+                 "a fresh process; peak memory is that process's peak RSS (`VmHWM`); 'added' is the peak minus the peak before `calibrate` (data generation included).")
         L.append("")
         rows = []
         for r in sc["rows"]:
