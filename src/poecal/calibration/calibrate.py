@@ -20,12 +20,14 @@ import numpy as np
 
 from poecal.calibration.chain import chain_state, cross_columns
 from poecal.calibration.identifiability import (
+    DEFAULT_RTOL,
     NullDirection,
     ScaledSVD,
     describe_null_space,
+    gram,
     null_pivots,
     observability_indices,
-    scaled_svd,
+    svd_from_gram,
 )
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
@@ -151,7 +153,7 @@ def _random_configs(model: RobotModel, n: int, rng: np.random.Generator) -> np.n
 
 
 def expected_rank(model: RobotModel, meas: Measurements, spec: ParameterSpec,
-                  weights: Weights = Weights(), rtol: float = 1e-9,
+                  weights: Weights = Weights(), rtol: float = DEFAULT_RTOL,
                   rng: np.random.Generator | None = None) -> int:
     """Generic rank of the chosen parameters for data of ``meas``' kind and markers.
 
@@ -172,7 +174,7 @@ def expected_rank(model: RobotModel, meas: Measurements, spec: ParameterSpec,
         mk = np.tile(markers, n_conf)
         sim = Measurements.from_positions(q, np.zeros((len(q), 3)), mk)
     res = residuals(model, sim, blocks, weights)
-    return scaled_svd(res.J, rtol, np.zeros(res.J.shape[0])).rank
+    return svd_from_gram(gram(res.J, res.r), rtol).rank
 
 
 def _priority(blocks: tuple[Block, ...]) -> np.ndarray:
@@ -200,7 +202,7 @@ def _identifiability(svd: ScaledSVD, blocks: tuple[Block, ...], n_meas: int,
 
 
 def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSpec = "full", *,
-            weights: Weights = Weights(), rtol: float = 1e-9) -> Identifiability:
+            weights: Weights = Weights(), rtol: float = DEFAULT_RTOL) -> Identifiability:
     """Identifiability of ``parameters`` from the configurations of ``meas``, without fitting.
 
     Only the joint readings (and which markers are read) matter, so this
@@ -209,7 +211,7 @@ def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSp
     spec = parameters if isinstance(parameters, ParameterSpec) else ParameterSpec.named(parameters)
     blocks = spec.build(model, meas)
     res = residuals(model, meas, blocks, weights)
-    svd = scaled_svd(res.J, rtol, res.r)
+    svd = svd_from_gram(gram(res.J, res.r), rtol)
     return _identifiability(svd, blocks, len(meas),
                             expected_rank(model, meas, spec, weights, rtol))
 
@@ -378,7 +380,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
               parameters: str | ParameterSpec = "full", method: str = "ils",
               loss: str = "linear", f_scale: float = 3.0, weights: Weights = Weights(),
               register: bool | str = "auto", estimate_markers: bool = True,
-              rtol: float = 1e-9, max_iterations: int = 50, ftol: float = 1e-12,
+              rtol: float = DEFAULT_RTOL, max_iterations: int = 50, ftol: float = 1e-12,
               xtol: float = 1e-12, outlier_threshold: float = 3.0,
               callback: Callable[[Iteration], None] | None = None) -> CalibrationResult:
     """Calibrate ``model`` on ``meas``.
@@ -432,21 +434,20 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     out = solve(start, meas, spec, method=method, weights=weights, loss=loss, f_scale=f_scale,
                 rtol=rtol, max_iterations=max_iterations, ftol=ftol, xtol=xtol,
                 callback=callback)
-    rank = out.svd.rank
-    if rank == 0:
+    svd = out.svd(rtol)
+    if svd.rank == 0:
         raise IdentifiabilityError("no parameter is identifiable from these data",
                                    source=meas.source)
-    ident = _identifiability(out.svd, out.blocks, len(meas), exp_rank)
+    ident = _identifiability(svd, out.blocks, len(meas), exp_rank)
     ident = dataclasses.replace(ident, unidentifiable=~out.free)
-    # Covariance of the a priori sigma problem at the solution, over the
-    # parameters that were solved for (held ones have none).
-    r = out.residuals.r
+    # Covariance at the solution over the parameters that were solved for
+    # (held ones have none), with the final robust weights if any.
     free = out.free
-    svd_free = scaled_svd(out.residuals.J[:, free], rtol, r)
     cov = np.zeros((free.size, free.size))
-    cov[np.ix_(free, free)] = svd_free.covariance()
+    cov[np.ix_(free, free)] = out.svd(rtol, columns=free).covariance()
+    r = out.r
     dof = max(r.size - int(free.sum()), 1)
-    rpm = out.residuals.rows_per_measurement
+    rpm = out.rows_per_measurement
     scaled = np.sqrt(np.sum(r.reshape(-1, rpm) ** 2, axis=1) / rpm)
     return CalibrationResult(
         model=out.model,
