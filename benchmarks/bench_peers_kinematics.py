@@ -69,6 +69,7 @@ def _per_config(fn_batch, fn_one, Q, loop_cap, quick):
 def _one_robot(kind, batches, loop_cap, quick, rng):
     import modern_robotics as mr
     import pinocchio as pin
+
     import poecal
     from poecal.calibration.residuals import residuals
     from poecal.calibration.spec import ParameterSpec

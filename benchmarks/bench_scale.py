@@ -28,8 +28,9 @@ def _status_bytes(field: str) -> int:
 
 def _child(n: int, repeats: int) -> dict:
     import numpy as np
-    import poecal
     from _common import builtin_or, puma560
+
+    import poecal
     from poecal.calibration.simulate import (
         Perturbation,
         perturb_model,

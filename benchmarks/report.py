@@ -352,7 +352,8 @@ def write(res: dict, out: str) -> str:
     L += ["", "## 7. Scale", ""]
     if "rows" in sc:
         L.append("Full calibration (ILS, full set) of a 6-DOF arm from full poses, each size in "
-                 "a fresh process; peak memory is that process's peak RSS (`VmHWM`); 'added' is the peak minus the peak before `calibrate` (data generation included).")
+                 "a fresh process; peak memory is that process's peak RSS (`VmHWM`); "
+                 "'added' is the peak minus the peak before `calibrate`.")
         L.append("")
         rows = []
         for r in sc["rows"]:

@@ -113,6 +113,7 @@ def main() -> int:
                      "command": "make bench" if not args.quick else "benchmarks/run.py --quick",
                      "parts": {}, "timings_s": {}}
     import numpy  # noqa: F401
+
     import poecal
 
     results["poecal_version"] = poecal.__version__
