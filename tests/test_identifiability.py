@@ -47,7 +47,8 @@ def test_single_marker_on_last_axis_reports_last_joint_tilts_and_they_do_not_dri
     res = _calibrate(nominal, meas, register=False)
     ident = res.identifiability
     assert ident.rank == ident.n_parameters - 2
-    assert ident.expected_rank == ident.rank  # the marker placement itself is the problem
+    # a real robot's marker is never exactly on the axis: generic data would see all
+    assert ident.expected_rank == ident.n_parameters and ident.data_deficient
     text = ident.describe()
     assert len(text) == 2
     assert all("wrist_3" in t for t in text), text

@@ -173,22 +173,28 @@ def expected_rank(model: RobotModel, meas: Measurements, spec: ParameterSpec,
     """Generic rank of the chosen parameters for data of ``meas``' kind and markers.
 
     Evaluated on simulated, noise-free data at random configurations within the
-    joint limits (``rng`` defaults to a fixed seed, so the answer is repeatable).
+    joint limits, for the model with small random errors (0.1 mm, 0.1 mrad):
+    nominal designs often have exact coincidences (a tool point on the last
+    axis, parallel axes) that a real robot does not, and "expected" means what
+    plentiful data on a real robot of this design can determine.  ``rng``
+    defaults to a fixed seed, so the answer is repeatable.
     """
+    from poecal.calibration.simulate import Perturbation, perturb_model
+
     rng = np.random.default_rng(12345) if rng is None else rng
-    blocks = spec.build(model, meas)
+    generic = perturb_model(model, rng, Perturbation(position_m=1e-4, angle_rad=1e-4,
+                                                     offset_rad=0.0, marker_m=1e-4))
+    blocks = spec.build(generic, meas)
     p = sum(b.size for b in blocks)
+    n_conf = max(60, 2 * p)
+    q = _random_configs(generic, n_conf, rng)
     if meas.kind == "pose":
-        n_conf = max(60, 2 * p)
-        q = _random_configs(model, n_conf, rng)
         sim = Measurements.from_poses(q, np.broadcast_to(np.eye(4), (n_conf, 4, 4)))
     else:
         markers = np.unique(meas.marker)
-        n_conf = max(60, 2 * p)
-        q = np.repeat(_random_configs(model, n_conf, rng), len(markers), axis=0)
-        mk = np.tile(markers, n_conf)
-        sim = Measurements.from_positions(q, np.zeros((len(q), 3)), mk)
-    res = residuals(model, sim, blocks, weights)
+        qq = np.repeat(q, len(markers), axis=0)
+        sim = Measurements.from_positions(qq, np.zeros((len(qq), 3)), np.tile(markers, n_conf))
+    res = residuals(generic, sim, blocks, weights)
     return svd_from_gram(gram(res.J, res.r), rtol).rank
 
 
