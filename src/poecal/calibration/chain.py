@@ -25,9 +25,17 @@ def cross_columns(w: np.ndarray, x: np.ndarray) -> np.ndarray:
     Written out per component: ``np.cross`` with an ``axis`` argument spends
     most of its time moving axes for arrays this small.
     """
-    x0, x1, x2 = x[:, 0, None], x[:, 1, None], x[:, 2, None]
-    w0, w1, w2 = w[:, 0], w[:, 1], w[:, 2]
-    return np.stack([w1 * x2 - w2 * x1, w2 * x0 - w0 * x2, w0 * x1 - w1 * x0], axis=1)
+    x0, x1, x2 = x[..., 0, None], x[..., 1, None], x[..., 2, None]
+    w0, w1, w2 = w[..., 0, :], w[..., 1, :], w[..., 2, :]
+    out = np.empty(np.broadcast_shapes(w.shape, x.shape[:-1] + (3, 1)))
+    tmp = np.empty(out.shape[:-2] + out.shape[-1:])
+    np.multiply(w1, x2, out=out[..., 0, :])
+    out[..., 0, :] -= np.multiply(w2, x1, out=tmp)
+    np.multiply(w2, x0, out=out[..., 1, :])
+    out[..., 1, :] -= np.multiply(w0, x2, out=tmp)
+    np.multiply(w0, x1, out=out[..., 2, :])
+    out[..., 2, :] -= np.multiply(w1, x0, out=tmp)
+    return out
 
 
 @dataclass(frozen=True, eq=False)

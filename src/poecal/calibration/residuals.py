@@ -24,6 +24,7 @@ from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
 from poecal.kinematics.fk import _prefixes, check_joints, joint_exponentials
 from poecal.kinematics.model import RobotModel
+from poecal.lie import _numerics as _nm
 from poecal.lie import se3, so3
 
 __all__ = [
@@ -148,28 +149,36 @@ def residuals(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] =
     if not jacobian or not blocks:
         return Residuals(r.reshape(-1), None if not jacobian else np.zeros((N * rpm, 0)), rpm)
 
-    cols = []
-    Jl_inv = so3.left_jacobian_inverse(rot) if meas.kind == "pose" else None
+    P = sum(b.size for b in blocks)
+    J = np.empty((N, rpm, P))
+    isp = (1.0 / sp)[:, None, None]
+    if meas.kind == "pose":
+        isr = (1.0 / sr)[:, None, None]
+        # J_l^{-1}(phi) w = w - (phi x w)/2 + D(|phi|) phi x (phi x w)  (eq 6), per column
+        D = _nm.inv_coeff(np.einsum("ni,ni->n", rot, rot))[:, None, None]
+    col = 0
     for b in blocks:
         tw = b.twist_columns(st)
+        sl = slice(col, col + b.size)
+        col += b.size
         if tw is None:
-            direct = b.marker_columns(st, meas.marker)
+            direct = b.marker_columns(st, meas.marker) * isp
             if meas.kind == "pose":
-                c = np.concatenate([np.zeros_like(direct), direct / sp[:, None, None]], axis=1)
+                J[:, :3, sl] = 0.0
+                J[:, 3:, sl] = direct
             else:
-                c = direct / sp[:, None, None]
-            cols.append(c)
+                J[:, :, sl] = direct
             continue
         w, v = tw[:, :3, :], tw[:, 3:, :]
         dpos = v + cross_columns(w, x)
         if meas.kind == "pose":
-            drot = Jl_inv @ w
-            c = np.concatenate([drot / sr[:, None, None], dpos / sp[:, None, None]], axis=1)
+            c1 = -cross_columns(w, rot)  # phi x w
+            c2 = -cross_columns(c1, rot)  # phi x (phi x w)
+            J[:, :3, sl] = (w - 0.5 * c1 + D * c2) * isr
+            J[:, 3:, sl] = dpos * isp
         else:
-            c = dpos / sp[:, None, None]
-        cols.append(c)
-    J = np.concatenate(cols, axis=2).reshape(N * rpm, -1)
-    return Residuals(r.reshape(-1), J, rpm)
+            J[:, :, sl] = dpos * isp
+    return Residuals(r.reshape(-1), J.reshape(N * rpm, P), rpm)
 
 
 def measurement_errors(model: RobotModel, meas: Measurements) -> dict[str, np.ndarray]:
