@@ -65,14 +65,16 @@ def sinc3(t2: np.ndarray) -> np.ndarray:
 def q_coeff2(t2: np.ndarray) -> np.ndarray:
     """``(t**2 + 2 cos t - 2) / (2 t**4)``, a coefficient of the SE(3) left Jacobian."""
     t2, small, t = _split(t2)
-    closed = (t2 + 2.0 * np.cos(t) - 2.0) / (2.0 * t2 * t2)
+    tt = np.where(small, 1.0, t2)  # t2 where the closed form is used; no 0/0 elsewhere
+    closed = (tt + 2.0 * np.cos(t) - 2.0) / (2.0 * tt * tt)
     return np.where(small, _series(t2, _C2), closed)
 
 
 def q_coeff3(t2: np.ndarray) -> np.ndarray:
     """``(2t - 3 sin t + t cos t) / (2 t**5)``, a coefficient of the SE(3) left Jacobian."""
     t2, small, t = _split(t2)
-    closed = (2.0 * t - 3.0 * np.sin(t) + t * np.cos(t)) / (2.0 * t2 * t2 * t)
+    tt = np.where(small, 1.0, t2)
+    closed = (2.0 * t - 3.0 * np.sin(t) + t * np.cos(t)) / (2.0 * tt * tt * t)
     return np.where(small, _series(t2, _C3), closed)
 
 
@@ -86,5 +88,5 @@ def inv_coeff(t2: np.ndarray) -> np.ndarray:
     t2, small, t = _split(t2)
     half = 0.5 * t
     # t sin t / (2 (1 - cos t)) == (t/2) cot(t/2), finite for t in (0, 2 pi).
-    closed = (1.0 - half * np.cos(half) / np.sin(half)) / t2
+    closed = (1.0 - half * np.cos(half) / np.sin(half)) / np.where(small, 1.0, t2)
     return np.where(small, _series(t2, _D), closed)
