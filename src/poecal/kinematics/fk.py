@@ -1,11 +1,21 @@
 """Forward kinematics of the POE chain (eq 10-11), batched over configurations.
 
 ``q`` has shape ``(..., n)``; results have the same leading dimensions.  The only
-Python loop is over joints.
+Python loops are over joints and over blocks of configurations.
+
+Speed.  ``np.matmul`` on ``(N, 4, 4)`` stacks is slow for tiny matrices, so the
+batched paths work batch-last: a block of ``N`` configurations is held as the
+affine ``3 x 4`` part of each pose, shape ``(3, 4, N)``, every entry a contiguous
+``(N,)`` vector.  Each joint's exponential is one small matrix product of
+precomputed per-joint constants with ``[theta, sin theta, 1 - cos theta,
+theta - sin theta]`` (see :func:`screw_powers`), a product of two poses is six
+whole-block array operations, and the ``(..., 4, 4)`` output is written once per
+block.  Blocks of ``_BLOCK`` configurations stay in cache.
 """
 
 from __future__ import annotations
 
+import weakref
 from typing import Literal
 
 import numpy as np
@@ -55,6 +65,86 @@ def screw_powers(screws: ArrayLike) -> np.ndarray:
     return np.stack([X, X2, X2 @ X], axis=1)
 
 
+_BLOCK = 4096  # configurations per block; 2k-8k are within 10% on a 2-core Xeon
+_CONSTANTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _exp_constants(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+    """Per-joint constants of the exponentials, cached per (immutable) model.
+
+    Returns ``K`` of shape ``(n, 12, 4)`` and rates ``r`` of shape ``(n,)`` such that
+    the affine ``3 x 4`` part of ``exp([S_i] t) - I``, flattened row-major, is
+    ``K[i] @ [theta, sin theta, 1 - cos theta, theta - sin theta]`` with
+    ``theta = r_i t``.  With ``r = |omega|`` and ``X = hat(S) / r`` the axis is
+    exactly unit, so ``exp(X theta) = I + theta X + (1 - cos theta) X^2 +
+    (theta - sin theta) X^3`` holds even for the near-unit axes the model accepts;
+    the rotation block uses ``X^3 = -X`` there, i.e. ``I + sin theta [w] +
+    (1 - cos theta) [w]^2`` (eq 3).  Prismatic: ``exp(X t) = I + t X``.
+    """
+    cached = _CONSTANTS.get(model)
+    if cached is not None:
+        return cached
+    n = model.n_joints
+    K = np.zeros((n, 3, 4, 4))
+    r = np.ones(n)
+    for i, (joint, S) in enumerate(zip(model.joints, model.screws)):
+        if joint.type == "prismatic":
+            K[i, :, 3, 0] = S[3:]
+            continue
+        r[i] = np.linalg.norm(S[:3])
+        X, X2, X3 = screw_powers(S[None] / r[i])[0]
+        K[i, :, :3, 1] = X[:3, :3]
+        K[i, :, :3, 2] = X2[:3, :3]
+        K[i, :, 3, 0] = X[:3, 3]
+        K[i, :, 3, 2] = X2[:3, 3]
+        K[i, :, 3, 3] = X3[:3, 3]
+    K = K.reshape(n, 12, 4)
+    K.setflags(write=False)
+    r.setflags(write=False)
+    _CONSTANTS[model] = (K, r)
+    return K, r
+
+
+def _exp_blocks(model: RobotModel, t: np.ndarray) -> np.ndarray:
+    """Affine parts of ``exp([S_i] t_i)`` batch-last: ``t`` ``(n, N)`` -> ``(n, 3, 4, N)``."""
+    K, r = _exp_constants(model)
+    n, N = t.shape
+    theta = t * r[:, None]
+    C = np.empty((n, 4, N))
+    C[:, 0] = theta
+    np.sin(theta, out=C[:, 1])
+    np.cos(theta, out=C[:, 2])
+    np.subtract(1.0, C[:, 2], out=C[:, 2])
+    np.subtract(theta, C[:, 1], out=C[:, 3])
+    E = np.matmul(K, C)  # (n, 12, N)
+    E[:, 0] += 1.0
+    E[:, 5] += 1.0
+    E[:, 10] += 1.0
+    return E.reshape(n, 3, 4, N)
+
+
+def _compose(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A B`` for affine blocks ``(3, 4, N)`` (the implied last rows are ``[0, 0, 0, 1]``)."""
+    out = A[:, 0, None] * B[0]
+    out += A[:, 1, None] * B[1]
+    out += A[:, 2, None] * B[2]
+    out[:, 3] += A[:, 3]
+    return out
+
+
+def _blocks(model: RobotModel, q: np.ndarray):
+    """Yield ``(slice, t)`` with ``t = (q + offsets)`` of one block, batch-last ``(n, N)``."""
+    for start in range(0, q.shape[0], _BLOCK):
+        sl = slice(start, start + _BLOCK)
+        yield sl, np.ascontiguousarray((q[sl] + model.offsets).T)
+
+
+def _to_poses(out: np.ndarray, A: np.ndarray) -> None:
+    """Write affine blocks ``(..., 3, 4, N)`` into poses ``out`` ``(N, ..., 4, 4)``."""
+    out[..., :3, :] = np.moveaxis(A, -1, 0)
+    out[..., 3, :] = (0.0, 0.0, 0.0, 1.0)
+
+
 def joint_exponentials(model: RobotModel, q: ArrayLike) -> np.ndarray:
     """``exp([S_i](q_i + o_i))`` for every joint, shape ``(..., n, 4, 4)``.
 
@@ -63,18 +153,36 @@ def joint_exponentials(model: RobotModel, q: ArrayLike) -> np.ndarray:
     model : RobotModel
     q : array_like, shape (..., n)
         Joint readings (rad; m for prismatic joints).
+
+    Returns
+    -------
+    ndarray, shape (..., n, 4, 4)
+        Equal to ``se3.exp(model.screws * (q + model.offsets)[..., None])``.
     """
     q = check_joints(model, q)
-    t = q + model.offsets
-    rot = np.array([j.type != "prismatic" for j in model.joints], dtype=float)
-    c = np.stack([t, (1.0 - np.cos(t)) * rot, (t - np.sin(t)) * rot], axis=-1)  # (..., n, 3)
-    P = screw_powers(model.screws).reshape(model.n_joints, 3, 16)
-    E = np.einsum("...nk,nkj->...nj", c, P).reshape(q.shape + (4, 4))
-    E[..., 0, 0] += 1.0
-    E[..., 1, 1] += 1.0
-    E[..., 2, 2] += 1.0
-    E[..., 3, 3] += 1.0
-    return E
+    qf = q.reshape(-1, model.n_joints)
+    E = np.empty(qf.shape + (4, 4))
+    for sl, t in _blocks(model, qf):
+        _to_poses(E[sl], _exp_blocks(model, t))
+    return E.reshape(q.shape + (4, 4))
+
+
+def _chain_blocks(model: RobotModel, t: np.ndarray, prefixes: list | None = None) -> np.ndarray:
+    """``E_1 ... E_n M`` as an affine block ``(3, 4, N)`` from ``t`` ``(n, N)``.
+
+    If ``prefixes`` is a list, the partial products ``E_1 ... E_i`` (i = 1..n) are
+    appended to it.
+    """
+    E = _exp_blocks(model, t)
+    T = E[0]
+    if prefixes is not None:
+        prefixes.append(T)
+    for i in range(1, model.n_joints):
+        T = _compose(T, E[i])
+        if prefixes is not None:
+            prefixes.append(T)
+    # T M: row i of T (with its implied homogeneous 1) times M, for all i at once.
+    return np.matmul(model.home.T, T)
 
 
 def _prefixes(E: np.ndarray) -> list[np.ndarray]:
@@ -113,8 +221,12 @@ def forward_kinematics(model: RobotModel, q: ArrayLike, *, frame: Frame = "base"
     >>> forward_kinematics(m, [0.0, 0.0, 0.0]).round(3)[:3, 3]
     array([2., 0., 0.])
     """
-    E = joint_exponentials(model, q)
-    T = _prefixes(E)[-1] @ model.home
+    q = check_joints(model, q)
+    qf = q.reshape(-1, model.n_joints)
+    T = np.empty((qf.shape[0], 4, 4))
+    for sl, t in _blocks(model, qf):
+        _to_poses(T[sl], _chain_blocks(model, t))
+    T = T.reshape(q.shape[:-1] + (4, 4))
     return model.base @ T if frame == "world" else T
 
 

@@ -1,0 +1,247 @@
+"""Forward kinematics and Jacobians (eq 10-12) against Modern Robotics, finite
+differences and each other; the model's validation messages."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from poecal import robots
+from poecal.errors import DataError, ModelError
+from poecal.kinematics import (
+    Joint,
+    RobotModel,
+    forward_kinematics,
+    forward_kinematics_body,
+    jacobian_body,
+    jacobian_space,
+    joint_exponentials,
+    link_poses,
+    marker_positions,
+    space_jacobian_and_pose,
+)
+from poecal.kinematics.fk import _prefixes
+from poecal.lie import se3
+
+mr = pytest.importorskip("modern_robotics")
+
+BATCH_SHAPES = [(), (1,), (3, 1, 2)]
+
+
+def mixed_chain() -> RobotModel:
+    """Revolute, prismatic, helical and revolute joints, with offsets and markers."""
+    joints = (
+        Joint.revolute("r1", [0, 0, 1], [0.1, 0.0, 0.0], offset=0.2),
+        Joint.prismatic("p2", [1, 1, 0], normalize=True, offset=-0.05),
+        Joint.helical("h3", [1, 0, 0], [0.0, 0.3, 0.2], pitch=0.05),
+        Joint.revolute("r4", [0, 1, 0], [0.5, 0.0, 0.1], offset=-0.4),
+    )
+    home = se3.exp([0.3, -0.2, 0.9, 0.7, 0.1, 0.4])
+    return RobotModel(joints, home, name="mixed", base=se3.exp([0.1, 0.2, -0.3, 1, 2, 3]))
+
+
+def all_models() -> dict[str, RobotModel]:
+    out = {name: robots.load(name) for name in robots.names()}
+    out["mixed"] = mixed_chain()
+    return out
+
+
+MODELS = all_models()
+model_param = pytest.mark.parametrize("model", list(MODELS.values()), ids=list(MODELS))
+
+
+def configs(model: RobotModel, shape=(), seed=0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-np.pi, np.pi, shape + (model.n_joints,))
+
+
+def flat(a, core):
+    return a.reshape((-1,) + a.shape[a.ndim - core:])
+
+
+def hat4(S):
+    X = np.zeros((4, 4))
+    X[:3, :3] = [[0, -S[2], S[1]], [S[2], 0, -S[0]], [-S[1], S[0], 0]]
+    X[:3, 3] = S[3:]
+    return X
+
+
+def body_screws_by_conjugation(model):
+    """``B_i = vee(M^-1 [S_i] M)``, with numpy's inverse and no poecal adjoint."""
+    M = model.home
+    out = []
+    for S in model.screws:
+        X = np.linalg.inv(M) @ hat4(S) @ M
+        out.append([X[2, 1], X[0, 2], X[1, 0], X[0, 3], X[1, 3], X[2, 3]])
+    return np.array(out)
+
+
+# -- FK ---------------------------------------------------------------------------------
+@model_param
+@pytest.mark.parametrize("shape", BATCH_SHAPES, ids=str)
+def test_space_form_equals_body_form_and_mr(model, shape):
+    q = configs(model, shape)
+    T = forward_kinematics(model, q)
+    assert T.shape == shape + (4, 4)
+    np.testing.assert_allclose(forward_kinematics_body(model, q), T, rtol=0, atol=1e-12)
+    t = flat(q + model.offsets, 1)
+    ref = np.stack([mr.FKinSpace(model.home, model.screws.T, tk) for tk in t])
+    np.testing.assert_allclose(flat(T, 2), ref, rtol=0, atol=1e-12)
+    refb = np.stack([mr.FKinBody(model.home, body_screws_by_conjugation(model).T, tk)
+                     for tk in t])
+    np.testing.assert_allclose(flat(T, 2), refb, rtol=0, atol=1e-12)
+
+
+@model_param
+def test_world_frame_and_markers(model):
+    q = configs(model, (5,))
+    T = forward_kinematics(model, q)
+    np.testing.assert_allclose(forward_kinematics(model, q, frame="world"), model.base @ T,
+                               rtol=0, atol=1e-15)
+    pts = np.array([[0.0, 0.0, 0.0], [0.1, -0.2, 0.3]])
+    got = marker_positions(model, q, pts)
+    assert got.shape == (5, 2, 3)
+    ref = np.einsum("nij,kj->nki", T, np.c_[pts, np.ones(2)])[..., :3]
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-14)
+
+
+@model_param
+def test_body_screws_are_adjoint_of_home_inverse(model):
+    B = body_screws_by_conjugation(model)
+    np.testing.assert_allclose(model.body_screws, B, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(model.screws, B @ se3.adjoint(model.home).T, rtol=0, atol=1e-14)
+
+
+@model_param
+def test_folding_offsets_keeps_fk(model):
+    rng = np.random.default_rng(3)
+    m = model.with_offsets(rng.uniform(-0.5, 0.5, model.n_joints))
+    folded = m.with_offsets_folded()
+    np.testing.assert_array_equal(folded.offsets, 0.0)
+    assert folded.joint_types == m.joint_types
+    q = configs(m, (20,))
+    T = forward_kinematics(m, q)
+    np.testing.assert_allclose(forward_kinematics(folded, q), T, rtol=0, atol=1e-12)
+    bare = model.with_offsets(np.zeros(model.n_joints))
+    np.testing.assert_allclose(forward_kinematics(bare, q + m.offsets), T, rtol=0, atol=1e-12)
+
+
+# -- the building blocks other modules call -------------------------------------------------
+@model_param
+@pytest.mark.parametrize("shape", BATCH_SHAPES, ids=str)
+def test_joint_exponentials_and_prefixes(model, shape):
+    q = configs(model, shape)
+    E = joint_exponentials(model, q)
+    assert E.shape == shape + (model.n_joints, 4, 4)
+    ref = se3.exp(model.screws * (q + model.offsets)[..., None])
+    np.testing.assert_allclose(E, ref, rtol=0, atol=1e-14)
+    P = _prefixes(E)
+    assert len(P) == model.n_joints
+    acc = np.broadcast_to(np.eye(4), shape + (4, 4))
+    for i, Pi in enumerate(P):
+        acc = acc @ ref[..., i, :, :]
+        assert Pi.shape == shape + (4, 4)
+        np.testing.assert_allclose(Pi, acc, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(link_poses(model, q), np.stack(P, axis=-3), rtol=0, atol=0)
+
+
+def test_joint_exponential_of_a_near_unit_axis_is_exact():
+    """The model accepts |omega| within 1e-6 of 1; its exponential must still be exp."""
+    w = np.array([0.0, 0.6, 0.8]) * (1 + 9e-7)
+    S = np.r_[w, -np.cross(w, [0.2, 0.1, 0.0]) + 0.03 * w]
+    m = RobotModel((Joint("a", "helical", S), Joint("b", "revolute", np.r_[w, 0, 0, 0])),
+                   np.eye(4))
+    q = np.array([[2.5, -3.0], [0.1, 1e-9]])
+    np.testing.assert_allclose(joint_exponentials(m, q), se3.exp(m.screws * q[..., None]),
+                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(forward_kinematics(m, q), forward_kinematics_body(m, q),
+                               rtol=0, atol=1e-14)
+
+
+# -- Jacobians --------------------------------------------------------------------------
+@model_param
+@pytest.mark.parametrize("shape", BATCH_SHAPES, ids=str)
+def test_space_jacobian_and_pose(model, shape):
+    q = configs(model, shape, seed=1)
+    J, T = space_jacobian_and_pose(model, q)
+    assert J.shape == shape + (6, model.n_joints)
+    np.testing.assert_allclose(T, forward_kinematics(model, q), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(jacobian_space(model, q), J, rtol=0, atol=0)
+    t = flat(q + model.offsets, 1)
+    ref = np.stack([mr.JacobianSpace(model.screws.T, tk) for tk in t])
+    np.testing.assert_allclose(flat(J, 2), ref, rtol=0, atol=1e-12)
+    Jb = jacobian_body(model, q)
+    assert Jb.shape == J.shape
+    refb = np.stack([mr.JacobianBody(body_screws_by_conjugation(model).T, tk) for tk in t])
+    np.testing.assert_allclose(flat(Jb, 2), refb, rtol=0, atol=1e-12)
+
+
+@model_param
+def test_jacobians_match_central_differences(model):
+    """Column i of J_s is ``log(T(q+h e_i) T(q-h e_i)^-1) / 2h``, of J_b ``log(T^-1 T)``."""
+    q = configs(model, (4,), seed=2)
+    h = 1e-6
+    Js, Jb = jacobian_space(model, q), jacobian_body(model, q)
+    for i in range(model.n_joints):
+        e = np.zeros(model.n_joints)
+        e[i] = h
+        Tp, Tm = forward_kinematics(model, q + e), forward_kinematics(model, q - e)
+        np.testing.assert_allclose(se3.log(Tp @ np.linalg.inv(Tm)) / (2 * h), Js[..., i],
+                                   rtol=0, atol=1e-8)
+        np.testing.assert_allclose(se3.log(np.linalg.inv(Tm) @ Tp) / (2 * h), Jb[..., i],
+                                   rtol=0, atol=1e-8)
+
+
+def test_large_batch_matches_small_batches():
+    """The batched path (chunked for speed) equals per-configuration evaluation."""
+    m = robots.load("ur5")
+    q = configs(m, (20001,), seed=4)
+    T = forward_kinematics(m, q)
+    J, T2 = space_jacobian_and_pose(m, q)
+    idx = [0, 1, 4095, 4096, 8191, 8192, 16384, 20000]
+    for k in idx:
+        np.testing.assert_allclose(T[k], forward_kinematics(m, q[k]), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(J[k], jacobian_space(m, q[k]), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(T2, T)
+
+
+# -- validation -------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: Joint.revolute("j1", [0, 0, 2]), r"joint 'j1' axis: axis must be a unit vector"),
+        (lambda: Joint("j1", "revolute", [0, 0, 1.1, 0, 0, 0]),
+         r"joint 'j1': the axis must be a unit vector, \|omega\| = 1\.1"),
+        (lambda: Joint.prismatic("p", [0, 0, 0]), r"joint 'p' axis: axis has zero length"),
+        (lambda: Joint("p", "prismatic", [0, 0, 0, 0, 0, 0]),
+         r"joint 'p': a prismatic direction must be a unit vector"),
+        (lambda: Joint.revolute("j1", [0, 0, 1], [np.nan, 0, 0]),
+         r"joint 'j1' point: contains NaN or infinity"),
+        (lambda: Joint("j1", "revolute", [0, 0, 1, 0, 0, np.nan]),
+         r"joint 'j1' screw: contains NaN or infinity"),
+        (lambda: Joint("j1", "revolute", [0, 0, 1, 0, 0, 0.1]),
+         r"joint 'j1': a revolute screw must have omega \. v = 0 \(pitch 0\.1\); "
+         r"use type 'helical'"),
+        (lambda: Joint("j1", "revolute", [0, 0, 1, 0, 0, 0], offset=np.nan),
+         r"joint 'j1': offset is NaN"),
+        (lambda: Joint("j1", "screw", [0, 0, 1, 0, 0, 0]), r"unknown joint type 'screw'"),
+        (lambda: RobotModel((), np.eye(4), name="r"), r"r: a model needs at least one joint"),
+        (lambda: RobotModel((Joint.revolute("a", [0, 0, 1]),) * 2, np.eye(4), name="r"),
+         r"r: duplicate joint names \['a'\]"),
+        (lambda: RobotModel((Joint.revolute("a", [0, 0, 1]),), np.full((4, 4), np.nan),
+                            name="r"), r"r: home: contains NaN"),
+        (lambda: RobotModel((Joint.revolute("a", [0, 0, 1]),), 2 * np.eye(4), name="r"),
+         r"r: home: rotation part is not orthonormal"),
+    ],
+)
+def test_invalid_models_raise_model_error(make, message):
+    with pytest.raises(ModelError, match=message):
+        make()
+
+
+def test_wrong_joint_count_raises_data_error():
+    m = robots.load("ur5")
+    with pytest.raises(DataError, match=r"expected 6 joint values .*got shape \(2, 5\)"):
+        forward_kinematics(m, np.zeros((2, 5)))
+    with pytest.raises(DataError, match="expected 6 joint values"):
+        jacobian_space(m, 0.0)
