@@ -6,11 +6,11 @@ Python loops are over joints and over blocks of configurations.
 Speed.  ``np.matmul`` on ``(N, 4, 4)`` stacks is slow for tiny matrices, so the
 batched paths work batch-last: a block of ``N`` configurations is held as the
 affine ``3 x 4`` part of each pose, shape ``(3, 4, N)``, every entry a contiguous
-``(N,)`` vector.  Each joint's exponential is one small matrix product of
-precomputed per-joint constants with ``[theta, sin theta, 1 - cos theta,
-theta - sin theta]`` (see :func:`screw_powers`), a product of two poses is six
-whole-block array operations, and the ``(..., 4, 4)`` output is written once per
-block.  Blocks of ``_BLOCK`` configurations stay in cache.
+``(N,)`` vector.  Each joint's exponential is one small matrix product of cached
+per-joint constants with ``[theta, sin theta, 1 - cos theta, theta - sin theta]``
+(see :func:`_exp_constants`), a product of two poses is one ``einsum`` over the
+block plus a translation add, and the ``(..., 4, 4)`` layout is written once per
+block.  Blocks of ``_BLOCK`` configurations keep the working set in cache.
 """
 
 from __future__ import annotations
@@ -109,12 +109,16 @@ def _exp_blocks(model: RobotModel, t: np.ndarray) -> np.ndarray:
     """Affine parts of ``exp([S_i] t_i)`` batch-last: ``t`` ``(n, N)`` -> ``(n, 3, 4, N)``."""
     K, r = _exp_constants(model)
     n, N = t.shape
-    theta = t * r[:, None]
     C = np.empty((n, 4, N))
-    C[:, 0] = theta
-    np.sin(theta, out=C[:, 1])
-    np.cos(theta, out=C[:, 2])
-    np.subtract(1.0, C[:, 2], out=C[:, 2])
+    theta = np.multiply(t, r[:, None], out=C[:, 0])
+    # Half-angle tangent u = tan(theta/2): sin = 2u/(1+u^2), 1 - cos = u sin.  Exact to
+    # ~2 ulp for every theta (u stays finite at theta = pi), 1 - cos keeps its relative
+    # precision near 0, and numpy's float64 tan is SIMD while sin and cos are ~10x slower.
+    u = np.tan(0.5 * theta)
+    d = np.multiply(u, u)
+    d += 1.0
+    np.divide(2.0 * u, d, out=C[:, 1])
+    np.multiply(u, C[:, 1], out=C[:, 2])
     np.subtract(theta, C[:, 1], out=C[:, 3])
     E = np.matmul(K, C)  # (n, 12, N)
     E[:, 0] += 1.0
@@ -123,13 +127,16 @@ def _exp_blocks(model: RobotModel, t: np.ndarray) -> np.ndarray:
     return E.reshape(n, 3, 4, N)
 
 
-def _compose(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+def _compose(A: np.ndarray, B: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """``A B`` for affine blocks ``(3, 4, N)`` (the implied last rows are ``[0, 0, 0, 1]``)."""
-    out = A[:, 0, None] * B[0]
-    out += A[:, 1, None] * B[1]
-    out += A[:, 2, None] * B[2]
+    out = np.einsum("ikn,kjn->ijn", A[:, :3], B, out=out)  # ~2x faster than broadcasting
     out[:, 3] += A[:, 3]
     return out
+
+
+def _block_width(m: int) -> int:
+    """Columns of the scratch buffers for ``m`` configurations."""
+    return min(m, _BLOCK)
 
 
 def _blocks(model: RobotModel, q: np.ndarray):
@@ -167,20 +174,21 @@ def joint_exponentials(model: RobotModel, q: ArrayLike) -> np.ndarray:
     return E.reshape(q.shape + (4, 4))
 
 
-def _chain_blocks(model: RobotModel, t: np.ndarray, prefixes: list | None = None) -> np.ndarray:
+def _chain_blocks(model: RobotModel, t: np.ndarray, prefixes: np.ndarray | None = None
+                  ) -> np.ndarray:
     """``E_1 ... E_n M`` as an affine block ``(3, 4, N)`` from ``t`` ``(n, N)``.
 
-    If ``prefixes`` is a list, the partial products ``E_1 ... E_i`` (i = 1..n) are
-    appended to it.
+    If given, ``prefixes`` ``(n, 3, 4, >= N)`` receives the partial products
+    ``E_1 ... E_i`` (i = 1..n) in ``prefixes[i - 1, ..., :N]``; a buffer reused
+    across blocks keeps the working set in cache.
     """
     E = _exp_blocks(model, t)
     T = E[0]
     if prefixes is not None:
-        prefixes.append(T)
+        P = prefixes[..., : t.shape[1]]
+        P[0] = T
     for i in range(1, model.n_joints):
-        T = _compose(T, E[i])
-        if prefixes is not None:
-            prefixes.append(T)
+        T = _compose(T, E[i], out=None if prefixes is None else P[i])
     # T M: row i of T (with its implied homogeneous 1) times M, for all i at once.
     return np.matmul(model.home.T, T)
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from poecal.kinematics.fk import _blocks, _chain_blocks, _to_poses, check_joints
+from poecal.kinematics.fk import _block_width, _blocks, _chain_blocks, _to_poses, check_joints
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
 
@@ -34,28 +34,29 @@ def adjoint_apply(T: np.ndarray, xi: np.ndarray) -> np.ndarray:
     return np.concatenate([Rw, np.cross(p, Rw) + Rv], axis=-1)
 
 
-def _space_jacobian_block(model: RobotModel, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Batch-last ``(J_s (6, n, N), f (3, 4, N))`` for one block ``t`` ``(n, N)``.
+def _space_jacobian_block(model: RobotModel, t: np.ndarray, prefixes: np.ndarray,
+                          J: np.ndarray) -> np.ndarray:
+    """Batch-last ``J_s`` into ``J`` ``(6, n, >= N)``; returns ``f`` ``(3, 4, N)``.
 
     Column ``i`` is ``Ad_P S_i = (R w, p x R w + R v)`` with ``P = [R | p]`` the
     prefix ``E_1 ... E_{i-1}`` (eq 12); ``R w`` and ``R v`` come from one small
-    matrix product with the constant ``[w v]^T``.
+    matrix product with the constant ``[w v]^T``.  ``prefixes`` ``(n, 3, 4, >= N)``
+    is scratch space.
     """
     S = model.screws
     n, N = t.shape
-    prefixes: list[np.ndarray] = []
     T = _chain_blocks(model, t, prefixes)
-    J = np.empty((6, n, N))
+    J = J[..., :N]
     J[:, 0] = S[0][:, None]
     for i in range(1, n):
-        P = prefixes[i - 1]
+        P = prefixes[i - 1, ..., :N]
         RwRv = np.matmul(S[i].reshape(2, 3), P[:, :3])  # (3, 2, N): [R w, R v] per row
         a, p = RwRv[:, 0], P[:, 3]
         J[:3, i] = a
         J[3, i] = RwRv[0, 1] + p[1] * a[2] - p[2] * a[1]
         J[4, i] = RwRv[1, 1] + p[2] * a[0] - p[0] * a[2]
         J[5, i] = RwRv[2, 1] + p[0] * a[1] - p[1] * a[0]
-    return J, T
+    return T
 
 
 def space_jacobian_and_pose(model: RobotModel, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
@@ -76,11 +77,15 @@ def space_jacobian_and_pose(model: RobotModel, q: ArrayLike) -> tuple[np.ndarray
     q = check_joints(model, q)
     n = model.n_joints
     qf = q.reshape(-1, n)
-    J = np.empty((qf.shape[0], 6, n))
-    T = np.empty((qf.shape[0], 4, 4))
+    m = qf.shape[0]
+    J = np.empty((m, 6, n))
+    T = np.empty((m, 4, 4))
+    width = _block_width(m)
+    prefixes = np.empty((n, 3, 4, width))
+    Jb = np.empty((6, n, width))
     for sl, t in _blocks(model, qf):
-        Jb, Tb = _space_jacobian_block(model, t)
-        J[sl] = np.moveaxis(Jb, -1, 0)
+        Tb = _space_jacobian_block(model, t, prefixes, Jb)
+        J[sl] = np.moveaxis(Jb[..., : t.shape[1]], -1, 0)
         _to_poses(T[sl], Tb)
     return J.reshape(q.shape[:-1] + (6, n)), T.reshape(q.shape[:-1] + (4, 4))
 
