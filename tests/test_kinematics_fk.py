@@ -43,6 +43,8 @@ def mixed_chain() -> RobotModel:
 def all_models() -> dict[str, RobotModel]:
     out = {name: robots.load(name) for name in robots.names()}
     out["mixed"] = mixed_chain()
+    out["single"] = RobotModel((Joint.helical("h", [0, 0.6, 0.8], [0.1, 0.2, 0.3], pitch=0.02),),
+                               se3.exp([0.1, 0.2, 0.3, 0.4, 0.5, 0.6]), name="single")
     return out
 
 

@@ -39,23 +39,25 @@ def _space_jacobian_block(model: RobotModel, t: np.ndarray, prefixes: np.ndarray
     """Batch-last ``J_s`` into ``J`` ``(6, n, >= N)``; returns ``f`` ``(3, 4, N)``.
 
     Column ``i`` is ``Ad_P S_i = (R w, p x R w + R v)`` with ``P = [R | p]`` the
-    prefix ``E_1 ... E_{i-1}`` (eq 12); ``R w`` and ``R v`` come from one small
-    matrix product with the constant ``[w v]^T``.  ``prefixes`` ``(n, 3, 4, >= N)``
-    is scratch space.
+    prefix ``E_1 ... E_{i-1}`` (eq 12), computed for all columns at once.
+    ``prefixes`` ``(n, 3, 4, >= N)`` is scratch space.
     """
     S = model.screws
     n, N = t.shape
     T = _chain_blocks(model, t, prefixes)
     J = J[..., :N]
     J[:, 0] = S[0][:, None]
-    for i in range(1, n):
-        P = prefixes[i - 1, ..., :N]
-        RwRv = np.matmul(S[i].reshape(2, 3), P[:, :3])  # (3, 2, N): [R w, R v] per row
-        a, p = RwRv[:, 0], P[:, 3]
-        J[:3, i] = a
-        J[3, i] = RwRv[0, 1] + p[1] * a[2] - p[2] * a[1]
-        J[4, i] = RwRv[1, 1] + p[2] * a[0] - p[0] * a[2]
-        J[5, i] = RwRv[2, 1] + p[0] * a[1] - p[1] * a[0]
+    P = prefixes[: n - 1, ..., :N]  # the prefixes of columns 1..n-1
+    # [R w, R v] for every column and row: (n-1, 1, 2, 3) @ (n-1, 3, 3, N) -> (n-1, 3, 2, N)
+    RwRv = np.matmul(S[1:].reshape(n - 1, 1, 2, 3), P[:, :, :3])
+    a = RwRv[:, :, 0].swapaxes(0, 1)  # R w, (3, n-1, N)
+    p = P[:, :, 3].swapaxes(0, 1)
+    J[:3, 1:] = a
+    v = J[3:, 1:]
+    v[...] = RwRv[:, :, 1].swapaxes(0, 1)  # R v, then + p x R w
+    v[0] += p[1] * a[2] - p[2] * a[1]
+    v[1] += p[2] * a[0] - p[0] * a[2]
+    v[2] += p[0] * a[1] - p[1] * a[0]
     return T
 
 
