@@ -247,3 +247,58 @@ def test_wrong_joint_count_raises_data_error():
         forward_kinematics(m, np.zeros((2, 5)))
     with pytest.raises(DataError, match="expected 6 joint values"):
         jacobian_space(m, 0.0)
+
+
+# -- pinocchio as an oracle ---------------------------------------------------------------
+def _pinocchio_chain(urdf: str, n_arm: int, tool: str):
+    """pinocchio model/data of an example-robot-data URDF and the same chain as a RobotModel.
+
+    The screws are read off pinocchio's joint placements at q = 0 (axis ``R a``
+    through ``p``), the home pose off the tool frame; from there poecal's product
+    of exponentials and pinocchio's chain of joint placements are independent.
+    """
+    pin = pytest.importorskip("pinocchio")
+    from importlib import metadata
+
+    try:
+        files = metadata.files("example-robot-data") or []
+    except metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed")
+    path = next((f.locate() for f in files if str(f).endswith(urdf)), None)
+    if path is None:
+        pytest.skip(f"{urdf} not in example-robot-data")
+    full = pin.buildModelFromUrdf(str(path))
+    lock = list(range(n_arm + 1, full.njoints))
+    pm = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+    pd = pm.createData()
+    fid = pm.getFrameId(tool)
+    pin.forwardKinematics(pm, pd, pin.neutral(pm))
+    pin.updateFramePlacements(pm, pd)
+    local = {"RX": [1, 0, 0], "RY": [0, 1, 0], "RZ": [0, 0, 1]}
+    joints = []
+    for i in range(1, pm.njoints):
+        kind = pm.joints[i].shortname().removeprefix("JointModel")
+        placement = pd.oMi[i]
+        joints.append(Joint.revolute(pm.names[i], placement.rotation @ local[kind],
+                                     placement.translation, normalize=True))
+    model = RobotModel(tuple(joints), pd.oMf[fid].homogeneous, name=urdf)
+    return pin, pm, pd, fid, model
+
+
+@pytest.mark.parametrize(("urdf", "n_arm", "tool"), [
+    ("ur_description/urdf/ur5_robot.urdf", 6, "tool0"),
+    ("panda_description/urdf/panda.urdf", 7, "panda_hand_tcp"),
+])
+def test_fk_and_space_jacobian_match_pinocchio(urdf, n_arm, tool):
+    pin, pm, pd, fid, model = _pinocchio_chain(urdf, n_arm, tool)
+    q = configs(model, (6,), seed=7)
+    T = forward_kinematics(model, q)
+    J = jacobian_space(model, q)
+    for k in range(len(q)):
+        pin.forwardKinematics(pm, pd, q[k])
+        pin.updateFramePlacements(pm, pd)
+        np.testing.assert_allclose(T[k], pd.oMf[fid].homogeneous, rtol=0, atol=1e-12)
+        pin.computeJointJacobians(pm, pd, q[k])
+        Jp = pin.getJointJacobian(pm, pd, pm.njoints - 1, pin.ReferenceFrame.WORLD)
+        # pinocchio orders twists (v, omega); its WORLD Jacobian is the space Jacobian.
+        np.testing.assert_allclose(J[k], np.vstack([Jp[3:], Jp[:3]]), rtol=0, atol=1e-12)
