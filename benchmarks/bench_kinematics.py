@@ -1,0 +1,217 @@
+"""Kinematics benchmark: poecal's batched FK and space Jacobian next to peers.
+
+poecal is timed on batches of 1, 100 and 100,000 random configurations (µs per
+configuration, median over repeats).  In the same run, Modern Robotics
+(``FKinSpace`` / ``JacobianSpace``, one configuration per call, loop over 1,000
+configurations) and pinocchio (``forwardKinematics`` + ``updateFramePlacement``
+and ``computeJointJacobians``, one configuration per call on the URDF from
+example-robot-data, loop over 10,000 configurations) are timed per call.  Ratios
+are peer time / poecal time: above 1 means poecal is faster per configuration.
+
+Run from the project root (see benchmarks/README.md)::
+
+    env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE PYTHONPATH=src \\
+        python benchmarks/bench_kinematics.py
+
+``run()`` returns the results as a dict for ``benchmarks/run.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from collections.abc import Callable
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+import poecal
+from poecal import robots
+from poecal.kinematics import Joint, RobotModel, forward_kinematics, space_jacobian_and_pose
+
+BATCHES = (1, 100, 100_000)
+MR_CONFIGS = 1_000
+PIN_CONFIGS = 10_000
+
+
+# -- models -----------------------------------------------------------------------------
+def _rot_x(alpha: float) -> np.ndarray:
+    c, s = np.cos(alpha), np.sin(alpha)
+    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
+
+
+def _trans(x: float = 0.0, z: float = 0.0) -> np.ndarray:
+    T = np.eye(4)
+    T[0, 3], T[2, 3] = x, z
+    return T
+
+
+def panda() -> RobotModel:
+    """7-DOF Franka Panda: the built-in if there is one, else from its modified-DH table.
+
+    Table ``[a, d, alpha]`` (Craig, m and rad) from ../shared/README.md, link
+    transform ``Rx(alpha) Tx(a) Rz(q) Tz(d)``, flange 0.107 m along z.  Joint i
+    turns about the z axis of ``F_{i-1} Rx(alpha_i) Tx(a_i)`` at home.  Positions
+    match ../shared/data/franka-camera/controller_tcp.csv to 0.06 mm; the tool
+    frame is not rotated to the controller's (45 deg about z), which does not
+    matter for timing.
+    """
+    if "panda" in robots.names():
+        return robots.load("panda")
+    h = np.pi / 2
+    dh = [(0, 0.333, 0), (0, 0, -h), (0, 0.316, h), (0.0825, 0, h), (-0.0825, 0.384, -h),
+          (0, 0, h), (0.088, 0, h)]
+    F = np.eye(4)
+    joints = []
+    for i, (a, d, alpha) in enumerate(dh):
+        G = F @ _rot_x(alpha) @ _trans(x=a)
+        joints.append(Joint.revolute(f"panda_joint{i + 1}", G[:3, 2], G[:3, 3], normalize=True))
+        F = G @ _trans(z=d)
+    return RobotModel(tuple(joints), F @ _trans(z=0.107), name="Panda (modified DH)")
+
+
+def _urdf(relative: str) -> Path:
+    for f in metadata.files("example-robot-data") or ():
+        if str(f).endswith(relative):
+            return Path(f.locate())
+    raise FileNotFoundError(f"{relative} not found in example-robot-data")
+
+
+def _pinocchio(urdf: str, n_arm: int):
+    """Model, data and the last frame of the arm (fingers and other joints locked)."""
+    import pinocchio as pin
+
+    full = pin.buildModelFromUrdf(str(_urdf(urdf)))
+    lock = list(range(n_arm + 1, full.njoints))
+    model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+    return pin, model, model.createData(), model.nframes - 1
+
+
+# -- timing -----------------------------------------------------------------------------
+def _per_item_us(fn: Callable[[], object], items: int, repeats: int) -> tuple[float, float]:
+    """(median, min) of ``fn``'s run time over ``repeats``, in µs per item."""
+    fn()  # warm up caches and lazy imports
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    ts = np.array(ts) / items * 1e6
+    return float(np.median(ts)), float(ts.min())
+
+
+def _poecal_loop(f: Callable, model: RobotModel, q: np.ndarray, batch: int) -> Callable:
+    chunks = [q[i:i + batch] for i in range(0, len(q), batch)]
+    if batch == 1:
+        chunks = [c[0] for c in chunks]  # a single configuration, shape (n,)
+
+    def go():
+        for c in chunks:
+            f(model, c)
+
+    return go
+
+
+def _bench_robot(label: str, model: RobotModel, urdf: str, repeats: int,
+                 rng: np.random.Generator) -> list[dict]:
+    n = model.n_joints
+    q = rng.uniform(-np.pi, np.pi, (max(BATCHES), n))
+    rows: list[dict] = []
+
+    # Peers: one configuration per call.
+    import modern_robotics as mr
+
+    S, M = model.screws.T.copy(), np.array(model.home)
+    qm = q[:MR_CONFIGS]
+    mr_fk = _per_item_us(lambda: [mr.FKinSpace(M, S, x) for x in qm], MR_CONFIGS,
+                         max(3, repeats // 2))
+    mr_jac = _per_item_us(lambda: [mr.JacobianSpace(S, x) for x in qm], MR_CONFIGS,
+                          max(3, repeats // 2))
+    check = max(np.abs(forward_kinematics(model, x) - mr.FKinSpace(M, S, x)).max() for x in qm)
+
+    pin, pmodel, pdata, frame = _pinocchio(urdf, n)
+    qp = [np.ascontiguousarray(x) for x in q[:PIN_CONFIGS]]
+
+    def pin_fk():
+        for x in qp:
+            pin.forwardKinematics(pmodel, pdata, x)
+            pin.updateFramePlacement(pmodel, pdata, frame)
+
+    def pin_jac():
+        for x in qp:
+            pin.computeJointJacobians(pmodel, pdata, x)
+
+    p_fk = _per_item_us(pin_fk, PIN_CONFIGS, repeats)
+    p_jac = _per_item_us(pin_jac, PIN_CONFIGS, repeats)
+
+    for op, f, peer_mr, peer_pin in [("fk", forward_kinematics, mr_fk, p_fk),
+                                     ("space_jacobian", space_jacobian_and_pose, mr_jac, p_jac)]:
+        for batch in BATCHES:
+            # Small batches: loop over enough calls to reach 2,000 configurations.
+            total = max(batch, 2_000)
+            med, best = _per_item_us(_poecal_loop(f, model, q[:total], batch), total, repeats)
+            rows.append({
+                "robot": label, "dof": n, "op": op, "batch": batch,
+                "poecal_us": med, "poecal_us_min": best,
+                "mr_us": peer_mr[0], "pinocchio_us": peer_pin[0],
+                "mr_over_poecal": peer_mr[0] / med, "pinocchio_over_poecal": peer_pin[0] / med,
+                "pinocchio_urdf": urdf, "max_abs_diff_vs_mr_fk": float(check),
+            })
+    return rows
+
+
+def run(repeats: int = 7, seed: int = 0) -> dict:
+    """Time everything once; returns ``{"meta": ..., "rows": [...]}`` (times in µs/config)."""
+    rng = np.random.default_rng(seed)
+    rows = _bench_robot("UR5", robots.load("ur5"), "ur_description/urdf/ur5_robot.urdf",
+                        repeats, rng)
+    rows += _bench_robot("Panda", panda(), "panda_description/urdf/panda.urdf", repeats, rng)
+    meta = {
+        "poecal": poecal.__version__, "numpy": np.__version__,
+        "modern_robotics": metadata.version("modern_robotics"),
+        "pinocchio": metadata.version("pin"), "python": platform.python_version(),
+        "machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+        "repeats": repeats, "statistic": "median over repeats",
+        "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
+        "OPENBLAS_L2_SIZE": os.environ.get("OPENBLAS_L2_SIZE"),
+    }
+    return {"meta": meta, "rows": rows}
+
+
+def format_table(result: dict) -> str:
+    head = (f"{'robot':6s} {'op':15s} {'batch':>7s} {'poecal':>9s} {'(min)':>8s} {'MR':>9s} "
+            f"{'pinocchio':>9s} {'MR/poecal':>10s} {'pin/poecal':>10s}")
+    lines = ["µs per configuration (median over repeats); ratio > 1: poecal is faster", head,
+             "-" * len(head)]
+    for r in result["rows"]:
+        lines.append(
+            f"{r['robot']:6s} {r['op']:15s} {r['batch']:7d} {r['poecal_us']:9.3f} "
+            f"{r['poecal_us_min']:8.3f} {r['mr_us']:9.2f} {r['pinocchio_us']:9.3f} "
+            f"{r['mr_over_poecal']:10.1f} {r['pinocchio_over_poecal']:10.2f}")
+    m = result["meta"]
+    lines.append(f"numpy {m['numpy']}, pinocchio {m['pinocchio']}, modern_robotics "
+                 f"{m['modern_robotics']}, {m['cpus']} CPUs; OPENBLAS_CORETYPE="
+                 f"{m['OPENBLAS_CORETYPE']} OPENBLAS_L2_SIZE={m['OPENBLAS_L2_SIZE']}")
+    lines.append("max |poecal FK - MR FKinSpace| over the MR configurations: "
+                 + ", ".join(f"{r['robot']} {r['max_abs_diff_vs_mr_fk']:.1e}"
+                             for r in result["rows"] if r["op"] == "fk" and r["batch"] == 1))
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--json", type=Path, help="also write the results to this file")
+    args = ap.parse_args()
+    result = run(repeats=args.repeats)
+    print(format_table(result))
+    if args.json:
+        args.json.write_text(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()
