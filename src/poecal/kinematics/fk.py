@@ -65,7 +65,7 @@ def screw_powers(screws: ArrayLike) -> np.ndarray:
     return np.stack([X, X2, X2 @ X], axis=1)
 
 
-_BLOCK = 4096  # configurations per block; 2k-8k are within 10% on a 2-core Xeon
+_BLOCK = 4096  # configurations per block; 2k-8k perform about the same on a 2-core Xeon
 _CONSTANTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
@@ -189,7 +189,7 @@ def _chain_blocks(model: RobotModel, t: np.ndarray, prefixes: np.ndarray | None 
         P[0] = T
     for i in range(1, model.n_joints):
         T = _compose(T, E[i], out=None if prefixes is None else P[i])
-    # T M: row i of T (with its implied homogeneous 1) times M, for all i at once.
+    # T M, row by row: (T M)[i] = M^T T[i]; M's last row [0, 0, 0, 1] carries T's translation.
     return np.matmul(model.home.T, T)
 
 
