@@ -194,6 +194,25 @@ def test_jacobians_match_central_differences(model):
                                    rtol=0, atol=1e-8)
 
 
+@model_param
+def test_fast_paths_equal_the_plain_product(model):
+    """FK and J_s equal eq 10 and eq 12 written with se3.exp, matmul and se3.adjoint.
+
+    9,000 configurations span three blocks of the batched implementation.
+    """
+    q = configs(model, (9000,), seed=5)
+    E = se3.exp(model.screws * (q + model.offsets)[..., None])
+    P = np.broadcast_to(np.eye(4), (len(q), 4, 4))
+    cols = []
+    for i in range(model.n_joints):
+        cols.append(np.einsum("nij,j->ni", se3.adjoint(P), model.screws[i]))
+        P = P @ E[:, i]
+    J, T = space_jacobian_and_pose(model, q)
+    np.testing.assert_allclose(T, P @ model.home, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(forward_kinematics(model, q), P @ model.home, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(J, np.stack(cols, axis=-1), rtol=0, atol=1e-14)
+
+
 def test_large_batch_matches_small_batches():
     """The batched path (chunked for speed) equals per-configuration evaluation."""
     m = robots.load("ur5")
