@@ -220,7 +220,8 @@ def test_adjoint_definition(group, shape, sampler):
 
 # -- left Jacobian -----------------------------------------------------------------------
 def _ref_adjoint_expm(group: Group, x: np.ndarray, s: float) -> np.ndarray:
-    return group.ref_adjoint(scipy.linalg.expm(s * group.hat(x)))
+    """``Ad_{expm(s hat(x))}`` for a stack ``x`` ``(k, dof)`` -> ``(k, dof, dof)``."""
+    return np.stack([group.ref_adjoint(X) for X in scipy.linalg.expm(s * group.hat(x))])
 
 
 JAC_SAMPLERS = ["uniform", "identity", "near_identity_1e-5", "near_identity_1e-12",
@@ -235,11 +236,11 @@ def test_left_jacobian_is_integral_of_adjoint(group, shape, sampler):
     x = tangent(group, shape, sampler)
     J = group.left_jacobian(x)
     assert J.shape == shape + (group.dof, group.dof)
-    for xk, Jk in zip(flat(x, 1), flat(J, 2)):
-        ref, err = quad_vec(lambda s, xk=xk: _ref_adjoint_expm(group, xk, s), 0.0, 1.0,
-                            epsabs=1e-14, epsrel=1e-14)
-        assert err < 1e-12
-        np.testing.assert_allclose(Jk, ref, rtol=0, atol=1e-12)
+    # One vector-valued quadrature over the whole batch (max-norm error control).
+    ref, err = quad_vec(lambda s: _ref_adjoint_expm(group, flat(x, 1), s), 0.0, 1.0,
+                        epsabs=1e-14, epsrel=1e-14, norm="max")
+    assert err < 1e-12
+    np.testing.assert_allclose(flat(J, 2), ref, rtol=0, atol=1e-12)
 
 
 @group_param
