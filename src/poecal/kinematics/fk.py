@@ -7,7 +7,7 @@ Speed.  ``np.matmul`` on ``(N, 4, 4)`` stacks is slow for tiny matrices, so the
 batched paths work batch-last: a block of ``N`` configurations is held as the
 affine ``3 x 4`` part of each pose, shape ``(3, 4, N)``, every entry a contiguous
 ``(N,)`` vector.  Each joint's exponential is one small matrix product of cached
-per-joint constants with ``[theta, sin theta, 1 - cos theta, theta - sin theta]``
+per-joint constants with ``[theta, sin theta, 1 - cos theta, theta - sin theta, 1]``
 (see :func:`_exp_constants`), a product of two poses is one ``einsum`` over the
 block plus a translation add, and the ``(..., 4, 4)`` layout is written once per
 block.  Blocks of ``_BLOCK`` configurations keep the working set in cache.
@@ -72,9 +72,9 @@ _CONSTANTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 def _exp_constants(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
     """Per-joint constants of the exponentials, cached per (immutable) model.
 
-    Returns ``K`` of shape ``(n, 12, 4)`` and rates ``r`` of shape ``(n,)`` such that
-    the affine ``3 x 4`` part of ``exp([S_i] t) - I``, flattened row-major, is
-    ``K[i] @ [theta, sin theta, 1 - cos theta, theta - sin theta]`` with
+    Returns ``K`` of shape ``(n, 12, 5)`` and rates ``r`` of shape ``(n,)`` such that
+    the affine ``3 x 4`` part of ``exp([S_i] t)``, flattened row-major, is
+    ``K[i] @ [theta, sin theta, 1 - cos theta, theta - sin theta, 1]`` with
     ``theta = r_i t``.  With ``r = |omega|`` and ``X = hat(S) / r`` the axis is
     exactly unit, so ``exp(X theta) = I + theta X + (1 - cos theta) X^2 +
     (theta - sin theta) X^3`` holds even for the near-unit axes the model accepts;
@@ -85,7 +85,8 @@ def _exp_constants(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
     if cached is not None:
         return cached
     n = model.n_joints
-    K = np.zeros((n, 3, 4, 4))
+    K = np.zeros((n, 3, 4, 5))
+    K[:, [0, 1, 2], [0, 1, 2], 4] = 1.0  # the identity
     r = np.ones(n)
     for i, (joint, S) in enumerate(zip(model.joints, model.screws)):
         if joint.type == "prismatic":
@@ -98,7 +99,7 @@ def _exp_constants(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
         K[i, :, 3, 0] = X[:3, 3]
         K[i, :, 3, 2] = X2[:3, 3]
         K[i, :, 3, 3] = X3[:3, 3]
-    K = K.reshape(n, 12, 4)
+    K = K.reshape(n, 12, 5)
     K.setflags(write=False)
     r.setflags(write=False)
     _CONSTANTS[model] = (K, r)
@@ -109,7 +110,7 @@ def _exp_blocks(model: RobotModel, t: np.ndarray) -> np.ndarray:
     """Affine parts of ``exp([S_i] t_i)`` batch-last: ``t`` ``(n, N)`` -> ``(n, 3, 4, N)``."""
     K, r = _exp_constants(model)
     n, N = t.shape
-    C = np.empty((n, 4, N))
+    C = np.empty((n, 5, N))
     theta = np.multiply(t, r[:, None], out=C[:, 0])
     # Half-angle tangent u = tan(theta/2): sin = 2u/(1+u^2), 1 - cos = u sin.  Exact to
     # ~2 ulp for every theta (u stays finite at theta = pi), 1 - cos keeps its relative
@@ -120,11 +121,8 @@ def _exp_blocks(model: RobotModel, t: np.ndarray) -> np.ndarray:
     np.divide(2.0 * u, d, out=C[:, 1])
     np.multiply(u, C[:, 1], out=C[:, 2])
     np.subtract(theta, C[:, 1], out=C[:, 3])
-    E = np.matmul(K, C)  # (n, 12, N)
-    E[:, 0] += 1.0
-    E[:, 5] += 1.0
-    E[:, 10] += 1.0
-    return E.reshape(n, 3, 4, N)
+    C[:, 4] = 1.0
+    return np.matmul(K, C).reshape(n, 3, 4, N)
 
 
 def _compose(A: np.ndarray, B: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -148,7 +146,7 @@ def _blocks(model: RobotModel, q: np.ndarray):
 
 def _to_poses(out: np.ndarray, A: np.ndarray) -> None:
     """Write affine blocks ``(..., 3, 4, N)`` into poses ``out`` ``(N, ..., 4, 4)``."""
-    out[..., :3, :] = np.moveaxis(A, -1, 0)
+    out[..., :3, :] = A.transpose(-1, *range(A.ndim - 1))  # np.moveaxis, cheaper
     out[..., 3, :] = (0.0, 0.0, 0.0, 1.0)
 
 

@@ -87,7 +87,7 @@ def space_jacobian_and_pose(model: RobotModel, q: ArrayLike) -> tuple[np.ndarray
     Jb = np.empty((6, n, width))
     for sl, t in _blocks(model, qf):
         Tb = _space_jacobian_block(model, t, prefixes, Jb)
-        J[sl] = np.moveaxis(Jb[..., : t.shape[1]], -1, 0)
+        J[sl] = Jb[..., : t.shape[1]].transpose(2, 0, 1)
         _to_poses(T[sl], Tb)
     return J.reshape(q.shape[:-1] + (6, n)), T.reshape(q.shape[:-1] + (4, 4))
 
