@@ -185,7 +185,8 @@ def test_raw_screw_and_offset_columns_are_eq_21_22_in_the_world_frame():
     n = model.n_joints
     A = identification_jacobian(model, q)
     Ad_base = se3.adjoint(model.base)
-    np.testing.assert_allclose(RawScrews.build(model).twist_columns(st), Ad_base @ A[..., n:7 * n],
-                               atol=1e-12)
-    np.testing.assert_allclose(JointOffsets.build(model).twist_columns(st), Ad_base @ A[..., :n],
-                               atol=1e-12)
+    # block columns are batch-last (6, size, N)
+    raw = np.moveaxis(RawScrews.build(model).twist_columns(st), -1, 0)
+    off = np.moveaxis(JointOffsets.build(model).twist_columns(st), -1, 0)
+    np.testing.assert_allclose(raw, Ad_base @ A[..., n:7 * n], atol=1e-12)
+    np.testing.assert_allclose(off, Ad_base @ A[..., :n], atol=1e-12)

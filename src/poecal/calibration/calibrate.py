@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from poecal.calibration.chain import chain_state, cross_columns
+from poecal.calibration.chain import chain_state, cross_bl
 from poecal.calibration.identifiability import (
     DEFAULT_RTOL,
     NullDirection,
@@ -264,15 +264,15 @@ def predicted_position_std(model: RobotModel, blocks: tuple[Block, ...], covaria
         pt = model.marker_positions[mk]
     else:
         pt = np.zeros(3) if point is None else np.asarray(point, float)
-    x = np.einsum("nij,j->ni", st.T[:, :3, :3], pt) + st.T[:, :3, 3]
+    x = np.einsum("ikn,k->in", st.T[:, :3], pt) + st.T[:, 3]
     cols = []
     for b in blocks:
         tw = b.twist_columns(st)
         if tw is None:
             cols.append(b.marker_columns(st, np.full(N, mk)))
             continue
-        cols.append(tw[:, 3:, :] + cross_columns(tw[:, :3, :], x))
-    Jp = np.concatenate(cols, axis=2)
+        cols.append(tw[3:] + cross_bl(tw[:3], x))
+    Jp = np.moveaxis(np.concatenate(cols, axis=1), -1, 0)  # (N, 3, p)
     var = np.einsum("nip,pq,niq->n", Jp, covariance, Jp)
     return np.sqrt(np.maximum(var, 0.0))
 

@@ -1,10 +1,15 @@
-"""Per-evaluation chain data shared by every parameter block.
+"""Per-evaluation chain data shared by every parameter block, batch-last.
 
-One :class:`ChainState` holds, for a batch of ``N`` configurations, the joint
-exponentials ``E_i = exp([A_i] x_i)`` (eq 19), their prefix products
-``P_i = E_1 ... E_i`` and the world-frame tool pose ``T = base P_n M``.  The
-parameter blocks of :mod:`poecal.calibration.parameters` read their Jacobian
-columns from it, so the chain is evaluated once per iteration, not once per block.
+One :class:`ChainState` holds, for a batch of ``N`` configurations, the world-
+frame prefix poses ``base E_1 ... E_k`` (``E_i = exp([A_i] x_i)``, eq 19) and the
+tool pose ``T = base f(q)``.  The parameter blocks of
+:mod:`poecal.calibration.parameters` read their Jacobian columns from it, so the
+chain is evaluated once per iteration, not once per block.
+
+Layout: the batch axis is *last* -- poses are affine blocks ``(3, 4, N)`` (the
+rows ``[R | p]``), twist columns ``(6, g, N)``.  Every elementwise operation then
+runs over long contiguous rows of ``N`` values instead of tiny trailing axes,
+which is what makes the identification Jacobian cheap.
 """
 
 from __future__ import annotations
@@ -13,29 +18,33 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.kinematics.fk import _prefixes, joint_exponentials
+from poecal.kinematics.fk import _compose, _exp_blocks, check_joints
 from poecal.kinematics.model import RobotModel
 
-__all__ = ["ChainState", "chain_state", "cross_columns"]
+__all__ = ["ChainState", "chain_state", "cross_bl", "ad_columns_bl"]
 
 
-def cross_columns(w: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``w_j x x`` for column stacks ``w`` of shape ``(N, 3, g)`` and points ``x`` ``(N, 3)``.
+def cross_bl(w: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``w x x`` on axis 0, batch-last: ``w`` ``(3, ..., N)``, ``x`` ``(3, N)`` broadcast."""
+    xs = x.reshape((3,) + (1,) * (w.ndim - 2) + x.shape[-1:])
+    return np.stack([w[1] * xs[2] - w[2] * xs[1], w[2] * xs[0] - w[0] * xs[2],
+                     w[0] * xs[1] - w[1] * xs[0]])
 
-    Written out per component: ``np.cross`` with an ``axis`` argument spends
-    most of its time moving axes for arrays this small.
+
+def ad_columns_bl(A: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """``Ad_X G`` (eq 8) for affine poses ``A`` ``(3, 4, N)`` and constant twists ``(6, g)``.
+
+    Returns ``(6, g, N)``: ``(R w, R v + p x R w)`` per column.
     """
-    x0, x1, x2 = x[..., 0, None], x[..., 1, None], x[..., 2, None]
-    w0, w1, w2 = w[..., 0, :], w[..., 1, :], w[..., 2, :]
-    out = np.empty(np.broadcast_shapes(w.shape, x.shape[:-1] + (3, 1)))
-    tmp = np.empty(out.shape[:-2] + out.shape[-1:])
-    np.multiply(w1, x2, out=out[..., 0, :])
-    out[..., 0, :] -= np.multiply(w2, x1, out=tmp)
-    np.multiply(w2, x0, out=out[..., 1, :])
-    out[..., 1, :] -= np.multiply(w0, x2, out=tmp)
-    np.multiply(w0, x1, out=out[..., 2, :])
-    out[..., 2, :] -= np.multiply(w1, x0, out=tmp)
-    return out
+    R = A[:, :3]
+    Rw = np.einsum("ikn,kg->ign", R, G[:3])
+    Rv = np.einsum("ikn,kg->ign", R, G[3:])
+    return np.concatenate([Rw, Rv + cross_bl_p(A[:, 3], Rw)])
+
+
+def cross_bl_p(p: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``p x w`` for points ``p`` ``(3, N)`` and columns ``w`` ``(3, g, N)``."""
+    return -cross_bl(w, p)
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,57 +55,62 @@ class ChainState:
     ----------
     model : RobotModel
     q : ndarray, shape (N, n)
-    E : ndarray, shape (N, n, 4, 4)
-        ``exp([A_i](q_i + o_i))``.
+    t : ndarray, shape (n, N)
+        Joint variables ``q + offsets``, batch-last.
     prefix : list of ndarray, length n + 1
-        ``prefix[k] = base @ E_1 ... E_k`` in the world frame, shape (N, 4, 4);
-        ``prefix[0] = base``.
-    T : ndarray, shape (N, 4, 4)
+        ``prefix[k]`` = affine block ``(3, 4, N)`` of ``base E_1 ... E_k`` (world
+        frame); ``prefix[0]`` is the base.
+    T : ndarray, shape (3, 4, N)
         World-frame tool pose ``base f(q)``.
     """
 
     model: RobotModel
     q: np.ndarray
-    E: np.ndarray
+    t: np.ndarray
     prefix: list[np.ndarray]
     T: np.ndarray
 
-    def ad_prefix(self, k: int, xi: np.ndarray) -> np.ndarray:
-        """``Ad_{prefix[k]} xi`` for constant twists ``xi`` of shape (6,) or (6, g).
+    @property
+    def n(self) -> int:
+        return int(self.q.shape[0])
 
-        Returns shape (N, 6) or (N, 6, g).
-        """
-        if xi.ndim == 1:
-            return _ad_columns(self.prefix[k], xi[:, None])[..., 0]
-        return _ad_columns(self.prefix[k], xi)
+    def ad_prefix(self, k: int, G: np.ndarray) -> np.ndarray:
+        """``Ad_{prefix[k]} G`` for constant twists ``(6,)`` -> ``(6, N)`` or ``(6, g)`` ->
+        ``(6, g, N)``."""
+        if G.ndim == 1:
+            return ad_columns_bl(self.prefix[k], G[:, None])[:, 0]
+        return ad_columns_bl(self.prefix[k], G)
 
     def adjoint_tool(self) -> np.ndarray:
-        """``Ad_T`` (eq 8) of the world tool poses, ``(N, 6, 6)``."""
-        R = self.T[..., :3, :3]
-        out = np.zeros(R.shape[:-2] + (6, 6))
-        out[..., :3, :3] = R
-        out[..., 3:, 3:] = R
-        out[..., 3:, :3] = -cross_columns(R, self.T[..., :3, 3])  # [p] R
+        """``Ad_T`` (eq 8) of the world tool poses, ``(6, 6, N)``."""
+        R = self.T[:, :3]
+        out = np.zeros((6, 6, self.n))
+        out[:3, :3] = R
+        out[3:, 3:] = R
+        out[3:, :3] = cross_bl_p(self.T[:, 3], R)  # [p] R
         return out
 
-    def ad_tool(self, xi: np.ndarray) -> np.ndarray:
-        """``Ad_T xi`` for tool-frame twists ``xi`` of shape (6, g) -> (N, 6, g)."""
-        return _ad_columns(self.T, xi)
-
-
-def _ad_columns(T: np.ndarray, G: np.ndarray) -> np.ndarray:
-    """``Ad_T G`` for poses ``(N, 4, 4)`` and constant twist columns ``(6, g)`` (eq 8)."""
-    R = T[..., :3, :3]
-    Rw = R @ G[:3]
-    Rv = R @ G[3:]
-    return np.concatenate([Rw, Rv - cross_columns(Rw, T[..., :3, 3])], axis=-2)
+    def poses(self, k: int | None = None) -> np.ndarray:
+        """``prefix[k]`` (or the tool pose) as ``(N, 4, 4)`` matrices."""
+        A = self.T if k is None else self.prefix[k]
+        out = np.zeros((self.n, 4, 4))
+        out[:, :3, :] = np.moveaxis(A, -1, 0)
+        out[:, 3, 3] = 1.0
+        return out
 
 
 def chain_state(model: RobotModel, q: np.ndarray) -> ChainState:
     """Evaluate the chain once at configurations ``q`` of shape ``(N, n)``."""
-    E = joint_exponentials(model, q)
-    P = _prefixes(E)
-    base = model.base
-    prefix = [np.broadcast_to(base, q.shape[:-1] + (4, 4))] + [base @ p for p in P]
-    T = prefix[-1] @ model.home
-    return ChainState(model=model, q=q, E=E, prefix=prefix, T=T)
+    q = check_joints(model, q)
+    t = np.ascontiguousarray((q + model.offsets).T)
+    N = q.shape[0]
+    E = _exp_blocks(model, t)
+    base = np.ascontiguousarray(np.broadcast_to(model.base[:3, :, None], (3, 4, N)))
+    prefix = [base]
+    for i in range(model.n_joints):
+        prefix.append(_compose(prefix[-1], E[i]))
+    P = prefix[-1]
+    M = model.home
+    T = np.einsum("ikn,kj->ijn", P[:, :3], M[:3])
+    T[:, 3] += P[:, 3]
+    return ChainState(model=model, q=q, t=t, prefix=prefix, T=T)

@@ -9,7 +9,8 @@ need :meth:`Block.twist_columns` (how the world-frame tool twist moves per unit
 parameter) and :meth:`Block.apply`.
 
 Columns are world-frame spatial twists ``dT T^{-1}`` per unit parameter,
-``(N, 6, size)``, ordered ``(omega, v)``; :mod:`poecal.calibration.residuals`
+``(6, size, N)`` (batch-last, see :mod:`poecal.calibration.chain`), ordered
+``(omega, v)``; :mod:`poecal.calibration.residuals`
 turns them into rotation and position rows.
 
 Blocks
@@ -151,11 +152,11 @@ class Block:
         return len(self.labels)
 
     def twist_columns(self, st: ChainState) -> np.ndarray | None:
-        """World-frame tool twist per unit parameter, ``(N, 6, size)``."""
+        """World-frame tool twist per unit parameter, ``(6, size, N)``."""
         raise NotImplementedError
 
     def marker_columns(self, st: ChainState, marker: np.ndarray) -> np.ndarray | None:
-        """Direct derivative of measured marker positions ``(N, 3, size)``, or None."""
+        """Direct derivative of measured marker positions ``(3, size, N)``, or None."""
         return None
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
@@ -180,7 +181,7 @@ class JointOffsets(Block):
     def twist_columns(self, st: ChainState) -> np.ndarray:
         S = st.model.screws
         cols = [st.ad_prefix(i, S[i]) for i in self.joints]
-        return np.stack(cols, axis=-1)
+        return np.stack(cols, axis=1)
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
         off = np.array(model.offsets)
@@ -226,10 +227,10 @@ class JointAxes(Block):
             parts = [g for g in (before, after) if g is not None]
             A = st.ad_prefix(k, np.hstack(parts))
             if before is not None:
-                out[k] = out[k] + A[..., : before.shape[1]]
+                out[k] = out[k] + A[:, : before.shape[1]]
             if after is not None:
-                out[k - 1] = out[k - 1] - A[..., A.shape[-1] - after.shape[1]:]
-        return np.concatenate([out[i] for i in self.joints], axis=-1)
+                out[k - 1] = out[k - 1] - A[:, A.shape[1] - after.shape[1]:]
+        return np.concatenate([out[i] for i in self.joints], axis=1)
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
         screws = np.array(model.screws)
@@ -282,13 +283,13 @@ class RawScrews(Block):
 
     def twist_columns(self, st: ChainState) -> np.ndarray:
         S = st.model.screws
-        t = st.q + st.model.offsets
+        t = st.t
         cols = []
         for i in self.joints:
-            Q = t[:, i, None, None] * se3.left_jacobian(S[i] * t[:, i, None])  # eq 22
-            Ad = se3.adjoint(st.prefix[i])
-            cols.append(Ad @ Q)
-        return np.concatenate(cols, axis=-1)
+            Q = t[i, :, None, None] * se3.left_jacobian(S[i] * t[i, :, None])  # eq 22
+            Ad = se3.adjoint(st.poses(i))
+            cols.append(np.moveaxis(Ad @ Q, 0, -1))
+        return np.concatenate(cols, axis=1)
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
         screws = np.array(model.screws)
@@ -329,7 +330,7 @@ class BaseFrame(Block):
                    _TWIST_UNITS)
 
     def twist_columns(self, st: ChainState) -> np.ndarray:
-        return np.broadcast_to(np.eye(6), (st.q.shape[0], 6, 6))
+        return np.broadcast_to(np.eye(6)[:, :, None], (6, 6, st.n))
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
         return model.replace(base=se3.exp(delta) @ model.base)
@@ -353,12 +354,11 @@ class Markers(Block):
         return None
 
     def marker_columns(self, st: ChainState, marker: np.ndarray) -> np.ndarray:
-        N = st.q.shape[0]
-        out = np.zeros((N, 3, self.size))
-        R = st.T[:, :3, :3]
+        out = np.zeros((3, self.size, st.n))
+        R = st.T[:, :3]
         for k, i in enumerate(self.markers):
             rows = marker == i
-            out[rows, :, 3 * k : 3 * k + 3] = R[rows]
+            out[:, 3 * k : 3 * k + 3, rows] = R[:, :, rows]
         return out
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.chain import ChainState, chain_state, cross_columns
+from poecal.calibration.chain import ChainState, chain_state, cross_bl, cross_bl_p
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
 from poecal.kinematics.fk import _prefixes, check_joints, joint_exponentials
@@ -33,6 +33,7 @@ __all__ = [
     "identification_jacobian",
     "Residuals",
     "residuals",
+    "residual_blocks",
     "measurement_errors",
 ]
 
@@ -112,12 +113,72 @@ def _sigmas(meas: Measurements, weights: Weights | None) -> tuple[np.ndarray, np
 
 
 def _marker_points(model: RobotModel, marker: np.ndarray) -> np.ndarray:
-    pts = np.zeros((len(marker), 3))
+    """Tool-frame point of each row, batch-last ``(3, N)`` (origin for ``-1``)."""
+    pts = np.zeros((3, len(marker)))
     if model.markers:
         mp = model.marker_positions
         has = marker >= 0
-        pts[has] = mp[marker[has]]
+        pts[:, has] = mp[marker[has]].T
     return pts
+
+
+def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] = (),
+                    weights: Weights | None = Weights(), *, jacobian: bool = True,
+                    state: ChainState | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """Batch-last form of :func:`residuals`: ``r`` ``(rpm, N)`` and ``J`` ``(rpm, p, N)``.
+
+    ``rpm`` is 6 for poses (rotation x3, position x3) and 3 for positions.  The
+    solvers fold ``J`` straight into ``J^T J`` without reordering it.
+    """
+    st = chain_state(model, meas.q) if state is None else state
+    sp, sr = _sigmas(meas, weights)
+    N = len(meas)
+    T = st.T
+    R = T[:, :3]
+    if meas.kind == "pose":
+        Rm = meas.poses[:, :3, :3]
+        err = np.einsum("ikn,njk->nij", R, Rm)  # R_model R_meas^T, (N, 3, 3)
+        rot = so3.log(err).T  # (3, N)
+        x = T[:, 3]
+        r = np.concatenate([rot / sr, (x - meas.poses[:, :3, 3].T) / sp])
+        rpm = 6
+    else:
+        pts = _marker_points(st.model, meas.marker)
+        x = np.einsum("ikn,kn->in", R, pts) + T[:, 3]
+        r = (x - meas.positions.T) / sp
+        rpm = 3
+    if not jacobian:
+        return r, None
+    P = sum(b.size for b in blocks)
+    J = np.empty((rpm, P, N))
+    isp = 1.0 / sp
+    if meas.kind == "pose":
+        isr = 1.0 / sr
+        # J_l^{-1}(phi) w = w - (phi x w)/2 + D(|phi|) phi x (phi x w)  (eq 6), per column
+        D = _nm.inv_coeff(np.einsum("in,in->n", rot, rot))
+    col = 0
+    for b in blocks:
+        tw = b.twist_columns(st)
+        sl = slice(col, col + b.size)
+        col += b.size
+        if tw is None:
+            direct = b.marker_columns(st, meas.marker) * isp
+            if meas.kind == "pose":
+                J[:3, sl] = 0.0
+                J[3:, sl] = direct
+            else:
+                J[:, sl] = direct
+            continue
+        w, v = tw[:3], tw[3:]
+        dpos = v + cross_bl(w, x)
+        if meas.kind == "pose":
+            c1 = cross_bl_p(rot, w)  # phi x w
+            c2 = cross_bl_p(rot, c1)  # phi x (phi x w)
+            J[:3, sl] = (w - 0.5 * c1 + D * c2) * isr
+            J[3:, sl] = dpos * isp
+        else:
+            J[:, sl] = dpos * isp
+    return r, J
 
 
 def residuals(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] = (),
@@ -129,56 +190,13 @@ def residuals(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] =
     sigma_pos``; position rows ``(x_model - x_meas) / sigma_pos``.  The Jacobian is
     exact: a world twist ``(w, v)`` of the tool moves a point ``x`` by ``w x x + v``
     and the rotation error by ``J_l^{-1}(err) w``.  ``weights=None`` gives
-    unscaled errors (metres, radians), ignoring any per-row sigmas.
+    unscaled errors (metres, radians), ignoring any per-row sigmas.  Rows are
+    grouped per measurement: ``r`` has shape ``(N * rpm,)``, ``J`` ``(N * rpm, p)``.
     """
-    st = chain_state(model, meas.q) if state is None else state
-    sp, sr = _sigmas(meas, weights)
-    N = len(meas)
-    T = st.T
-    if meas.kind == "pose":
-        rot = so3.log(T[:, :3, :3] @ np.swapaxes(meas.poses[:, :3, :3], -1, -2))
-        pos = T[:, :3, 3] - meas.poses[:, :3, 3]
-        r = np.concatenate([rot / sr[:, None], pos / sp[:, None]], axis=1)
-        x = T[:, :3, 3]
-        rpm = 6
-    else:
-        pts = _marker_points(st.model, meas.marker)
-        x = np.einsum("nij,nj->ni", T[:, :3, :3], pts) + T[:, :3, 3]
-        r = (x - meas.positions) / sp[:, None]
-        rpm = 3
-    if not jacobian or not blocks:
-        return Residuals(r.reshape(-1), None if not jacobian else np.zeros((N * rpm, 0)), rpm)
-
-    P = sum(b.size for b in blocks)
-    J = np.empty((N, rpm, P))
-    isp = (1.0 / sp)[:, None, None]
-    if meas.kind == "pose":
-        isr = (1.0 / sr)[:, None, None]
-        # J_l^{-1}(phi) w = w - (phi x w)/2 + D(|phi|) phi x (phi x w)  (eq 6), per column
-        D = _nm.inv_coeff(np.einsum("ni,ni->n", rot, rot))[:, None, None]
-    col = 0
-    for b in blocks:
-        tw = b.twist_columns(st)
-        sl = slice(col, col + b.size)
-        col += b.size
-        if tw is None:
-            direct = b.marker_columns(st, meas.marker) * isp
-            if meas.kind == "pose":
-                J[:, :3, sl] = 0.0
-                J[:, 3:, sl] = direct
-            else:
-                J[:, :, sl] = direct
-            continue
-        w, v = tw[:, :3, :], tw[:, 3:, :]
-        dpos = v + cross_columns(w, x)
-        if meas.kind == "pose":
-            c1 = -cross_columns(w, rot)  # phi x w
-            c2 = -cross_columns(c1, rot)  # phi x (phi x w)
-            J[:, :3, sl] = (w - 0.5 * c1 + D * c2) * isr
-            J[:, 3:, sl] = dpos * isp
-        else:
-            J[:, :, sl] = dpos * isp
-    return Residuals(r.reshape(-1), J.reshape(N * rpm, P), rpm)
+    r, J = residual_blocks(model, meas, blocks, weights, jacobian=jacobian, state=state)
+    rpm = r.shape[0]
+    Jr = None if J is None else np.ascontiguousarray(J.transpose(2, 0, 1)).reshape(-1, J.shape[1])
+    return Residuals(np.ascontiguousarray(r.T).reshape(-1), Jr, rpm)
 
 
 def measurement_errors(model: RobotModel, meas: Measurements) -> dict[str, np.ndarray]:

@@ -29,7 +29,7 @@ from poecal.calibration.identifiability import (
 )
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
-from poecal.calibration.residuals import Weights, residuals
+from poecal.calibration.residuals import Weights, residual_blocks
 from poecal.calibration.spec import ParameterSpec
 from poecal.errors import PoecalError
 from poecal.kinematics.model import RobotModel
@@ -169,14 +169,15 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
         rs, ws = [], []
         cost = 0.0
         for sl, part in chunks:
-            res = residuals(m, part, blocks, weights)
-            e2 = np.sum(res.r.reshape(-1, rpm) ** 2, axis=1)
+            r, J = residual_blocks(m, part, blocks, weights)
+            e2 = np.sum(r * r, axis=0)
             cost += 0.5 * float(w_given[sl] @ e2)
             w = robust_weights(e2 / rpm / f_scale**2, loss)
-            sw = np.repeat(np.sqrt(w), rpm)
-            A = np.column_stack([res.J * sw[:, None], res.r * sw])
-            G = A.T @ A if G is None else G + A.T @ A
-            rs.append(res.r)
+            sw = np.sqrt(w)
+            for k in range(rpm):  # fold the chunk into [J | r]^T [J | r]
+                A = np.vstack([J[k], r[k][None]]) * sw
+                G = A @ A.T if G is None else G + A @ A.T
+            rs.append(r.T.reshape(-1))
             ws.append(w)
         return _Evaluation(m, blocks, G, np.concatenate(rs), np.concatenate(ws), cost)
 
