@@ -36,10 +36,11 @@ def ad_columns_bl(A: np.ndarray, G: np.ndarray) -> np.ndarray:
 
     Returns ``(6, g, N)``: ``(R w, R v + p x R w)`` per column.
     """
-    R = A[:, :3]
-    Rw = np.einsum("ikn,kg->ign", R, G[:3])
-    Rv = np.einsum("ikn,kg->ign", R, G[3:])
-    return np.concatenate([Rw, Rv + cross_bl_p(A[:, 3], Rw)])
+    Rt = A[:, :3].transpose(0, 2, 1)  # (3, N, 3): one BLAS product per output row
+    RwRv = np.matmul(Rt, np.hstack([G[:3], G[3:]])).transpose(0, 2, 1)  # (3, 2g, N)
+    g = G.shape[1]
+    Rw = RwRv[:, :g]
+    return np.concatenate([Rw, RwRv[:, g:] + cross_bl_p(A[:, 3], Rw)])
 
 
 def cross_bl_p(p: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -111,6 +112,6 @@ def chain_state(model: RobotModel, q: np.ndarray) -> ChainState:
         prefix.append(_compose(prefix[-1], E[i]))
     P = prefix[-1]
     M = model.home
-    T = np.einsum("ikn,kj->ijn", P[:, :3], M[:3])
+    T = np.ascontiguousarray(np.matmul(P[:, :3].transpose(0, 2, 1), M[:3]).transpose(0, 2, 1))
     T[:, 3] += P[:, 3]
     return ChainState(model=model, q=q, t=t, prefix=prefix, T=T)
