@@ -396,12 +396,14 @@ class CalibrationResult:
         }
 
 
-def _should_register(model: RobotModel, meas: Measurements, register: bool | str) -> bool:
+def _registration(model: RobotModel, meas: Measurements, register: bool | str,
+                  before: ErrorStats) -> RobotModel | None:
+    """The registered model if registration is asked for (or, for "auto", pays), else None."""
     if register == "auto":
-        before = validate(model, meas).position_rms
-        after = validate(register_base(model, meas), meas).position_rms
-        return after < 0.5 * before
-    return bool(register)
+        registered = register_base(model, meas)
+        return registered if validate(registered, meas).position_rms < 0.5 * before.position_rms \
+            else None
+    return register_base(model, meas) if register else None
 
 
 def calibrate(model: RobotModel, meas: Measurements, *,
@@ -457,8 +459,10 @@ def calibrate(model: RobotModel, meas: Measurements, *,
             "measure more configurations",
             source=meas.source,
         )
-    registered = _should_register(model, meas, register)
-    start = register_base(model, meas) if registered else model
+    before = validate(model, meas)
+    reg = _registration(model, meas, register, before)
+    registered = reg is not None
+    start = reg if registered else model
     out = solve(start, meas, spec, method=method, weights=weights, loss=loss, f_scale=f_scale,
                 rtol=rtol, max_iterations=max_iterations, ftol=ftol, xtol=xtol,
                 callback=callback)
@@ -482,7 +486,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         nominal=model,
         start=start,
         registered=registered,
-        before=validate(model, meas),
+        before=before,
         after=validate(out.model, meas),
         identifiability=ident,
         blocks=out.blocks,

@@ -233,13 +233,15 @@ class JointAxes(Block):
         return np.concatenate([out[i] for i in self.joints], axis=1)
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
-        screws = np.array(model.screws)
+        xi = np.zeros((len(self.joints), 6))
         pos = 0
-        for i, G in zip(self.joints, self.generators):
+        for k, G in enumerate(self.generators):
             g = G.shape[1]
-            X = se3.exp(G @ delta[pos : pos + g])
-            screws[i] = se3.adjoint(X) @ screws[i]
+            xi[k] = G @ delta[pos : pos + g]
             pos += g
+        screws = np.array(model.screws)
+        idx = list(self.joints)
+        screws[idx] = np.einsum("kij,kj->ki", se3.adjoint(se3.exp(xi)), screws[idx])
         return _with_projected_screws(model, screws)
 
 
