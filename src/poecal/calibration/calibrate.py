@@ -13,6 +13,7 @@ A typical session::
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -179,21 +180,43 @@ def expected_rank(model: RobotModel, meas: Measurements, spec: ParameterSpec,
     plentiful data on a real robot of this design can determine.  ``rng``
     defaults to a fixed seed, so the answer is repeatable.
     """
+    markers = tuple(np.unique(meas.marker).tolist()) if meas.kind == "position" else ()
+    if rng is None:  # deterministic: cached per (immutable) model and data layout
+        return _expected_rank_cached(model, meas.kind, markers, spec, weights, rtol)
+    return _expected_rank(model, meas.kind, markers, spec, weights, rtol, rng)
+
+
+@functools.lru_cache(maxsize=32)
+def _expected_rank_cached(model: RobotModel, kind: str, markers: tuple[int, ...],
+                          spec: ParameterSpec, weights: Weights, rtol: float) -> int:
+    return _expected_rank(model, kind, markers, spec, weights, rtol,
+                          np.random.default_rng(12345))
+
+
+def _expected_rank(model: RobotModel, kind: str, markers: tuple[int, ...], spec: ParameterSpec,
+                   weights: Weights, rtol: float, rng: np.random.Generator) -> int:
     from poecal.calibration.simulate import Perturbation, perturb_model
 
-    rng = np.random.default_rng(12345) if rng is None else rng
     generic = perturb_model(model, rng, Perturbation(position_m=1e-4, angle_rad=1e-4,
                                                      offset_rad=0.0, marker_m=1e-4))
-    blocks = spec.build(generic, meas)
-    p = sum(b.size for b in blocks)
-    n_conf = max(60, 2 * p)
+    n_conf = 60
     q = _random_configs(generic, n_conf, rng)
-    if meas.kind == "pose":
+    if kind == "pose":
         sim = Measurements.from_poses(q, np.broadcast_to(np.eye(4), (n_conf, 4, 4)))
     else:
-        markers = np.unique(meas.marker)
-        qq = np.repeat(q, len(markers), axis=0)
-        sim = Measurements.from_positions(qq, np.zeros((len(qq), 3)), np.tile(markers, n_conf))
+        mk = np.array(markers, dtype=int)
+        qq = np.repeat(q, len(mk), axis=0)
+        sim = Measurements.from_positions(qq, np.zeros((len(qq), 3)), np.tile(mk, n_conf))
+    blocks = spec.build(generic, sim)
+    p = sum(b.size for b in blocks)
+    if len(sim) * (6 if kind == "pose" else 3) < 2 * p:  # keep the problem well overdetermined
+        reps = int(np.ceil(2 * p / (len(sim) * (6 if kind == "pose" else 3))))
+        q = _random_configs(generic, n_conf * reps, rng)
+        if kind == "pose":
+            sim = Measurements.from_poses(q, np.broadcast_to(np.eye(4), (len(q), 4, 4)))
+        else:
+            qq = np.repeat(q, len(mk), axis=0)
+            sim = Measurements.from_positions(qq, np.zeros((len(qq), 3)), np.tile(mk, len(q)))
     res = residuals(generic, sim, blocks, weights)
     return svd_from_gram(gram(res.J, res.r), rtol).rank
 
