@@ -93,6 +93,9 @@ def run(args: argparse.Namespace) -> int:
         out.write_model(result.model, paths["model"])
         write_report(summary, out, json_path=paths["json"], html_path=paths["report"])
     noise_rms = float(np.sqrt(3 * np.mean(held.sigma_position**2)))
+    # Only a simulation knows the truth: the model's own error, free of tracker noise.
+    truth_err = np.linalg.norm(poecal.marker_positions(result.model, held.q, frame="world")
+                               - poecal.marker_positions(true, held.q, frame="world"), axis=-1)
     hb, ha = summary["holdout"]["before"], summary["holdout"]["after"]
     echo(args,
          f"{nominal.name}: {args.poses} configurations x {len(nominal.markers)} tracker "
@@ -104,7 +107,9 @@ def run(args: argparse.Namespace) -> int:
                       ("held-out, calibrated", poecal.ErrorStats(**ha))]),
          f"held-out position error: {hb['position_rms'] * 1e3:.3g} mm RMS -> "
          f"{ha['position_rms'] * 1e3:.3g} mm RMS",
-         f"(the tracker noise alone gives {noise_rms * 1e3:.3g} mm RMS on these points)",
+         f"(the tracker noise alone gives {noise_rms * 1e3:.3g} mm RMS on these points; the "
+         f"calibrated model is {np.sqrt(np.mean(truth_err**2)) * 1e3:.3g} mm RMS from the "
+         f"hidden true robot)",
          f"report: {paths['report']}  (also {', '.join(FILES[k] for k in FILES if k != 'report')}"
          f" in {outdir}; {time.perf_counter() - t0:.1f} s)")
     return 0
