@@ -156,7 +156,8 @@ def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
         isr = 1.0 / sr
         # J_l^{-1}(phi) w = w - (phi x w)/2 + D(|phi|) phi x (phi x w)  (eq 6), per column
         D = _nm.inv_coeff(np.einsum("in,in->n", rot, rot))
-    col = 0
+    # Twist columns of all blocks first, then one pass maps them to rows.
+    tws, tw_cols, col = [], [], 0
     for b in blocks:
         tw = b.twist_columns(st)
         sl = slice(col, col + b.size)
@@ -169,15 +170,22 @@ def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
             else:
                 J[:, sl] = direct
             continue
+        tws.append(tw)
+        tw_cols.append(np.arange(sl.start, sl.stop))
+    if tws:
+        tw = tws[0] if len(tws) == 1 else np.concatenate(tws, axis=1)
+        idx = np.concatenate(tw_cols)
+        contiguous = idx[0] == 0 and idx[-1] == idx.size - 1
+        where = slice(0, idx.size) if contiguous else idx
         w, v = tw[:3], tw[3:]
         dpos = v + cross_bl(w, x)
         if meas.kind == "pose":
             c1 = cross_bl_p(rot, w)  # phi x w
             c2 = cross_bl_p(rot, c1)  # phi x (phi x w)
-            J[:3, sl] = (w - 0.5 * c1 + D * c2) * isr
-            J[3:, sl] = dpos * isp
+            J[:3, where] = (w - 0.5 * c1 + D * c2) * isr
+            J[3:, where] = dpos * isp
         else:
-            J[:, sl] = dpos * isp
+            J[:, where] = dpos * isp
     return r, J
 
 
