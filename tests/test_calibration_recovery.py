@@ -201,3 +201,17 @@ def test_three_marker_monte_carlo_matches_covariance_prediction():
         pred2.append(np.mean(res.predicted_accuracy(qh, marker=0) ** 2))
     ratio = np.sqrt(np.mean(err2) / np.mean(pred2))
     assert 0.9 <= ratio <= 1.1, ratio
+
+
+def test_after_statistics_equal_an_independent_validation():
+    nominal = poecal.robots.load("ur5").replace(markers=MARKERS)
+    rng = np.random.default_rng(31)
+    true = perturb_model(nominal, rng)
+    for kind in ("pose", "position"):
+        meas = simulate_measurements(true, random_configurations(nominal, 40, rng), rng,
+                                     kind=kind, noise=TrackerNoise())
+        res = poecal.calibrate(nominal, meas)
+        ref = poecal.validate(res.model, meas)
+        for key, val in ref.as_dict().items():
+            if val is not None:
+                assert getattr(res.after, key) == pytest.approx(val, rel=1e-9, abs=1e-15), key

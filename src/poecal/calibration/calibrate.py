@@ -33,7 +33,7 @@ from poecal.calibration.identifiability import (
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
 from poecal.calibration.registration import register_base
-from poecal.calibration.residuals import Weights, measurement_errors, residuals
+from poecal.calibration.residuals import Weights, measurement_errors, residuals, row_sigmas
 from poecal.calibration.solvers import Iteration, solve
 from poecal.calibration.spec import ParameterSpec
 from poecal.errors import IdentifiabilityError
@@ -419,6 +419,17 @@ class CalibrationResult:
         }
 
 
+def _stats_from_scaled(r: np.ndarray, meas: Measurements, weights: Weights) -> ErrorStats:
+    """:func:`validate`'s statistics from the solver's final scaled residuals (no new FK)."""
+    sp, sr = row_sigmas(meas, weights)
+    rpm = 6 if meas.kind == "pose" else 3
+    e = r.reshape(len(meas), rpm)
+    if meas.kind == "pose":
+        return ErrorStats.of({"position": np.linalg.norm(e[:, 3:], axis=1) * sp,
+                              "rotation": np.linalg.norm(e[:, :3], axis=1) * sr})
+    return ErrorStats.of({"position": np.linalg.norm(e, axis=1) * sp})
+
+
 def _registration(model: RobotModel, meas: Measurements, register: bool | str,
                   before: ErrorStats) -> RobotModel | None:
     """The registered model if registration is asked for (or, for "auto", pays), else None."""
@@ -510,7 +521,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         start=start,
         registered=registered,
         before=before,
-        after=validate(out.model, meas),
+        after=_stats_from_scaled(out.r, meas, weights),
         identifiability=ident,
         blocks=out.blocks,
         covariance=cov,

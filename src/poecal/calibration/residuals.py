@@ -102,7 +102,7 @@ class Residuals:
         return 0.5 * float(self.r @ self.r)
 
 
-def _sigmas(meas: Measurements, weights: Weights | None) -> tuple[np.ndarray, np.ndarray]:
+def row_sigmas(meas: Measurements, weights: Weights | None) -> tuple[np.ndarray, np.ndarray]:
     m = len(meas)
     if weights is None:  # unscaled errors
         return np.ones(m), np.ones(m)
@@ -131,7 +131,7 @@ def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
     solvers fold ``J`` straight into ``J^T J`` without reordering it.
     """
     st = chain_state(model, meas.q) if state is None else state
-    sp, sr = _sigmas(meas, weights)
+    sp, sr = row_sigmas(meas, weights)
     N = len(meas)
     T = st.T
     R = T[:, :3]
