@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import poecal
-from poecal.calibration.identifiability import observability_indices
+from poecal.calibration.identifiability import observability_indices, scaled_svd
 from poecal.calibration.simulate import (
     Perturbation,
     TrackerNoise,
@@ -133,3 +133,27 @@ def test_analyze_needs_no_measured_values():
     ident = poecal.analyze(nominal, meas)
     assert ident.rank == ident.expected_rank == 30
     assert np.isfinite(ident.condition_number) and ident.condition_number > 1
+
+
+def test_gram_factorization_matches_direct_svd():
+    """The solvers' J^T J route agrees with LAPACK's SVD of J itself."""
+    from poecal.calibration.identifiability import gram, svd_from_gram
+
+    nominal = poecal.robots.load("puma560")
+    rng = np.random.default_rng(8)
+    meas = simulate_measurements(perturb_model(nominal, rng),
+                                 random_configurations(nominal, 50, rng), rng)
+    blocks = poecal.ParameterSpec.named("full").build(nominal, meas)
+    res = poecal.calibration.residuals(nominal, meas, blocks)
+    direct = scaled_svd(res.J, r=res.r)
+    fast = svd_from_gram(gram(res.J, res.r))
+    assert fast.rank == direct.rank == 30
+    np.testing.assert_allclose(fast.s, direct.s, rtol=1e-9)
+    np.testing.assert_allclose(fast.solve(), direct.solve(), rtol=1e-8, atol=1e-15)
+    np.testing.assert_allclose(fast.covariance(), direct.covariance(), rtol=1e-7, atol=1e-30)
+    # and on a rank-deficient problem (joint 1 only) both see the same rank
+    q = np.tile(random_configurations(nominal, 1, rng), (30, 1))
+    q[:, 0] = np.linspace(-2, 2, 30)
+    m1 = simulate_measurements(nominal, q, rng)
+    r1 = poecal.calibration.residuals(nominal, m1, blocks)
+    assert svd_from_gram(gram(r1.J, r1.r)).rank == scaled_svd(r1.J).rank < 30

@@ -42,7 +42,7 @@ class ScaledSVD:
     s : ndarray, shape (min(m, p),)
         Singular values of ``J D``, descending.
     U, Vt : ndarray
-        Thin SVD factors (``U`` is None when reduced by QR, see :func:`scaled_svd`).
+        Thin SVD factors (``U`` is None when computed from the Gram matrix).
     Utr : ndarray or None
         ``U^T r`` for the ``r`` given to :func:`scaled_svd`.
     rank : int
@@ -82,7 +82,7 @@ class ScaledSVD:
             Utr = self.Utr[:k]
         else:
             if self.U is None:
-                raise ValueError("U was not formed: pass r to scaled_svd instead")
+                raise ValueError("U was not formed: pass r when factoring instead")
             Utr = self.U[:, :k].T @ r
         z = f * Utr
         return -self.col_scale * (self.Vt[:k].T @ z)
@@ -97,27 +97,6 @@ class ScaledSVD:
         """Orthonormal basis of unidentifiable scaled directions, shape ``(p, p - rank)``."""
         return self.Vt[self.rank:].T
 
-    def unidentifiable_mask(self, tol: float = 1e-3) -> np.ndarray:
-        """Parameters with a component in the null space (not separately identifiable)."""
-        N = self.null_basis()
-        if N.shape[1] == 0:
-            return np.zeros(self.n_parameters, dtype=bool)
-        return np.linalg.norm(N, axis=1) > tol
-
-
-def _tall_qr_r(A: np.ndarray, chunk: int = 256) -> np.ndarray:
-    """``R`` of ``A = Q R`` for a tall ``A``, by a batched QR of row chunks (TSQR).
-
-    One QR of the stacked chunk factors gives the same ``R`` (up to row signs,
-    which the SVD that follows does not see) at a fraction of LAPACK's cost for
-    a single very tall, narrow matrix.
-    """
-    m, p = A.shape
-    k = m // chunk
-    if k < 2 or chunk < p:
-        return np.linalg.qr(A, mode="r")
-    R = np.linalg.qr(A[: k * chunk].reshape(k, chunk, p), mode="r").reshape(-1, p)
-    return np.linalg.qr(np.vstack([R, A[k * chunk :]]), mode="r")
 
 
 def svd_from_gram(Gaug: np.ndarray, rtol: float = DEFAULT_RTOL) -> ScaledSVD:
@@ -155,20 +134,12 @@ def scaled_svd(J: np.ndarray, rtol: float = DEFAULT_RTOL,
                r: np.ndarray | None = None) -> ScaledSVD:
     """Column-scaled, rank-revealing SVD of ``J`` (rows already divided by sigma).
 
-    With ``r`` given, a tall ``J`` is first reduced by a QR factorization of
-    ``[J D | r]`` (``p + 1`` columns): the SVD is then of the small triangular
-    factor and ``U`` is returned only as ``U^T Q^T`` applied to ``r``, stored in
-    :attr:`ScaledSVD.Utr`.  Same singular values and steps, a fraction of the cost.
+    The direct (LAPACK) factorization: the reference that :func:`svd_from_gram`,
+    which the solvers use, is tested against.  With ``r`` given, ``U^T r`` is
+    stored for :meth:`ScaledSVD.solve`.
     """
     norms = np.linalg.norm(J, axis=0)
     D = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
-    m, p = J.shape
-    if r is not None and m > 2 * (p + 1):
-        Raug = _tall_qr_r(np.column_stack([J * D, r]))
-        Ur, s, Vt = np.linalg.svd(Raug[:p, :p])
-        Utr = Ur.T @ Raug[:p, p]
-        rank = int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
-        return ScaledSVD(col_scale=D, s=s, U=None, Vt=Vt, rank=rank, rtol=rtol, Utr=Utr)
     U, s, Vt = np.linalg.svd(J * D, full_matrices=False)
     if Vt.shape[0] < J.shape[1]:  # fewer rows than parameters: complete V
         full = scipy.linalg.null_space(Vt)

@@ -21,7 +21,6 @@ Conventions
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -366,9 +365,3 @@ class RobotModel:
             lines.append(f"  {j.name:>10s} {j.type:9s} axis {np.round(j.axis, 6)} "
                          f"point {np.round(j.point, 6)} offset {j.offset:.6g}")
         return "\n".join(lines)
-
-
-def joints_from_sequence(names: Sequence[str], screws: ArrayLike) -> tuple[Joint, ...]:
-    """Joints from raw screws, inferring types (helper for built-ins and importers)."""
-    screws = np.asarray(screws, dtype=float)
-    return tuple(Joint.from_screw(n, s) for n, s in zip(names, screws))
