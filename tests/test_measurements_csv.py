@@ -231,3 +231,22 @@ def test_missing_file(tmp_path, puma):
         load_measurements(tmp_path / "nope.csv", puma)
     with pytest.raises(DataError, match="nope.csv: file not found"):
         load_joints(tmp_path / "nope.csv", puma)
+
+
+def test_semicolon_and_tab_separated_exports_read_like_commas(tmp_path):
+    import poecal
+
+    model = poecal.robots.load("ur5")
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-1, 1, size=(4, 6))
+    meas = poecal.Measurements.from_poses(q, poecal.forward_kinematics(model, q))
+    path = tmp_path / "m.csv"
+    poecal.dump_measurements(meas, model, path)
+    text = path.read_text()
+    ref = poecal.load_measurements(path, model)
+    for sep in (";", "\t"):
+        other = tmp_path / f"m{ord(sep)}.csv"
+        other.write_text(text.replace(",", sep))
+        got = poecal.load_measurements(other, model)
+        np.testing.assert_array_equal(got.q, ref.q)
+        np.testing.assert_array_equal(got.poses, ref.poses)

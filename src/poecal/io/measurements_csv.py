@@ -2,8 +2,10 @@
 
 Format
 ------
-A header row, then one row per measurement.  Lines starting with ``#`` are
-comments (they still count for line numbers; the header is the first other line).
+A header row, then one row per measurement, separated by commas (or by ``;``
+or tabs, as spreadsheet exports use, when the header has no comma; decimal
+points stay ``.``).  Lines starting with ``#`` are comments (they still count
+for line numbers; the header is the first other line).
 
 * Joint columns: the model's joint names (``shoulder_pan, ...``) or ``q1..qn``.
 * Then either a tool pose ``x, y, z, qx, qy, qz, qw`` (quaternion x, y, z, w) or a
@@ -71,6 +73,18 @@ class _Table:
     lines: list[int]
 
 
+def _delimiter(text: str) -> str:
+    """``,`` unless the header line has none and uses ``;`` or tabs (spreadsheet exports)."""
+    for line in text.splitlines():
+        if line.strip() and not line.lstrip().startswith("#"):
+            if "," not in line:
+                for d in (";", "\t"):
+                    if d in line:
+                        return d
+            break
+    return ","
+
+
 def _read_table(path: str | os.PathLike) -> _Table:
     source = os.fspath(path)
     try:
@@ -81,7 +95,7 @@ def _read_table(path: str | os.PathLike) -> _Table:
         raise DataError("is a folder, expected a CSV file", source=source) from None
     except (OSError, UnicodeDecodeError) as e:
         raise DataError(f"cannot read: {e}", source=source) from None
-    reader = csv.reader(io.StringIO(text))
+    reader = csv.reader(io.StringIO(text), delimiter=_delimiter(text))
     header, header_line, rows, lines = None, 0, [], []
     for cells in reader:
         if not cells or all(not c.strip() for c in cells) or cells[0].lstrip().startswith("#"):
