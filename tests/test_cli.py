@@ -246,3 +246,19 @@ def test_progress_bar_only_on_a_terminal(monkeypatch, sim, tmp_path, quiet):
             str(tmp_path / "c.yaml")] + (["--quiet"] if quiet else [])
     assert main(argv) == 0
     assert ("calibrating" in tty.buf.getvalue()) is not quiet
+
+
+def test_convert_to_modified_dh_reproduces_a_calibrated_model(tmp_path):
+    import numpy as np
+
+    import poecal
+    from poecal.cli.main import main
+
+    cal = poecal.calibration.perturb_model(poecal.robots.load("ur10"), np.random.default_rng(1))
+    poecal.dump_model(cal, tmp_path / "cal.yaml")
+    assert main(["convert", str(tmp_path / "cal.yaml"), str(tmp_path / "cal.dh.yaml"), "-q"]) == 0
+    table = poecal.load_dh(tmp_path / "cal.dh.yaml")
+    assert table.convention == "modified"
+    q = np.random.default_rng(2).uniform(-2, 2, size=(50, 6))
+    np.testing.assert_allclose(poecal.io.dh_forward_kinematics(table, q),
+                               poecal.forward_kinematics(cal, q, frame="world"), atol=1e-12)

@@ -186,3 +186,49 @@ def test_malformed_dh_file(tmp_path, text, field, problem):
     with pytest.raises(ModelError) as e:
         load_dh(p)
     assert str(p) in str(e.value) and field in str(e.value) and problem in str(e.value)
+
+
+@pytest.mark.parametrize("name", ["puma560", "ur5", "ur10", "panda", "irb120", "scara",
+                                  "elbow3r"])
+def test_model_to_dh_reproduces_nominal_and_calibrated_models(name, tmp_path):
+    import poecal
+    from poecal.calibration.simulate import Perturbation, perturb_model
+    from poecal.io import dh_forward_kinematics, dump_dh, load_dh, model_to_dh
+
+    nominal = poecal.robots.load(name)
+    rng = np.random.default_rng(3)
+    # a "calibrated" model: every axis moved, offsets, tool, and a measurement-frame base
+    calibrated = perturb_model(nominal, rng, Perturbation(base_m=0.5, base_rad=0.3))
+    for model in (nominal, calibrated):
+        table = model_to_dh(model)
+        assert table.convention == "modified"
+        q = rng.uniform(-2.5, 2.5, size=(100, model.n_joints))
+        ref = poecal.forward_kinematics(model, q, frame="world")
+        np.testing.assert_allclose(dh_forward_kinematics(table, q), ref, rtol=0, atol=1e-12)
+        # through a file and back to POE
+        dump_dh(table, tmp_path / "t.yaml")
+        back = load_dh(tmp_path / "t.yaml").to_model()
+        np.testing.assert_allclose(poecal.forward_kinematics(back, q), ref, rtol=0, atol=1e-12)
+
+
+def test_model_to_dh_refuses_helical_joints():
+    import poecal
+    from poecal.io import model_to_dh
+
+    m = poecal.RobotModel((poecal.Joint.helical("h", [0, 0, 1], pitch=0.01),), np.eye(4))
+    with pytest.raises(poecal.ModelError, match="helical"):
+        model_to_dh(m)
+
+
+def test_model_to_dh_of_a_known_mdh_table_gives_its_geometry_back():
+    """The UR10 MDH table (pybotics): same link lengths, twists and offsets up to sign."""
+    import poecal
+    from poecal.io import model_to_dh
+
+    table = model_to_dh(poecal.robots.load("ur10"))
+    a = sorted(abs(r.a) for r in table.rows)
+    d = sorted(abs(r.d) for r in table.rows if abs(r.d) > 1e-9)
+    np.testing.assert_allclose(a[-2:], [0.5716, 0.6127], atol=1e-12)
+    assert all(abs(abs(r.alpha) - np.pi / 2) < 1e-9 or abs(r.alpha) < 1e-9
+               or abs(abs(r.alpha) - np.pi) < 1e-9 for r in table.rows)
+    assert len(d) >= 2

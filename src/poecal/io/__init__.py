@@ -13,6 +13,7 @@ from poecal.io.dh import (
     dh_to_model,
     dump_dh,
     load_dh,
+    model_to_dh,
 )
 from poecal.io.measurements_csv import dump_measurements, dump_poses, load_joints, load_measurements
 from poecal.io.model_file import dump_model, load_model, model_from_dict, model_to_dict
@@ -28,6 +29,7 @@ __all__ = [
     "dh_forward_kinematics",
     "dh_link_transform",
     "dh_to_model",
+    "model_to_dh",
     "load_dh",
     "dump_dh",
     "load_model",
