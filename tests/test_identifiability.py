@@ -52,6 +52,7 @@ def test_single_marker_on_last_axis_reports_last_joint_tilts_and_they_do_not_dri
     text = ident.describe()
     assert len(text) == 2
     assert all("wrist_3" in t for t in text), text
+    assert any("lies" in h and "wrist_3" in h for h in ident.hints), ident.hints
     # What can be seen is fitted: the marker positions are reproduced.
     qh = random_configurations(nominal, 50, rng)
     err = np.linalg.norm(poecal.marker_positions(res.model, qh) -
@@ -76,6 +77,7 @@ def test_poses_varying_only_joint_1_are_reported_and_nothing_drifts():
     d_axes = np.abs(res.model.screws[1:] - nominal.screws[1:]).max()
     assert d_axes < 1e-12
     assert ident.observability["O1"] == 0.0
+    assert sum("does not move" in h for h in ident.hints) == 5
 
 
 def test_duplicated_poses_are_rank_deficient_and_reported():
@@ -88,6 +90,7 @@ def test_duplicated_poses_are_rank_deficient_and_reported():
     ident = res.identifiability
     assert ident.rank <= 18 < ident.expected_rank
     assert ident.describe()
+    assert any("only 3 distinct configurations" in h for h in ident.hints)
 
 
 def test_too_few_measurements_is_a_clear_error():
@@ -132,6 +135,7 @@ def test_analyze_needs_no_measured_values():
     meas = poecal.Measurements.from_poses(q, np.broadcast_to(np.eye(4), (30, 4, 4)))
     ident = poecal.analyze(nominal, meas)
     assert ident.rank == ident.expected_rank == 30
+    assert ident.hints == ()
     assert np.isfinite(ident.condition_number) and ident.condition_number > 1
 
 

@@ -123,6 +123,7 @@ class Identifiability:
     model: RobotModel | None = None
     blocks: tuple[Block, ...] = ()
     covariance: np.ndarray | None = None
+    hints: tuple[str, ...] = ()
 
     def predicted_accuracy(self, q: np.ndarray, point: np.ndarray | None = None, *,
                            marker: str | int | None = None) -> np.ndarray:
@@ -153,6 +154,7 @@ class Identifiability:
             "observability": self.observability,
             "singular_values": self.singular_values.tolist(),
             "unidentifiable_directions": self.describe(),
+            "hints": list(self.hints),
         }
 
 
@@ -221,6 +223,42 @@ def _expected_rank(model: RobotModel, kind: str, markers: tuple[int, ...], spec:
     return svd_from_gram(gram(res.J, res.r), rtol).rank
 
 
+def data_hints(model: RobotModel, meas: Measurements) -> tuple[str, ...]:
+    """Plain-language reasons the data may not determine the geometry.
+
+    Joints whose readings never change, too few distinct configurations, and
+    measured points lying on the last joint axis (a rotation about it moves
+    nothing that is measured).
+    """
+    hints = []
+    span = np.ptp(meas.q, axis=0)
+    for j, sp in zip(model.joints, span):
+        if sp < 1e-9:
+            hints.append(f"joint {j.name} does not move in these data: its axis cannot be "
+                         "identified")
+    distinct = len(np.unique(meas.q, axis=0))
+    if distinct < len(meas) and distinct < 2 * model.n_joints:
+        hints.append(f"only {distinct} distinct configurations among {len(meas)} "
+                     "measurements: repeated poses add no geometry")
+    if meas.kind == "position":
+        last = model.joints[-1]
+        if last.type != "prismatic":
+            st = chain_state(model, meas.q[:1])
+            for k in np.unique(meas.marker):
+                pt = np.zeros(3) if k < 0 else model.marker_positions[k]
+                name = "the tool origin" if k < 0 else f"marker {model.markers[k].name}"
+                x = st.T[:, :3, 0] @ pt + st.T[:, 3, 0]  # world point at the first reading
+                prefix = st.prefix[-2][:, :, 0]  # frame before the last joint
+                axis = prefix[:, :3] @ last.axis
+                on = prefix[:, :3] @ last.point + prefix[:, 3]
+                d = np.linalg.norm(np.cross(x - on, axis))
+                if d < 1e-3:
+                    hints.append(f"{name} lies {d * 1e3:.2g} mm from joint {last.name}'s axis: "
+                                 f"rotating that joint does not move it, so the axis' "
+                                 "direction cannot be seen; use points off the axis")
+    return tuple(hints)
+
+
 def _priority(blocks: tuple[Block, ...]) -> np.ndarray:
     return np.concatenate([np.full(b.size, b.hold_priority) for b in blocks])
 
@@ -264,7 +302,8 @@ def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSp
     cov = np.zeros((free.size, free.size))
     if free.any():
         cov[np.ix_(free, free)] = svd_from_gram(G[np.ix_(keep, keep)], rtol).covariance()
-    return dataclasses.replace(ident, model=model, blocks=blocks, covariance=cov)
+    return dataclasses.replace(ident, model=model, blocks=blocks, covariance=cov,
+                               hints=data_hints(model, meas))
 
 
 def predicted_position_std(model: RobotModel, blocks: tuple[Block, ...], covariance: np.ndarray,
@@ -505,7 +544,8 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         raise IdentifiabilityError("no parameter is identifiable from these data",
                                    source=meas.source)
     ident = _identifiability(svd, out.blocks, len(meas), exp_rank)
-    ident = dataclasses.replace(ident, unidentifiable=~out.free)
+    ident = dataclasses.replace(ident, unidentifiable=~out.free,
+                                hints=data_hints(out.model, meas) if svd.rank < exp_rank else ())
     # Covariance at the solution over the parameters that were solved for
     # (held ones have none), with the final robust weights if any.
     free = out.free

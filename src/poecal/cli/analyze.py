@@ -88,6 +88,9 @@ def run(args: argparse.Namespace) -> int:
     if d["unidentifiable_directions"]:
         lines.append("unidentifiable directions:")
         lines += [f"  {s}" for s in d["unidentifiable_directions"]]
+    if d["hints"]:
+        lines.append("why:")
+        lines += [f"  {s}" for s in d["hints"]]
     pa = d["predicted_accuracy"]
     if pa:
         lines.append(f"predicted accuracy at these configurations: "

@@ -88,7 +88,7 @@ def check_identifiable(result: poecal.CalibrationResult, meas: poecal.Measuremen
         raise IdentifiabilityError(
             f"the data determine only {ident.rank} of the {ident.expected_rank} identifiable "
             f"parameters of the '{args.parameters}' set"
-            + (f" (e.g. {what[0]})" if what else "")
+            + (f" ({ident.hints[0]})" if ident.hints else (f" (e.g. {what[0]})" if what else ""))
             + "; measure more varied configurations, choose a smaller --parameters set, or "
               "pass --allow-deficient", source=meas.source)
 
