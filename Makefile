@@ -5,19 +5,28 @@ BIN    := $(VENV)/bin
 
 .PHONY: demo test lint bench clean
 
-$(BIN)/poecal: pyproject.toml
+# The runtime install (numpy, scipy, PyYAML, matplotlib, tqdm) is all the demo needs;
+# the test extras (pytest, ruff, hypothesis, modern_robotics, pinocchio, URDFs) come on top.
+$(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e .
+	touch $@
+
+$(VENV)/.installed-test: $(VENV)/.installed
 	$(BIN)/pip install -q -e '.[test]'
-	touch $(BIN)/poecal
+	touch $@
 
 ## demo: calibrate a built-in PUMA 560 on simulated laser-tracker data
-demo: $(BIN)/poecal
+demo: $(VENV)/.installed
 	$(BIN)/poecal demo -o demo-output
 
-## test: lint and run the whole test suite
-test: $(BIN)/poecal
+## lint: ruff over the whole tree
+lint: $(VENV)/.installed-test
 	$(BIN)/ruff check .
+
+## test: lint and run the whole test suite
+test: lint
 	$(BIN)/pytest -n 2 -q
 
 ## bench: benchmarks against peer libraries (creates benchmarks/.venv*, writes docs/benchmarks.md)
