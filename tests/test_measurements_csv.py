@@ -250,3 +250,25 @@ def test_semicolon_and_tab_separated_exports_read_like_commas(tmp_path):
         got = poecal.load_measurements(other, model)
         np.testing.assert_array_equal(got.q, ref.q)
         np.testing.assert_array_equal(got.poses, ref.poses)
+
+
+def test_column_names_ignore_case(tmp_path):
+    import poecal
+
+    model = poecal.robots.load("puma560")
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-1, 1, size=(5, 6))
+    x = poecal.marker_positions(model, q)[:, 0]
+    lines = ["Q1,Q2,Q3,Q4,Q5,Q6_DEG,X_MM,Y_MM,Z_MM,Marker"]
+    for qi, xi in zip(q, x):
+        vals = list(qi[:5]) + [np.rad2deg(qi[5])] + list(xi * 1000)
+        lines.append(",".join(repr(float(v)) for v in vals) + ",smr1")
+    (tmp_path / "u.csv").write_text("\n".join(lines) + "\n")
+    meas = poecal.load_measurements(tmp_path / "u.csv", model)
+    np.testing.assert_allclose(meas.q, q, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(meas.positions, x, rtol=0, atol=1e-15)
+    assert np.all(meas.marker == 0)
+    # joint names too: J1..J6 for a model whose joints are j1..j6
+    (tmp_path / "j.csv").write_text(lines[0].replace("Q", "J") + "\n" + "\n".join(lines[1:]))
+    np.testing.assert_allclose(poecal.load_measurements(tmp_path / "j.csv", model).q, q,
+                               rtol=0, atol=1e-15)

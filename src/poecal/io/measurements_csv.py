@@ -15,7 +15,8 @@ for line numbers; the header is the first other line).
 * Optional ``sigma_position`` (m) and, for poses, ``sigma_rotation`` (rad)
   per-row standard deviations.
 
-Units are SI (m, rad) unless a column name ends in ``_mm`` or ``_deg``
+Column names ignore case (``Q1``, ``X_mm``, ``Marker``; joint names too, where
+that is unambiguous).  Units are SI (m, rad) unless a column name ends in ``_mm`` or ``_deg``
 (``q1_deg``, ``x_mm``, ``sigma_position_mm``, ``sigma_rotation_deg``); prismatic
 joints take ``_mm``, revolute joints ``_deg``.  Poses and positions are in the
 measurement (instrument) frame.
@@ -169,8 +170,17 @@ def _classify(t: _Table, model: RobotModel, *, joints_only: bool) -> _Columns:
     def err(msg: str) -> DataError:
         return DataError(msg, source=t.source, where=where)
 
+    # Joint names match exactly, or ignoring case when that is unambiguous; the
+    # standard columns (q1, x, qx, marker, sigma_*, _mm, _deg) ignore case.
+    lower = [nm.lower() for nm in names]
+    by_lower = {nm: i for i, nm in enumerate(lower) if lower.count(nm) == 1}
     for c, h in enumerate(t.header):
         base, unit = _split_unit(h)
+        if base not in names:
+            base, unit = _split_unit(h.lower())
+            if base in by_lower:
+                base = names[by_lower[base]]
+        key = h if h in names else h.lower()
         if base in names or base in qnames:
             k = names.index(base) if base in names else qnames.index(base)
             styles.add("names" if base in names else "q")
@@ -190,10 +200,10 @@ def _classify(t: _Table, model: RobotModel, *, joints_only: bool) -> _Columns:
             if base in _POS and unit in (None, "mm"):
                 pos[base] = (c, unit)
                 continue
-            if h in _QUAT:
-                quat[h] = c
+            if key in _QUAT:
+                quat[key] = c
                 continue
-            if h == "marker":
+            if key == "marker":
                 marker = c
                 continue
             if base == "sigma_position" and unit in (None, "mm"):
