@@ -3,6 +3,8 @@ differences and each other; the model's validation messages."""
 
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 import pytest
 
@@ -23,7 +25,7 @@ from poecal.kinematics import (
 from poecal.kinematics.fk import _prefixes
 from poecal.lie import se3
 
-mr = pytest.importorskip("modern_robotics")
+mr = importlib.import_module("modern_robotics")  # a declared test dependency: fail if missing
 
 BATCH_SHAPES = [(), (1,), (3, 1, 2)]
 
@@ -276,16 +278,16 @@ def _pinocchio_chain(urdf: str, n_arm: int, tool: str):
     through ``p``), the home pose off the tool frame; from there poecal's product
     of exponentials and pinocchio's chain of joint placements are independent.
     """
-    pin = pytest.importorskip("pinocchio")
+    pin = importlib.import_module("pinocchio")  # a declared test dependency: fail if missing
     from importlib import metadata
 
     try:
         files = metadata.files("example-robot-data") or []
     except metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
+        pytest.fail("example-robot-data (a test dependency) is not installed")
     path = next((f.locate() for f in files if str(f).endswith(urdf)), None)
     if path is None:
-        pytest.skip(f"{urdf} not in example-robot-data")
+        pytest.fail(f"{urdf} not in example-robot-data")
     full = pin.buildModelFromUrdf(str(path))
     lock = list(range(n_arm + 1, full.njoints))
     pm = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full

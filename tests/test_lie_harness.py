@@ -8,6 +8,7 @@ the two failures that STYLE.md asks us to pin.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -284,7 +285,7 @@ def test_so3_left_jacobian_is_the_translation_map_of_exp():
 
 # -- the two Modern Robotics failures from STYLE.md ---------------------------------------
 def test_tiny_rotation_survives_exp_then_log():
-    mr = pytest.importorskip("modern_robotics")
+    mr = importlib.import_module("modern_robotics")  # a declared test dependency: fail if missing
     w = np.array([1e-7, 0.0, 0.0])
     # Modern Robotics' 1e-6 cutoff sends it to zero ...
     R_mr = mr.MatrixExp3(mr.VecToso3(w))
@@ -296,7 +297,7 @@ def test_tiny_rotation_survives_exp_then_log():
 
 
 def test_log_near_pi_is_accurate():
-    mr = pytest.importorskip("modern_robotics")
+    mr = importlib.import_module("modern_robotics")  # a declared test dependency: fail if missing
     w = np.array([0.0, 0.0, np.pi - 1e-7])
     R = so3.exp(w)
     # Modern Robotics' arccos log is 0.037 rad off here ...

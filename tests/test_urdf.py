@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import importlib.metadata
 from pathlib import Path
 
@@ -12,7 +13,7 @@ import poecal
 from poecal.errors import ModelError
 from poecal.io import dump_urdf, load_urdf, model_to_urdf_string, urdf_links
 
-pin = pytest.importorskip("pinocchio")
+pin = importlib.import_module("pinocchio")  # a declared test dependency: fail if missing
 
 
 @pytest.fixture(scope="module")
@@ -21,11 +22,11 @@ def erd_robots() -> Path:
     try:
         dist = importlib.metadata.distribution("example-robot-data")
     except importlib.metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
+        pytest.fail("example-robot-data (a test dependency) is not installed")
     for f in dist.files or ():
         if f.as_posix().endswith("ur_description/urdf/ur5_robot.urdf"):
             return Path(dist.locate_file(f)).resolve().parents[2]
-    pytest.skip("example-robot-data has no URDF files")
+    pytest.fail("example-robot-data has no URDF files")
 
 
 def _pin_q(pm, model, q):
