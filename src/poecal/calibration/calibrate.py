@@ -33,7 +33,12 @@ from poecal.calibration.identifiability import (
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
 from poecal.calibration.registration import register_base
-from poecal.calibration.residuals import Weights, measurement_errors, residuals, row_sigmas
+from poecal.calibration.residuals import (
+    Weights,
+    errors_from_residuals,
+    measurement_errors,
+    residuals,
+)
 from poecal.calibration.solvers import Iteration, solve
 from poecal.calibration.spec import ParameterSpec
 from poecal.errors import IdentifiabilityError
@@ -162,14 +167,6 @@ def _labels(blocks: tuple[Block, ...]) -> tuple[str, ...]:
     return tuple(lab for b in blocks for lab in b.labels)
 
 
-def _random_configs(model: RobotModel, n: int, rng: np.random.Generator) -> np.ndarray:
-    lo = np.array([j.limits[0] if j.limits else -np.pi for j in model.joints])
-    hi = np.array([j.limits[1] if j.limits else np.pi for j in model.joints])
-    lo = np.where(np.isfinite(lo), lo, -np.pi)
-    hi = np.where(np.isfinite(hi), hi, np.pi)
-    return rng.uniform(lo, hi, size=(n, model.n_joints))
-
-
 def expected_rank(model: RobotModel, meas: Measurements, spec: ParameterSpec,
                   weights: Weights = Weights(), rtol: float = DEFAULT_RTOL,
                   rng: np.random.Generator | None = None) -> int:
@@ -197,28 +194,24 @@ def _expected_rank_cached(model: RobotModel, kind: str, markers: tuple[int, ...]
 
 def _expected_rank(model: RobotModel, kind: str, markers: tuple[int, ...], spec: ParameterSpec,
                    weights: Weights, rtol: float, rng: np.random.Generator) -> int:
-    from poecal.calibration.simulate import Perturbation, perturb_model
+    from poecal.calibration.simulate import Perturbation, perturb_model, random_configurations
 
     generic = perturb_model(model, rng, Perturbation(position_m=1e-4, angle_rad=1e-4,
                                                      offset_rad=0.0, marker_m=1e-4))
-    n_conf = 60
-    q = _random_configs(generic, n_conf, rng)
-    if kind == "pose":
-        sim = Measurements.from_poses(q, np.broadcast_to(np.eye(4), (n_conf, 4, 4)))
-    else:
-        mk = np.array(markers, dtype=int)
-        qq = np.repeat(q, len(mk), axis=0)
-        sim = Measurements.from_positions(qq, np.zeros((len(qq), 3)), np.tile(mk, n_conf))
-    blocks = spec.build(generic, sim)
-    p = sum(b.size for b in blocks)
-    if len(sim) * (6 if kind == "pose" else 3) < 2 * p:  # keep the problem well overdetermined
-        reps = int(np.ceil(2 * p / (len(sim) * (6 if kind == "pose" else 3))))
-        q = _random_configs(generic, n_conf * reps, rng)
+    mk = np.array(markers, dtype=int)
+
+    def simulated(n_conf: int) -> Measurements:
+        q = random_configurations(generic, n_conf, rng)
         if kind == "pose":
-            sim = Measurements.from_poses(q, np.broadcast_to(np.eye(4), (len(q), 4, 4)))
-        else:
-            qq = np.repeat(q, len(mk), axis=0)
-            sim = Measurements.from_positions(qq, np.zeros((len(qq), 3)), np.tile(mk, len(q)))
+            return Measurements.from_poses(q, np.broadcast_to(np.eye(4), (n_conf, 4, 4)))
+        qq = np.repeat(q, len(mk), axis=0)
+        return Measurements.from_positions(qq, np.zeros((len(qq), 3)), np.tile(mk, n_conf))
+
+    blocks = spec.build(generic, simulated(1))
+    p = sum(b.size for b in blocks)
+    rows_per_conf = 6 if kind == "pose" else 3 * len(mk)
+    # 60 configurations, more if needed to keep the problem well overdetermined
+    sim = simulated(max(60, int(np.ceil(2 * p / rows_per_conf))))
     res = residuals(generic, sim, blocks, weights)
     return svd_from_gram(gram(res.J, res.r), rtol).rank
 
@@ -458,17 +451,6 @@ class CalibrationResult:
         }
 
 
-def _stats_from_scaled(r: np.ndarray, meas: Measurements, weights: Weights) -> ErrorStats:
-    """:func:`validate`'s statistics from the solver's final scaled residuals (no new FK)."""
-    sp, sr = row_sigmas(meas, weights)
-    rpm = 6 if meas.kind == "pose" else 3
-    e = r.reshape(len(meas), rpm)
-    if meas.kind == "pose":
-        return ErrorStats.of({"position": np.linalg.norm(e[:, 3:], axis=1) * sp,
-                              "rotation": np.linalg.norm(e[:, :3], axis=1) * sr})
-    return ErrorStats.of({"position": np.linalg.norm(e, axis=1) * sp})
-
-
 def _registration(model: RobotModel, meas: Measurements, register: bool | str,
                   before: ErrorStats) -> RobotModel | None:
     """The registered model if registration is asked for (or, for "auto", pays), else None."""
@@ -561,7 +543,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         start=start,
         registered=registered,
         before=before,
-        after=_stats_from_scaled(out.r, meas, weights),
+        after=ErrorStats.of(errors_from_residuals(out.r, meas, weights)),  # no new FK
         identifiability=ident,
         blocks=out.blocks,
         covariance=cov,

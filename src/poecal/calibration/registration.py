@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from poecal.calibration.measurements import Measurements
+from poecal.calibration.residuals import marker_points
 from poecal.errors import IdentifiabilityError
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
@@ -50,11 +51,8 @@ def _points(model: RobotModel, meas: Measurements, arm: float) -> tuple[np.ndarr
         y = (np.einsum("nij,kj->nki", meas.poses[:, :3, :3], offs)
              + meas.poses[:, None, :3, 3])
         return x.reshape(-1, 3), y.reshape(-1, 3)
-    pts = np.zeros((len(meas), 3))
-    has = meas.marker >= 0
-    if np.any(has):
-        pts[has] = model.marker_positions[meas.marker[has]]
-    x = np.einsum("nij,nj->ni", T[:, :3, :3], pts) + T[:, :3, 3]
+    pts = marker_points(model, meas.marker)
+    x = np.einsum("nij,jn->ni", T[:, :3, :3], pts) + T[:, :3, 3]
     return x, meas.positions
 
 

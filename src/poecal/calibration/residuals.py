@@ -35,6 +35,8 @@ __all__ = [
     "residuals",
     "residual_blocks",
     "measurement_errors",
+    "errors_from_residuals",
+    "marker_points",
 ]
 
 
@@ -112,8 +114,8 @@ def row_sigmas(meas: Measurements, weights: Weights | None) -> tuple[np.ndarray,
     return sp, sr
 
 
-def _marker_points(model: RobotModel, marker: np.ndarray) -> np.ndarray:
-    """Tool-frame point of each row, batch-last ``(3, N)`` (origin for ``-1``)."""
+def marker_points(model: RobotModel, marker: np.ndarray) -> np.ndarray:
+    """Tool-frame point of each row's marker index, batch-last ``(3, N)`` (origin for ``-1``)."""
     pts = np.zeros((3, len(marker)))
     if model.markers:
         mp = model.marker_positions
@@ -143,7 +145,7 @@ def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
         r = np.concatenate([rot / sr, (x - meas.poses[:, :3, 3].T) / sp])
         rpm = 6
     else:
-        pts = _marker_points(st.model, meas.marker)
+        pts = marker_points(st.model, meas.marker)
         x = np.einsum("ikn,kn->in", R, pts) + T[:, 3]
         r = (x - meas.positions.T) / sp
         rpm = 3
@@ -207,11 +209,21 @@ def residuals(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] =
     return Residuals(np.ascontiguousarray(r.T).reshape(-1), Jr, rpm)
 
 
+def errors_from_residuals(r: np.ndarray, meas: Measurements,
+                          weights: Weights | None = None) -> dict[str, np.ndarray]:
+    """Per-measurement error sizes from residuals ``r`` (rows grouped per measurement).
+
+    ``r`` scaled with ``weights`` (as :func:`residuals` makes it) is scaled back,
+    so the result is in metres and radians; ``weights=None`` for unscaled ``r``.
+    """
+    sp, sr = row_sigmas(meas, weights)
+    e = r.reshape(len(meas), 6 if meas.kind == "pose" else 3)
+    if meas.kind == "pose":
+        return {"position": np.linalg.norm(e[:, 3:], axis=1) * sp,
+                "rotation": np.linalg.norm(e[:, :3], axis=1) * sr}
+    return {"position": np.linalg.norm(e, axis=1) * sp}
+
+
 def measurement_errors(model: RobotModel, meas: Measurements) -> dict[str, np.ndarray]:
     """Unscaled per-measurement errors: ``position`` (m) and, for poses, ``rotation`` (rad)."""
-    res = residuals(model, meas, (), None, jacobian=False)
-    r = res.r.reshape(len(meas), res.rows_per_measurement)
-    if meas.kind == "pose":
-        return {"position": np.linalg.norm(r[:, 3:], axis=1),
-                "rotation": np.linalg.norm(r[:, :3], axis=1)}
-    return {"position": np.linalg.norm(r, axis=1)}
+    return errors_from_residuals(residuals(model, meas, (), None, jacobian=False).r, meas)

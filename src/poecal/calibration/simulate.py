@@ -11,6 +11,7 @@ import numpy as np
 
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import JointAxes
+from poecal.calibration.residuals import marker_points
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3, so3
@@ -113,10 +114,7 @@ def simulate_measurements(true_model: RobotModel, q: np.ndarray, rng: np.random.
     mk = np.tile(np.array(idx), len(q))
     qq = np.repeat(q, len(idx), axis=0)
     TT = np.repeat(T, len(idx), axis=0)
-    pts = np.zeros((len(mk), 3))
-    if names:
-        pts = true_model.marker_positions[mk]
-    x = np.einsum("nij,nj->ni", TT[:, :3, :3], pts) + TT[:, :3, 3]
+    x = np.einsum("nij,jn->ni", TT[:, :3, :3], marker_points(true_model, mk)) + TT[:, :3, 3]
     sp = np.full(len(x), 1e-6)
     if noise is not None:
         sp = noise.position_m + noise.position_per_m * np.linalg.norm(x, axis=1)
