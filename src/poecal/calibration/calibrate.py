@@ -29,9 +29,10 @@ from poecal.calibration.identifiability import (
     null_pivots,
     observability_indices,
     svd_from_gram,
+    svd_from_gram_columns,
 )
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.parameters import Block
+from poecal.calibration.parameters import Block, hold_priorities
 from poecal.calibration.registration import register_base
 from poecal.calibration.residuals import (
     Weights,
@@ -252,15 +253,11 @@ def data_hints(model: RobotModel, meas: Measurements) -> tuple[str, ...]:
     return tuple(hints)
 
 
-def _priority(blocks: tuple[Block, ...]) -> np.ndarray:
-    return np.concatenate([np.full(b.size, b.hold_priority) for b in blocks])
-
-
 def _identifiability(svd: ScaledSVD, blocks: tuple[Block, ...], n_meas: int,
                      expected: int) -> Identifiability:
     s = svd.s[: svd.n_parameters]
     labels = _labels(blocks)
-    priority = _priority(blocks)
+    priority = hold_priorities(blocks)
     return Identifiability(
         n_parameters=svd.n_parameters,
         rank=svd.rank,
@@ -291,10 +288,9 @@ def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSp
     expected = expected_rank(model, meas, spec, weights, rtol)
     ident = _identifiability(svd, blocks, len(meas), expected)
     free = ~ident.unidentifiable
-    keep = np.append(np.flatnonzero(free), G.shape[0] - 1)
     cov = np.zeros((free.size, free.size))
     if free.any():
-        cov[np.ix_(free, free)] = svd_from_gram(G[np.ix_(keep, keep)], rtol).covariance()
+        cov[np.ix_(free, free)] = svd_from_gram_columns(G, free, rtol).covariance()
     return dataclasses.replace(ident, model=model, blocks=blocks, covariance=cov,
                                hints=data_hints(model, meas))
 

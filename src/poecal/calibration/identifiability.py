@@ -22,6 +22,7 @@ __all__ = [
     "ScaledSVD",
     "scaled_svd",
     "svd_from_gram",
+    "svd_from_gram_columns",
     "gram",
     "DEFAULT_RTOL",
     "observability_indices",
@@ -122,6 +123,13 @@ def svd_from_gram(Gaug: np.ndarray, rtol: float = DEFAULT_RTOL) -> ScaledSVD:
     g = V.T @ (D * Gaug[:p, p])
     Utr = np.where(s > 0, g / np.where(s > 0, s, 1.0), 0.0)
     return ScaledSVD(col_scale=D, s=s, U=None, Vt=V.T, rank=rank, rtol=rtol, Utr=Utr)
+
+
+def svd_from_gram_columns(Gaug: np.ndarray, columns: np.ndarray,
+                          rtol: float = DEFAULT_RTOL) -> ScaledSVD:
+    """:func:`svd_from_gram` of the parameters selected by the boolean mask ``columns``."""
+    keep = np.append(np.flatnonzero(columns), Gaug.shape[0] - 1)  # and the residual column
+    return svd_from_gram(Gaug[np.ix_(keep, keep)], rtol)
 
 
 def gram(J: np.ndarray, r: np.ndarray) -> np.ndarray:

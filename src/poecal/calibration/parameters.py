@@ -50,6 +50,7 @@ __all__ = [
     "BaseFrame",
     "Markers",
     "axis_generators",
+    "hold_priorities",
 ]
 
 _AXES = "xyz"
@@ -243,6 +244,11 @@ class JointAxes(Block):
         idx = list(self.joints)
         screws[idx] = np.einsum("kij,kj->ki", se3.adjoint(se3.exp(xi)), screws[idx])
         return _with_projected_screws(model, screws)
+
+
+def hold_priorities(blocks: tuple[Block, ...]) -> np.ndarray:
+    """Each parameter's :attr:`Block.hold_priority`, concatenated over ``blocks``."""
+    return np.concatenate([np.full(b.size, b.hold_priority) for b in blocks])
 
 
 def _with_projected_screws(model: RobotModel, screws: np.ndarray) -> RobotModel:

@@ -26,9 +26,10 @@ from poecal.calibration.identifiability import (
     ScaledSVD,
     null_pivots,
     svd_from_gram,
+    svd_from_gram_columns,
 )
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.parameters import Block
+from poecal.calibration.parameters import Block, hold_priorities
 from poecal.calibration.residuals import Weights, residual_blocks
 from poecal.calibration.spec import ParameterSpec
 from poecal.errors import PoecalError
@@ -95,11 +96,9 @@ class SolveOutput:
 
     def svd(self, rtol: float, columns: np.ndarray | None = None) -> ScaledSVD:
         """Scaled SVD of the weighted Jacobian (of ``columns`` only, if given)."""
-        G = self.gram
-        if columns is not None:
-            keep = np.append(np.flatnonzero(columns), G.shape[0] - 1)
-            G = G[np.ix_(keep, keep)]
-        return svd_from_gram(G, rtol)
+        if columns is None:
+            return svd_from_gram(self.gram, rtol)
+        return svd_from_gram_columns(self.gram, columns, rtol)
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,12 +190,11 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
     # Parameters the data cannot determine are held at their starting value:
     # the pivots of the null space (see describe_null_space) leave the problem.
     free = np.ones(p, dtype=bool)
-    priority = np.concatenate([np.full(b.size, b.hold_priority) for b in cur.blocks])
+    priority = hold_priorities(cur.blocks)
 
     def reduced_svd(G: np.ndarray) -> ScaledSVD:
         while True:
-            keep = np.append(np.flatnonzero(free), p)
-            svd = svd_from_gram(G[np.ix_(keep, keep)], rtol)
+            svd = svd_from_gram_columns(G, free, rtol)
             if svd.rank == 0:
                 raise PoecalError("no parameter is identifiable from these data")
             if svd.rank == int(free.sum()):
