@@ -14,24 +14,7 @@ from poecal.kinematics.fk import _block_width, _blocks, _chain_blocks, _to_poses
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
 
-__all__ = ["jacobian_space", "jacobian_body", "adjoint_apply", "space_jacobian_and_pose"]
-
-
-def adjoint_apply(T: np.ndarray, xi: np.ndarray) -> np.ndarray:
-    """``Ad_T xi`` without forming the 6x6: ``(R w, p x R w + R v)``.
-
-    ``T`` has shape ``(..., 4, 4)``; ``xi`` has shape ``(..., 6)`` or ``(6, k)``
-    columns broadcast as ``(..., 6, k)`` when ``xi`` is 2-D with a leading 6.
-    """
-    R = T[..., :3, :3]
-    p = T[..., :3, 3]
-    if xi.ndim == 2 and xi.shape[0] == 6:  # columns
-        Rw = R @ xi[:3]
-        Rv = R @ xi[3:]
-        return np.concatenate([Rw, np.cross(p[..., :, None], Rw, axis=-2) + Rv], axis=-2)
-    Rw = np.einsum("...ij,...j->...i", R, xi[..., :3])
-    Rv = np.einsum("...ij,...j->...i", R, xi[..., 3:])
-    return np.concatenate([Rw, np.cross(p, Rw) + Rv], axis=-1)
+__all__ = ["jacobian_space", "jacobian_body", "space_jacobian_and_pose"]
 
 
 def _space_jacobian_block(model: RobotModel, t: np.ndarray, prefixes: np.ndarray,
