@@ -29,7 +29,7 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared/data/franka-camera/c
 
 #: Camera pose noise is at the millimetre / milliradian level (a checkerboard
 #: seen by a D405), not a laser tracker's micrometres.
-WEIGHTS = poecal.Weights(position_m=1e-3, rotation_rad=3e-3)
+SIGMAS = poecal.Sigmas(position_m=1e-3, rotation_rad=3e-3)
 
 
 def starting_model() -> poecal.RobotModel:
@@ -50,7 +50,7 @@ def main(argv: list[str]) -> int:
     print(f"{'parameters':>18s}  {'held-out RMS before':>20s}  {'after (5-fold CV)':>18s}"
           f"  {'rotation after':>14s}")
     for parameters in ("offsets+tool", "offsets+base+tool", "full"):
-        cv = poecal.cross_validate(model, meas, k=5, parameters=parameters, weights=WEIGHTS)
+        cv = poecal.cross_validate(model, meas, k=5, parameters=parameters, sigmas=SIGMAS)
         print(f"{parameters:>18s}  {cv.before.position_rms * 1e3:17.2f} mm  "
               f"{cv.after.position_rms * 1e3:15.2f} mm  "
               f"{np.rad2deg(cv.after.rotation_rms):11.3f} deg")

@@ -2,24 +2,37 @@
 
 Implements Okamura & Park, "Kinematic Calibration and the Product of Exponentials
 Formula".  Twists are ``(omega, v)``; lengths in metres, angles in radians.
+
+This is the public API; the command line (:mod:`poecal.cli`) uses only it.  The
+layers, bottom up: :mod:`poecal.lie` -> :mod:`poecal.kinematics` ->
+:mod:`poecal.calibration` -> :mod:`poecal.io` -> :mod:`poecal.robots` ->
+:mod:`poecal.models` -> this package -> :mod:`poecal.report` -> :mod:`poecal.cli`
+(docs/architecture.md).
 """
 
 from poecal import io, robots
 from poecal.calibration import (
+    LOSSES,
+    METHODS,
     SUBSETS,
     CalibrationResult,
     CrossValidation,
+    DataErrors,
     ErrorStats,
     Identifiability,
+    MeasurementErrors,
     ParameterSpec,
     Perturbation,
+    Sigmas,
+    Simulation,
     TrackerNoise,
-    Weights,
     analyze,
     calibrate,
     cross_validate,
+    measurement_errors,
     perturb_model,
     random_configurations,
+    simulate_calibration,
     simulate_measurements,
     validate,
 )
@@ -49,6 +62,7 @@ from poecal.kinematics import (
     marker_positions,
 )
 from poecal.lie import se3, so3
+from poecal.models import dump_any_model, load_any_model
 
 __version__ = "0.1.0"
 
@@ -66,16 +80,23 @@ __all__ = [
     "validate",
     "analyze",
     "CalibrationResult",
+    "DataErrors",
     "ErrorStats",
+    "MeasurementErrors",
+    "measurement_errors",
     "Identifiability",
     "ParameterSpec",
     "SUBSETS",
-    "Weights",
+    "LOSSES",
+    "METHODS",
+    "Sigmas",
     "Perturbation",
     "TrackerNoise",
     "perturb_model",
     "random_configurations",
     "simulate_measurements",
+    "simulate_calibration",
+    "Simulation",
     "forward_kinematics",
     "forward_kinematics_body",
     "jacobian_space",
@@ -83,6 +104,8 @@ __all__ = [
     "marker_positions",
     "robots",
     "io",
+    "load_any_model",
+    "dump_any_model",
     "load_model",
     "dump_model",
     "load_urdf",

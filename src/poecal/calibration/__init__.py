@@ -1,17 +1,14 @@
-"""Calibration: parameter blocks, identification Jacobian, solvers, identifiability."""
+"""Calibration: parameter blocks, identification Jacobian, solvers, identifiability.
 
-from poecal.calibration.calibrate import (
-    CalibrationResult,
-    CrossValidation,
-    ErrorStats,
-    Identifiability,
-    analyze,
-    calibrate,
-    cross_validate,
-    expected_rank,
-    predicted_position_std,
-    validate,
-)
+Modules, in the order data flows through them: ``measurements`` (the data), ``parameters``
+and ``spec`` (what is estimated), ``residuals`` (errors and their Jacobian), ``svd``
+(the rank-revealing factorization), ``solvers``, ``analysis`` (identifiability),
+``results`` (what a calibration returns, and its JSON form, keys in ``schema``),
+``calibrate`` (the API verbs); beside them ``registration`` and ``simulate``.
+"""
+
+from poecal.calibration.analysis import Identifiability, analyze, expected_rank
+from poecal.calibration.calibrate import calibrate, cross_validate, validate
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import (
     BaseFrame,
@@ -24,27 +21,34 @@ from poecal.calibration.parameters import (
 )
 from poecal.calibration.registration import kabsch, register_base
 from poecal.calibration.residuals import (
-    Weights,
+    MeasurementErrors,
+    Sigmas,
     identification_jacobian,
     measurement_errors,
     pose_error_twist,
     residuals,
 )
+from poecal.calibration.results import CalibrationResult, CrossValidation, DataErrors, ErrorStats
 from poecal.calibration.simulate import (
     Perturbation,
+    Simulation,
     TrackerNoise,
     perturb_model,
     random_configurations,
+    simulate_calibration,
     simulate_measurements,
 )
+from poecal.calibration.solvers import LOSSES, METHODS
 from poecal.calibration.spec import SUBSETS, ParameterSpec
 
 __all__ = [
-    "CalibrationResult", "CrossValidation", "cross_validate", "ErrorStats", "Identifiability",
-    "analyze", "calibrate",
-    "expected_rank", "predicted_position_std", "validate", "Measurements", "BaseFrame",
-    "Block", "JointAxes", "JointOffsets", "Markers", "RawScrews", "ToolFrame", "kabsch",
-    "register_base", "Weights", "identification_jacobian", "measurement_errors",
-    "pose_error_twist", "residuals", "Perturbation", "TrackerNoise", "perturb_model",
-    "random_configurations", "simulate_measurements", "SUBSETS", "ParameterSpec",
+    "calibrate", "validate", "cross_validate", "analyze", "expected_rank",
+    "CalibrationResult", "CrossValidation", "DataErrors", "ErrorStats", "Identifiability",
+    "Measurements", "MeasurementErrors", "measurement_errors",
+    "Block", "JointOffsets", "JointAxes", "RawScrews", "ToolFrame", "BaseFrame", "Markers",
+    "ParameterSpec", "SUBSETS", "LOSSES", "METHODS", "Sigmas",
+    "identification_jacobian", "pose_error_twist", "residuals",
+    "kabsch", "register_base",
+    "Perturbation", "TrackerNoise", "perturb_model", "random_configurations",
+    "simulate_measurements", "simulate_calibration", "Simulation",
 ]

@@ -22,7 +22,7 @@ Kind = Literal["pose", "position"]
 
 @dataclass(frozen=True, eq=False)
 class Measurements:
-    """A set of ``m`` measurements.
+    """A set of ``m`` measurements (immutable: every array is a read-only copy).
 
     Attributes
     ----------
@@ -62,7 +62,7 @@ class Measurements:
             raise DataError(f"joint readings must be an (m, n) table, got shape {q.shape}",
                             source=self.source)
         m = q.shape[0]
-        rows = np.arange(2, m + 2) if self.rows is None else np.asarray(self.rows, dtype=int)
+        rows = np.arange(2, m + 2) if self.rows is None else np.array(self.rows, dtype=int)
         object.__setattr__(self, "rows", rows)
         object.__setattr__(self, "q", q)
         if self.kind == "pose":
@@ -74,7 +74,7 @@ class Measurements:
                 raise DataError("position data need positions of shape (m, 3)",
                                 source=self.source)
             object.__setattr__(self, "positions", np.array(self.positions, dtype=float))
-            marker = np.full(m, -1) if self.marker is None else np.asarray(self.marker, int)
+            marker = np.full(m, -1) if self.marker is None else np.array(self.marker, int)
             object.__setattr__(self, "marker", marker)
         else:
             raise DataError(f"unknown measurement kind {self.kind!r}", source=self.source)
@@ -87,6 +87,12 @@ class Measurements:
                     raise DataError(f"{name} must be positive", source=self.source,
                                     where=f"row {rows[bad]}")
                 object.__setattr__(self, name, val)
+        # Immutable like the model: the arrays are this object's own copies, read-only.
+        for name in ("q", "poses", "positions", "marker", "sigma_position", "sigma_rotation",
+                     "rows"):
+            val = getattr(self, name)
+            if val is not None:
+                val.setflags(write=False)
 
     def __len__(self) -> int:
         return int(self.q.shape[0])

@@ -9,7 +9,7 @@ need :meth:`Block.twist_columns` (how the world-frame tool twist moves per unit
 parameter) and :meth:`Block.apply`.
 
 Columns are world-frame spatial twists ``dT T^{-1}`` per unit parameter,
-``(6, size, N)`` (batch-last, see :mod:`poecal.calibration.chain`), ordered
+``(6, size, N)`` (batch-last, see :mod:`poecal.kinematics.batch`), ordered
 ``(omega, v)``; :mod:`poecal.calibration.residuals`
 turns them into rotation and position rows.
 
@@ -32,14 +32,15 @@ Blocks
 from __future__ import annotations
 
 import dataclasses
-import functools
 from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.chain import ChainState
+from poecal.kinematics.cache import per_model
+from poecal.kinematics.data import ChainState
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
+from poecal.lie.vectors import cross, perpendicular_basis
 
 __all__ = [
     "Block",
@@ -49,7 +50,6 @@ __all__ = [
     "ToolFrame",
     "BaseFrame",
     "Markers",
-    "axis_generators",
     "hold_priorities",
 ]
 
@@ -60,67 +60,42 @@ def _fmt(v: np.ndarray) -> str:
     return "(" + ", ".join(f"{x:+.2f}" for x in v) + ")"
 
 
-@functools.lru_cache(maxsize=4096)
-def _axis_labels(joint_type: str, a: tuple[float, ...], b: tuple[float, ...]) -> tuple[str, ...]:
-    a_, b_ = _fmt(np.array(a)), _fmt(np.array(b))
+def _axis_labels(joint_type: str, a: np.ndarray, b: np.ndarray) -> tuple[str, ...]:
+    a_, b_ = _fmt(a.round(2)), _fmt(b.round(2))
     if joint_type == "prismatic":
         return (f"direction tilt about {a_} (rad)", f"direction tilt about {b_} (rad)")
     return (f"axis tilt about {a_} (rad)", f"axis tilt about {b_} (rad)",
             f"axis shift along {a_} (m)", f"axis shift along {b_} (m)")
 
 
-def _cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of two 3-vectors (``np.cross`` costs microseconds in axis handling)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                     a[0] * b[1] - a[1] * b[0]])
-
-
-def _perp_basis(w: np.ndarray, ref: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors ``a, b`` with ``(a, b, w)`` right-handed and orthonormal.
-
-    The helper axis is chosen from ``ref`` (default ``w``), so that a basis built
-    for a slightly moved axis (``ref`` = the nominal one) changes continuously.
-    """
-    e = np.eye(3)[int(np.argmin(np.abs(w if ref is None else ref)))]
-    a = _cross3(w, e)
-    a /= np.sqrt(a @ a)
-    return a, _cross3(w, a)
-
-
-def axis_generators(screw: np.ndarray, joint_type: str,
-                    ref_axis: np.ndarray | None = None) -> tuple[np.ndarray, list[str]]:
+def _generators(screw: np.ndarray, joint_type: str,
+                ref_axis: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Twists that move a joint's screw axis without changing its type, shape ``(6, g)``.
 
     Revolute/helical (g = 4): rotations about ``a`` and ``b`` through the axis
     point ``p = omega x v`` and translations along ``a`` and ``b``, with ``a, b``
-    perpendicular to the axis.  Prismatic (g = 2): rotations of the direction
-    about ``a`` and ``b``.  The other two motions (about and along the axis)
-    leave the line unchanged and so are not parameters.  Also returns a label
-    per generator.
+    perpendicular to the axis (:func:`poecal.lie.vectors.perpendicular_basis`, oriented
+    after ``ref_axis``).  Prismatic (g = 2): rotations of the direction about ``a``
+    and ``b``.  The other two motions (about and along the axis) leave the line
+    unchanged and so are not parameters.  Also returns ``a`` and ``b``.
     """
-    G, a, b = _generators(screw, joint_type, ref_axis)
-    return G, list(_axis_labels(joint_type, tuple(a.round(2)), tuple(b.round(2))))
-
-
-def _generators(screw: np.ndarray, joint_type: str,
-                ref_axis: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if joint_type == "prismatic":
-        a, b = _perp_basis(screw[3:], ref_axis)
+        a, b = perpendicular_basis(screw[3:], ref_axis)
         G = np.zeros((6, 2))
         G[:3, 0], G[:3, 1] = a, b
         return G, a, b
     w = screw[:3]
-    p = _cross3(w, screw[3:])
-    a, b = _perp_basis(w, ref_axis)
+    p = cross(w, screw[3:])
+    a, b = perpendicular_basis(w, ref_axis)
     G = np.zeros((6, 4))
-    G[:3, 0], G[3:, 0] = a, _cross3(p, a)
-    G[:3, 1], G[3:, 1] = b, _cross3(p, b)
+    G[:3, 0], G[3:, 0] = a, cross(p, a)
+    G[:3, 1], G[3:, 1] = b, cross(p, b)
     G[3:, 2] = a
     G[3:, 3] = b
     return G, a, b
 
 
-@functools.lru_cache(maxsize=64)
+@per_model
 def _reference_labels(reference: RobotModel) -> tuple[tuple[str, ...], ...]:
     """Labels of every joint's axis generators, from the reference (starting) model.
 
@@ -130,8 +105,7 @@ def _reference_labels(reference: RobotModel) -> tuple[tuple[str, ...], ...]:
     out = []
     for j in reference.joints:
         _, a, b = _generators(j.screw, j.type, None)
-        out.append(tuple(f"joint {j.name}: {s}" for s in
-                         _axis_labels(j.type, tuple(a.round(2)), tuple(b.round(2)))))
+        out.append(tuple(f"joint {j.name}: {s}" for s in _axis_labels(j.type, a, b)))
     return tuple(out)
 
 
@@ -160,6 +134,14 @@ class Block:
         """Direct derivative of measured marker positions ``(3, size, N)``, or None."""
         return None
 
+    def values(self, model: RobotModel) -> np.ndarray:
+        """The parameters' values in ``model``, shape ``(size,)``.
+
+        Blocks whose parameters are deviations from the starting model (axes,
+        tool, base) are 0 at every model; offsets and markers have values of their own.
+        """
+        return np.zeros(self.size)
+
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
         raise NotImplementedError
 
@@ -183,6 +165,9 @@ class JointOffsets(Block):
         S = st.model.screws
         cols = [st.ad_prefix(i, S[i]) for i in self.joints]
         return np.stack(cols, axis=1)
+
+    def values(self, model: RobotModel) -> np.ndarray:
+        return model.offsets[list(self.joints)]
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
         off = np.array(model.offsets)
@@ -338,7 +323,7 @@ class BaseFrame(Block):
                    _TWIST_UNITS)
 
     def twist_columns(self, st: ChainState) -> np.ndarray:
-        return np.broadcast_to(np.eye(6)[:, :, None], (6, 6, st.n))
+        return np.broadcast_to(np.eye(6)[:, :, None], (6, 6, st.n_configurations))
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
         return model.replace(base=se3.exp(delta) @ model.base)
@@ -362,12 +347,15 @@ class Markers(Block):
         return None
 
     def marker_columns(self, st: ChainState, marker: np.ndarray) -> np.ndarray:
-        out = np.zeros((3, self.size, st.n))
+        out = np.zeros((3, self.size, st.n_configurations))
         R = st.T[:, :3]
         for k, i in enumerate(self.markers):
             rows = marker == i
             out[:, 3 * k : 3 * k + 3, rows] = R[:, :, rows]
         return out
+
+    def values(self, model: RobotModel) -> np.ndarray:
+        return np.array([model.markers[i].position for i in self.markers]).reshape(-1)
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
         pos = {model.markers[i].name: model.markers[i].position + delta[3 * k : 3 * k + 3]

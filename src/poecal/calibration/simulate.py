@@ -12,12 +12,12 @@ import numpy as np
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import JointAxes
 from poecal.calibration.residuals import marker_points
-from poecal.kinematics.fk import forward_kinematics
+from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3, so3
 
 __all__ = ["Perturbation", "perturb_model", "random_configurations", "simulate_measurements",
-           "TrackerNoise"]
+           "simulate_calibration", "Simulation", "TrackerNoise"]
 
 
 @dataclass(frozen=True)
@@ -120,3 +120,58 @@ def simulate_measurements(true_model: RobotModel, q: np.ndarray, rng: np.random.
         sp = noise.position_m + noise.position_per_m * np.linalg.norm(x, axis=1)
         x = x + rng.normal(size=x.shape) * sp[:, None]
     return Measurements.from_positions(qq, x, mk, sigma_position=sp)
+
+
+
+@dataclass(frozen=True, eq=False)
+class Simulation:
+    """Simulated calibration data: the hidden true robot and what was measured of it.
+
+    Attributes
+    ----------
+    true : RobotModel
+    measurements : Measurements
+        For the calibration.
+    holdout : Measurements or None
+        Further measurements of the same true robot, for validation.
+    """
+
+    true: RobotModel
+    measurements: Measurements
+    holdout: Measurements | None = None
+
+    def truth_error(self, model: RobotModel, q: np.ndarray | None = None) -> np.ndarray:
+        """Distance (m) of ``model``'s predicted points from the true robot's, at ``q``.
+
+        What only a simulation can know: a model's own error, free of measurement
+        noise.  The points are the markers (the tool origin if there are none), in
+        the measurement frame; ``q`` defaults to the held-out configurations.
+        Shape ``(N, k)``.
+        """
+        q = self.holdout.q if q is None else q  # type: ignore[union-attr]
+        pts = None if self.true.markers else np.zeros((1, 3))
+        return np.linalg.norm(marker_positions(model, q, pts, frame="world")
+                              - marker_positions(self.true, q, pts, frame="world"), axis=-1)
+
+
+def simulate_calibration(nominal: RobotModel, n_configurations: int, rng: np.random.Generator, *,
+                         perturbation: Perturbation = Perturbation(),
+                         noise: TrackerNoise | None = TrackerNoise(), kind: str = "pose",
+                         markers: list[str] | None = None, margin: float = 0.05,
+                         n_holdout: int = 0) -> Simulation:
+    """A "true" robot near ``nominal`` and its measurements: a calibration's data, simulated.
+
+    The true robot is :func:`perturb_model` of ``nominal`` by ``perturbation``; it
+    is measured (:func:`simulate_measurements` with ``noise``, ``kind`` and
+    ``markers``) at ``n_configurations`` random configurations a ``margin``
+    (fraction of each range) inside the joint limits, then, if ``n_holdout``, at
+    that many more configurations for a held-out set.
+    """
+    true = perturb_model(nominal, rng, perturbation)
+
+    def measure(n: int) -> Measurements:
+        q = random_configurations(nominal, n, rng, margin=margin)
+        return simulate_measurements(true, q, rng, kind=kind, noise=noise, markers=markers)
+
+    meas = measure(n_configurations)
+    return Simulation(true, meas, measure(n_holdout) if n_holdout else None)

@@ -2,12 +2,13 @@
 
 Both iterate on the model itself: at each iteration the parameter blocks are
 rebuilt at the current model, the step is found in the identifiable subspace of
-the scaled Jacobian (see :mod:`poecal.calibration.identifiability`) and applied
-through each block's retraction (``P' = P + p`` of eq 25, with the
-revolute/prismatic constraints kept exactly).  When the data cannot determine
-some directions, one parameter per unidentifiable direction (the pivot of
-:func:`~poecal.calibration.identifiability.null_pivots`) is held at its
-starting value and the rest is solved in full rank, so nothing drifts.
+the scaled Jacobian (see :mod:`poecal.calibration.svd`) and applied through each
+block's retraction (``P' = P + p`` of eq 25, with the revolute/prismatic
+constraints kept exactly).  When the data cannot determine some directions, one
+parameter per unidentifiable direction (the pivot of
+:func:`~poecal.calibration.svd.null_pivots`) is held at its starting value and
+the rest is solved in full rank (:func:`~poecal.calibration.svd.full_rank_columns`),
+so nothing drifts.
 
 Robust losses (Huber, soft-L1, Cauchy) are applied by iteratively reweighting
 whole measurements (one weight per pose or per marker reading), with
@@ -21,23 +22,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.identifiability import (
-    DEFAULT_RTOL,
-    ScaledSVD,
-    null_pivots,
-    svd_from_gram,
-    svd_from_gram_columns,
-)
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block, hold_priorities
-from poecal.calibration.residuals import Weights, residual_blocks
+from poecal.calibration.residuals import Sigmas, residual_blocks, rows_per_measurement
 from poecal.calibration.spec import ParameterSpec
+from poecal.calibration.svd import DEFAULT_RTOL, ScaledSVD, full_rank_columns
 from poecal.errors import PoecalError
 from poecal.kinematics.model import RobotModel
 
-__all__ = ["Iteration", "SolveOutput", "solve", "LOSSES", "robust_weights"]
+__all__ = ["Iteration", "SolveOutput", "solve", "LOSSES", "METHODS", "robust_weights"]
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
+METHODS = ("ils", "lm")
 
 
 def robust_weights(z: np.ndarray, loss: str) -> np.ndarray:
@@ -94,12 +90,6 @@ class SolveOutput:
     measurement_weights: np.ndarray
     free: np.ndarray
 
-    def svd(self, rtol: float, columns: np.ndarray | None = None) -> ScaledSVD:
-        """Scaled SVD of the weighted Jacobian (of ``columns`` only, if given)."""
-        if columns is None:
-            return svd_from_gram(self.gram, rtol)
-        return svd_from_gram_columns(self.gram, columns, rtol)
-
 
 @dataclass(frozen=True, eq=False)
 class _Evaluation:
@@ -109,6 +99,15 @@ class _Evaluation:
     r: np.ndarray  # unweighted scaled residuals
     weights: np.ndarray  # robust weights from these residuals
     cost_with: float  # 0.5 sum w_given e^2, with the weights passed in
+
+    @property
+    def cost(self) -> float:
+        """``0.5 |r_w|^2`` with the evaluation's own weights (the Gram matrix's corner)."""
+        return 0.5 * float(self.G[-1, -1])
+
+
+#: ``evaluate(model, weights) -> _Evaluation``: one chain evaluation with the Jacobian.
+Evaluate = Callable[[RobotModel, np.ndarray], _Evaluation]
 
 
 def _apply(model: RobotModel, blocks: tuple[Block, ...], dp: np.ndarray) -> RobotModel:
@@ -122,15 +121,77 @@ def _apply(model: RobotModel, blocks: tuple[Block, ...], dp: np.ndarray) -> Robo
 def _chunks(meas: Measurements, size: int) -> list[tuple[slice, Measurements]]:
     if len(meas) <= size:
         return [(slice(0, len(meas)), meas)]
-    out = []
-    for i in range(0, len(meas), size):
-        j = min(i + size, len(meas))
-        out.append((slice(i, j), meas.subset(np.arange(i, j))))
-    return out
+    return [(slice(i, min(i + size, len(meas))), meas.subset(np.arange(i, min(i + size,
+                                                                               len(meas)))))
+            for i in range(0, len(meas), size)]
+
+
+def _evaluator(meas: Measurements, spec: ParameterSpec, start: RobotModel, sigmas: Sigmas,
+               loss: str, f_scale: float, chunk: int) -> Evaluate:
+    """The residual evaluation of :func:`solve`: chunks folded into ``[J | r]^T [J | r]``."""
+    k = rows_per_measurement(meas)
+    chunks = _chunks(meas, chunk)
+
+    def evaluate(m: RobotModel, w_given: np.ndarray) -> _Evaluation:
+        blocks = spec.build(m, meas, start)
+        G = None
+        rs, ws = [], []
+        cost = 0.0
+        for sl, part in chunks:
+            r, J = residual_blocks(m, part, blocks, sigmas)
+            e2 = np.sum(r * r, axis=0)
+            cost += 0.5 * float(w_given[sl] @ e2)
+            w = robust_weights(e2 / k / f_scale**2, loss)
+            sw = np.sqrt(w)
+            for row in range(k):
+                A = np.vstack([J[row], r[row][None]]) * sw
+                G = A @ A.T if G is None else G + A @ A.T
+            rs.append(r.T.reshape(-1))
+            ws.append(w)
+        return _Evaluation(m, blocks, G, np.concatenate(rs), np.concatenate(ws), cost)
+
+    return evaluate
+
+
+def _ils_step(evaluate: Evaluate, cur: _Evaluation, svd: ScaledSVD, free: np.ndarray
+              ) -> tuple[np.ndarray, _Evaluation | None]:
+    """The paper's Gauss-Newton step (eq 25), halved until it does not raise the cost.
+
+    Returns the step taken and the evaluation there (None if no step was accepted).
+    """
+    full = np.zeros(free.size)
+    full[free] = svd.solve()
+    alpha = 1.0
+    step = full
+    for _ in range(8):
+        step = alpha * full
+        cand = evaluate(_apply(cur.model, cur.blocks, step), cur.weights)
+        if cand.cost_with <= cur.cost * (1 + 1e-12) or alpha < 0.01:
+            return step, cand
+        alpha *= 0.5
+    return step, None
+
+
+def _lm_step(evaluate: Evaluate, cur: _Evaluation, svd: ScaledSVD, free: np.ndarray,
+             lam: float) -> tuple[np.ndarray, _Evaluation | None, float]:
+    """A Levenberg-Marquardt step: damping raised tenfold until the cost goes down.
+
+    Returns the step, the evaluation there (None if none was accepted) and the
+    damping for the next iteration.
+    """
+    step = np.zeros(free.size)
+    for _ in range(12):
+        step = np.zeros(free.size)
+        step[free] = svd.solve(damping=lam * svd.s[0] ** 2)
+        cand = evaluate(_apply(cur.model, cur.blocks, step), cur.weights)
+        if cand.cost_with < cur.cost or cur.cost == 0.0:
+            return step, cand, max(lam / 10.0, 1e-12)
+        lam *= 10.0
+    return step, None, lam
 
 
 def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
-          method: str = "ils", weights: Weights = Weights(), loss: str = "linear",
+          method: str = "ils", sigmas: Sigmas = Sigmas(), loss: str = "linear",
           f_scale: float = 3.0, rtol: float = DEFAULT_RTOL, max_iterations: int = 50,
           ftol: float = 1e-12, xtol: float = 1e-12, chunk: int = 2048,
           callback: Callable[[Iteration], None] | None = None) -> SolveOutput:
@@ -155,31 +216,10 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
         whole: each chunk is folded into the ``(p+1) x (p+1)`` Gram matrix of
         ``[J | r]``, so memory does not grow with the number of measurements.
     """
-    if method not in ("ils", "lm"):
-        raise PoecalError(f"unknown method {method!r}; choose 'ils' or 'lm'")
+    if method not in METHODS:
+        raise PoecalError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
     robust_weights(np.zeros(1), loss)  # validates the name
-    rpm = 6 if meas.kind == "pose" else 3
-    chunks = _chunks(meas, chunk)
-    start = model
-
-    def evaluate(m: RobotModel, w_given: np.ndarray) -> _Evaluation:
-        blocks = spec.build(m, meas, start)
-        G = None
-        rs, ws = [], []
-        cost = 0.0
-        for sl, part in chunks:
-            r, J = residual_blocks(m, part, blocks, weights)
-            e2 = np.sum(r * r, axis=0)
-            cost += 0.5 * float(w_given[sl] @ e2)
-            w = robust_weights(e2 / rpm / f_scale**2, loss)
-            sw = np.sqrt(w)
-            for k in range(rpm):  # fold the chunk into [J | r]^T [J | r]
-                A = np.vstack([J[k], r[k][None]]) * sw
-                G = A @ A.T if G is None else G + A @ A.T
-            rs.append(r.T.reshape(-1))
-            ws.append(w)
-        return _Evaluation(m, blocks, G, np.concatenate(rs), np.concatenate(ws), cost)
-
+    evaluate = _evaluator(meas, spec, model, sigmas, loss, f_scale, chunk)
     history: list[Iteration] = []
     lam = 1e-3
     converged = False
@@ -187,81 +227,49 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
     cur = evaluate(model, np.ones(len(meas)))
     p = cur.G.shape[0] - 1
     total = np.zeros(p)
-    # Parameters the data cannot determine are held at their starting value:
-    # the pivots of the null space (see describe_null_space) leave the problem.
     free = np.ones(p, dtype=bool)
     priority = hold_priorities(cur.blocks)
-
-    def reduced_svd(G: np.ndarray) -> ScaledSVD:
-        while True:
-            svd = svd_from_gram_columns(G, free, rtol)
-            if svd.rank == 0:
-                raise PoecalError("no parameter is identifiable from these data")
-            if svd.rank == int(free.sum()):
-                return svd
-            idx = np.flatnonzero(free)
-            free[idx[null_pivots(svd, priority[free])]] = False
-
     for it in range(max_iterations):
-        w_cur = cur.weights  # IRLS: weights from the current residuals
-        svd = reduced_svd(cur.G)
-        cost = 0.5 * float(cur.G[p, p])
+        # Parameters the data cannot determine are held at their starting value.
+        svd, free = full_rank_columns(cur.G, free, priority, rtol)
+        if svd.rank == 0:
+            raise PoecalError("no parameter is identifiable from these data")
+        cost = cur.cost
         # The Gauss-Newton step would lower the cost by |U^T r|^2 / 2 at most:
         # when that is below ftol, the current point is the solution.
         if it > 0 and 0.5 * float(svd.Utr[: svd.rank] @ svd.Utr[: svd.rank]) <= ftol * cost:
             converged, message = True, "predicted cost decrease below ftol"
             break
-        accepted = False
-        step = np.zeros(p)
-        nxt = cur
         # Candidates are evaluated with their Jacobian, so an accepted step
         # costs one chain evaluation per iteration.
         if method == "ils":
-            alpha = 1.0
-            full = np.zeros(p)
-            full[free] = svd.solve()
-            for _ in range(8):
-                step = alpha * full
-                cand = evaluate(_apply(cur.model, cur.blocks, step), w_cur)
-                if cand.cost_with <= cost * (1 + 1e-12) or alpha < 0.01:
-                    accepted, nxt = True, cand
-                    break
-                alpha *= 0.5
+            step, nxt = _ils_step(evaluate, cur, svd, free)
         else:
-            for _ in range(12):
-                step = np.zeros(p)
-                step[free] = svd.solve(damping=lam * svd.s[0] ** 2)
-                cand = evaluate(_apply(cur.model, cur.blocks, step), w_cur)
-                if cand.cost_with < cost or cost == 0.0:
-                    accepted, nxt = True, cand
-                    lam = max(lam / 10.0, 1e-12)
-                    break
-                lam *= 10.0
+            step, nxt, lam = _lm_step(evaluate, cur, svd, free, lam)
         # Steps measured in the column-scaled variables (units of residual
         # change), the same for the step and for the total, as xtol needs.
         norms = np.zeros(p)
         norms[free] = np.where(svd.col_scale > 0, 1.0 / np.where(svd.col_scale > 0,
                                                                  svd.col_scale, 1.0), 0.0)
         scaled_step = float(np.linalg.norm(step * norms))
-        info = Iteration(it, cost, scaled_step, 0.0 if method == "ils" else lam, accepted)
+        info = Iteration(it, cost, scaled_step, 0.0 if method == "ils" else lam, nxt is not None)
         history.append(info)
         if callback is not None:
             callback(info)
-        if not accepted:
-            converged = True
-            message = "no step lowers the cost further"
+        if nxt is None:
+            converged, message = True, "no step lowers the cost further"
             break
         total = total + step
-        new_cost = nxt.cost_with
         cur = nxt
-        if cost - new_cost <= ftol * max(cost, 1e-300):
+        if cost - nxt.cost_with <= ftol * max(cost, 1e-300):
             converged, message = True, "relative cost decrease below ftol"
             break
         if scaled_step <= xtol * (xtol + float(np.linalg.norm(total * norms))):
             converged, message = True, "step below xtol"
             break
-    history.append(Iteration(len(history), 0.5 * float(cur.G[p, p]), 0.0, 0.0, True))
+    history.append(Iteration(len(history), cur.cost, 0.0, 0.0, True))
     return SolveOutput(model=cur.model, blocks=cur.blocks, gram=cur.G, r=cur.r,
-                       rows_per_measurement=rpm, history=tuple(history), converged=converged,
-                       message=message, total_step=total, measurement_weights=cur.weights,
-                       free=free)
+                       rows_per_measurement=rows_per_measurement(meas),
+                       history=tuple(history), converged=converged, message=message,
+                       total_step=total, measurement_weights=cur.weights, free=free)
+

@@ -3,24 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import json
-
-import numpy as np
 
 import poecal
-from poecal.cli._common import (
-    Outputs,
-    add_model_args,
-    add_weights_args,
-    collect_warnings,
-    echo,
-    input_record,
-    load_model_arg,
-    pio,
-    weights_from_args,
-)
-from poecal.errors import IdentifiabilityError
-from poecal.report.summary import to_jsonable
+from poecal.cli import arguments
+from poecal.cli.context import Console, session
+from poecal.cli.options import ModelSource, positive
+from poecal.report import json_text
 
 HELP = "identifiability of the parameters from the data's configurations (no fit)"
 
@@ -31,72 +19,51 @@ def register(sub, common) -> None:
         "O1-O5, the unidentifiable directions in words and the predicted accuracy of a "
         "calibration on these configurations. Only the joint readings (and which markers "
         "are read) matter, so this checks a measurement plan before the campaign."))
-    add_model_args(p)
+    arguments.add_model(p)
     p.add_argument("data", metavar="DATA", help="measurement CSV (or a planned one)")
     p.add_argument("--parameters", default="full", choices=poecal.SUBSETS,
                    help="parameter set (default full)")
-    add_weights_args(p)
+    arguments.add_sigmas(p)
     p.add_argument("--json", metavar="PATH", help="write the result as JSON ('-' for stdout)")
     p.set_defaults(func=run)
 
 
-def analysis(model: poecal.RobotModel, meas: poecal.Measurements, parameters: str,
-             weights: poecal.Weights) -> dict:
-    ident = poecal.analyze(model, meas, parameters, weights=weights)
-    d = ident.as_dict()
-    d["data_deficient"] = ident.data_deficient
-    d["unidentifiable_parameters"] = [lab for lab, bad in zip(ident.labels, ident.unidentifiable)
-                                      if bad]
-    d["measurements"] = len(meas)
-    d["equations"] = meas.n_residuals
-    try:
-        s = ident.predicted_accuracy(np.unique(meas.q, axis=0))
-        d["predicted_accuracy"] = {"position_std_rms": float(np.sqrt(np.mean(s**2))),
-                                   "position_std_max": float(s.max())}
-    except IdentifiabilityError as e:
-        d["predicted_accuracy"] = None
-        d["predicted_accuracy_note"] = e.message
-    return to_jsonable(d)
-
-
-def run(args: argparse.Namespace) -> int:
-    with Outputs([args.model, args.data]) as out:
-        if args.json not in (None, "-"):
-            out.add(args.json)
-        with collect_warnings():
-            model = load_model_arg(args.model, args.base_link, args.tip_link, args.marker_links)
-            meas = pio.load_measurements(args.data, model)
-        d = analysis(model, meas, args.parameters, weights_from_args(args))
-        d["inputs"] = [input_record("model", args.model), input_record("data", args.data)]
-        d["parameter_set"] = args.parameters
-        text = json.dumps(d, indent=2, allow_nan=False) + "\n"
-        if args.json == "-":
-            print(text, end="")
-            return 0
-        if args.json:
-            out.write_text(args.json, text)
-    o = d["observability"]
+def describe(d: dict, parameter_set: str) -> list[str]:
+    """The analysis in words, from its JSON form."""
+    cond = d["condition_number"]
     lines = [
         f"{d['measurements']} measurements ({d['equations']} equations), parameter set "
-        f"'{args.parameters}': {d['parameters']} parameters",
+        f"'{parameter_set}': {d['parameters']} parameters",
         f"rank {d['rank']} (expected {d['expected_rank']} with generic data)"
         + ("  <- the data are deficient: measure more varied configurations"
            if d["data_deficient"] else ""),
-        f"condition number {d['condition_number'] if d['condition_number'] is None else format(d['condition_number'], '.4g')}",  # noqa: E501
-        "observability " + "  ".join(f"{k} {v:.3g}" for k, v in o.items()),
+        f"condition number {cond if cond is None else format(cond, '.4g')}",
+        "observability " + "  ".join(f"{k} {v:.3g}" for k, v in d["observability"].items()),
     ]
     if d["unidentifiable_directions"]:
-        lines.append("unidentifiable directions:")
-        lines += [f"  {s}" for s in d["unidentifiable_directions"]]
+        lines += ["unidentifiable directions:"] + [f"  {s}" for s in
+                                                   d["unidentifiable_directions"]]
     if d["hints"]:
-        lines.append("why:")
-        lines += [f"  {s}" for s in d["hints"]]
+        lines += ["why:"] + [f"  {s}" for s in d["hints"]]
     pa = d["predicted_accuracy"]
-    if pa:
-        lines.append(f"predicted accuracy at these configurations: "
-                     f"{pa['position_std_rms'] * 1e6:.3g} µm RMS, "
-                     f"{pa['position_std_max'] * 1e6:.3g} µm max (1 sigma, tool point)")
-    else:
-        lines.append(f"predicted accuracy: not available ({d['predicted_accuracy_note']})")
-    echo(args, *lines)
+    lines.append(f"predicted accuracy at these configurations: "
+                 f"{pa['position_std_rms'] * 1e6:.3g} µm RMS, "
+                 f"{pa['position_std_max'] * 1e6:.3g} µm max (1 sigma, tool point)")
+    return lines
+
+
+def run(args: argparse.Namespace) -> int:
+    sigmas = poecal.Sigmas(positive(args.sigma_position_um, "--sigma-position-um") * 1e-6,
+                           positive(args.sigma_rotation_urad, "--sigma-rotation-urad") * 1e-6)
+    to_file = args.json not in (None, "-")
+    with session(ModelSource.from_args(args), data=args.data,
+                 outputs=[args.json if to_file else None]) as (inputs, out):
+        ident = poecal.analyze(inputs.model, inputs.data, args.parameters, sigmas=sigmas)
+        d = {**ident.as_dict(), "inputs": inputs.records(), "parameter_set": args.parameters}
+        if args.json == "-":
+            print(json_text(d), end="")
+            return 0
+        if to_file:
+            out.write_text(args.json, json_text(d))
+    Console.from_args(args).echo(*describe(d, args.parameters))
     return 0

@@ -15,7 +15,7 @@ import traceback
 
 import poecal
 from poecal.cli import analyze, calibrate, convert, demo, fk, simulate, validate
-from poecal.cli._common import add_common
+from poecal.cli.arguments import add_common
 from poecal.errors import PoecalError
 
 __all__ = ["main", "build_parser", "COMMANDS"]

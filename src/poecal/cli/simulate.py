@@ -7,7 +7,9 @@ import argparse
 import numpy as np
 
 import poecal
-from poecal.cli._common import Outputs, add_model_args, echo, load_model_arg
+from poecal.cli import arguments
+from poecal.cli.context import Console, session
+from poecal.cli.options import ModelSource, positive, split_names
 from poecal.errors import DataError, ModelError
 
 HELP = "simulate tracker measurements of a perturbed copy of a model"
@@ -19,7 +21,7 @@ def register(sub, common) -> None:
         "offsets, tool and markers moved by random errors of the given sizes; its "
         "measurements at random configurations within the joint limits are written as a "
         "measurement CSV."))
-    add_model_args(p)
+    arguments.add_model(p)
     p.add_argument("-o", "--output", required=True, metavar="DATA.csv",
                    help="measurement CSV to write")
     p.add_argument("--poses", type=int, default=50, metavar="N",
@@ -29,67 +31,51 @@ def register(sub, common) -> None:
                         "or full tool poses")
     p.add_argument("--markers", metavar="A,B,C",
                    help="markers measured at each configuration (default: all of the model's)")
-    p.add_argument("--noise-um", type=float, default=15.0, metavar="A",
-                   help="position noise, constant part, µm (default 15)")
-    p.add_argument("--noise-um-per-m", type=float, default=6.0, metavar="B",
-                   help="position noise per metre from the instrument, µm/m (default 6)")
-    p.add_argument("--noise-urad", type=float, default=50.0, metavar="R",
-                   help="rotation noise of pose data, µrad (default 50)")
-    p.add_argument("--perturb-mm", type=float, default=1.0, metavar="X",
-                   help="standard deviation of axis, tool and marker shifts, mm (default 1)")
-    p.add_argument("--perturb-deg", type=float, default=0.1, metavar="Y",
-                   help="standard deviation of axis and tool tilts and joint offsets, "
-                        "degrees (default 0.1)")
+    for flag, default, text in (
+            ("--noise-um", 15.0, "position noise, constant part, µm"),
+            ("--noise-um-per-m", 6.0, "position noise per metre from the instrument, µm/m"),
+            ("--noise-urad", 50.0, "rotation noise of pose data, µrad"),
+            ("--perturb-mm", 1.0, "standard deviation of axis, tool and marker shifts, mm"),
+            ("--perturb-deg", 0.1, "standard deviation of axis and tool tilts and joint "
+                                   "offsets, degrees")):
+        p.add_argument(flag, type=float, default=default, metavar="X",
+                       help=f"{text} (default {default:g})")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--truth", metavar="TRUE.yaml",
                    help="also write the hidden true model (.yaml/.json/.urdf)")
     p.set_defaults(func=run)
 
 
-def simulate(nominal: poecal.RobotModel, *, poses: int, rng: np.random.Generator,
-             perturbation: poecal.Perturbation, noise: poecal.TrackerNoise, kind: str,
-             markers: list[str] | None) -> tuple[poecal.RobotModel, poecal.Measurements]:
-    """The true model and its simulated measurements (shared with ``poecal demo``)."""
-    true = poecal.perturb_model(nominal, rng, perturbation)
-    q = poecal.random_configurations(nominal, poses, rng, margin=0.05)
-    meas = poecal.simulate_measurements(true, q, rng, kind=kind, noise=noise, markers=markers)
-    return true, meas
-
-
 def run(args: argparse.Namespace) -> int:
-    model = load_model_arg(args.model, args.base_link, args.tip_link, args.marker_links)
     if args.poses < 1:
         raise DataError(f"must be at least 1, got {args.poses}", where="--poses")
-    for name in ("noise_um", "noise_um_per_m", "noise_urad", "perturb_mm", "perturb_deg"):
-        v = getattr(args, name)
-        if not (0 <= v < float("inf")):
-            raise DataError(f"must be a non-negative number, got {v}",
-                            where="--" + name.replace("_", "-"))
-    kind = args.kind or ("position" if model.markers else "pose")
-    markers = None
-    if args.markers:
-        markers = [m.strip() for m in args.markers.split(",") if m.strip()]
-        for m in markers:
+    mm = positive(args.perturb_mm, "--perturb-mm", zero=True) * 1e-3
+    rad = np.deg2rad(positive(args.perturb_deg, "--perturb-deg", zero=True))
+    noise = poecal.TrackerNoise(
+        position_m=positive(args.noise_um, "--noise-um", zero=True) * 1e-6,
+        position_per_m=positive(args.noise_um_per_m, "--noise-um-per-m", zero=True) * 1e-6,
+        rotation_rad=positive(args.noise_urad, "--noise-urad", zero=True) * 1e-6)
+    with session(ModelSource.from_args(args), outputs=[args.output],
+                 model_outputs=[args.truth]) as (inputs, out):
+        model = inputs.model
+        markers = list(split_names(args.markers)) or None
+        for m in markers or ():
             if m not in model.marker_names:
                 raise ModelError(f"the model has no marker {m!r} (it has "
                                  f"{', '.join(model.marker_names) or 'none'})",
                                  source=args.model, where="--markers")
-    with Outputs([args.model]) as out:
-        out.add(args.output)
-        out.add(args.truth)
-        mm, rad = args.perturb_mm * 1e-3, np.deg2rad(args.perturb_deg)
-        true, meas = simulate(
-            model, poses=args.poses, rng=np.random.default_rng(args.seed),
+        kind = args.kind or ("position" if model.markers else "pose")
+        sim = poecal.simulate_calibration(
+            model, args.poses, np.random.default_rng(args.seed),
             perturbation=poecal.Perturbation(position_m=mm, angle_rad=rad, offset_rad=rad,
                                              marker_m=mm),
-            noise=poecal.TrackerNoise(position_m=args.noise_um * 1e-6,
-                                      position_per_m=args.noise_um_per_m * 1e-6,
-                                      rotation_rad=args.noise_urad * 1e-6),
-            kind=kind, markers=markers)
+            noise=noise, kind=kind, markers=markers)
+        meas = sim.measurements
         out.write_measurements(meas, model, args.output)
         if args.truth:
-            out.write_model(true, args.truth)
-    echo(args, f"wrote {len(meas)} {kind} measurements at {args.poses} configurations to "
-               f"{args.output}; nominal error {poecal.validate(model, meas).position_rms * 1e3:.3g}"
-               " mm RMS")
+            out.write_model(sim.true, args.truth)
+    Console.from_args(args).echo(
+        f"wrote {len(meas)} {kind} measurements at {args.poses} configurations to "
+        f"{args.output}; nominal error {poecal.validate(model, meas).position_rms * 1e3:.3g} mm "
+        "RMS")
     return 0

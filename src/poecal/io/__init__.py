@@ -1,8 +1,12 @@
 """File formats: poecal YAML/JSON models, DH tables, URDF, measurement CSV; atomic output.
 
-Imports point down only (io -> calibration/kinematics/lie), never up.
+One module per format; :mod:`poecal.io._schema` holds what the formats share.
+Imports point down only (io -> calibration/kinematics/lie), never up.  Choosing
+the format of a file (``builtin:NAME``, ``.urdf``, ``poecal: 1``, ``dh: 1``) is
+:mod:`poecal.models`' job, above this package and :mod:`poecal.robots`.
 """
 
+from poecal.io._schema import read_document
 from poecal.io._warnings import UnitsWarning
 from poecal.io.atomic import atomic_write_bytes, atomic_write_text, check_output_path
 from poecal.io.dh import (
@@ -14,12 +18,26 @@ from poecal.io.dh import (
     dump_dh,
     load_dh,
     model_to_dh,
+    table_from_dict,
 )
-from poecal.io.measurements_csv import dump_measurements, dump_poses, load_joints, load_measurements
-from poecal.io.model_file import dump_model, load_model, model_from_dict, model_to_dict
+from poecal.io.measurements_csv import (
+    dump_measurements,
+    dump_poses,
+    load_joints,
+    load_measurements,
+    poses_csv,
+)
+from poecal.io.model_file import (
+    dump_model,
+    is_dh_document,
+    load_model,
+    model_from_dict,
+    model_to_dict,
+)
 from poecal.io.urdf import dump_urdf, load_urdf, model_to_urdf_string, urdf_links
 
 __all__ = [
+    "read_document",
     "UnitsWarning",
     "atomic_write_bytes",
     "atomic_write_text",
@@ -32,10 +50,12 @@ __all__ = [
     "model_to_dh",
     "load_dh",
     "dump_dh",
+    "table_from_dict",
     "load_model",
     "dump_model",
     "model_from_dict",
     "model_to_dict",
+    "is_dh_document",
     "load_urdf",
     "dump_urdf",
     "model_to_urdf_string",
@@ -44,4 +64,5 @@ __all__ = [
     "dump_measurements",
     "load_joints",
     "dump_poses",
+    "poses_csv",
 ]

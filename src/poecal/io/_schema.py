@@ -1,8 +1,9 @@
-"""Checked reading of YAML/JSON documents: numbers, vectors, poses, units, keys.
+"""What the file formats share: checked reading of YAML/JSON fields, units, markers, text.
 
-Every failure is a :class:`poecal.errors.ModelError` naming the file (``source``),
-the field (``where``, e.g. ``joints[2].axis``) and the problem.  Shared by
-:mod:`poecal.io.model_file` and :mod:`poecal.io.dh`.
+Every failure of a document field is a :class:`poecal.errors.ModelError` naming the
+file (``source``), the field (``where``, e.g. ``joints[2].axis``) and the problem.
+Shared by :mod:`poecal.io.model_file` and :mod:`poecal.io.dh` (fields, units,
+markers, documents) and :mod:`poecal.io.measurements_csv` (:func:`read_text`).
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from poecal.errors import ModelError
+from poecal.errors import ModelError, PoecalError
 from poecal.io.atomic import atomic_write_text
+from poecal.kinematics.model import Marker
 from poecal.lie import so3
 
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
@@ -53,6 +55,14 @@ class Units:
     def to_length(self, x):
         # Division by 1000 is correctly rounded (175 mm -> 0.175 exactly, not 0.17500000000000002).
         return np.asarray(x, float) / 1e3 if self.length_name == "mm" else np.asarray(x, float)
+
+    def to_si(self, x: float, *, prismatic: bool) -> float:
+        """A joint value (offset, limit) from the file: length for prismatic, else angle."""
+        return float(self.to_length(x)) if prismatic else self.to_angle(x)
+
+    def from_si(self, x: float, *, prismatic: bool) -> float:
+        """A joint value for the file: length for prismatic joints, else angle."""
+        return float(self.from_length(x)) if prismatic else self.from_angle(x)
 
     @property
     def is_si(self) -> bool:
@@ -183,6 +193,33 @@ class Reader:
         return T
 
 
+def markers_from_spec(r: Reader, spec: Any, units: Units) -> tuple[Marker, ...]:
+    """``markers:`` of a model or DH file: ``name: [x, y, z]`` or ``name: {position, fixed}``."""
+    if spec is None:
+        return ()
+    d = r.mapping(spec, "markers")
+    out = []
+    for name, val in d.items():
+        where = f"markers.{name}"
+        if isinstance(val, Mapping):
+            r.keys(val, where, required=("position",), optional=("fixed",))
+            pos = r.vector(val["position"], 3, f"{where}.position")
+            fixed = val.get("fixed", False)
+            if not isinstance(fixed, bool):
+                raise r.error(f"expected true or false, got {fixed!r}", f"{where}.fixed")
+        else:
+            pos, fixed = r.vector(val, 3, where), False
+        out.append(Marker(str(name), units.to_length(pos), fixed))
+    return tuple(out)
+
+
+def markers_to_spec(markers: Iterable[Marker], units: Units) -> dict[str, Any]:
+    """The ``markers:`` mapping of :func:`markers_from_spec` (``fixed`` written only if true)."""
+    return {m.name: ({"position": floats(units.from_length(m.position)), "fixed": True}
+                     if m.fixed else floats(units.from_length(m.position)))
+            for m in markers}
+
+
 def pose_to_spec(T: np.ndarray, units: Units) -> dict[str, Any]:
     """A pose as ``{position, matrix}`` (the matrix keeps every bit; quaternions do not)."""
     T = np.asarray(T, float)
@@ -227,17 +264,26 @@ def is_json(path: str | os.PathLike) -> bool:
     return Path(path).suffix.lower() == ".json"
 
 
+def read_text(path: str | os.PathLike, error: type[PoecalError], *, what: str = "a file",
+              encoding: str = "utf-8") -> str:
+    """The text of ``path``; a missing, unreadable or undecodable file is ``error`` naming it."""
+    source = os.fspath(path)
+    try:
+        return Path(path).read_text(encoding=encoding)
+    except FileNotFoundError:
+        raise error("file not found", source=source) from None
+    except IsADirectoryError:
+        raise error(f"is a folder, expected {what}", source=source) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise error(f"cannot read: {e}", source=source) from None
+
+
 def read_document(path: str | os.PathLike) -> Any:
     """Parse a YAML (or ``.json``) file; every failure is a one-line ModelError."""
     import yaml
 
     source = os.fspath(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ModelError("file not found", source=source) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ModelError(f"cannot read: {e}", source=source) from None
+    text = read_text(path, ModelError, what="a YAML or JSON file")
     if not text.strip():
         raise ModelError("file is empty", source=source)
     if is_json(path):

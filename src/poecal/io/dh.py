@@ -47,12 +47,13 @@ Row keys: ``a``, ``alpha``, ``d`` required; ``name`` (default ``j<i>``), ``type`
 ``a``, ``d``, positions in the length unit; ``alpha``, ``theta_offset``, ``rpy`` and
 revolute limits in the angle unit.  Poses take ``position`` plus one of
 ``quaternion`` (x, y, z, w), ``rpy`` or ``matrix`` exactly as in the poecal model
-file.  Unknown keys are errors.  :func:`poecal.io.load_model` also reads these
+file.  Unknown keys are errors.  :func:`poecal.load_any_model` also reads these
 files (it recognizes the ``dh: 1`` key).
 """
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -63,9 +64,19 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from poecal.errors import DataError, ModelError
-from poecal.io._schema import Reader, Units, floats, pose_to_spec, read_document, write_document
+from poecal.io._schema import (
+    Reader,
+    Units,
+    markers_from_spec,
+    markers_to_spec,
+    pose_to_spec,
+    read_document,
+    write_document,
+)
+from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import Joint, Marker, RobotModel
 from poecal.lie import se3
+from poecal.lie.vectors import perpendicular_basis
 
 __all__ = [
     "DHRow",
@@ -269,8 +280,6 @@ def dump_dh(table: DHTable, path: str | os.PathLike, *, units: Mapping[str, str]
 
 def table_from_dict(doc: Any, *, source: str = "<dh>", default_name: str = "robot") -> DHTable:
     """Build a :class:`DHTable` from a parsed ``dh: 1`` document."""
-    from poecal.io.model_file import _markers_from_spec
-
     r = Reader(source)
     d = r.mapping(doc, None)
     r.keys(d, None, required=("dh", "convention", "rows"), optional=_TOP_KEYS)
@@ -292,13 +301,12 @@ def table_from_dict(doc: Any, *, source: str = "<dh>", default_name: str = "robo
             raise r.error(f"unknown row type {jtype!r}; expected revolute or prismatic",
                           f"{w}.type")
         name = r.string(s["name"], f"{w}.name") if "name" in s else None
-        length = lambda x: float(units.to_length(x))  # noqa: E731
-        scale = units.to_angle if jtype == "revolute" else length
+        scale = functools.partial(units.to_si, prismatic=jtype == "prismatic")
         lim = r.limits(s["limits"], f"{w}.limits", scale) if "limits" in s else None
         rows.append(DHRow(
-            a=length(r.number(s["a"], f"{w}.a")),
+            a=float(units.to_length(r.number(s["a"], f"{w}.a"))),
             alpha=units.to_angle(r.number(s["alpha"], f"{w}.alpha")),
-            d=length(r.number(s["d"], f"{w}.d")),
+            d=float(units.to_length(r.number(s["d"], f"{w}.d"))),
             theta_offset=units.to_angle(r.number(s.get("theta_offset", 0.0),
                                                  f"{w}.theta_offset")),
             type=jtype, name=name, limits=lim))
@@ -308,7 +316,7 @@ def table_from_dict(doc: Any, *, source: str = "<dh>", default_name: str = "robo
             raise r.error(f"duplicate row name {n!r}", "rows")
     base = r.pose(d["base"], "base", units) if "base" in d else np.eye(4)
     tool = r.pose(d["tool"], "tool", units) if "tool" in d else np.eye(4)
-    markers = _markers_from_spec(r, d.get("markers"), units)
+    markers = markers_from_spec(r, d.get("markers"), units)
     name = r.string(d["name"], "name") if "name" in d else default_name
     return DHTable(tuple(rows), d["convention"], base, tool, name, markers)
 
@@ -331,8 +339,8 @@ def table_to_dict(table: DHTable, *, units: Mapping[str, str] | None = None) -> 
         spec["d"] = float(u.from_length(row.d))
         spec["theta_offset"] = u.from_angle(row.theta_offset)
         if row.limits is not None:
-            conv = u.from_angle if row.type == "revolute" else (lambda x: float(u.from_length(x)))
-            spec["limits"] = [conv(row.limits[0]), conv(row.limits[1])]
+            spec["limits"] = [u.from_si(x, prismatic=row.type == "prismatic")
+                              for x in row.limits]
         rows.append(spec)
     out["rows"] = rows
     if not np.array_equal(table.base, np.eye(4)):
@@ -340,22 +348,17 @@ def table_to_dict(table: DHTable, *, units: Mapping[str, str] | None = None) -> 
     if not np.array_equal(table.tool, np.eye(4)):
         out["tool"] = pose_to_spec(table.tool, u)
     if table.markers:
-        out["markers"] = {m.name: ({"position": floats(u.from_length(m.position)), "fixed": True}
-                                   if m.fixed else floats(u.from_length(m.position)))
-                          for m in table.markers}
+        out["markers"] = markers_to_spec(table.markers, u)
     return out
 
 
 # -- POE -> modified DH -----------------------------------------------------------------
-def _perp_unit(v: np.ndarray, hint: np.ndarray | None = None) -> np.ndarray:
+def _perp_unit(v: np.ndarray, hint: np.ndarray) -> np.ndarray:
     """A unit vector perpendicular to unit ``v``: ``hint`` made perpendicular if it can be."""
-    if hint is not None:
-        h = hint - (hint @ v) * v
-        if np.linalg.norm(h) > 1e-9:
-            return h / np.linalg.norm(h)
-    e = np.eye(3)[int(np.argmin(np.abs(v)))]
-    h = e - (e @ v) * v
-    return h / np.linalg.norm(h)
+    h = hint - (hint @ v) * v
+    if np.linalg.norm(h) > 1e-9:
+        return h / np.linalg.norm(h)
+    return perpendicular_basis(v)[0]
 
 
 def model_to_dh(model: RobotModel, *, tol: float = 1e-9) -> DHTable:
@@ -444,8 +447,6 @@ def model_to_dh(model: RobotModel, *, tol: float = 1e-9) -> DHTable:
                     markers=model.markers)
     rng = np.random.default_rng(0)
     q = rng.uniform(-np.pi, np.pi, size=(64, n))
-    from poecal.kinematics.fk import forward_kinematics
-
     ref = forward_kinematics(model, q, frame="world")
     got = dh_forward_kinematics(table, q)
     reach = 1.0 + float(np.abs(ref[:, :3, 3]).max())

@@ -50,13 +50,14 @@ from numpy.typing import ArrayLike
 
 from poecal.calibration.measurements import Measurements
 from poecal.errors import DataError
+from poecal.io._schema import read_text
 from poecal.io._warnings import UnitsWarning
 from poecal.io.atomic import atomic_write_text
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.lie import so3
 
-__all__ = ["load_measurements", "dump_measurements", "load_joints", "dump_poses"]
+__all__ = ["load_measurements", "dump_measurements", "load_joints", "dump_poses", "poses_csv"]
 
 QUAT_TOL = 1e-3
 _RAD_WARN = 1.5 * 2 * math.pi
@@ -88,14 +89,7 @@ def _delimiter(text: str) -> str:
 
 def _read_table(path: str | os.PathLike) -> _Table:
     source = os.fspath(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise DataError("file not found", source=source) from None
-    except IsADirectoryError:
-        raise DataError("is a folder, expected a CSV file", source=source) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise DataError(f"cannot read: {e}", source=source) from None
+    text = read_text(path, DataError, what="a CSV file", encoding="utf-8-sig")
     reader = csv.reader(io.StringIO(text), delimiter=_delimiter(text))
     header, header_line, rows, lines = None, 0, [], []
     for cells in reader:
@@ -172,7 +166,7 @@ def _classify(t: _Table, model: RobotModel, *, joints_only: bool) -> _Columns:
 
     # Joint names match exactly, or ignoring case when that is unambiguous; the
     # standard columns (q1, x, qx, marker, sigma_*, _mm, _deg) ignore case.
-    lower = [nm.lower() for nm in names]
+    lower = [name.lower() for name in names]
     by_lower = {nm: i for i, nm in enumerate(lower) if lower.count(nm) == 1}
     for c, h in enumerate(t.header):
         base, unit = _split_unit(h)
@@ -395,14 +389,18 @@ def _joint_header(model: RobotModel) -> list[str]:
     return list(model.joint_names)
 
 
-def _write_csv(path, header: Sequence[str], rows: Iterable[Sequence[object]],
-               inputs: Iterable) -> Path:
+def _csv_text(header: Sequence[str], rows: Iterable[Sequence[object]]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
     for row in rows:
         w.writerow([repr(float(x)) if isinstance(x, (float, np.floating)) else x for x in row])
-    return atomic_write_text(path, buf.getvalue(), inputs=inputs)
+    return buf.getvalue()
+
+
+def _write_csv(path, header: Sequence[str], rows: Iterable[Sequence[object]],
+               inputs: Iterable) -> Path:
+    return atomic_write_text(path, _csv_text(header, rows), inputs=inputs)
 
 
 def dump_measurements(meas: Measurements, model: RobotModel, path: str | os.PathLike, *,
@@ -442,7 +440,16 @@ def dump_measurements(meas: Measurements, model: RobotModel, path: str | os.Path
 def dump_poses(model: RobotModel, q: ArrayLike, path: str | os.PathLike, *,
                kind: str = "pose", frame: str = "world",
                inputs: Iterable[str | os.PathLike] = ()) -> Path:
-    """Write predicted tool poses or marker positions for joint readings ``q``.
+    """Write :func:`poses_csv` to ``path`` atomically.
+
+    The file is itself a measurement file (:func:`load_measurements` reads it).
+    """
+    return atomic_write_text(path, poses_csv(model, q, kind=kind, frame=frame), inputs=inputs)
+
+
+def poses_csv(model: RobotModel, q: ArrayLike, *, kind: str = "pose",
+              frame: str = "world") -> str:
+    """CSV text of predicted tool poses or marker positions for joint readings ``q``.
 
     Parameters
     ----------
@@ -453,8 +460,6 @@ def dump_poses(model: RobotModel, q: ArrayLike, path: str | os.PathLike, *,
         ``marker`` column (the tool origin if the model has no markers).
     frame : {"world", "base"}
         Measurement frame (``model.base @ f(q)``, default) or robot base frame.
-
-    The file is itself a measurement file (:func:`load_measurements` reads it).
     """
     q = np.asarray(q, float)
     if q.ndim == 1:
@@ -478,4 +483,4 @@ def dump_poses(model: RobotModel, q: ArrayLike, path: str | os.PathLike, *,
             data = [list(q[i]) + list(T[i, :3, 3]) for i in range(len(q))]
     else:
         raise DataError(f"kind must be 'pose' or 'position', got {kind!r}")
-    return _write_csv(path, header, data, inputs)
+    return _csv_text(header, data)

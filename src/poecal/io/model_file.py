@@ -43,12 +43,13 @@ matrices must be orthonormal within 1e-6 with determinant +1, all numbers finite
 Unknown keys are errors (a typo must not be ignored silently).  Every problem is
 a :class:`poecal.errors.ModelError` ``"<file>: <field>: <problem>"``.
 
-A file whose top-level key is ``dh: 1`` is a DH table (:mod:`poecal.io.dh`);
-:func:`load_model` reads both.
+A file whose top-level key is ``dh: 1`` is a DH table (:mod:`poecal.io.dh`), read by
+:func:`poecal.io.load_dh` or, whatever the format, :func:`poecal.load_any_model`.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -57,8 +58,17 @@ from typing import Any
 import numpy as np
 
 from poecal.errors import ModelError
-from poecal.io._schema import Reader, Units, floats, pose_to_spec, read_document, write_document
-from poecal.kinematics.model import Joint, Marker, RobotModel
+from poecal.io._schema import (
+    Reader,
+    Units,
+    floats,
+    markers_from_spec,
+    markers_to_spec,
+    pose_to_spec,
+    read_document,
+    write_document,
+)
+from poecal.kinematics.model import Joint, RobotModel
 
 __all__ = ["load_model", "dump_model", "model_from_dict", "model_to_dict", "FORMAT_VERSION"]
 
@@ -69,7 +79,7 @@ _TYPES = ("revolute", "prismatic", "helical")
 
 
 def load_model(path: str | os.PathLike) -> RobotModel:
-    """Read a model file (``poecal: 1`` YAML/JSON, or a ``dh: 1`` DH table).
+    """Read a poecal model file (``poecal: 1``, YAML or JSON).
 
     Parameters
     ----------
@@ -83,15 +93,17 @@ def load_model(path: str | os.PathLike) -> RobotModel:
     Raises
     ------
     ModelError
-        One line naming the file, the field and the problem.
+        One line naming the file, the field and the problem.  A DH table file
+        (``dh: 1``) is refused with a pointer to :func:`poecal.load_any_model`,
+        which reads every model format.
     """
-    doc = read_document(path)
-    source = os.fspath(path)
-    if isinstance(doc, Mapping) and "dh" in doc and "poecal" not in doc:
-        from poecal.io.dh import table_from_dict
+    return model_from_dict(read_document(path), source=os.fspath(path),
+                           default_name=Path(path).stem)
 
-        return table_from_dict(doc, source=source).to_model()
-    return model_from_dict(doc, source=source, default_name=Path(path).stem)
+
+def is_dh_document(doc: Any) -> bool:
+    """True for a parsed ``dh: 1`` table (see :mod:`poecal.io.dh`), not a ``poecal: 1`` model."""
+    return isinstance(doc, Mapping) and "dh" in doc and "poecal" not in doc
 
 
 def dump_model(model: RobotModel, path: str | os.PathLike, *,
@@ -116,6 +128,9 @@ def model_from_dict(doc: Any, *, source: str = "<model>", default_name: str = "r
     """Build a :class:`RobotModel` from the parsed document (see the module docstring)."""
     r = Reader(source)
     d = r.mapping(doc, None)
+    if is_dh_document(d):
+        raise r.error("this is a DH table (dh: 1), not a poecal model; read it with "
+                      "poecal.load_any_model or poecal.io.load_dh", None)
     r.keys(d, None, required=("poecal", "joints", "tool"), optional=_TOP_KEYS)
     if d["poecal"] != FORMAT_VERSION or isinstance(d["poecal"], bool):
         raise r.error(f"unsupported format version {d['poecal']!r}; this poecal reads "
@@ -134,7 +149,7 @@ def model_from_dict(doc: Any, *, source: str = "<model>", default_name: str = "r
                           f"joints[{i}].name")
     home = r.pose(d["tool"], "tool", units)
     base = r.pose(d["base"], "base", units) if "base" in d else np.eye(4)
-    markers = _markers_from_spec(r, d.get("markers"), units)
+    markers = markers_from_spec(r, d.get("markers"), units)
     try:
         return RobotModel(joints, home, name=name, markers=markers, base=base)
     except ModelError as e:  # should not happen after the checks above
@@ -150,7 +165,7 @@ def _joint_from_spec(r: Reader, spec: Any, where: str, units: Units) -> Joint:
         raise r.error(f"unknown joint type {jtype!r}; expected one of {', '.join(_TYPES)}",
                       f"{where}.type")
     rotational = jtype != "prismatic"
-    scale = units.to_angle if rotational else (lambda x: float(units.to_length(x)))
+    scale = functools.partial(units.to_si, prismatic=not rotational)
     offset = scale(r.number(d["offset"], f"{where}.offset")) if "offset" in d else 0.0
     limits = r.limits(d["limits"], f"{where}.limits", scale) if "limits" in d else None
 
@@ -188,25 +203,6 @@ def _joint_from_spec(r: Reader, spec: Any, where: str, units: Units) -> Joint:
                          normalize=True)
 
 
-def _markers_from_spec(r: Reader, spec: Any, units: Units) -> tuple[Marker, ...]:
-    if spec is None:
-        return ()
-    d = r.mapping(spec, "markers")
-    out = []
-    for name, val in d.items():
-        where = f"markers.{name}"
-        if isinstance(val, Mapping):
-            r.keys(val, where, required=("position",), optional=("fixed",))
-            pos = r.vector(val["position"], 3, f"{where}.position")
-            fixed = val.get("fixed", False)
-            if not isinstance(fixed, bool):
-                raise r.error(f"expected true or false, got {fixed!r}", f"{where}.fixed")
-        else:
-            pos, fixed = r.vector(val, 3, where), False
-        out.append(Marker(str(name), units.to_length(pos), fixed))
-    return tuple(out)
-
-
 def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None) -> dict[str, Any]:
     """The model as a plain dict of the file schema (floats, lists, strings).
 
@@ -221,11 +217,7 @@ def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None) 
     out["joints"] = [_joint_to_spec(j, u) for j in model.joints]
     out["tool"] = pose_to_spec(model.home, u)
     if model.markers:
-        out["markers"] = {
-            m.name: ({"position": floats(u.from_length(m.position)), "fixed": True} if m.fixed
-                     else floats(u.from_length(m.position)))
-            for m in model.markers
-        }
+        out["markers"] = markers_to_spec(model.markers, u)
     if not np.array_equal(model.base, np.eye(4)):
         out["base"] = pose_to_spec(model.base, u)
     return out
@@ -233,7 +225,7 @@ def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None) 
 
 def _joint_to_spec(j: Joint, u: Units) -> dict[str, Any]:
     rotational = j.type != "prismatic"
-    to_file = u.from_angle if rotational else (lambda x: float(u.from_length(x)))
+    to_file = functools.partial(u.from_si, prismatic=not rotational)
     spec: dict[str, Any] = {"name": j.name, "type": j.type}
     spec["axis"] = floats(j.axis)
     if rotational and np.any(j.point != 0):

@@ -12,7 +12,8 @@ folded into the frames, ``M`` is the ``tip_link`` frame at ``q = 0``.  Axes are
 normalized (URDF axes are often not exactly unit).  Joint names and ``<limit>``
 lower/upper come from the URDF (continuous joints have no limits).  Meshes,
 inertias and everything else are ignored.  Mimic, floating and planar joints on
-the chain are refused.
+the chain are refused.  Links fixed to the tip link can be named as tracker
+markers (``marker_links``): each becomes a marker at its origin in the tool frame.
 
 Export
 ------
@@ -30,14 +31,14 @@ from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from poecal.errors import ModelError
 from poecal.io.atomic import atomic_write_text
-from poecal.kinematics.model import Joint, RobotModel
+from poecal.kinematics.model import Joint, Marker, RobotModel
 from poecal.lie import se3, so3
 
 __all__ = ["load_urdf", "dump_urdf", "model_to_urdf_string", "urdf_links"]
@@ -164,7 +165,8 @@ def _pick_ends(links: list[str], by_child: dict[str, _UJoint], source: str) -> t
 
 
 def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
-              tip_link: str | None = None, *, name: str | None = None) -> RobotModel:
+              tip_link: str | None = None, *, marker_links: Sequence[str] = (),
+              name: str | None = None) -> RobotModel:
     """The POE model of the serial chain from ``base_link`` to ``tip_link`` of a URDF.
 
     Parameters
@@ -174,6 +176,10 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
     base_link, tip_link : str, optional
         Ends of the chain.  If omitted the URDF must be a single chain and its
         unique root and leaf are used.
+    marker_links : sequence of str
+        Links rigidly attached to ``tip_link`` (by fixed joints only) that are
+        tracker markers: each becomes a :class:`~poecal.kinematics.model.Marker`
+        of the same name at its origin in the tool frame.
     name : str, optional
         Model name (default: the URDF's robot name).
 
@@ -186,10 +192,32 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
     ------
     ModelError
         Unknown links, no path between them (the message lists the links), mimic,
-        floating or planar joints on the chain, malformed numbers.
+        floating or planar joints on the chain, a marker link that moves relative
+        to the tip, malformed numbers.
     """
     root, source = _parse(path_or_string)
     links, by_child = _read_tree(root, source)
+    base_link, tip_link = _chain_ends(links, by_child, base_link, tip_link, source)
+    joints, home = _chain_model(_chain(links, by_child, base_link, tip_link, source), source)
+    if not joints:
+        raise ModelError(f"no movable joints between {base_link!r} and {tip_link!r}",
+                         source=source)
+    markers = []
+    for mk in marker_links:
+        if mk not in links:
+            raise ModelError(f"no link named {mk!r}; available links: {', '.join(links)}",
+                             source=source, where="marker links")
+        via, T = _chain_model(_chain(links, by_child, base_link, mk, source), source)
+        if [j.name for j in via] != [j.name for j in joints]:
+            raise ModelError(f"link {mk!r} is not rigidly attached to the tip link "
+                             "(its chain has other joints)", source=source, where="marker links")
+        markers.append(Marker(mk, (se3.inverse(home) @ T)[:3, 3]))
+    return RobotModel(tuple(joints), home, name=name or root.get("name") or "robot",
+                      markers=tuple(markers))
+
+
+def _chain_ends(links: list[str], by_child: dict[str, _UJoint], base_link: str | None,
+                tip_link: str | None, source: str) -> tuple[str, str]:
     if tip_link is not None and base_link is None and tip_link in links:
         # Only the tip given: the chain runs down from the root of its ancestry.
         base_link = tip_link
@@ -207,6 +235,12 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
         if lk not in links:
             raise ModelError(f"no {what} link named {lk!r}; available links: {', '.join(links)}",
                              source=source)
+    return base_link, tip_link
+
+
+def _chain(links: list[str], by_child: dict[str, _UJoint], base_link: str, tip_link: str,
+           source: str) -> list[_UJoint]:
+    """The URDF joints from ``base_link`` down to ``tip_link``, in order."""
     chain: list[_UJoint] = []
     link = tip_link
     while link != base_link:
@@ -218,7 +252,11 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
         chain.append(j)
         link = j.parent
     chain.reverse()
+    return chain
 
+
+def _chain_model(chain: list[_UJoint], source: str) -> tuple[list[Joint], np.ndarray]:
+    """The POE joints of a chain of URDF joints and its end frame at ``q = 0``."""
     T = np.eye(4)
     joints: list[Joint] = []
     for j in chain:
@@ -247,10 +285,7 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
                                              normalize=True))
         except ModelError as e:
             raise ModelError(e.message, source=source, where=where) from None
-    if not joints:
-        raise ModelError(f"no movable joints between {base_link!r} and {tip_link!r}",
-                         source=source)
-    return RobotModel(tuple(joints), T, name=name or root.get("name") or "robot")
+    return joints, T
 
 
 # -- export -----------------------------------------------------------------------------

@@ -1,33 +1,24 @@
 """Forward kinematics of the POE chain (eq 10-11), batched over configurations.
 
 ``q`` has shape ``(..., n)``; results have the same leading dimensions.  The only
-Python loops are over joints and over blocks of configurations.
-
-Speed.  ``np.matmul`` on ``(N, 4, 4)`` stacks is slow for tiny matrices, so the
-batched paths work batch-last: a block of ``N`` configurations is held as the
-affine ``3 x 4`` part of each pose, shape ``(3, 4, N)``, every entry a contiguous
-``(N,)`` vector.  Each joint's exponential is one small matrix product of cached
-per-joint constants with ``[theta, sin theta, 1 - cos theta, theta - sin theta, 1]``
-(see :func:`_exp_constants`), a product of two poses is one ``einsum`` over the
-block plus a translation add, and the ``(..., 4, 4)`` layout is written once per
-block.  Blocks of ``_BLOCK`` configurations keep the working set in cache.
+Python loops are over joints and over blocks of configurations; the arithmetic is
+the batch-last kernels of :mod:`poecal.kinematics.batch`.
 """
 
 from __future__ import annotations
 
-import weakref
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from poecal.errors import DataError
+from poecal.kinematics import batch
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
 
 __all__ = [
     "joint_exponentials",
-    "screw_powers",
     "forward_kinematics",
     "forward_kinematics_body",
     "link_poses",
@@ -53,103 +44,6 @@ def check_joints(model: RobotModel, q: ArrayLike, what: str = "q") -> np.ndarray
     return q
 
 
-def screw_powers(screws: ArrayLike) -> np.ndarray:
-    """``[X, X^2, X^3]`` for each screw's 4x4 ``X = hat(S)``, shape ``(n, 3, 4, 4)``.
-
-    For ``|omega| = 1`` (revolute, helical), ``exp(X t) = I + t X + (1 - cos t) X^2
-    + (t - sin t) X^3``; for ``omega = 0`` (prismatic) ``exp(X t) = I + t X``.  Both
-    equal Lemma 1 and turn each joint's exponential into one small matrix product.
-    """
-    X = se3.hat(np.asarray(screws, dtype=float))
-    X2 = X @ X
-    return np.stack([X, X2, X2 @ X], axis=1)
-
-
-_BLOCK = 4096  # configurations per block; 2k-8k perform about the same on a 2-core Xeon
-_CONSTANTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def _exp_constants(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
-    """Per-joint constants of the exponentials, cached per (immutable) model.
-
-    Returns ``K`` of shape ``(n, 12, 5)`` and rates ``r`` of shape ``(n,)`` such that
-    the affine ``3 x 4`` part of ``exp([S_i] t)``, flattened row-major, is
-    ``K[i] @ [theta, sin theta, 1 - cos theta, theta - sin theta, 1]`` with
-    ``theta = r_i t``.  With ``r = |omega|`` and ``X = hat(S) / r`` the axis is
-    exactly unit, so ``exp(X theta) = I + theta X + (1 - cos theta) X^2 +
-    (theta - sin theta) X^3`` holds even for the near-unit axes the model accepts;
-    the rotation block uses ``X^3 = -X`` there, i.e. ``I + sin theta [w] +
-    (1 - cos theta) [w]^2`` (eq 3).  Prismatic: ``exp(X t) = I + t X``.
-    """
-    cached = _CONSTANTS.get(model)
-    if cached is not None:
-        return cached
-    n = model.n_joints
-    K = np.zeros((n, 3, 4, 5))
-    K[:, [0, 1, 2], [0, 1, 2], 4] = 1.0  # the identity
-    r = np.ones(n)
-    for i, (joint, S) in enumerate(zip(model.joints, model.screws)):
-        if joint.type == "prismatic":
-            K[i, :, 3, 0] = S[3:]
-            continue
-        r[i] = np.linalg.norm(S[:3])
-        X, X2, X3 = screw_powers(S[None] / r[i])[0]
-        K[i, :, :3, 1] = X[:3, :3]
-        K[i, :, :3, 2] = X2[:3, :3]
-        K[i, :, 3, 0] = X[:3, 3]
-        K[i, :, 3, 2] = X2[:3, 3]
-        K[i, :, 3, 3] = X3[:3, 3]
-    K = K.reshape(n, 12, 5)
-    K.setflags(write=False)
-    r.setflags(write=False)
-    _CONSTANTS[model] = (K, r)
-    return K, r
-
-
-def _exp_blocks(model: RobotModel, t: np.ndarray) -> np.ndarray:
-    """Affine parts of ``exp([S_i] t_i)`` batch-last: ``t`` ``(n, N)`` -> ``(n, 3, 4, N)``."""
-    K, r = _exp_constants(model)
-    n, N = t.shape
-    C = np.empty((n, 5, N))
-    theta = np.multiply(t, r[:, None], out=C[:, 0])
-    # Half-angle tangent u = tan(theta/2): sin = 2u/(1+u^2), 1 - cos = u sin.  Exact to
-    # ~2 ulp for every theta (u stays finite at theta = pi), 1 - cos keeps its relative
-    # precision near 0, and numpy's float64 tan is SIMD while sin and cos are ~10x slower.
-    u = np.tan(0.5 * theta)
-    d = np.multiply(u, u)
-    d += 1.0
-    np.divide(2.0 * u, d, out=C[:, 1])
-    np.multiply(u, C[:, 1], out=C[:, 2])
-    np.subtract(theta, C[:, 1], out=C[:, 3])
-    C[:, 4] = 1.0
-    return np.matmul(K, C).reshape(n, 3, 4, N)
-
-
-def _compose(A: np.ndarray, B: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """``A B`` for affine blocks ``(3, 4, N)`` (the implied last rows are ``[0, 0, 0, 1]``)."""
-    out = np.einsum("ikn,kjn->ijn", A[:, :3], B, out=out)  # ~2x faster than broadcasting
-    out[:, 3] += A[:, 3]
-    return out
-
-
-def _block_width(m: int) -> int:
-    """Columns of the scratch buffers for ``m`` configurations."""
-    return min(m, _BLOCK)
-
-
-def _blocks(model: RobotModel, q: np.ndarray):
-    """Yield ``(slice, t)`` with ``t = (q + offsets)`` of one block, batch-last ``(n, N)``."""
-    for start in range(0, q.shape[0], _BLOCK):
-        sl = slice(start, start + _BLOCK)
-        yield sl, np.ascontiguousarray((q[sl] + model.offsets).T)
-
-
-def _to_poses(out: np.ndarray, A: np.ndarray) -> None:
-    """Write affine blocks ``(..., 3, 4, N)`` into poses ``out`` ``(N, ..., 4, 4)``."""
-    out[..., :3, :] = A.transpose(-1, *range(A.ndim - 1))  # np.moveaxis, cheaper
-    out[..., 3, :] = (0.0, 0.0, 0.0, 1.0)
-
-
 def joint_exponentials(model: RobotModel, q: ArrayLike) -> np.ndarray:
     """``exp([S_i](q_i + o_i))`` for every joint, shape ``(..., n, 4, 4)``.
 
@@ -167,41 +61,23 @@ def joint_exponentials(model: RobotModel, q: ArrayLike) -> np.ndarray:
     q = check_joints(model, q)
     qf = q.reshape(-1, model.n_joints)
     E = np.empty(qf.shape + (4, 4))
-    for sl, t in _blocks(model, qf):
-        _to_poses(E[sl], _exp_blocks(model, t))
+    for sl, t in batch.configuration_blocks(model, qf):
+        batch.write_poses(E[sl], batch.exponentials(model, t))
     return E.reshape(q.shape + (4, 4))
 
 
-def _chain_blocks(model: RobotModel, t: np.ndarray, prefixes: np.ndarray | None = None
-                  ) -> np.ndarray:
-    """``E_1 ... E_n M`` as an affine block ``(3, 4, N)`` from ``t`` ``(n, N)``.
-
-    If given, ``prefixes`` ``(n, 3, 4, >= N)`` receives the partial products
-    ``E_1 ... E_i`` (i = 1..n) in ``prefixes[i - 1, ..., :N]``; a buffer reused
-    across blocks keeps the working set in cache.
-    """
-    E = _exp_blocks(model, t)
-    T = E[0]
-    if prefixes is not None:
-        P = prefixes[..., : t.shape[1]]
-        P[0] = T
-    for i in range(1, model.n_joints):
-        T = _compose(T, E[i], out=None if prefixes is None else P[i])
-    # T M, row by row: (T M)[i] = M^T T[i]; M's last row [0, 0, 0, 1] carries T's translation.
-    return np.matmul(model.home.T, T)
-
-
-def _prefixes(E: np.ndarray) -> list[np.ndarray]:
-    """``[E_1, E_1 E_2, ..., E_1 ... E_n]`` from ``E`` of shape ``(..., n, 4, 4)``."""
-    out = [E[..., 0, :, :]]
-    for i in range(1, E.shape[-3]):
-        out.append(out[-1] @ E[..., i, :, :])
-    return out
-
-
 def link_poses(model: RobotModel, q: ArrayLike) -> np.ndarray:
-    """Partial products ``E_1 ... E_i`` for ``i = 1..n``, shape ``(..., n, 4, 4)``."""
-    return np.stack(_prefixes(joint_exponentials(model, q)), axis=-3)
+    """Partial products ``E_1 ... E_i`` for ``i = 1..n`` (base frame), ``(..., n, 4, 4)``."""
+    q = check_joints(model, q)
+    n = model.n_joints
+    qf = q.reshape(-1, n)
+    out = np.empty((qf.shape[0], n, 4, 4))
+    prefixes = np.empty((n, 3, 4, batch.block_width(qf.shape[0])))
+    for sl, t in batch.configuration_blocks(model, qf):
+        P = prefixes[..., : t.shape[1]]
+        batch.chain(batch.exponentials(model, t), model.home, prefixes=P)
+        batch.write_poses(out[sl], P)
+    return out.reshape(q.shape[:-1] + (n, 4, 4))
 
 
 def forward_kinematics(model: RobotModel, q: ArrayLike, *, frame: Frame = "base") -> np.ndarray:
@@ -230,8 +106,8 @@ def forward_kinematics(model: RobotModel, q: ArrayLike, *, frame: Frame = "base"
     q = check_joints(model, q)
     qf = q.reshape(-1, model.n_joints)
     T = np.empty((qf.shape[0], 4, 4))
-    for sl, t in _blocks(model, qf):
-        _to_poses(T[sl], _chain_blocks(model, t))
+    for sl, t in batch.configuration_blocks(model, qf):
+        batch.write_poses(T[sl], batch.chain(batch.exponentials(model, t), model.home))
     T = T.reshape(q.shape[:-1] + (4, 4))
     return model.base @ T if frame == "world" else T
 
@@ -240,7 +116,8 @@ def forward_kinematics_body(model: RobotModel, q: ArrayLike, *,
                             frame: Frame = "base") -> np.ndarray:
     """Tool pose from the body form ``M exp([B_1] x_1) ... exp([B_n] x_n)`` (eq 11).
 
-    Equal to :func:`forward_kinematics`; kept as an independent check of eq 11.
+    Equal to :func:`forward_kinematics`; kept as an independent check of eq 11
+    (plain batch-first matrix products, no shared kernel).
     """
     q = check_joints(model, q)
     t = q + model.offsets

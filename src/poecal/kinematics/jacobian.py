@@ -10,42 +10,19 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from poecal.kinematics.fk import _block_width, _blocks, _chain_blocks, _to_poses, check_joints
+from poecal.kinematics import batch
+from poecal.kinematics.fk import check_joints
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
 
 __all__ = ["jacobian_space", "jacobian_body", "space_jacobian_and_pose"]
 
 
-def _space_jacobian_block(model: RobotModel, t: np.ndarray, prefixes: np.ndarray,
-                          J: np.ndarray) -> np.ndarray:
-    """Batch-last ``J_s`` into ``J`` ``(6, n, >= N)``; returns ``f`` ``(3, 4, N)``.
-
-    Column ``i`` is ``Ad_P S_i = (R w, p x R w + R v)`` with ``P = [R | p]`` the
-    prefix ``E_1 ... E_{i-1}`` (eq 12), computed for all columns at once.
-    ``prefixes`` ``(n, 3, 4, >= N)`` is scratch space.
-    """
-    S = model.screws
-    n, N = t.shape
-    T = _chain_blocks(model, t, prefixes)
-    J = J[..., :N]
-    J[:, 0] = S[0][:, None]
-    P = prefixes[: n - 1, ..., :N]  # the prefixes of columns 1..n-1
-    # [R w, R v] for every column and row: (n-1, 1, 2, 3) @ (n-1, 3, 3, N) -> (n-1, 3, 2, N)
-    RwRv = np.matmul(S[1:].reshape(n - 1, 1, 2, 3), P[:, :, :3])
-    a = RwRv[:, :, 0].swapaxes(0, 1)  # R w, (3, n-1, N)
-    p = P[:, :, 3].swapaxes(0, 1)
-    J[:3, 1:] = a
-    v = J[3:, 1:]
-    v[...] = RwRv[:, :, 1].swapaxes(0, 1)  # R v, then + p x R w
-    v[0] += p[1] * a[2] - p[2] * a[1]
-    v[1] += p[2] * a[0] - p[0] * a[2]
-    v[2] += p[0] * a[1] - p[1] * a[0]
-    return T
-
-
 def space_jacobian_and_pose(model: RobotModel, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """``(J_s, f)``: space Jacobian and tool pose (base frame) in one pass.
+
+    Column ``i`` of ``J_s`` is ``Ad_P S_i`` with ``P`` the prefix ``E_1 ... E_{i-1}``
+    (eq 12), computed for all columns at once from the prefixes of the chain.
 
     Parameters
     ----------
@@ -61,17 +38,23 @@ def space_jacobian_and_pose(model: RobotModel, q: ArrayLike) -> tuple[np.ndarray
     """
     q = check_joints(model, q)
     n = model.n_joints
+    S = model.screws
     qf = q.reshape(-1, n)
     m = qf.shape[0]
     J = np.empty((m, 6, n))
     T = np.empty((m, 4, 4))
-    width = _block_width(m)
+    width = batch.block_width(m)
     prefixes = np.empty((n, 3, 4, width))
     Jb = np.empty((6, n, width))
-    for sl, t in _blocks(model, qf):
-        Tb = _space_jacobian_block(model, t, prefixes, Jb)
-        J[sl] = Jb[..., : t.shape[1]].transpose(2, 0, 1)
-        _to_poses(T[sl], Tb)
+    for sl, t in batch.configuration_blocks(model, qf):
+        N = t.shape[1]
+        P = prefixes[..., :N]
+        Tb = batch.chain(batch.exponentials(model, t), model.home, prefixes=P)
+        Jn = Jb[..., :N]
+        Jn[:, 0] = S[0][:, None]
+        batch.adjoint_columns(P[: n - 1], S[1:, :, None], out=Jn[:, 1:, None, :])
+        J[sl] = Jn.transpose(2, 0, 1)
+        batch.write_poses(T[sl], Tb)
     return J.reshape(q.shape[:-1] + (6, n)), T.reshape(q.shape[:-1] + (4, 4))
 
 

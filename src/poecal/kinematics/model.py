@@ -357,11 +357,3 @@ class RobotModel:
         joints = tuple(dataclasses.replace(j, screw=s, offset=0.0)
                        for j, s in zip(self.joints, screws))
         return self.replace(joints=joints, home=home)
-
-    def describe(self) -> str:
-        """A short human-readable table of the joints."""
-        lines = [f"{self.name}: {self.n_joints} joints, markers {list(self.marker_names)}"]
-        for j in self.joints:
-            lines.append(f"  {j.name:>10s} {j.type:9s} axis {np.round(j.axis, 6)} "
-                         f"point {np.round(j.point, 6)} offset {j.offset:.6g}")
-        return "\n".join(lines)

@@ -11,8 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from poecal.lie import _numerics as nm
-from poecal.lie import so3
+from poecal.lie import numerics, so3
 
 __all__ = [
     "hat",
@@ -97,7 +96,7 @@ def log(T: ArrayLike) -> np.ndarray:
     """Lemma 2 (eq 5-6): the twist ``(omega, A^{-1} b)`` with ``|omega| <= pi``.
 
     Exact at ``|omega| = 0`` and ``|omega| = pi`` (see :func:`poecal.lie.so3.log`
-    and :func:`poecal.lie._numerics.inv_coeff`), where Lemma 2 is 0/0.
+    and :func:`poecal.lie.numerics.left_jacobian_inverse_w2`), where Lemma 2 is 0/0.
 
     Parameters
     ----------
@@ -165,9 +164,9 @@ def _q_block(xi: np.ndarray) -> np.ndarray:
     WVW = WV @ W
     WWV = W @ WV
     VWW = VW @ W
-    c1 = nm.sinc3(t2)
-    c2 = nm.q_coeff2(t2)
-    c3 = nm.q_coeff3(t2)
+    c1 = numerics.sinc3(t2)
+    c2 = numerics.q_block_wwv(t2)
+    c3 = numerics.q_block_wvww(t2)
     return (
         0.5 * V
         + c1 * (WV + VW + WVW)

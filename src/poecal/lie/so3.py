@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from poecal.lie import _numerics as nm
+from poecal.lie import numerics
 
 __all__ = [
     "hat",
@@ -78,8 +78,8 @@ def exp(w: ArrayLike) -> np.ndarray:
     """
     w = np.asarray(w, dtype=float)
     W, W2, t2 = _hat_and_square(w)
-    a = nm.sinc(t2)[..., None, None]
-    b = nm.cosc(t2)[..., None, None]
+    a = numerics.sinc(t2)[..., None, None]
+    b = numerics.cosc(t2)[..., None, None]
     return np.eye(3) + a * W + b * W2
 
 
@@ -108,7 +108,7 @@ def log(R: ArrayLike) -> np.ndarray:
     phi = np.arctan2(sin_phi, cos_phi)
 
     # Regular branch: phi / sin(phi) * s, with the series of t/sin t near 0.
-    w_reg = (1.0 / nm.sinc(phi * phi))[..., None] * s
+    w_reg = (1.0 / numerics.sinc(phi * phi))[..., None] * s
 
     # Near pi: n n^T = (sym - cos I) / (1 - cos), largest diagonal gives n up to sign.
     near_pi = cos_phi < -0.8
@@ -140,14 +140,16 @@ def left_jacobian(w: ArrayLike) -> np.ndarray:
     """
     w = np.asarray(w, dtype=float)
     W, W2, t2 = _hat_and_square(w)
-    return np.eye(3) + nm.cosc(t2)[..., None, None] * W + nm.sinc3(t2)[..., None, None] * W2
+    a = numerics.cosc(t2)[..., None, None]
+    b = numerics.sinc3(t2)[..., None, None]
+    return np.eye(3) + a * W + b * W2
 
 
 def left_jacobian_inverse(w: ArrayLike) -> np.ndarray:
     """``A^{-1}`` of eq 6: ``I - [w]/2 + D(|w|) [w]^2``, finite for ``|w| <= pi``."""
     w = np.asarray(w, dtype=float)
     W, W2, t2 = _hat_and_square(w)
-    return np.eye(3) - 0.5 * W + nm.inv_coeff(t2)[..., None, None] * W2
+    return np.eye(3) - 0.5 * W + numerics.left_jacobian_inverse_w2(t2)[..., None, None] * W2
 
 
 def from_quaternion_xyzw(q: ArrayLike) -> np.ndarray:

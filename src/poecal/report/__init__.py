@@ -1,17 +1,23 @@
 """Calibration reports: the JSON summary and the self-contained HTML page rendered from it."""
 
+from __future__ import annotations
+
+import json
+
 from poecal.report.html import render_html
-from poecal.report.summary import calibration_summary, geometry, lookup, validation_summary
+from poecal.report.summary import (
+    Header,
+    InputRecord,
+    calibration_summary,
+    lookup,
+    to_jsonable,
+    validation_summary,
+)
 
-__all__ = ["calibration_summary", "validation_summary", "geometry", "render_html", "lookup",
-           "write_report"]
+__all__ = ["calibration_summary", "validation_summary", "render_html", "json_text", "lookup",
+           "to_jsonable", "Header", "InputRecord"]
 
 
-def write_report(summary: dict, outputs, *, json_path=None, html_path=None) -> None:
-    """Write the JSON summary and/or the HTML report through ``outputs`` (atomic)."""
-    import json
-
-    if json_path is not None:
-        outputs.write_text(json_path, json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    if html_path is not None:
-        outputs.write_text(html_path, render_html(summary))
+def json_text(summary: dict) -> str:
+    """The summary as strict JSON text (``allow_nan=False``), indented, with a final newline."""
+    return json.dumps(to_jsonable(summary), indent=2, allow_nan=False) + "\n"

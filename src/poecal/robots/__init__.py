@@ -24,10 +24,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from importlib import resources
+from typing import Literal
 
 import numpy as np
 
 from poecal.errors import ModelError
+from poecal.io import load_dh, load_model
 from poecal.kinematics.model import Joint, Marker, RobotModel
 
 __all__ = ["load", "names", "DEFAULT_MARKERS"]
@@ -71,13 +73,13 @@ def ur5() -> RobotModel:
                       markers=DEFAULT_MARKERS)
 
 
-def _from_data(filename: str) -> Callable[[], RobotModel]:
-    def make() -> RobotModel:
-        from poecal.io.model_file import load_model
+def _from_data(filename: str, fmt: Literal["dh", "poecal"]) -> Callable[[], RobotModel]:
+    """A loader of ``data/filename``, a DH table file or a poecal model file."""
 
+    def make() -> RobotModel:
         ref = resources.files(__name__).joinpath("data", filename)
         with resources.as_file(ref) as path:
-            return load_model(path)
+            return load_dh(path).to_model() if fmt == "dh" else load_model(path)
 
     make.__doc__ = f"The built-in model in ``poecal/robots/data/{filename}``."
     return make
@@ -86,11 +88,11 @@ def _from_data(filename: str) -> Callable[[], RobotModel]:
 _BUILTINS: dict[str, Callable[[], RobotModel]] = {
     "elbow3r": elbow3r,
     "ur5": ur5,
-    "puma560": _from_data("puma560.yaml"),
-    "ur10": _from_data("ur10.yaml"),
-    "panda": _from_data("panda.yaml"),
-    "irb120": _from_data("irb120.yaml"),
-    "scara": _from_data("scara.yaml"),
+    "puma560": _from_data("puma560.yaml", "dh"),
+    "ur10": _from_data("ur10.yaml", "dh"),
+    "panda": _from_data("panda.yaml", "dh"),
+    "irb120": _from_data("irb120.yaml", "poecal"),
+    "scara": _from_data("scara.yaml", "poecal"),
 }
 _ALIASES = {"fr3": "panda", "franka": "panda", "puma": "puma560"}
 

@@ -3,19 +3,17 @@
 from __future__ import annotations
 
 import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import poecal
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "franka_camera.py"
-
 
 @pytest.fixture(scope="module")
-def example():
-    spec = importlib.util.spec_from_file_location("franka_camera", EXAMPLE)
+def example(root):
+    spec = importlib.util.spec_from_file_location("franka_camera",
+                                                  root / "examples" / "franka_camera.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -38,19 +36,19 @@ def test_starting_guess_is_about_a_centimetre_off(data):
 
 def test_cross_validated_calibration_lowers_held_out_error(data, example):
     model, meas = data
-    cv = poecal.cross_validate(model, meas, k=5, parameters="full", weights=example.WEIGHTS)
+    cv = poecal.cross_validate(model, meas, k=5, parameters="full", sigmas=example.SIGMAS)
     assert cv.after.n == len(meas)  # every configuration predicted once, held out
     assert cv.after.position_rms < 0.25 * cv.before.position_rms
     assert cv.after.position_rms < 0.003  # camera noise is mm-level: a few mm at best
     assert cv.after.rotation_rms < cv.before.rotation_rms
     quick = poecal.cross_validate(model, meas, k=5, parameters="offsets+tool",
-                                  weights=example.WEIGHTS)
+                                  sigmas=example.SIGMAS)
     assert cv.after.position_rms < quick.after.position_rms < cv.before.position_rms
 
 
 def test_full_calibration_is_identifiable_on_real_data(data, example):
     model, meas = data
-    res = poecal.calibrate(model, meas, weights=example.WEIGHTS)
+    res = poecal.calibrate(model, meas, sigmas=example.SIGMAS)
     ident = res.identifiability
     assert ident.rank == ident.expected_rank == 4 * 7 + 6
     assert res.converged

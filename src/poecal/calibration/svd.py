@@ -1,11 +1,13 @@
-"""Identifiability: rank, conditioning, observability indices, null directions.
+"""The rank-revealing scaled SVD behind identifiability, solver steps and covariance.
 
-All quantities are computed on the identification Jacobian whose rows are
-scaled by the measurement standard deviations and whose columns are scaled to
-unit norm (so radians and metres compare, and the rank decision does not depend
-on units).  The pseudo-inverse truncated at that rank is what the solvers use,
-so a direction reported here as unidentifiable is exactly a direction the
-solvers never move.
+Everything is computed on the identification Jacobian whose rows are scaled by
+the measurement standard deviations and whose columns are scaled to unit norm
+(so radians and metres compare, and the rank decision does not depend on units),
+from the Gram matrix of ``[J | r]`` (so the Jacobian of a large data set is never
+held whole).  The pseudo-inverse truncated at the rank is what the solvers use,
+so a direction reported as unidentifiable (:mod:`poecal.calibration.analysis`) is
+exactly a direction the solvers never move.  Also here: the observability indices
+O1-O5 of the singular values and the null directions in words.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ __all__ = [
     "scaled_svd",
     "svd_from_gram",
     "svd_from_gram_columns",
+    "free_covariance",
+    "full_rank_columns",
     "gram",
     "DEFAULT_RTOL",
     "observability_indices",
@@ -130,6 +134,38 @@ def svd_from_gram_columns(Gaug: np.ndarray, columns: np.ndarray,
     """:func:`svd_from_gram` of the parameters selected by the boolean mask ``columns``."""
     keep = np.append(np.flatnonzero(columns), Gaug.shape[0] - 1)  # and the residual column
     return svd_from_gram(Gaug[np.ix_(keep, keep)], rtol)
+
+
+def free_covariance(Gaug: np.ndarray, free: np.ndarray, rtol: float = DEFAULT_RTOL
+                    ) -> np.ndarray:
+    """``(J^T J)^+`` over the parameters in the mask ``free``, zero rows/columns elsewhere.
+
+    The covariance of a fit that solved for the ``free`` parameters and held the
+    others at their starting value (which therefore have none), ``(p, p)``.
+    """
+    cov = np.zeros((free.size, free.size))
+    if free.any():
+        cov[np.ix_(free, free)] = svd_from_gram_columns(Gaug, free, rtol).covariance()
+    return cov
+
+
+def full_rank_columns(Gaug: np.ndarray, free: np.ndarray, priority: np.ndarray,
+                      rtol: float = DEFAULT_RTOL) -> tuple[ScaledSVD, np.ndarray]:
+    """Hold parameters until the rest have full rank: ``(svd of the rest, new free mask)``.
+
+    Starting from the mask ``free``, one parameter per unidentifiable direction of
+    the remaining columns (the :func:`null_pivots`, higher ``priority`` held first)
+    is removed, repeatedly, until the remaining columns are of full rank.  Pure:
+    ``free`` is not modified.  The rank of the returned SVD is 0 if no parameter
+    is identifiable.
+    """
+    free = np.array(free, dtype=bool)
+    while True:
+        svd = svd_from_gram_columns(Gaug, free, rtol)
+        if svd.rank == 0 or svd.rank == int(free.sum()):
+            return svd, free
+        idx = np.flatnonzero(free)
+        free[idx[null_pivots(svd, priority[free])]] = False
 
 
 def gram(J: np.ndarray, r: np.ndarray) -> np.ndarray:

@@ -1,7 +1,9 @@
 """Coefficient functions of the closed-form exp/log on SO(3) and SE(3).
 
 This module owns every small-angle and near-pi branch (STYLE.md, convention 6).
-Every other module calls these functions instead of writing ``sin(t)/t`` itself.
+Every other module calls these functions instead of writing ``sin(t)/t`` itself
+(:mod:`poecal.lie.so3`, :mod:`poecal.lie.se3`, and the batch-last residual Jacobian in
+:mod:`poecal.calibration.residuals`).
 
 Each coefficient is an even function of the angle ``t`` and is evaluated from the
 squared angle ``t2 = t**2``.  Below ``_SERIES_T2`` a Taylor series is used; above,
@@ -62,23 +64,25 @@ def sinc3(t2: np.ndarray) -> np.ndarray:
     return np.where(small, _series(t2, _SINC3), (t - np.sin(t)) / (t * t * t))
 
 
-def q_coeff2(t2: np.ndarray) -> np.ndarray:
-    """``(t**2 + 2 cos t - 2) / (2 t**4)``, a coefficient of the SE(3) left Jacobian."""
+def q_block_wwv(t2: np.ndarray) -> np.ndarray:
+    """``(t**2 + 2 cos t - 2) / (2 t**4)``: in the SE(3) left Jacobian's ``Q`` block, the
+    coefficient of ``[w]^2 [v] + [v] [w]^2 - 3 [w] [v] [w]``."""
     t2, small, t = _split(t2)
     tt = np.where(small, 1.0, t2)  # t2 where the closed form is used; no 0/0 elsewhere
     closed = (tt + 2.0 * np.cos(t) - 2.0) / (2.0 * tt * tt)
     return np.where(small, _series(t2, _C2), closed)
 
 
-def q_coeff3(t2: np.ndarray) -> np.ndarray:
-    """``(2t - 3 sin t + t cos t) / (2 t**5)``, a coefficient of the SE(3) left Jacobian."""
+def q_block_wvww(t2: np.ndarray) -> np.ndarray:
+    """``(2t - 3 sin t + t cos t) / (2 t**5)``: in the SE(3) left Jacobian's ``Q`` block, the
+    coefficient of ``[w] [v] [w]^2 + [w]^2 [v] [w]``."""
     t2, small, t = _split(t2)
     tt = np.where(small, 1.0, t2)
     closed = (2.0 * t - 3.0 * np.sin(t) + t * np.cos(t)) / (2.0 * tt * tt * t)
     return np.where(small, _series(t2, _C3), closed)
 
 
-def inv_coeff(t2: np.ndarray) -> np.ndarray:
+def left_jacobian_inverse_w2(t2: np.ndarray) -> np.ndarray:
     """``(1 - t sin t / (2 (1 - cos t))) / t**2``, the ``[w]^2`` coefficient of eq 6.
 
     Eq 6 writes it as ``(2 sin t - t (1 + cos t)) / (2 t**2 sin t)``; the two are

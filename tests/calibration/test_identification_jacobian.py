@@ -177,7 +177,7 @@ def test_pose_error_twist_is_the_papers_log_and_first_order_equal_to_residual():
 
 
 def test_raw_screw_and_offset_columns_are_eq_21_22_in_the_world_frame():
-    from poecal.calibration.chain import chain_state
+    from poecal.kinematics.data import chain_state
 
     model = _rrp_helical()
     q = np.random.default_rng(8).uniform(-2, 2, size=(5, model.n_joints))

@@ -6,13 +6,11 @@ import json
 import re
 import shlex
 
-from cli_helpers import ROOT
-
 from poecal.cli.main import main
 
 
-def _tutorial_commands() -> list[list[str]]:
-    text = (ROOT / "README.md").read_text()
+def _tutorial_commands(root) -> list[list[str]]:
+    text = (root / "README.md").read_text()
     block = re.search(r"<!-- tutorial-commands[^>]*-->\s*```sh\n(.*?)```", text, re.S).group(1)
     cmds = [shlex.split(ln) for ln in block.splitlines() if ln.strip() and not
             ln.lstrip().startswith("#")]
@@ -20,9 +18,9 @@ def _tutorial_commands() -> list[list[str]]:
     return [c[1:] for c in cmds]
 
 
-def test_readme_tutorial(tmp_path, monkeypatch, capsys):
+def test_readme_tutorial(tmp_path, monkeypatch, capsys, root):
     monkeypatch.chdir(tmp_path)
-    cmds = _tutorial_commands()
+    cmds = _tutorial_commands(root)
     assert len(cmds) == 6
     outputs = {}
     for argv in cmds:

@@ -314,7 +314,8 @@ def test_log_near_pi_is_accurate():
 @group_param
 @params("sampler", ["identity", "near_identity_1e-12", "pi"])
 def test_no_floating_point_warnings_at_the_branch_ends(group, sampler):
-    """0/0 in a discarded closed-form branch used to warn (q_coeff2/3, inv_coeff at 0)."""
+    """0/0 in a discarded closed-form branch used to warn (the Q-block coefficients and
+    left_jacobian_inverse_w2 at 0)."""
     x = tangent(group, (2,), sampler)
     with np.errstate(all="raise"):
         X = group.exp(x)

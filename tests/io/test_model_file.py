@@ -192,11 +192,15 @@ def test_dump_refuses_to_overwrite_input(tmp_path):
     assert p.read_text() == EXAMPLE
 
 
-def test_dh_file_through_load_model(tmp_path):
+def test_dh_file_through_load_any_model_not_load_model(tmp_path):
     text = "dh: 1\nconvention: standard\nrows:\n  - {a: 1.0, alpha: 0, d: 0}\n"
-    m = load_model(_write(tmp_path, text))
+    path = _write(tmp_path, text)
+    m = poecal.load_any_model(path)
     np.testing.assert_allclose(poecal.forward_kinematics(m, [np.pi / 2])[:3, 3], [0, 1, 0],
                                rtol=0, atol=1e-15)
+    with pytest.raises(ModelError,
+                       match=r"robot.yaml: this is a DH table .* poecal.load_any_model"):
+        load_model(path)
 
 
 # -- malformed files: one ModelError naming the file and the field ---------------------

@@ -8,7 +8,6 @@ import re
 from html.parser import HTMLParser
 
 import pytest
-from cli_helpers import run_cli
 
 from poecal.report import lookup
 from poecal.report.html import UNIT_SCALE
@@ -121,8 +120,8 @@ def test_summary_contents(demo):
     assert len(s["data"]["holdout"]["after"]["position"]) == s["holdout"]["poses"]
 
 
-def test_calibrate_and_validate_reports(capsys, demo, tmp_path):
-    r = run_cli(capsys, "calibrate", demo / "nominal.yaml", demo / "measurements.csv", "-o",
+def test_calibrate_and_validate_reports(cli, demo, tmp_path):
+    r = cli("calibrate", demo / "nominal.yaml", demo / "measurements.csv", "-o",
                 tmp_path / "c.yaml", "--json", tmp_path / "c.json", "--report",
                 tmp_path / "c.html", "--holdout", demo / "holdout.csv")
     assert r.code == 0, r.err
@@ -134,7 +133,7 @@ def test_calibrate_and_validate_reports(capsys, demo, tmp_path):
 
     assert roles["data"]["sha256"] == hashlib.sha256(
         (demo / "measurements.csv").read_bytes()).hexdigest()
-    r = run_cli(capsys, "validate", tmp_path / "c.yaml", demo / "holdout.csv", "--json",
+    r = cli("validate", tmp_path / "c.yaml", demo / "holdout.csv", "--json",
                 tmp_path / "v.json", "--report", tmp_path / "v.html")
     assert r.code == 0, r.err
     v = json.loads((tmp_path / "v.json").read_text())

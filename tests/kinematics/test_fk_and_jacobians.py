@@ -22,7 +22,6 @@ from poecal.kinematics import (
     marker_positions,
     space_jacobian_and_pose,
 )
-from poecal.kinematics.fk import _prefixes
 from poecal.lie import se3
 
 mr = importlib.import_module("modern_robotics")  # a declared test dependency: fail if missing
@@ -139,14 +138,12 @@ def test_joint_exponentials_and_prefixes(model, shape):
     assert E.shape == shape + (model.n_joints, 4, 4)
     ref = se3.exp(model.screws * (q + model.offsets)[..., None])
     np.testing.assert_allclose(E, ref, rtol=0, atol=1e-14)
-    P = _prefixes(E)
-    assert len(P) == model.n_joints
+    P = link_poses(model, q)
+    assert P.shape == shape + (model.n_joints, 4, 4)
     acc = np.broadcast_to(np.eye(4), shape + (4, 4))
-    for i, Pi in enumerate(P):
+    for i in range(model.n_joints):
         acc = acc @ ref[..., i, :, :]
-        assert Pi.shape == shape + (4, 4)
-        np.testing.assert_allclose(Pi, acc, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(link_poses(model, q), np.stack(P, axis=-3), rtol=0, atol=0)
+        np.testing.assert_allclose(P[..., i, :, :], acc, rtol=0, atol=1e-14)
 
 
 def test_joint_exponential_of_a_near_unit_axis_is_exact():

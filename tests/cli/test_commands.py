@@ -8,10 +8,9 @@ import resource
 
 import numpy as np
 import pytest
-from cli_helpers import run_cli, run_subprocess
 
 import poecal
-from poecal.cli._common import pio
+from poecal import io as pio
 from poecal.cli.main import COMMANDS, build_parser
 
 
@@ -36,15 +35,15 @@ def _children_cpu() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def test_version_and_help(capsys):
-    r = run_cli(capsys, "--version")
+def test_version_and_help(cli):
+    r = cli("--version")
     assert r.code == 0 and r.out.strip() == f"poecal {poecal.__version__}"
-    r = run_cli(capsys, "--help")
+    r = cli("--help")
     assert r.code == 0
     for mod in COMMANDS:
         name = mod.__name__.rsplit(".", 1)[-1]
         assert name in r.out
-        h = run_cli(capsys, name, "--help")
+        h = cli(name, "--help")
         assert h.code == 0 and "--quiet" in h.out and "usage: poecal " + name in h.out
 
 
@@ -57,16 +56,16 @@ def test_every_command_has_help_text():
         assert p.description
 
 
-def test_usage_error_exits_2(capsys):
-    r = run_cli(capsys, "calibrate", "builtin:ur5")
+def test_usage_error_exits_2(cli):
+    r = cli("calibrate", "builtin:ur5")
     assert r.code == 2 and "usage:" in r.err
 
 
-def test_demo_headline_and_outputs(tmp_path):
+def test_demo_headline_and_outputs(tmp_path, cli_process):
     # CPU time of the whole process (interpreter start included): wall-clock time is
     # not a fair measure when the test suite runs in parallel.
     cpu0 = _children_cpu()
-    r = run_subprocess("demo", "-o", tmp_path / "out", "--seed", "1")
+    r = cli_process("demo", "-o", tmp_path / "out", "--seed", "1")
     assert r.code == 0, r.err
     assert _children_cpu() - cpu0 < 10.0
     line = next(ln for ln in r.out.splitlines() if ln.startswith("held-out position error:"))
@@ -85,15 +84,15 @@ def test_demo_headline_and_outputs(tmp_path):
     assert r.err == ""  # no progress bar when stderr is not a terminal
 
 
-def test_demo_quiet_prints_nothing(capsys, tmp_path):
-    r = run_cli(capsys, "demo", "-o", tmp_path, "--quiet", "--poses", "40",
+def test_demo_quiet_prints_nothing(cli, tmp_path):
+    r = cli("demo", "-o", tmp_path, "--quiet", "--poses", "40",
                 "--holdout-poses", "10")
     assert r.code == 0 and r.out == "" and r.err == ""
 
 
-def test_simulate_calibrate_validate_round_trip(capsys, sim, tmp_path):
+def test_simulate_calibrate_validate_round_trip(cli, sim, tmp_path):
     out = tmp_path / "cal.yaml"
-    r = run_cli(capsys, "calibrate", sim / "ur5.yaml", sim / "data.csv", "-o", out,
+    r = cli("calibrate", sim / "ur5.yaml", sim / "data.csv", "-o", out,
                 "--json", tmp_path / "s.json", "--report", tmp_path / "r.html")
     assert r.code == 0, r.err
     assert "nominal" in r.out and "calibrated" in r.out
@@ -105,7 +104,7 @@ def test_simulate_calibrate_validate_round_trip(capsys, sim, tmp_path):
     assert s["converged"] and s["identifiable"] == s["parameters"]
     assert s["before"]["position_rms"] > 1e-3 > 1e-4 > s["after"]["position_rms"]
     # validate the calibrated model on the calibration data: same number as the fit
-    r = run_cli(capsys, "validate", out, sim / "data.csv", "--json", tmp_path / "v.json")
+    r = cli("validate", out, sim / "data.csv", "--json", tmp_path / "v.json")
     assert r.code == 0, r.err
     v = json.loads((tmp_path / "v.json").read_text())
     assert v["errors"]["position_rms"] == pytest.approx(s["after"]["position_rms"], rel=1e-9)
@@ -118,8 +117,8 @@ def test_simulate_calibrate_validate_round_trip(capsys, sim, tmp_path):
     assert np.sqrt(np.mean(np.sum(d**2, -1))) < 5e-5
 
 
-def test_calibrate_with_holdout_and_options(capsys, sim, tmp_path):
-    r = run_cli(capsys, "calibrate", sim / "ur5.yaml", sim / "data.csv", "-o",
+def test_calibrate_with_holdout_and_options(cli, sim, tmp_path):
+    r = cli("calibrate", sim / "ur5.yaml", sim / "data.csv", "-o",
                 tmp_path / "cal.json", "--holdout", sim / "held.csv", "--method", "lm",
                 "--loss", "huber", "--sigma-position-um", "20", "--no-register",
                 "--json", tmp_path / "s.json")
@@ -133,19 +132,19 @@ def test_calibrate_with_holdout_and_options(capsys, sim, tmp_path):
 
 
 @pytest.mark.parametrize("subset", ["offsets", "offsets+tool", "offsets+base+tool", "paper"])
-def test_calibrate_parameter_sets(capsys, sim, tmp_path, subset):
-    r = run_cli(capsys, "calibrate", sim / "ur5.yaml", sim / "data.csv", "-o",
+def test_calibrate_parameter_sets(cli, sim, tmp_path, subset):
+    r = cli("calibrate", sim / "ur5.yaml", sim / "data.csv", "-o",
                 tmp_path / "c.yaml", "--parameters", subset, "--json", tmp_path / "s.json",
                 "--allow-deficient")
     assert r.code == 0, r.err
     assert json.loads((tmp_path / "s.json").read_text())["options"]["parameters"] == subset
 
 
-def test_analyze_text_and_json(capsys, sim, tmp_path):
-    r = run_cli(capsys, "analyze", sim / "ur5.yaml", sim / "data.csv")
+def test_analyze_text_and_json(cli, sim, tmp_path):
+    r = cli("analyze", sim / "ur5.yaml", sim / "data.csv")
     assert r.code == 0, r.err
     assert "rank 33 (expected 33" in r.out and "O1" in r.out and "predicted accuracy" in r.out
-    r = run_cli(capsys, "analyze", sim / "ur5.yaml", sim / "data.csv", "--json", "-",
+    r = cli("analyze", sim / "ur5.yaml", sim / "data.csv", "--json", "-",
                 "--parameters", "paper")
     d = json.loads(r.out)
     assert d["parameters"] > d["rank"] == d["expected_rank"]  # the paper's set is redundant
@@ -153,7 +152,7 @@ def test_analyze_text_and_json(capsys, sim, tmp_path):
     assert set(d["observability"]) == {"O1", "O2", "O3", "O4", "O5"}
 
 
-def test_convert_round_trips(capsys, tmp_path):
+def test_convert_round_trips(cli, tmp_path):
     m0 = poecal.robots.load("ur5")
     q = poecal.random_configurations(m0, 10, np.random.default_rng(0))
     T0 = poecal.forward_kinematics(m0, q, frame="world")
@@ -162,7 +161,7 @@ def test_convert_round_trips(capsys, tmp_path):
     for src, dst in zip(chain[:-1], chain[1:]):
         links = (["--base-link", "base_link", "--tip-link", "tool0",
                   "--marker-links", "smr1,smr2,smr3"] if str(src).endswith(".urdf") else [])
-        r = run_cli(capsys, "convert", src, dst, *links)
+        r = cli("convert", src, dst, *links)
         assert r.code == 0, r.err
         m = (pio.load_urdf(dst, "base_link", "tool0") if str(dst).endswith(".urdf")
              else pio.load_model(dst))
@@ -173,11 +172,11 @@ def test_convert_round_trips(capsys, tmp_path):
                                poecal.marker_positions(m0, q, frame="world"), atol=1e-9)
 
 
-def test_convert_dh_table(capsys, tmp_path):
+def test_convert_dh_table(cli, tmp_path):
     table = tmp_path / "arm.dh.yaml"
     table.write_text("dh: 1\nname: two-link\nconvention: standard\nrows:\n"
                      "  - {a: 0.5, alpha: 0, d: 0.1}\n  - {a: 0.4, alpha: 0, d: 0}\n")
-    r = run_cli(capsys, "convert", table, tmp_path / "arm.yaml")
+    r = cli("convert", table, tmp_path / "arm.yaml")
     assert r.code == 0, r.err
     m = pio.load_model(tmp_path / "arm.yaml")
     dh = pio.load_dh(table)
@@ -186,14 +185,14 @@ def test_convert_dh_table(capsys, tmp_path):
                                atol=1e-12)
 
 
-def test_fk_matches_forward_kinematics(capsys, sim, tmp_path):
+def test_fk_matches_forward_kinematics(cli, sim, tmp_path):
     m = pio.load_model(sim / "ur5.yaml")
     q = poecal.random_configurations(m, 7, np.random.default_rng(1))
     with open(tmp_path / "j.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(m.joint_names)
         w.writerows([[repr(float(x)) for x in row] for row in q])
-    r = run_cli(capsys, "fk", sim / "ur5.yaml", tmp_path / "j.csv", "-o", tmp_path / "p.csv")
+    r = cli("fk", sim / "ur5.yaml", tmp_path / "j.csv", "-o", tmp_path / "p.csv")
     assert r.code == 0, r.err
     rows = list(csv.DictReader(open(tmp_path / "p.csv")))
     T = poecal.forward_kinematics(m, q, frame="world")
@@ -202,17 +201,17 @@ def test_fk_matches_forward_kinematics(capsys, sim, tmp_path):
     quat = np.array([[float(r[k]) for k in ("qx", "qy", "qz", "qw")] for r in rows])
     np.testing.assert_allclose(poecal.so3.from_quaternion_xyzw(quat), T[:, :3, :3], atol=1e-12)
     # to stdout, marker positions
-    r = run_cli(capsys, "fk", sim / "ur5.yaml", tmp_path / "j.csv", "--kind", "position")
+    r = cli("fk", sim / "ur5.yaml", tmp_path / "j.csv", "--kind", "position")
     rows = list(csv.DictReader(r.out.splitlines()))
     P = poecal.marker_positions(m, q, frame="world").reshape(-1, 3)
     np.testing.assert_allclose([[float(r[k]) for k in "xyz"] for r in rows], P, atol=1e-12)
 
 
-def test_builtin_models_by_name(capsys, tmp_path):
+def test_builtin_models_by_name(cli, tmp_path):
     for name in poecal.robots.names():
-        r = run_cli(capsys, "convert", f"builtin:{name}", tmp_path / f"{name}.yaml", "-q")
+        r = cli("convert", f"builtin:{name}", tmp_path / f"{name}.yaml", "-q")
         assert r.code == 0, r.err
-    r = run_cli(capsys, "convert", "builtin:nosuchrobot", tmp_path / "x.yaml")
+    r = cli("convert", "builtin:nosuchrobot", tmp_path / "x.yaml")
     assert r.code == 2 and "unknown built-in robot" in r.err
 
 

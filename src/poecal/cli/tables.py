@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import poecal
 
-__all__ = ["mm", "stats_table"]
+__all__ = ["mm", "stats_table", "calibration_table"]
 
 
 def mm(x: float | None) -> str:
@@ -24,3 +24,18 @@ def stats_table(rows: list[tuple[str, poecal.ErrorStats]]) -> str:
     widths = [max(len(r[i]) for r in [head] + body) for i in range(len(head))]
     fmt = [f"{{:<{widths[0]}}}"] + [f"{{:>{w}}}" for w in widths[1:]]
     return "\n".join("  ".join(f.format(c) for f, c in zip(fmt, r)) for r in [head] + body)
+
+
+def calibration_table(result: poecal.CalibrationResult) -> str:
+    """Before/after on the calibration (and held-out) data, then rank and convergence."""
+    rows = [("nominal", result.before), ("calibrated", result.after)]
+    if result.holdout is not None:
+        rows += [("held-out nominal", result.holdout.before_stats),
+                 ("held-out calibrated", result.holdout.after_stats)]
+    ident = result.identifiability
+    return "\n".join([
+        stats_table(rows),
+        f"{ident.rank} of {ident.n_parameters} parameters identifiable "
+        f"(expected {ident.expected_rank}), {result.iterations} iterations, "
+        f"{'converged' if result.converged else 'NOT converged'}; "
+        f"{len(result.outliers)} outliers"])

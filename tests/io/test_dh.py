@@ -136,8 +136,8 @@ def test_dh_file_round_trip(tmp_path, suffix):
         assert back.convention == t.convention and back.name == t.name
         np.testing.assert_array_equal(back.base, t.base)
         np.testing.assert_array_equal(back.tool, t.tool)
-        # through load_model as well
-        m = poecal.io.load_model(tmp_path / f"t{suffix}")
+        # through load_any_model as well
+        m = poecal.load_any_model(tmp_path / f"t{suffix}")
         q = np.random.default_rng(3).uniform(-1, 1, (5, t.n_joints))
         assert np.abs(poecal.forward_kinematics(m, q) - dh_forward_kinematics(t, q)).max() < 1e-12
 

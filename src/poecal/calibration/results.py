@@ -1,0 +1,329 @@
+"""What calibration, validation and cross-validation return, and their JSON form.
+
+The JSON form of each result (``as_dict()``, keys in :mod:`poecal.calibration.schema`)
+is built here and only here; the report layer adds the run's header and renders
+it, the CLI prints from the same objects.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from poecal.calibration.analysis import (
+    Identifiability,
+    accuracy_summary,
+    predicted_position_std,
+)
+from poecal.calibration.measurements import Measurements
+from poecal.calibration.parameters import Block
+from poecal.calibration.residuals import MeasurementErrors
+from poecal.calibration.schema import (
+    CalibrationDict,
+    CrossValidationDict,
+    DataBlockDict,
+    ErrorsDict,
+    ErrorStatsDict,
+    GeometryDict,
+    ParameterRowDict,
+    ValidationDict,
+)
+from poecal.calibration.solvers import Iteration
+from poecal.kinematics.model import RobotModel
+from poecal.lie import so3
+
+__all__ = ["ErrorStats", "DataErrors", "CalibrationResult", "CrossValidation", "geometry",
+           "validation_as_dict"]
+
+
+@dataclass(frozen=True)
+class ErrorStats:
+    """Error statistics of a model on a measurement set (m, rad)."""
+
+    n: int
+    position_rms: float
+    position_max: float
+    position_mean: float
+    rotation_rms: float | None = None
+    rotation_max: float | None = None
+
+    @classmethod
+    def of(cls, errors: MeasurementErrors) -> ErrorStats:
+        p, rot = errors.position, errors.rotation
+        return cls(
+            n=int(p.size),
+            position_rms=float(np.sqrt(np.mean(p**2))),
+            position_max=float(p.max()),
+            position_mean=float(p.mean()),
+            rotation_rms=None if rot is None else float(np.sqrt(np.mean(rot**2))),
+            rotation_max=None if rot is None else float(rot.max()),
+        )
+
+    def as_dict(self) -> ErrorStatsDict:
+        return {"n": self.n, "position_rms": self.position_rms, "position_max": self.position_max,
+                "position_mean": self.position_mean, "rotation_rms": self.rotation_rms,
+                "rotation_max": self.rotation_max}
+
+
+def _errors_dict(e: MeasurementErrors) -> ErrorsDict:
+    out: ErrorsDict = {"position": e.position.tolist()}
+    if e.rotation is not None:
+        out["rotation"] = e.rotation.tolist()
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class DataErrors:
+    """A measurement set with the errors of the final (and the starting) model on it.
+
+    Attributes
+    ----------
+    measurements : Measurements
+    after : MeasurementErrors
+        Of the calibrated (or validated) model.
+    before : MeasurementErrors or None
+        Of the starting model; None for a validation.
+    """
+
+    measurements: Measurements
+    after: MeasurementErrors
+    before: MeasurementErrors | None = None
+
+    @property
+    def after_stats(self) -> ErrorStats:
+        return ErrorStats.of(self.after)
+
+    @property
+    def before_stats(self) -> ErrorStats | None:
+        return None if self.before is None else ErrorStats.of(self.before)
+
+    def as_dict(self, marker_names: tuple[str, ...]) -> DataBlockDict:
+        meas = self.measurements
+        d: DataBlockDict = {
+            "source": meas.source, "kind": meas.kind, "rows": meas.rows.tolist(),
+            "q": meas.q.tolist(),
+            "marker": ([marker_names[i] if i >= 0 else "" for i in meas.marker]
+                       if meas.kind == "position" else None),
+        }
+        if self.before is None:
+            d["errors"] = _errors_dict(self.after)
+        else:
+            d["before"] = _errors_dict(self.before)
+            d["after"] = _errors_dict(self.after)
+        return d
+
+
+def validation_as_dict(model: RobotModel, data: DataErrors) -> ValidationDict:
+    """The JSON summary of ``poecal validate --json`` (without the run header)."""
+    return {"kind": data.measurements.kind, "model_name": model.name,
+            "poses": len(data.measurements), "errors": data.after_stats.as_dict(),
+            "data": {"calibration": data.as_dict(model.marker_names)}}
+
+
+def _angle(R: np.ndarray) -> float:
+    return float(np.linalg.norm(so3.log(R)))
+
+
+def _frame_change(T0: np.ndarray, T1: np.ndarray) -> dict:
+    return {"position_nominal": T0[:3, 3].tolist(), "position_calibrated": T1[:3, 3].tolist(),
+            "position_change_m": float(np.linalg.norm(T1[:3, 3] - T0[:3, 3])),
+            "rotation_change_rad": _angle(T0[:3, :3].T @ T1[:3, :3])}
+
+
+def geometry(nominal: RobotModel, calibrated: RobotModel) -> GeometryDict:
+    """Per joint axis direction and point, tool, markers and base: nominal vs calibrated."""
+    joints = []
+    for jn, jc in zip(nominal.joints, calibrated.joints):
+        row = {"name": jn.name, "type": jn.type,
+               "axis_nominal": jn.axis.tolist(), "axis_calibrated": jc.axis.tolist(),
+               "axis_change_rad": math.acos(float(np.clip(jn.axis @ jc.axis, -1.0, 1.0))),
+               "offset_nominal": jn.offset, "offset_calibrated": jc.offset}
+        if jn.type != "prismatic":
+            # Distance of the nominal axis point from the calibrated axis line.
+            d = jn.point - jc.point
+            row.update(point_nominal=jn.point.tolist(), point_calibrated=jc.point.tolist(),
+                       point_change_m=float(np.linalg.norm(d - (d @ jc.axis) * jc.axis)))
+        joints.append(row)
+    markers = []
+    for mn in nominal.markers:
+        mc = calibrated.marker(mn.name)
+        markers.append({"name": mn.name, "fixed": mn.fixed,
+                        "position_nominal": mn.position.tolist(),
+                        "position_calibrated": mc.position.tolist(),
+                        "change_m": float(np.linalg.norm(mc.position - mn.position))})
+    return {"joints": joints, "tool": _frame_change(nominal.home, calibrated.home),
+            "markers": markers, "base": _frame_change(nominal.base, calibrated.base)}
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationResult:
+    """Everything a calibration produced.
+
+    Attributes
+    ----------
+    model : RobotModel
+        The calibrated model (predicts the data through ``base @ f(q) @ marker``).
+    nominal : RobotModel
+        The model calibration started from, as given.
+    start : RobotModel
+        The starting model after registration (equal to ``nominal`` if none).
+    registered : bool
+    data : DataErrors
+        The calibration measurements with the errors of ``nominal`` (before) and
+        of ``model`` (after).
+    holdout : DataErrors or None
+        The held-out measurements (never fitted), if given, with the same errors.
+    identifiability : Identifiability
+        At the solution.
+    blocks : tuple of Block
+        The parameter blocks at the solution (the covariance refers to them).
+    covariance : ndarray, shape (p, p)
+        ``(J^T J)^+`` of the sigma-scaled problem (a priori sigmas).
+    variance_factor : float
+        ``chi^2 / (rows - rank)``: about 1 when the sigmas are right.
+    change : ndarray, shape (p,)
+        Total parameter change from ``start`` (sum of the steps).
+    history : tuple of Iteration
+    converged : bool
+    message : str
+    outliers : ndarray of int
+        Indices of measurements whose scaled residual exceeds ``outlier_threshold``.
+    scaled_errors : ndarray
+        RMS scaled residual per row of each measurement, in sigmas.
+    measurement_weights : ndarray
+        Final robust-loss weights (all 1 for the linear loss).
+    options : dict
+    """
+
+    model: RobotModel
+    nominal: RobotModel
+    start: RobotModel
+    registered: bool
+    data: DataErrors
+    holdout: DataErrors | None
+    identifiability: Identifiability
+    blocks: tuple[Block, ...]
+    covariance: np.ndarray
+    variance_factor: float
+    change: np.ndarray
+    history: tuple[Iteration, ...]
+    converged: bool
+    message: str
+    outliers: np.ndarray
+    scaled_errors: np.ndarray
+    measurement_weights: np.ndarray
+    options: dict = field(default_factory=dict)
+
+    @property
+    def before(self) -> ErrorStats:
+        """Errors of ``nominal`` on the calibration data."""
+        return ErrorStats.of(self.data.before)  # type: ignore[arg-type]
+
+    @property
+    def after(self) -> ErrorStats:
+        """Errors of the calibrated ``model`` on the calibration data."""
+        return self.data.after_stats
+
+    @property
+    def iterations(self) -> int:
+        return max(len(self.history) - 1, 0)
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return tuple(lab for b in self.blocks for lab in b.labels)
+
+    @property
+    def standard_errors(self) -> np.ndarray:
+        return np.sqrt(np.maximum(np.diag(self.covariance), 0.0))
+
+    @property
+    def correlations(self) -> np.ndarray:
+        s = self.standard_errors
+        with np.errstate(invalid="ignore", divide="ignore"):
+            C = self.covariance / np.outer(s, s)
+        return np.where(np.outer(s, s) > 0, C, 0.0)
+
+    def predicted_accuracy(self, q: np.ndarray, point: np.ndarray | None = None, *,
+                           marker: str | int | None = None) -> np.ndarray:
+        """Position standard deviation (m) of the calibrated model at configurations ``q``.
+
+        Of the tool origin, a tool-frame ``point``, or one of the model's markers.
+        Parameters held at their starting value (unidentifiable) contribute
+        nothing, so on data-deficient problems this is a lower bound.
+        """
+        return predicted_position_std(self.model, self.blocks, self.covariance, q, point,
+                                      marker=marker)
+
+    def parameter_table(self) -> list[ParameterRowDict]:
+        """One row per parameter: label, unit, start and calibrated value, change,
+        standard error, identifiable."""
+        units = [u for b in self.blocks for u in b.units]
+        start = np.concatenate([b.values(self.start) for b in self.blocks])
+        return [
+            {"parameter": lab, "unit": u, "nominal": float(v0), "calibrated": float(v0 + c),
+             "change": float(c), "std_error": float(s), "identifiable": not bool(bad)}
+            for lab, u, v0, c, s, bad in zip(self.labels, units, start, self.change,
+                                             self.standard_errors,
+                                             self.identifiability.unidentifiable)
+        ]
+
+    def as_dict(self) -> CalibrationDict:
+        """The JSON summary of ``poecal calibrate --json`` (without the run header)."""
+        ident = self.identifiability
+        meas = self.data.measurements
+        names = self.nominal.marker_names
+        sets = {"calibration": self.data}
+        if self.holdout is not None:
+            sets["holdout"] = self.holdout
+        d: CalibrationDict = {
+            "kind": meas.kind,
+            "model_name": self.nominal.name,
+            "poses": len(meas),
+            "parameters": ident.n_parameters,
+            "identifiable": ident.rank,
+            "expected_identifiable": ident.expected_rank,
+            "iterations": self.iterations,
+            "converged": self.converged,
+            "message": self.message,
+            "registered": self.registered,
+            "before": self.before.as_dict(),
+            "after": self.after.as_dict(),
+            "variance_factor": self.variance_factor,
+            "identifiability": ident.as_dict(),
+            "outliers": [{"index": int(i), "row": int(meas.rows[i]),
+                          "scaled_error": float(self.scaled_errors[i])} for i in self.outliers],
+            "parameter_table": self.parameter_table(),
+            "history": [{"iteration": h.iteration, "cost": h.cost, "step": h.step_norm,
+                         "damping": h.damping} for h in self.history],
+            "options": self.options,
+            "data": {k: v.as_dict(names) for k, v in sets.items()},
+            "predicted_accuracy": {
+                k: accuracy_summary(self.predicted_accuracy(np.unique(v.measurements.q, axis=0)))
+                for k, v in sets.items()},
+            "geometry": geometry(self.nominal, self.model),
+        }
+        if self.holdout is not None:
+            d["holdout"] = {"poses": len(self.holdout.measurements),
+                            "before": self.holdout.before_stats.as_dict(),  # type: ignore[union-attr]
+                            "after": self.holdout.after_stats.as_dict()}
+        return d
+
+
+@dataclass(frozen=True)
+class CrossValidation:
+    """k-fold held-out errors: every measurement is predicted by a model fitted without it.
+
+    ``before`` is the starting model on all measurements (nothing is fitted, so
+    nothing is held out); ``after`` pools the held-out errors of the k fits.
+    """
+
+    k: int
+    before: ErrorStats
+    after: ErrorStats
+    fold_after: tuple[ErrorStats, ...]
+
+    def as_dict(self) -> CrossValidationDict:
+        return {"k": self.k, "before": self.before.as_dict(), "after": self.after.as_dict(),
+                "folds": [f.as_dict() for f in self.fold_after]}

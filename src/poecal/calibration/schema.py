@@ -1,0 +1,239 @@
+"""The keys of the JSON summaries, as ``TypedDict`` s: the contract of ``--json``.
+
+The result types of :mod:`poecal.calibration.results` and
+:mod:`poecal.calibration.analysis` build these dictionaries (``as_dict()``);
+:mod:`poecal.report` adds the run header (:class:`poecal.report.summary.Header`)
+and writes them.  Every value is SI (metres, radians) unless its key says
+otherwise; arrays are lists; a number that is not finite is written as ``null``.
+Keys of a ``total=False`` part appear only when they apply (noted at each).
+"""
+
+from __future__ import annotations
+
+from typing import TypedDict
+
+__all__ = [
+    "ErrorStatsDict",
+    "ErrorsDict",
+    "DataBlockDict",
+    "ObservabilityDict",
+    "IdentifiabilityDict",
+    "ParameterRowDict",
+    "IterationDict",
+    "OutlierDict",
+    "AccuracyDict",
+    "HoldoutDict",
+    "JointGeometryDict",
+    "FrameGeometryDict",
+    "MarkerGeometryDict",
+    "GeometryDict",
+    "CalibrationDict",
+    "CrossValidationDict",
+    "ValidationDict",
+]
+
+
+class ErrorStatsDict(TypedDict):
+    """Error statistics of a model on a measurement set (:class:`ErrorStats`)."""
+
+    n: int  #: measurements
+    position_rms: float  #: m
+    position_max: float  #: m
+    position_mean: float  #: m
+    rotation_rms: float | None  #: rad; null for position data
+    rotation_max: float | None  #: rad; null for position data
+
+
+class _Errors(TypedDict):
+    position: list[float]  #: m
+
+
+class ErrorsDict(_Errors, total=False):
+    """Per-measurement errors, in file order."""
+
+    rotation: list[float]  #: rad; pose data only
+
+
+class _DataBlock(TypedDict):
+    source: str | None  #: the file it was read from
+    kind: str  #: "pose" or "position"
+    rows: list[int]  #: 1-based line number of each measurement in ``source``
+    q: list[list[float]]  #: joint readings (rad; m for prismatic joints), (m, n)
+    marker: list[str] | None  #: marker name per row ("" = tool origin); null for poses
+
+
+class DataBlockDict(_DataBlock, total=False):
+    """One measurement set and the errors of the models on it (the report's figures)."""
+
+    before: ErrorsDict  #: the starting (nominal) model; calibrations only
+    after: ErrorsDict  #: the calibrated model; calibrations only
+    errors: ErrorsDict  #: the model validated; validations only
+
+
+class ObservabilityDict(TypedDict):
+    """Observability indices of the scaled identification Jacobian (Sun & Hollerbach)."""
+
+    O1: float
+    O2: float
+    O3: float
+    O4: float
+    O5: float
+
+
+class AccuracyDict(TypedDict):
+    """Covariance-predicted 1-sigma position error of the tool point."""
+
+    configurations: int  #: distinct configurations evaluated
+    position_std_rms: float  #: m
+    position_std_max: float  #: m
+
+
+class _Identifiability(TypedDict):
+    parameters: int  #: parameters estimated
+    rank: int  #: numerical rank on these data
+    expected_rank: int  #: rank generic, plentiful data of this kind reach
+    data_deficient: bool  #: rank < expected_rank
+    condition_number: float | None  #: s_1 / s_rank of the column-scaled Jacobian
+    observability: ObservabilityDict
+    singular_values: list[float]  #: of the column-scaled Jacobian, descending
+    unidentifiable_directions: list[str]  #: each null direction in words
+    unidentifiable_parameters: list[str]  #: labels of the parameters held at their start
+    hints: list[str]  #: plain-language reasons the data may be deficient
+    measurements: int  #: rows of the data
+    equations: int  #: scalar equations (6 per pose, 3 per position)
+
+
+class IdentifiabilityDict(_Identifiability, total=False):
+    """What the data determine (:class:`~poecal.calibration.analysis.Identifiability`)."""
+
+    predicted_accuracy: AccuracyDict  #: from :func:`poecal.analyze` only
+
+
+class ParameterRowDict(TypedDict):
+    """One estimated parameter."""
+
+    parameter: str  #: label, e.g. "joint elbow: axis tilt about (+1.00, +0.00, +0.00) (rad)"
+    unit: str  #: "rad", "m" or "1"
+    nominal: float  #: starting value (0 for axis, tool and base deviations)
+    calibrated: float  #: nominal + change
+    change: float  #: total change from the starting model
+    std_error: float  #: 1-sigma standard error (a priori sigmas); 0 when held
+    identifiable: bool  #: false: held at its starting value
+
+
+class IterationDict(TypedDict):
+    """One solver iteration (the last entry is the final state)."""
+
+    iteration: int
+    cost: float  #: 0.5 |r|^2 of the scaled residuals, before the step
+    step: float  #: norm of the step in column-scaled variables
+    damping: float  #: Levenberg-Marquardt damping (0 for ILS)
+
+
+class OutlierDict(TypedDict):
+    """A measurement whose scaled residual exceeds the outlier threshold."""
+
+    index: int  #: 0-based index into the measurements
+    row: int  #: 1-based line number in the data file
+    scaled_error: float  #: RMS scaled residual per row, in sigmas
+
+
+class HoldoutDict(TypedDict):
+    """The held-out measurement set, never fitted."""
+
+    poses: int  #: measurements
+    before: ErrorStatsDict  #: the starting (nominal) model
+    after: ErrorStatsDict  #: the calibrated model
+
+
+class _JointGeometry(TypedDict):
+    name: str
+    type: str  #: "revolute", "prismatic" or "helical"
+    axis_nominal: list[float]  #: unit direction
+    axis_calibrated: list[float]
+    axis_change_rad: float  #: angle between the two directions
+    offset_nominal: float  #: rad (m for prismatic)
+    offset_calibrated: float
+
+
+class JointGeometryDict(_JointGeometry, total=False):
+    """One joint axis, nominal against calibrated, base frame at home."""
+
+    point_nominal: list[float]  #: point of the axis nearest the base origin (m); not prismatic
+    point_calibrated: list[float]
+    point_change_m: float  #: distance of the nominal point from the calibrated axis
+
+
+class FrameGeometryDict(TypedDict):
+    """The tool frame (``M``) or the base frame, nominal against calibrated."""
+
+    position_nominal: list[float]  #: m
+    position_calibrated: list[float]
+    position_change_m: float
+    rotation_change_rad: float
+
+
+class MarkerGeometryDict(TypedDict):
+    """One marker (tool-frame point), nominal against calibrated."""
+
+    name: str
+    fixed: bool  #: never estimated
+    position_nominal: list[float]  #: m, tool frame
+    position_calibrated: list[float]
+    change_m: float
+
+
+class GeometryDict(TypedDict):
+    joints: list[JointGeometryDict]
+    tool: FrameGeometryDict
+    markers: list[MarkerGeometryDict]
+    base: FrameGeometryDict
+
+
+class _Calibration(TypedDict):
+    kind: str  #: "pose" or "position"
+    model_name: str  #: the nominal model's name
+    poses: int  #: measurements fitted
+    parameters: int
+    identifiable: int  #: rank
+    expected_identifiable: int  #: expected rank
+    iterations: int
+    converged: bool
+    message: str  #: why the solver stopped
+    registered: bool  #: the base frame was registered in closed form first
+    before: ErrorStatsDict  #: the nominal model on the calibration data
+    after: ErrorStatsDict  #: the calibrated model on the calibration data
+    variance_factor: float  #: chi^2 / (rows - rank), about 1 when the sigmas are right
+    identifiability: IdentifiabilityDict
+    outliers: list[OutlierDict]
+    parameter_table: list[ParameterRowDict]
+    history: list[IterationDict]
+    options: dict  #: the options of :func:`poecal.calibrate` (parameters, method, ...)
+    data: dict[str, DataBlockDict]  #: "calibration" and, with held-out data, "holdout"
+    predicted_accuracy: dict[str, AccuracyDict]  #: same keys as ``data``
+    geometry: GeometryDict
+
+
+class CalibrationDict(_Calibration, total=False):
+    """A calibration (:meth:`CalibrationResult.as_dict`)."""
+
+    holdout: HoldoutDict  #: with held-out data only
+
+
+class CrossValidationDict(TypedDict):
+    """k-fold cross-validation (:class:`CrossValidation`)."""
+
+    k: int
+    before: ErrorStatsDict  #: the starting model on all measurements
+    after: ErrorStatsDict  #: the held-out errors of the k fits, pooled
+    folds: list[ErrorStatsDict]
+
+
+class ValidationDict(TypedDict):
+    """A model's errors on data, without a fit."""
+
+    kind: str
+    model_name: str
+    poses: int
+    errors: ErrorStatsDict
+    data: dict[str, DataBlockDict]  #: "calibration": the data validated on

@@ -1,0 +1,78 @@
+"""Per-evaluation chain data beside the immutable model (pinocchio's Model/Data split).
+
+One :class:`ChainState` holds, for a batch of ``N`` configurations, the world-
+frame prefix poses ``base E_1 ... E_k`` (``E_i = exp([A_i] x_i)``, eq 19) and the
+tool pose ``T = base f(q)``, batch-last (see :mod:`poecal.kinematics.batch`).  The
+calibration's parameter blocks read their Jacobian columns from it, so the chain
+is evaluated once per iteration, not once per block.  It is computed by
+:func:`chain_state` and never changes afterwards.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from poecal.kinematics import batch
+from poecal.kinematics.fk import check_joints
+from poecal.kinematics.model import RobotModel
+
+__all__ = ["ChainState", "chain_state"]
+
+_IDENTITY_TWISTS = np.eye(6)
+
+
+@dataclass(frozen=True, eq=False)
+class ChainState:
+    """Chain quantities at ``N`` configurations, batch-last.
+
+    Attributes
+    ----------
+    model : RobotModel
+    q : ndarray, shape (N, n)
+        Joint readings.
+    t : ndarray, shape (n, N)
+        Joint variables ``q + offsets``, batch-last.
+    prefix : tuple of ndarray, length n + 1
+        ``prefix[k]`` = affine block ``(3, 4, N)`` of ``base E_1 ... E_k`` (world
+        frame); ``prefix[0]`` is the base.
+    T : ndarray, shape (3, 4, N)
+        World-frame tool pose ``base f(q)``.
+    """
+
+    model: RobotModel
+    q: np.ndarray
+    t: np.ndarray
+    prefix: tuple[np.ndarray, ...]
+    T: np.ndarray
+
+    @property
+    def n_configurations(self) -> int:
+        return int(self.q.shape[0])
+
+    def ad_prefix(self, k: int, G: np.ndarray) -> np.ndarray:
+        """``Ad_{prefix[k]} G`` for constant twists: ``(6,)`` -> ``(6, N)``, ``(6, g)`` ->
+        ``(6, g, N)``."""
+        if G.ndim == 1:
+            return batch.adjoint_columns(self.prefix[k], G[:, None])[:, 0]
+        return batch.adjoint_columns(self.prefix[k], G)
+
+    def adjoint_tool(self) -> np.ndarray:
+        """``Ad_T`` (eq 8) of the world tool poses as columns, ``(6, 6, N)``."""
+        return batch.adjoint_columns(self.T, _IDENTITY_TWISTS)
+
+    def poses(self, k: int | None = None) -> np.ndarray:
+        """``prefix[k]`` (or the tool pose) as ``(N, 4, 4)`` matrices."""
+        return batch.as_poses(self.T if k is None else self.prefix[k])
+
+
+def chain_state(model: RobotModel, q: np.ndarray) -> ChainState:
+    """Evaluate the chain once at configurations ``q`` of shape ``(N, n)``."""
+    q = check_joints(model, q)
+    t = np.ascontiguousarray((q + model.offsets).T)
+    N = q.shape[0]
+    base = np.ascontiguousarray(np.broadcast_to(model.base[:3, :, None], (3, 4, N)))
+    prefixes = np.empty((model.n_joints, 3, 4, N))
+    T = batch.chain(batch.exponentials(model, t), model.home, start=base, prefixes=prefixes)
+    return ChainState(model=model, q=q, t=t, prefix=(base, *prefixes), T=T)
