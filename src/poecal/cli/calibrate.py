@@ -8,7 +8,7 @@ import poecal
 from poecal.cli import arguments
 from poecal.cli.context import Console, session
 from poecal.cli.options import FitOptions, ModelSource
-from poecal.cli.tables import calibration_table
+from poecal.cli.text import calibration_table
 from poecal.report import calibration_summary
 
 HELP = "calibrate a model on measurements"

@@ -11,7 +11,7 @@ import numpy as np
 
 import poecal
 from poecal.cli.context import Console, Outputs
-from poecal.cli.tables import stats_table
+from poecal.cli.text import demo_lines
 from poecal.errors import OutputError
 from poecal.report import calibration_summary
 
@@ -82,20 +82,7 @@ def run(args: argparse.Namespace) -> int:
         out.write_reports(lambda: calibration_summary(result, command="demo", inputs=[record],
                                                       options=options), json_path=paths["json"],
                           html_path=paths["report"])
-    noise_rms = float(np.sqrt(3 * np.mean(held.sigma_position**2)))
-    truth_rms = float(np.sqrt(np.mean(sim.truth_error(result.model) ** 2)))
-    hb, ha = result.holdout.before_stats, result.holdout.after_stats
-    console.echo(
-        f"{nominal.name}: {args.poses} configurations x {len(nominal.markers)} tracker "
-        f"reflectors, calibrated {result.identifiability.rank} parameters in "
-        f"{result.iterations} iterations",
-        stats_table([("calibration set, nominal", result.before),
-                     ("calibration set, calibrated", result.after),
-                     ("held-out, nominal", hb), ("held-out, calibrated", ha)]),
-        f"held-out position error: {hb.position_rms * 1e3:.3g} mm RMS -> "
-        f"{ha.position_rms * 1e3:.3g} mm RMS",
-        f"(the tracker noise alone gives {noise_rms * 1e3:.3g} mm RMS on these points; the "
-        f"calibrated model is {truth_rms * 1e3:.3g} mm RMS from the hidden true robot)",
-        f"report: {paths['report']}  (also {', '.join(FILES[k] for k in FILES if k != 'report')}"
-        f" in {outdir}; {time.perf_counter() - t0:.1f} s)")
+    console.echo(*demo_lines(result, sim), f"report: {paths['report']}  (also "
+                 f"{', '.join(FILES[k] for k in FILES if k != 'report')} in {outdir}; "
+                 f"{time.perf_counter() - t0:.1f} s)")
     return 0

@@ -8,7 +8,7 @@ import poecal
 from poecal.cli import arguments
 from poecal.cli.context import Console, session
 from poecal.cli.options import ModelSource
-from poecal.cli.tables import stats_table
+from poecal.cli.text import stats_table
 from poecal.report import validation_summary
 
 HELP = "error statistics of a model on measurements (no fit)"

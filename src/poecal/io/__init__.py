@@ -17,9 +17,9 @@ from poecal.io.dh import (
     dh_to_model,
     dump_dh,
     load_dh,
-    model_to_dh,
     table_from_dict,
 )
+from poecal.io.dh_export import model_to_dh
 from poecal.io.measurements_csv import (
     dump_measurements,
     dump_poses,

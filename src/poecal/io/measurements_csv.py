@@ -50,9 +50,9 @@ from numpy.typing import ArrayLike
 
 from poecal.calibration.measurements import Measurements
 from poecal.errors import DataError
-from poecal.io._schema import read_text
 from poecal.io._warnings import UnitsWarning
 from poecal.io.atomic import atomic_write_text
+from poecal.io.csv_table import Table, cell_float, check_widths, read_table
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.lie import so3
@@ -64,68 +64,6 @@ _RAD_WARN = 1.5 * 2 * math.pi
 _M_WARN = 20.0
 _POS = ("x", "y", "z")
 _QUAT = ("qx", "qy", "qz", "qw")
-
-
-@dataclass
-class _Table:
-    source: str
-    header: list[str]
-    header_line: int
-    rows: list[list[str]]
-    lines: list[int]
-
-
-def _delimiter(text: str) -> str:
-    """``,`` unless the header line has none and uses ``;`` or tabs (spreadsheet exports)."""
-    for line in text.splitlines():
-        if line.strip() and not line.lstrip().startswith("#"):
-            if "," not in line:
-                for d in (";", "\t"):
-                    if d in line:
-                        return d
-            break
-    return ","
-
-
-def _read_table(path: str | os.PathLike) -> _Table:
-    source = os.fspath(path)
-    text = read_text(path, DataError, what="a CSV file", encoding="utf-8-sig")
-    reader = csv.reader(io.StringIO(text), delimiter=_delimiter(text))
-    header, header_line, rows, lines = None, 0, [], []
-    for cells in reader:
-        if not cells or all(not c.strip() for c in cells) or cells[0].lstrip().startswith("#"):
-            continue
-        cells = [c.strip() for c in cells]
-        if header is None:
-            header, header_line = cells, reader.line_num
-        else:
-            rows.append(cells)
-            lines.append(reader.line_num)
-    if header is None:
-        raise DataError("file is empty (expected a header row and data rows)", source=source)
-    if all(_is_number(c) for c in header):
-        raise DataError("no header row: the first line holds numbers; add a header such as "
-                        "q1,...,qn,x,y,z", source=source, where=f"line {header_line}")
-    seen: dict[str, int] = {}
-    for i, h in enumerate(header):
-        if not h:
-            raise DataError(f"column {i + 1} has an empty name", source=source,
-                            where=f"line {header_line}")
-        if h in seen:
-            raise DataError(f"duplicated column {h!r} (columns {seen[h] + 1} and {i + 1})",
-                            source=source, where=f"line {header_line}")
-        seen[h] = i
-    if not rows:
-        raise DataError("no data rows after the header", source=source)
-    return _Table(source, header, header_line, rows, lines)
-
-
-def _is_number(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
 
 
 def _split_unit(name: str) -> tuple[str, str | None]:
@@ -149,7 +87,7 @@ class _Columns:
     sigma_r_unit: str | None
 
 
-def _classify(t: _Table, model: RobotModel, *, joints_only: bool) -> _Columns:
+def _classify(t: Table, model: RobotModel, *, joints_only: bool) -> _Columns:
     n = model.n_joints
     where = f"line {t.header_line}"
     names = list(model.joint_names)
@@ -249,29 +187,6 @@ def _qnumber(base: str) -> int | None:
     return None
 
 
-def _cell_float(t: _Table, r: int, c: int) -> float:
-    line = f"line {t.lines[r]}"
-    s = t.rows[r][c]
-    if s == "":
-        raise DataError(f"empty cell in column {t.header[c]!r}", source=t.source, where=line)
-    try:
-        x = float(s)
-    except ValueError:
-        raise DataError(f"column {t.header[c]!r}: {s!r} is not a number", source=t.source,
-                        where=line) from None
-    if not math.isfinite(x):
-        raise DataError(f"column {t.header[c]!r} is {s} (NaN or infinity)", source=t.source,
-                        where=line)
-    return x
-
-
-def _check_widths(t: _Table) -> None:
-    for r, cells in enumerate(t.rows):
-        if len(cells) != len(t.header):
-            raise DataError(f"row has {len(cells)} cells, the header has {len(t.header)}",
-                            source=t.source, where=f"line {t.lines[r]}")
-
-
 def _to_si(x: np.ndarray, unit: str | None) -> np.ndarray:
     """Values of a ``_mm``/``_deg``/SI column in SI (``/ 1000`` is correctly rounded)."""
     if unit == "mm":
@@ -281,8 +196,8 @@ def _to_si(x: np.ndarray, unit: str | None) -> np.ndarray:
     return x
 
 
-def _joint_matrix(t: _Table, model: RobotModel, cols: _Columns) -> np.ndarray:
-    q = np.array([[_cell_float(t, r, c) for c in cols.joints] for r in range(len(t.rows))])
+def _joint_matrix(t: Table, model: RobotModel, cols: _Columns) -> np.ndarray:
+    q = np.array([[cell_float(t, r, c) for c in cols.joints] for r in range(len(t.rows))])
     flagged = []
     for k, (c, unit) in enumerate(zip(cols.joints, cols.joint_unit)):
         if model.joints[k].type != "prismatic" and unit is None:
@@ -305,9 +220,9 @@ def load_joints(path: str | os.PathLike, model: RobotModel) -> np.ndarray:
 
     Column names and units as in :func:`load_measurements`.
     """
-    t = _read_table(path)
+    t = read_table(path)
     cols = _classify(t, model, joints_only=True)
-    _check_widths(t)
+    check_widths(t)
     return _joint_matrix(t, model, cols)
 
 
@@ -324,12 +239,12 @@ def load_measurements(path: str | os.PathLike, model: RobotModel) -> Measurement
     DataError
         One line naming the file, the line and the problem.
     """
-    t = _read_table(path)
+    t = read_table(path)
     cols = _classify(t, model, joints_only=False)
-    _check_widths(t)
+    check_widths(t)
     q = _joint_matrix(t, model, cols)
     m = len(t.rows)
-    pos = _to_si(np.array([[_cell_float(t, r, c) for c in cols.pos] for r in range(m)]),
+    pos = _to_si(np.array([[cell_float(t, r, c) for c in cols.pos] for r in range(m)]),
                  cols.pos_unit)
     if cols.pos_unit is None and np.any(np.abs(pos) > _M_WARN):
         r = int(np.flatnonzero(np.any(np.abs(pos) > _M_WARN, axis=1))[0])
@@ -340,7 +255,7 @@ def load_measurements(path: str | os.PathLike, model: RobotModel) -> Measurement
     def sigma(c: int | None, unit: str | None, name: str) -> np.ndarray | None:
         if c is None:
             return None
-        s = _to_si(np.array([_cell_float(t, r, c) for r in range(m)]), unit)
+        s = _to_si(np.array([cell_float(t, r, c) for r in range(m)]), unit)
         bad = np.flatnonzero(s <= 0)
         if bad.size:
             raise DataError(f"{name} must be positive, got {t.rows[bad[0]][c]}",
@@ -373,7 +288,7 @@ def load_measurements(path: str | os.PathLike, model: RobotModel) -> Measurement
             raise DataError("rows of mixed kinds: this row has no quaternion but the file holds "
                             "poses (qx, qy, qz, qw); put position-only rows in a separate file",
                             source=t.source, where=f"line {t.lines[r]}")
-        quats[r] = [_cell_float(t, r, c) for c in cols.quat]
+        quats[r] = [cell_float(t, r, c) for c in cols.quat]
         nq = float(np.linalg.norm(quats[r]))
         if abs(nq - 1.0) > QUAT_TOL:
             raise DataError(f"quaternion (qx, qy, qz, qw) has norm {nq:.6g}, expected 1 within "

@@ -1,10 +1,12 @@
-"""Plain-text tables for the terminal."""
+"""Plain text for the terminal: error tables and the summaries the commands print."""
 
 from __future__ import annotations
 
+import numpy as np
+
 import poecal
 
-__all__ = ["mm", "stats_table", "calibration_table"]
+__all__ = ["mm", "stats_table", "calibration_table", "demo_lines"]
 
 
 def mm(x: float | None) -> str:
@@ -39,3 +41,22 @@ def calibration_table(result: poecal.CalibrationResult) -> str:
         f"(expected {ident.expected_rank}), {result.iterations} iterations, "
         f"{'converged' if result.converged else 'NOT converged'}; "
         f"{len(result.outliers)} outliers"])
+
+
+def demo_lines(result: poecal.CalibrationResult, sim: poecal.Simulation) -> list[str]:
+    """What ``poecal demo`` found: the four error rows, the headline, and the noise floor."""
+    hb, ha = result.holdout.before_stats, result.holdout.after_stats  # type: ignore[union-attr]
+    noise_rms = float(np.sqrt(3 * np.mean(sim.holdout.sigma_position**2)))  # type: ignore
+    truth_rms = float(np.sqrt(np.mean(sim.truth_error(result.model) ** 2)))
+    nominal = result.nominal
+    return [
+        f"{nominal.name}: {len(np.unique(result.data.measurements.q, axis=0))} configurations"
+        f" x {len(nominal.markers)} tracker reflectors, calibrated "
+        f"{result.identifiability.rank} parameters in {result.iterations} iterations",
+        stats_table([("calibration set, nominal", result.before),
+                     ("calibration set, calibrated", result.after),
+                     ("held-out, nominal", hb), ("held-out, calibrated", ha)]),
+        f"held-out position error: {hb.position_rms * 1e3:.3g} mm RMS -> "
+        f"{ha.position_rms * 1e3:.3g} mm RMS",
+        f"(the tracker noise alone gives {noise_rms * 1e3:.3g} mm RMS on these points; the "
+        f"calibrated model is {truth_rms * 1e3:.3g} mm RMS from the hidden true robot)"]

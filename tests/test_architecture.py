@@ -1,0 +1,143 @@
+"""The house rules of docs/architecture.md, checked on the source itself.
+
+Imports point down the layers and form no cycle, no private name crosses a module
+boundary, no source file outgrows one job, and every command module stays a thin
+translation of its arguments.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "poecal"
+
+#: Bottom up; a module may import from its own layer and the layers below.
+LAYERS = ("errors", "lie", "kinematics", "calibration", "io", "robots", "models", "facade",
+          "report", "cli")
+MAX_LINES = 450
+MAX_COMMAND_LINES = 90
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for p in SRC.rglob("*.py"):
+        parts = ("poecal",) + p.relative_to(SRC).with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = p
+    return out
+
+
+MODULES = _modules()
+
+
+def _layer(module: str) -> int:
+    parts = module.split(".")
+    if len(parts) == 1:
+        return LAYERS.index("facade")
+    if parts[1] == "__main__":
+        return LAYERS.index("cli")
+    return LAYERS.index(parts[1])
+
+
+def _imports(module: str) -> list[tuple[str, str]]:
+    """``(imported module, imported name or "")`` of every poecal import, nested ones too."""
+    path = MODULES[module]
+    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out += [(a.name, "") for a in node.names if a.name.split(".")[0] == "poecal"]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            if target.split(".")[0] != "poecal":
+                continue
+            for a in node.names:
+                sub = f"{target}.{a.name}"
+                out.append((sub, "") if sub in MODULES else (target, a.name))
+    return out
+
+
+def _graph() -> dict[str, set[str]]:
+    g = defaultdict(set)
+    for m in MODULES:
+        for target, _ in _imports(m):
+            if target != m:
+                g[m].add(target)
+    return g
+
+
+def test_imports_point_down_the_layers():
+    wrong = [(m, t) for m, ts in _graph().items() for t in ts if _layer(t) > _layer(m)]
+    assert not wrong, "imports running up the layers: " + ", ".join(f"{m} -> {t}"
+                                                                   for m, t in wrong)
+
+
+def test_import_graph_has_no_cycle():
+    g = _graph()
+    state: dict[str, int] = {}
+    stack: list[str] = []
+    cycles = []
+
+    def visit(u: str) -> None:
+        state[u] = 1
+        stack.append(u)
+        for v in sorted(g.get(u, ())):
+            if state.get(v) == 1:
+                cycles.append(stack[stack.index(v):] + [v])
+            elif v not in state:
+                visit(v)
+        stack.pop()
+        state[u] = 2
+
+    for m in sorted(MODULES):
+        if m not in state:
+            visit(m)
+    # A package's __init__ importing its own submodules is not a cycle of jobs.
+    real = [c for c in cycles if not all(x == c[0] or x.startswith(c[0] + ".") for x in c)]
+    assert not real, "import cycles: " + "; ".join(" -> ".join(c) for c in real)
+
+
+def test_no_private_name_crosses_a_module_boundary():
+    bad = []
+    for m in MODULES:
+        for target, name in _imports(m):
+            if name.startswith("_") and name != "__version__" and target != m:
+                bad.append(f"{m} imports {target}.{name}")
+            # a private module (_x.py) is for its own package only
+            parts = target.split(".")
+            for i, part in enumerate(parts):
+                owner = ".".join(parts[:i])
+                if part.startswith("_") and not (m == owner or m.startswith(owner + ".")):
+                    bad.append(f"{m} imports the private module {target}")
+    assert not bad, "; ".join(bad)
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_no_source_file_outgrows_one_job(module):
+    n = len(MODULES[module].read_text().splitlines())
+    assert n <= MAX_LINES, f"{MODULES[module]} has {n} lines (house limit {MAX_LINES})"
+
+
+def test_command_modules_are_short():
+    from poecal.cli.main import COMMANDS
+
+    for mod in COMMANDS:
+        path = Path(mod.__file__)
+        n = len(path.read_text().splitlines())
+        assert n <= MAX_COMMAND_LINES, f"{path.name} has {n} lines (limit {MAX_COMMAND_LINES})"
+
+
+def test_every_module_is_checked():
+    # the walk sees every package of the layer table, and the table names every package
+    packages = {m.split(".")[1] for m in MODULES if m.count(".") >= 1}
+    assert packages - {"__main__"} <= set(LAYERS)
+    assert {"lie", "kinematics", "calibration", "io", "robots", "report", "cli"} <= packages
