@@ -16,33 +16,40 @@ nominal.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
 import scipy.optimize
-from _common import PUMA560_DH, dh_fk, poe_from_dh
+from _common import puma560_floor
 
+import poecal
+from poecal.calibration.simulate import (
+    Perturbation,
+    TrackerNoise,
+    perturb_model,
+    simulate_measurements,
+)
+from poecal.lie import se3, so3
+
+NAME = "dh_vs_poe"
 SIGMA_P = 20e-6
 SIGMA_R = 5e-5
 
 
-def _twist_T(xi):
-    from poecal.lie import se3
-
-    return se3.exp(xi)
-
-
-def _dh_predict(p, table0, q):
-    n = len(table0)
-    table = table0 + p[: 4 * n].reshape(n, 4)
-    base = _twist_T(p[4 * n: 4 * n + 6])
-    tool = _twist_T(p[4 * n + 6: 4 * n + 12])
-    return dh_fk(table, q, modified=False, tool=tool, base=base)
+def _dh_predict(p, table0: poecal.DHTable, q):
+    """FK of ``table0`` with ``p`` = (d, a, alpha, theta) per row, base twist, tool twist."""
+    n = table0.n_joints
+    dp = p[: 4 * n].reshape(n, 4)
+    rows = tuple(dataclasses.replace(r, d=r.d + dd, a=r.a + da, alpha=r.alpha + dal,
+                                     theta_offset=r.theta_offset + dth)
+                 for r, (dd, da, dal, dth) in zip(table0.rows, dp))
+    table = dataclasses.replace(table0, rows=rows, base=se3.exp(p[4 * n: 4 * n + 6]),
+                                tool=se3.exp(p[4 * n + 6: 4 * n + 12]))
+    return poecal.io.dh_forward_kinematics(table, q)
 
 
 def _pose_residual(T, poses):
-    from poecal.lie import so3
-
     rot = so3.log(T[:, :3, :3] @ np.swapaxes(poses[:, :3, :3], -1, -2)) / SIGMA_R
     pos = (T[:, :3, 3] - poses[:, :3, 3]) / SIGMA_P
     return np.concatenate([rot, pos], axis=1).ravel()
@@ -65,16 +72,8 @@ def _dh_jac_fd(table0, q, poses, p, h=1e-7):
     return J
 
 
-def _case(name, table, rng, n_train, n_test):
-    import poecal
-    from poecal.calibration.simulate import (
-        Perturbation,
-        TrackerNoise,
-        perturb_model,
-        simulate_measurements,
-    )
-
-    nominal = poe_from_dh(table, modified=False, name=name)
+def _case(name, table: poecal.DHTable, rng, n_train, n_test):
+    nominal = table.to_model(name=name)
     true = perturb_model(nominal, rng, Perturbation(position_m=0.5e-3,
                                                     angle_rad=np.deg2rad(0.05),
                                                     offset_rad=np.deg2rad(0.05)))
@@ -110,7 +109,7 @@ def _case(name, table, rng, n_train, n_test):
         method="lm", x_scale="jac", max_nfev=4000)
     t_dh = time.perf_counter() - t0
     rank1, cond1 = _scaled_rank(sol.jac)
-    dtab = sol.x[:24].reshape(6, 4)
+    dtab = sol.x[:24].reshape(6, 4)  # (d, a, alpha, theta) per row
     dh = {"time_s": t_dh, "parameters": p0.size, "rank_at_nominal": rank0,
           "condition_at_nominal": cond0, "rank_at_solution": rank1,
           "condition_at_solution": cond1, "nfev": int(sol.nfev), "status": int(sol.status),
@@ -126,10 +125,13 @@ def _case(name, table, rng, n_train, n_test):
 def run(quick: bool = False) -> dict:
     n_train, n_test = (60, 100) if quick else (200, 300)
     rng = np.random.default_rng(11)
-    tilted = PUMA560_DH.copy()
-    tilted[1, 2] += np.deg2rad(0.01)  # alpha_2: axis 3 no longer parallel to axis 2
+    puma = puma560_floor()
+    # alpha_2 + 0.01 deg: axis 3 no longer parallel to axis 2
+    rows = list(puma.rows)
+    rows[1] = dataclasses.replace(rows[1], alpha=rows[1].alpha + np.deg2rad(0.01))
+    tilted = dataclasses.replace(puma, rows=tuple(rows))
     cases = [
-        _case("PUMA 560, axes 2 and 3 parallel", PUMA560_DH, rng, n_train, n_test),
+        _case("PUMA 560, axes 2 and 3 parallel", puma, rng, n_train, n_test),
         _case("PUMA 560, axis 3 tilted 0.01 deg", tilted, rng, n_train, n_test),
     ]
     return {"cases": cases, "sigma_position_m": SIGMA_P, "sigma_rotation_rad": SIGMA_R}

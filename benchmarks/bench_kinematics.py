@@ -31,47 +31,12 @@ import numpy as np
 
 import poecal
 from poecal import robots
-from poecal.kinematics import Joint, RobotModel, forward_kinematics, space_jacobian_and_pose
+from poecal.kinematics import RobotModel, forward_kinematics, space_jacobian_and_pose
 
+NAME = "kinematics"
 BATCHES = (1, 100, 100_000)
 MR_CONFIGS = 1_000
 PIN_CONFIGS = 10_000
-
-
-# -- models -----------------------------------------------------------------------------
-def _rot_x(alpha: float) -> np.ndarray:
-    c, s = np.cos(alpha), np.sin(alpha)
-    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
-
-
-def _trans(x: float = 0.0, z: float = 0.0) -> np.ndarray:
-    T = np.eye(4)
-    T[0, 3], T[2, 3] = x, z
-    return T
-
-
-def panda() -> RobotModel:
-    """7-DOF Franka Panda: the built-in if there is one, else from its modified-DH table.
-
-    Table ``[a, d, alpha]`` (Craig, m and rad) from ../shared/README.md, link
-    transform ``Rx(alpha) Tx(a) Rz(q) Tz(d)``, flange 0.107 m along z.  Joint i
-    turns about the z axis of ``F_{i-1} Rx(alpha_i) Tx(a_i)`` at home.  Positions
-    match ../shared/data/franka-camera/controller_tcp.csv to 0.06 mm; the tool
-    frame is not rotated to the controller's (45 deg about z), which does not
-    matter for timing.
-    """
-    if "panda" in robots.names():
-        return robots.load("panda")
-    h = np.pi / 2
-    dh = [(0, 0.333, 0), (0, 0, -h), (0, 0.316, h), (0.0825, 0, h), (-0.0825, 0.384, -h),
-          (0, 0, h), (0.088, 0, h)]
-    F = np.eye(4)
-    joints = []
-    for i, (a, d, alpha) in enumerate(dh):
-        G = F @ _rot_x(alpha) @ _trans(x=a)
-        joints.append(Joint.revolute(f"panda_joint{i + 1}", G[:3, 2], G[:3, 3], normalize=True))
-        F = G @ _trans(z=d)
-    return RobotModel(tuple(joints), F @ _trans(z=0.107), name="Panda (modified DH)")
 
 
 def _urdf(relative: str) -> Path:
@@ -164,12 +129,14 @@ def _bench_robot(label: str, model: RobotModel, urdf: str, repeats: int,
     return rows
 
 
-def run(repeats: int = 7, seed: int = 0) -> dict:
+def run(quick: bool = False, repeats: int | None = None, seed: int = 0) -> dict:
     """Time everything once; returns ``{"meta": ..., "rows": [...]}`` (times in µs/config)."""
+    repeats = (3 if quick else 7) if repeats is None else repeats
     rng = np.random.default_rng(seed)
     rows = _bench_robot("UR5", robots.load("ur5"), "ur_description/urdf/ur5_robot.urdf",
                         repeats, rng)
-    rows += _bench_robot("Panda", panda(), "panda_description/urdf/panda.urdf", repeats, rng)
+    rows += _bench_robot("Panda", robots.load("panda"), "panda_description/urdf/panda.urdf",
+                         repeats, rng)
     meta = {
         "poecal": poecal.__version__, "numpy": np.__version__,
         "modern_robotics": metadata.version("modern_robotics"),

@@ -1,52 +1,63 @@
 """Part 1: kinematics speed per configuration, poecal against its peers, same robot, same run.
 
-Robots: PUMA 560 (6-DOF, standard DH) and Franka Panda (7-DOF, modified DH), each
-built for every tool from the same table.  Tools: poecal (batched), the
-roboticstoolbox DH model and its ETS, modern_robotics, pinocchio (models built
-from the same table), and poecal's identification Jacobian (full-geometric blocks,
-pose data).  Batch sizes 1, 100 and 100,000; tools without a batch API run a Python
-loop, which at 100,000 is timed over the first ``LOOP_CAP`` configurations (a loop's
-cost per configuration does not depend on the batch size).
+Robots: PUMA 560 (6-DOF, standard DH) and Franka Panda (7-DOF, modified DH) as
+roboticstoolbox defines them; poecal's model is built from roboticstoolbox's DH
+parameters through :class:`poecal.DHTable`, pinocchio's from poecal's joint axes
+(one ``JointModelRZ`` per axis), and every tool is checked against poecal's FK
+and Jacobian before it is timed.  Tools: poecal (batched), the roboticstoolbox DH
+model and its ETS, modern_robotics, pinocchio, and poecal's identification
+Jacobian (full-geometric blocks, pose data).  Batch sizes 1, 100 and 100,000;
+tools without a batch API run a Python loop, which at 100,000 is timed over the
+first ``LOOP_CAP`` configurations (a loop's cost per configuration does not
+depend on the batch size).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from _common import PANDA_MDH, PUMA560_DH, joint_frames, median_time, poe_from_dh
+from _common import median_time
 
+NAME = "kinematics_peers"
 BATCHES = (1, 100, 100_000)
 
 
-def _pin_model(table, modified, home):
+def _pin_model(model):
+    """pinocchio model of a POE chain of revolute joints: a z-axis frame on every axis."""
     import pinocchio as pin
 
-    frames, _ = joint_frames(table, modified=modified)
-    model = pin.Model()
+    from poecal.lie.vectors import perpendicular_basis
+
+    pm = pin.Model()
     parent = 0
     prev = np.eye(4)
-    for i, F in enumerate(frames):
+    for j in model.joints:
+        F = np.eye(4)
+        F[:3, 0], F[:3, 1] = perpendicular_basis(j.axis)
+        F[:3, 2], F[:3, 3] = j.axis, j.point
         X = np.linalg.inv(prev) @ F
-        parent = model.addJoint(parent, pin.JointModelRZ(), pin.SE3(X[:3, :3], X[:3, 3]),
-                                f"j{i + 1}")
-        model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
+        parent = pm.addJoint(parent, pin.JointModelRZ(), pin.SE3(X[:3, :3], X[:3, 3]), j.name)
+        pm.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
         prev = F
-    tool = np.linalg.inv(prev) @ home
-    return model, pin.SE3(tool[:3, :3], tool[:3, 3])
+    tool = np.linalg.inv(prev) @ model.home
+    return pm, pin.SE3(tool[:3, :3], tool[:3, 3])
 
 
 def _rtb_robot(kind):
     import roboticstoolbox as rtb
 
-    r = rtb.models.DH.Puma560() if kind == "puma560" else rtb.models.DH.Panda()
-    return r
+    return rtb.models.DH.Puma560() if kind == "puma560" else rtb.models.DH.Panda()
 
 
-def _robot(kind):
-    if kind == "puma560":
-        return poe_from_dh(PUMA560_DH, modified=False, name="PUMA 560"), PUMA560_DH, False, None
-    r = _rtb_robot("panda")
-    tool = r.tool.A
-    return poe_from_dh(PANDA_MDH, modified=True, name="Panda", tool=tool), PANDA_MDH, True, tool
+def _poecal_model(r):
+    """poecal's model of a roboticstoolbox DH robot, from its DH parameters."""
+    import poecal
+
+    links = r.links
+    return poecal.DHTable.from_arrays(
+        a=[lk.a for lk in links], alpha=[lk.alpha for lk in links], d=[lk.d for lk in links],
+        theta_offset=[lk.offset for lk in links], limits=[tuple(q) for q in r.qlim.T],
+        convention="modified" if r.mdh else "standard", base=r.base.A, tool=r.tool.A,
+        name=r.name).to_model()
 
 
 def _per_config(fn_batch, fn_one, Q, loop_cap, quick):
@@ -71,16 +82,15 @@ def _one_robot(kind, batches, loop_cap, quick, rng):
     import pinocchio as pin
 
     import poecal
-    from poecal.calibration.residuals import residuals
-    from poecal.calibration.spec import ParameterSpec
+    from poecal.calibration import ParameterSpec, residuals
 
-    model, table, modified, tool = _robot(kind)
-    n = model.n_joints
     rtb_r = _rtb_robot(kind)
+    model = _poecal_model(rtb_r)
+    n = model.n_joints
     ets = rtb_r.ets()
     Slist = model.screws.T.copy()
     M = np.array(model.home)
-    pmodel, ptool = _pin_model(table, modified, M)
+    pmodel, ptool = _pin_model(model)
     pdata = pmodel.createData()
     jid = pmodel.njoints - 1
 

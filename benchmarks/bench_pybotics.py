@@ -4,10 +4,11 @@ A UR10 (pybotics' MDH table), 1,000 random poses, 70/30 train/test split,
 tool-position measurements with 0.05 mm noise per axis, every geometric
 parameter free in both tools: pybotics' 24 MDH parameters + tool (6) + world
 frame (6); poecal's ``"full"`` set (4 per joint + tool).  The true robot is the
-nominal MDH table with random errors in every parameter, plus tool and base
-errors, so both tools can represent it exactly.  Data are generated here (MDH
-forward kinematics in numpy, cross-checked against pybotics' own ``fk``) and
-handed to the pybotics environment in an .npz file.
+nominal MDH table (poecal's built-in UR10 table, which is pybotics') with random
+errors in every parameter, plus tool and base errors, so both tools can
+represent it exactly.  Data are generated here (the table's direct DH forward
+kinematics, :func:`poecal.io.dh_forward_kinematics`, cross-checked against
+pybotics' own ``fk``) and handed to the pybotics environment in an .npz file.
 """
 
 from __future__ import annotations
@@ -20,36 +21,47 @@ import tempfile
 import time
 
 import numpy as np
-from _common import UR10_MDH, builtin_or, dh_fk, rot_x, rot_z, trans, ur10
 
+import poecal
+from poecal.lie import se3, so3
+
+NAME = "pybotics"
 HERE = os.path.dirname(os.path.abspath(__file__))
 NOISE_M = 0.05e-3
+_X, _Z = np.eye(3)[0], np.eye(3)[2]
 
 
-def _true_robot(rng):
-    table = UR10_MDH.copy()
-    table[:, 0] += rng.normal(size=6) * np.deg2rad(0.1)   # alpha
-    table[:, 1] += rng.normal(size=6) * 0.5e-3            # a
-    table[:, 2] += rng.normal(size=6) * np.deg2rad(0.1)   # theta offset
-    table[:, 3] += rng.normal(size=6) * 0.5e-3            # d
-    tool = trans(*(rng.normal(size=3) * 0.5e-3)) @ rot_x(rng.normal() * 1e-3) @ rot_z(
-        rng.normal() * 1e-3)
-    base = trans(*(rng.normal(size=3) * 0.5e-3)) @ rot_z(rng.normal() * 1e-3) @ rot_x(
-        rng.normal() * 1e-3)
-    return table, tool, base
+def _shift_turn(p, first: np.ndarray, a: float, second: np.ndarray, b: float) -> np.ndarray:
+    """``Trans(p) Rot(first, a) Rot(second, b)``."""
+    return se3.from_rotation_translation(so3.exp(first * a) @ so3.exp(second * b), p)
 
 
-def run(quick: bool = False, pybotics_python: str | None = None) -> dict:
-    import poecal
-    from poecal.calibration.measurements import Measurements
+def _true_robot(rng) -> poecal.DHTable:
+    """The built-in UR10 table with random errors in every parameter, tool and base."""
+    nominal = poecal.robots.dh_table("ur10")
+    rows = nominal.rows
+    alpha = np.array([r.alpha for r in rows]) + rng.normal(size=6) * np.deg2rad(0.1)
+    a = np.array([r.a for r in rows]) + rng.normal(size=6) * 0.5e-3
+    theta = np.array([r.theta_offset for r in rows]) + rng.normal(size=6) * np.deg2rad(0.1)
+    d = np.array([r.d for r in rows]) + rng.normal(size=6) * 0.5e-3
+    tool = _shift_turn(rng.normal(size=3) * 0.5e-3, _X, rng.normal() * 1e-3, _Z,
+                       rng.normal() * 1e-3)
+    base = _shift_turn(rng.normal(size=3) * 0.5e-3, _Z, rng.normal() * 1e-3, _X,
+                       rng.normal() * 1e-3)
+    return poecal.DHTable.from_arrays(a=a, alpha=alpha, d=d, theta_offset=theta,
+                                      convention="modified", base=base, tool=tool)
+
+
+def run(quick: bool = False) -> dict:
+    """``POECAL_BENCH_PYBOTICS_PYTHON``: the interpreter of the pybotics environment."""
 
     n_poses = 200 if quick else 1000
     repeats_poecal = 3 if quick else 7
     repeats_pyb = 1 if quick else 3
     rng = np.random.default_rng(7)
-    table, tool, base = _true_robot(rng)
+    true = _true_robot(rng)
     q = rng.uniform(-np.pi, np.pi, size=(n_poses, 6))
-    x_true = dh_fk(table, q, modified=True, tool=tool, base=base)[:, :3, 3]
+    x_true = poecal.io.dh_forward_kinematics(true, q)[:, :3, 3]
     x_meas = x_true + rng.normal(size=x_true.shape) * NOISE_M
     n_train = int(0.7 * n_poses)
     idx = rng.permutation(n_poses)
@@ -63,14 +75,11 @@ def run(quick: bool = False, pybotics_python: str | None = None) -> dict:
                 "vs_truth_rms_m": float(np.sqrt(np.mean(e_true**2)))}
 
     # -------- poecal
-    nominal, source = builtin_or("ur10", ur10)
-    nominal_dh = dh_fk(UR10_MDH, q[:5], modified=True)
+    nominal = poecal.robots.load("ur10")
+    nominal_dh = poecal.io.dh_forward_kinematics(poecal.robots.dh_table("ur10"), q[:5])
     model_gap = float(np.abs(poecal.forward_kinematics(nominal, q[:5]) - nominal_dh).max())
-    if model_gap > 1e-9:  # the built-in is not this exact table: use the table itself
-        source += f" differs by {model_gap:.2g}; using benchmarks DH->POE"
-        nominal = ur10()
-        model_gap = float(np.abs(poecal.forward_kinematics(nominal, q[:5]) - nominal_dh).max())
-    meas = Measurements.from_positions(q[tr], x_meas[tr], sigma_position=np.full(n_train, NOISE_M))
+    meas = poecal.Measurements.from_positions(q[tr], x_meas[tr],
+                                              sigma_position=np.full(n_train, NOISE_M))
     times = []
     res = None
     for _ in range(repeats_poecal):
@@ -88,11 +97,12 @@ def run(quick: bool = False, pybotics_python: str | None = None) -> dict:
                    "expected_rank": res.identifiability.expected_rank,
                    "condition_number": res.identifiability.condition_number,
                    "iterations": res.iterations, "converged": res.converged,
-                   "model_source": source, "nominal_vs_mdh_max_abs": model_gap,
+                   "model_source": "poecal.robots.load('ur10')",
+                   "nominal_vs_mdh_max_abs": model_gap,
                    **stats(pred, x_true[te], x_meas[te])},
     }
     # -------- pybotics (its own environment, numpy < 2)
-    py = pybotics_python or os.environ.get("POECAL_BENCH_PYBOTICS_PYTHON")
+    py = os.environ.get("POECAL_BENCH_PYBOTICS_PYTHON")
     if not py or not os.path.exists(py):
         out["pybotics"] = {"skipped": f"no pybotics environment ({py})"}
         return out
@@ -123,5 +133,6 @@ def run(quick: bool = False, pybotics_python: str | None = None) -> dict:
 
 
 if __name__ == "__main__":
-    print(json.dumps(run(quick=True, pybotics_python=sys.argv[1] if len(sys.argv) > 1 else None),
-                     indent=1))
+    if len(sys.argv) > 1:
+        os.environ["POECAL_BENCH_PYBOTICS_PYTHON"] = sys.argv[1]
+    print(json.dumps(run(quick=True), indent=1))

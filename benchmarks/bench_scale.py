@@ -2,7 +2,8 @@
 
 Each size runs in a fresh subprocess (``python bench_scale.py N REPEATS``) so that
 its peak resident memory (``VmHWM``) is that calibration's.  6-DOF PUMA 560, full
-poses, the default ``"full"`` parameter set, ILS.
+poses, the default ``"full"`` parameter set, ILS.  The 1,000-pose case is also run
+with the default BLAS threads (the rest run with one, as ``run.py`` sets).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import subprocess
 import sys
 import time
 
+NAME = "scale"
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
@@ -28,7 +30,6 @@ def _status_bytes(field: str) -> int:
 
 def _child(n: int, repeats: int) -> dict:
     import numpy as np
-    from _common import builtin_or, puma560
 
     import poecal
     from poecal.calibration.simulate import (
@@ -38,7 +39,7 @@ def _child(n: int, repeats: int) -> dict:
         simulate_measurements,
     )
 
-    nominal, _ = builtin_or("puma560", puma560)
+    nominal = poecal.robots.load("puma560")
     rng = np.random.default_rng(n)
     true = perturb_model(nominal, rng, Perturbation(position_m=1e-3, angle_rad=np.deg2rad(0.1),
                                                     offset_rad=np.deg2rad(0.1)))
@@ -56,22 +57,20 @@ def _child(n: int, repeats: int) -> dict:
             "iterations": res.iterations, "after_rms_m": res.after.position_rms}
 
 
-def run(quick: bool = False, extra_env: dict | None = None,
-        sizes: tuple[int, ...] | None = None) -> dict:
-    if sizes is None:
-        sizes = (100, 1000, 10_000) if quick else (100, 1000, 10_000, 100_000)
-    rows = []
-    env = dict(os.environ)
-    env.update(extra_env or {})
-    for n in sizes:
-        reps = 7 if n <= 1000 else (3 if n <= 10_000 else 2)
-        proc = subprocess.run([sys.executable, os.path.join(HERE, "bench_scale.py"), str(n),
-                               str(reps)], capture_output=True, text=True, env=env)
-        if proc.returncode != 0:
-            rows.append({"n": n, "error": proc.stderr[-1500:]})
-            continue
-        rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
-    return {"rows": rows}
+def _sized(n: int, repeats: int, env: dict) -> dict:
+    proc = subprocess.run([sys.executable, os.path.join(HERE, "bench_scale.py"), str(n),
+                           str(repeats)], capture_output=True, text=True, env=env)
+    if proc.returncode != 0:
+        return {"n": n, "error": proc.stderr[-1500:]}
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def run(quick: bool = False) -> dict:
+    sizes = (100, 1000, 10_000) if quick else (100, 1000, 10_000, 100_000)
+    rows = [_sized(n, 7 if n <= 1000 else (3 if n <= 10_000 else 2), dict(os.environ))
+            for n in sizes]
+    default_threads = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    return {"rows": rows, "default_threads": [_sized(1000, 7, default_threads)]}
 
 
 if __name__ == "__main__":

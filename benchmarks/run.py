@@ -118,7 +118,7 @@ def main() -> int:
 
     results["poecal_version"] = poecal.__version__
 
-    def part(name, fn):
+    def part(name, fn):  # a study: run(quick) -> dict, its failure reported, not fatal
         if args.only and name not in args.only.split(","):
             return
         print(f"[{name}] ...", flush=True)
@@ -131,49 +131,20 @@ def main() -> int:
         results["timings_s"][name] = time.perf_counter() - t0
         print(f"[{name}] {results['timings_s'][name]:.1f} s", flush=True)
 
-    q = args.quick
-
-    def kin_other():
-        path = os.path.join(HERE, "bench_kinematics.py")
-        if not os.path.exists(path):
-            return {"skipped": "benchmarks/bench_kinematics.py not present"}
-        import bench_kinematics
-
-        try:
-            return bench_kinematics.run(quick=q)
-        except TypeError:
-            return bench_kinematics.run()
-
+    import bench_convergence
     import bench_dh_vs_poe
+    import bench_efficiency
+    import bench_kinematics
     import bench_peers_kinematics
+    import bench_puma
     import bench_pybotics
     import bench_scale
-    import bench_statistics
 
-    part("kinematics", kin_other)
-    part("kinematics_peers", lambda: bench_peers_kinematics.run(q))
-    part("pybotics", lambda: bench_pybotics.run(q, args.pybotics_python))
-    part("dh_vs_poe", lambda: bench_dh_vs_poe.run(q))
-    part("efficiency", lambda: bench_statistics.efficiency(q))
-    part("convergence", lambda: bench_statistics.convergence(q))
-    part("puma", lambda: bench_statistics.puma_headline(q))
-
-    def scale():
-        out = bench_scale.run(q)
-        dflt = {k: None for k in ("OPENBLAS_NUM_THREADS",)}
-        env = {k: v for k, v in os.environ.items() if k not in dflt}
-        rows = []
-        for n in (1000,):
-            import subprocess as sp
-
-            proc = sp.run([sys.executable, os.path.join(HERE, "bench_scale.py"), str(n), "7"],
-                          capture_output=True, text=True, env=env)
-            rows.append(json.loads(proc.stdout.strip().splitlines()[-1]) if proc.returncode == 0
-                        else {"n": n, "error": proc.stderr[-1500:]})
-        out["default_threads"] = rows
-        return out
-
-    part("scale", scale)
+    if args.pybotics_python:
+        os.environ["POECAL_BENCH_PYBOTICS_PYTHON"] = args.pybotics_python
+    for study in (bench_kinematics, bench_peers_kinematics, bench_pybotics, bench_dh_vs_poe,
+                  bench_efficiency, bench_convergence, bench_puma, bench_scale):
+        part(study.NAME, lambda study=study: study.run(args.quick))
     results["total_s"] = time.perf_counter() - t_start
     os.makedirs(args.out, exist_ok=True)
     import report

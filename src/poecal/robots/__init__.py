@@ -29,10 +29,10 @@ from typing import Literal
 import numpy as np
 
 from poecal.errors import ModelError
-from poecal.io import load_dh, load_model
+from poecal.io import DHTable, load_dh, load_model
 from poecal.kinematics.model import Joint, Marker, RobotModel
 
-__all__ = ["load", "names", "DEFAULT_MARKERS"]
+__all__ = ["load", "names", "dh_table", "DEFAULT_MARKERS"]
 
 #: Default tool-frame marker positions (m): a triangle of radius 60 mm, 50 mm out.
 DEFAULT_MARKERS: tuple[Marker, ...] = (
@@ -73,13 +73,19 @@ def ur5() -> RobotModel:
                       markers=DEFAULT_MARKERS)
 
 
+def _data_file(filename: str, read: Callable):
+    ref = resources.files(__name__).joinpath("data", filename)
+    with resources.as_file(ref) as path:
+        return read(path)
+
+
 def _from_data(filename: str, fmt: Literal["dh", "poecal"]) -> Callable[[], RobotModel]:
     """A loader of ``data/filename``, a DH table file or a poecal model file."""
 
     def make() -> RobotModel:
-        ref = resources.files(__name__).joinpath("data", filename)
-        with resources.as_file(ref) as path:
-            return load_dh(path).to_model() if fmt == "dh" else load_model(path)
+        if fmt == "dh":
+            return _data_file(filename, load_dh).to_model()
+        return _data_file(filename, load_model)
 
     make.__doc__ = f"The built-in model in ``poecal/robots/data/{filename}``."
     return make
@@ -95,6 +101,7 @@ _BUILTINS: dict[str, Callable[[], RobotModel]] = {
     "scara": _from_data("scara.yaml", "poecal"),
 }
 _ALIASES = {"fr3": "panda", "franka": "panda", "puma": "puma560"}
+_DH_FILES = {"puma560": "puma560.yaml", "ur10": "ur10.yaml", "panda": "panda.yaml"}
 
 
 def names() -> list[str]:
@@ -106,12 +113,29 @@ def _key(name: str) -> str:
     return name.lower().replace("-", "").replace("_", "").replace(" ", "")
 
 
-def load(name: str) -> RobotModel:
-    """A built-in robot by name (case-insensitive, ``-``/``_`` ignored), e.g. ``load("ur5")``."""
+def _resolve(name: str) -> str:
     key = _key(name)
     key = _ALIASES.get(key, key)
-    for k, f in _BUILTINS.items():
+    for k in _BUILTINS:
         if _key(k) == key:
-            return f()
+            return k
     raise ModelError(f"unknown built-in robot {name!r}; available: {', '.join(names())} "
                      f"(aliases: {', '.join(sorted(_ALIASES))})")
+
+
+def load(name: str) -> RobotModel:
+    """A built-in robot by name (case-insensitive, ``-``/``_`` ignored), e.g. ``load("ur5")``."""
+    return _BUILTINS[_resolve(name)]()
+
+
+def dh_table(name: str) -> DHTable:
+    """The DH table a built-in robot is defined by (``puma560``, ``ur10``, ``panda``).
+
+    ``dh_table(name).to_model()`` is ``load(name)``; the table is what DH-based
+    tools (and studies of DH parameterizations) start from.
+    """
+    key = _resolve(name)
+    if key not in _DH_FILES:
+        raise ModelError(f"the built-in {key!r} is not defined by a DH table; those that are: "
+                         f"{', '.join(sorted(_DH_FILES))}")
+    return _data_file(_DH_FILES[key], load_dh)
