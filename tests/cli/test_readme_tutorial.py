@@ -6,6 +6,7 @@ import json
 import re
 import shlex
 
+import poecal
 from poecal.cli.main import main
 
 
@@ -33,3 +34,14 @@ def test_readme_tutorial(tmp_path, monkeypatch, capsys, root):
     assert s["holdout"]["after"]["position_rms"] < 1e-4
     assert (tmp_path / "ur10-calibrated.urdf").read_text().startswith("<")
     assert (tmp_path / "report.html").stat().st_size > 10000
+    # the README's Python API block runs as written after the tutorial
+    text = (root / "README.md").read_text()
+    code = re.search(r"<!-- python-api[^>]*-->\s*```python\n(.*?)```", text, re.S).group(1)
+    scope: dict = {}
+    exec(compile(code, "README.md (Python API)", "exec"), scope)
+    res = scope["result"]
+    assert res.after.position_rms < 1e-4 < res.before.position_rms
+    assert res.holdout.after_stats.position_rms < 1e-4
+    assert scope["cv"].after.position_rms < 1e-4
+    assert poecal.load_any_model(tmp_path / "calibrated.urdf", base_link="base_link",
+                                 tip_link="tool0").n_joints == 6
