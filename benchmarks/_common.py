@@ -25,14 +25,15 @@ PUMA560_D1 = 0.67183
 
 
 def puma560_floor():
-    """poecal's PUMA 560 DH table with the base on the floor (``d1`` = :data:`PUMA560_D1`)."""
+    """poecal's PUMA 560 DH table with the base on the floor (``d1`` = :data:`PUMA560_D1`),
+    without the built-in's tracker reflectors (the studies using it measure full poses)."""
     import dataclasses
 
     import poecal
 
     t = poecal.robots.dh_table("puma560")
     rows = (dataclasses.replace(t.rows[0], d=PUMA560_D1),) + t.rows[1:]
-    return dataclasses.replace(t, rows=rows)
+    return dataclasses.replace(t, rows=rows, markers=())
 
 
 # --------------------------------------------------------------------------------------
