@@ -121,9 +121,11 @@ def _apply(model: RobotModel, blocks: tuple[Block, ...], dp: np.ndarray) -> Robo
 def _chunks(meas: Measurements, size: int) -> list[tuple[slice, Measurements]]:
     if len(meas) <= size:
         return [(slice(0, len(meas)), meas)]
-    return [(slice(i, min(i + size, len(meas))), meas.subset(np.arange(i, min(i + size,
-                                                                               len(meas)))))
-            for i in range(0, len(meas), size)]
+    out = []
+    for i in range(0, len(meas), size):
+        sl = slice(i, min(i + size, len(meas)))
+        out.append((sl, meas.subset(np.arange(sl.start, sl.stop))))
+    return out
 
 
 def _evaluator(meas: Measurements, spec: ParameterSpec, start: RobotModel, sigmas: Sigmas,
