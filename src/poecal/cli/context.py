@@ -28,7 +28,12 @@ from poecal.errors import OutputError
 from poecal.models import is_builtin, output_format
 from poecal.report import InputRecord
 
-__all__ = ["Console", "Outputs", "Inputs", "session", "input_record"]
+__all__ = ["Console", "Outputs", "Inputs", "session", "input_record", "warn"]
+
+
+def warn(message: str) -> None:
+    """``poecal: warning: message`` on stderr (shown with ``--quiet`` too)."""
+    print(f"poecal: warning: {message}", file=sys.stderr)
 
 
 @dataclass(frozen=True)
@@ -167,7 +172,7 @@ def collect_warnings() -> Iterator[None]:
                 msg = str(w.message)
                 if msg not in seen and not issubclass(w.category, DeprecationWarning):
                     seen.add(msg)
-                    print(f"poecal: warning: {msg}", file=sys.stderr)
+                    warn(msg)
 
 
 @dataclass(frozen=True, eq=False)
@@ -178,6 +183,8 @@ class Inputs:
     data: poecal.Measurements | None = None
     holdout: poecal.Measurements | None = None
     joints: np.ndarray | None = None
+    targets: poecal.io.Targets | None = None
+    nominal: poecal.RobotModel | None = None
     files: dict[str, str] = field(default_factory=dict)
 
     def records(self) -> list[InputRecord]:
@@ -187,10 +194,12 @@ class Inputs:
 
 @contextlib.contextmanager
 def session(source: ModelSource, *, data: str | None = None, holdout: str | None = None,
-            joints: str | None = None, outputs: Iterable[str | None] = (),
+            joints: str | None = None, targets: str | None = None,
+            nominal: ModelSource | None = None, outputs: Iterable[str | None] = (),
             model_outputs: Iterable[str | None] = ()) -> Iterator[tuple[Inputs, Outputs]]:
     """Check the outputs, read the inputs, yield both; clean up the outputs on failure."""
-    files = {"model": source.spec, "data": data, "holdout": holdout, "joints": joints}
+    files = {"model": source.spec, "nominal": nominal.spec if nominal else None, "data": data,
+             "holdout": holdout, "joints": joints, "targets": targets}
     files = {k: v for k, v in files.items() if v is not None}
     with Outputs(files.values()) as out:
         for path in model_outputs:
@@ -204,5 +213,7 @@ def session(source: ModelSource, *, data: str | None = None, holdout: str | None
                 data=None if data is None else poecal.load_measurements(data, model),
                 holdout=None if holdout is None else poecal.load_measurements(holdout, model),
                 joints=None if joints is None else poecal.load_joints(joints, model),
+                targets=None if targets is None else poecal.load_targets(targets, model),
+                nominal=None if nominal is None else nominal.load(),
                 files=files)
         yield inputs, out

@@ -14,13 +14,13 @@ import sys
 import traceback
 
 import poecal
-from poecal.cli import analyze, calibrate, convert, demo, fk, simulate, validate
+from poecal.cli import analyze, calibrate, compensate, convert, demo, fk, simulate, validate
 from poecal.cli.arguments import add_common
 from poecal.errors import PoecalError
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
-COMMANDS = (demo, simulate, calibrate, validate, analyze, convert, fk)
+COMMANDS = (demo, simulate, calibrate, validate, analyze, compensate, convert, fk)
 
 
 def build_parser() -> argparse.ArgumentParser:

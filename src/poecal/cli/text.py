@@ -6,11 +6,21 @@ import numpy as np
 
 import poecal
 
-__all__ = ["mm", "stats_table", "calibration_table", "demo_lines"]
+__all__ = ["mm", "length", "angle", "stats_table", "calibration_table", "demo_lines"]
 
 
 def mm(x: float | None) -> str:
     return "-" if x is None else f"{x * 1e3:.3g} mm"
+
+
+def length(x: float) -> str:
+    """A length in metres for a reader: µm below 1 mm, else mm."""
+    return f"{x * 1e6:.3g} µm" if abs(x) < 1e-3 else f"{x * 1e3:.3g} mm"
+
+
+def angle(x: float) -> str:
+    """An angle in radians for a reader: µrad below 1 mrad, else mrad."""
+    return f"{x * 1e6:.3g} µrad" if abs(x) < 1e-3 else f"{x * 1e3:.3g} mrad"
 
 
 def _mrad(x: float | None) -> str:

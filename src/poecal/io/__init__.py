@@ -34,6 +34,7 @@ from poecal.io.model_file import (
     model_from_dict,
     model_to_dict,
 )
+from poecal.io.targets_csv import Targets, compensation_csv, dump_compensation, load_targets
 from poecal.io.urdf import dump_urdf, load_urdf, model_to_urdf_string, urdf_links
 
 __all__ = [
@@ -65,4 +66,8 @@ __all__ = [
     "load_joints",
     "dump_poses",
     "poses_csv",
+    "Targets",
+    "load_targets",
+    "compensation_csv",
+    "dump_compensation",
 ]

@@ -7,6 +7,7 @@ from poecal.kinematics.fk import (
     link_poses,
     marker_positions,
 )
+from poecal.kinematics.ik import IKResult, compensate, inverse_kinematics
 from poecal.kinematics.jacobian import jacobian_body, jacobian_space, space_jacobian_and_pose
 from poecal.kinematics.model import Joint, Marker, RobotModel
 
@@ -22,4 +23,7 @@ __all__ = [
     "jacobian_space",
     "jacobian_body",
     "space_jacobian_and_pose",
+    "IKResult",
+    "inverse_kinematics",
+    "compensate",
 ]
