@@ -78,6 +78,14 @@ def targets(res: dict) -> list[tuple[str, str, str]]:
         rows.append(("Held-out RMS within 10% of covariance-predicted",
                      f"worst ratio {worst['ratio']:.3f} ({worst['poses']} poses, "
                      f"{worst['noise']})", _ok(abs(worst["ratio"] - 1) <= 0.10)))
+    cp = P.get("compensation", {})
+    if "speed" in cp:
+        sp = cp["speed"]
+        t10k = sp["poecal_per_target_s"] * 10_000
+        rows.append(("Compensation of 10,000 targets of a 6-axis arm ≤ 1 s",
+                     f"{fmt_time(sp['poecal_s'])} for {sp['targets']:,} "
+                     f"({sp['peer_over_poecal']:.1f}x roboticstoolbox's C++ ik_LM per target)",
+                     _ok(t10k <= 1.0 and sp["targets"] >= 10_000)))
     cv = P.get("convergence", {})
     if "rows" in cv:
         sel = [r for r in cv["rows"] if r["position_m"] <= 10e-3 + 1e-12]
@@ -164,6 +172,33 @@ def _machine_lines(res: dict) -> list[str]:
             f"BLAS {m.get('blas')}",
             f"- threadpoolctl: {tp}",
             f"- environment: {m['env']} (OPENBLAS_CORETYPE/L2_SIZE unset for the run)"]
+
+
+def _compensation(cp: dict) -> list[str]:
+    L = ["", "## 8. Compensation (inverse kinematics on the calibrated model)", ""]
+    if "speed" not in cp:
+        return L + [f"Not run: {cp}"]
+    sp, ac = cp["speed"], cp["accuracy"]
+    L.append(f"Speed: {sp['targets']:,} targets of a UR10 from seeds a few mrad off, to 1 µm / "
+             f"1 µrad: poecal (batched) {fmt_time(sp['poecal_s'])}, "
+             f"{fmt_time(sp['poecal_per_target_s'])} per target, {sp['iterations']} iterations, "
+             f"{sp['reached'] * 100:.1f}% reached, worst {_um(sp['poecal_max_position_error_m'])}"
+             f"; roboticstoolbox `ETS.ik_LM` (C++, one call per target, tol 1e-12 on "
+             f"0.5|e|^2) {fmt_time(sp['peer_per_target_s'])} per target over "
+             f"{sp['peer_targets']:,} targets, {sp['peer_success'] * 100:.1f}% success, worst "
+             f"{_um(sp['peer_max_position_error_m'])}: poecal is "
+             f"**{sp['peer_over_poecal']:.1f}x** faster per target.")
+    L += ["", f"Accuracy on a simulated cell (UR10, 2 mm / 0.2° geometric errors, calibrated "
+              f"from 60 tracker-grade poses; {ac['targets']:,} program configurations away "
+              f"from singularities, planned on the nominal model): the true robot is "
+              f"{_mm(ac['before_rms_m'])} RMS ({_mm(ac['before_max_m'])} max) from the "
+              f"nominal poses at the programmed joints and {_um(ac['after_rms_m'])} RMS "
+              f"({_um(ac['after_max_m'])} max) at the compensated ones, over the "
+              f"{ac['reached']:,} targets reached ({ac['targets'] - ac['reached']} not: "
+              f"{', '.join(ac['unreached_reasons']) or '-'}); the calibrated model itself is "
+              f"{_um(ac['calibration_vs_truth_rms_m'])} RMS from the true robot. Compensating "
+              f"took {fmt_time(ac['seconds'])}."]
+    return L
 
 
 def headline(res: dict) -> list[str]:
@@ -373,6 +408,7 @@ def write(res: dict, out: str) -> str:
                           f"{', '.join(fmt_time(t) for t in r['times_s'])})."]
         if "scale" in files:
             L += ["", f"![scale]({files['scale']})"]
+    L += _compensation(P.get("compensation", {}))
     L += ["", "## Run time per part", ""]
     L += _table(["Part", "Seconds"], [[k, f"{v:.1f}"] for k, v in res["timings_s"].items()])
     L.append("")
