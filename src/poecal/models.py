@@ -106,16 +106,18 @@ def output_format(path: str | os.PathLike, to: str = "auto") -> OutputFormat:
 
 
 def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "auto",
-                   inputs: Iterable[str | os.PathLike] = ()) -> Path:
+                   inputs: Iterable[str | os.PathLike] = (), note: str = "") -> Path:
     """Write ``model`` to ``path`` atomically in the format of :func:`output_format`.
 
     A DH table (:func:`poecal.io.model_to_dh`, modified DH with base and tool
-    frames) is checked against the model's FK before it is written.
+    frames) is checked against the model's FK before it is written.  A model read
+    from a URDF is written as that URDF with the calibrated chain
+    (:func:`poecal.io.dump_urdf`; ``note`` goes into its header comment).
     ``inputs``: files the model came from; overwriting one is refused.
     """
     fmt = output_format(path, to)
     if fmt == "urdf":
-        return io.dump_urdf(model, path, inputs=inputs)
+        return io.dump_urdf(model, path, inputs=inputs, note=note)
     if fmt == "dh":
         return io.dump_dh(io.model_to_dh(model), path, inputs=inputs)
     return io.dump_model(model, path, inputs=inputs)

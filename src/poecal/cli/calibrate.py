@@ -9,6 +9,8 @@ from poecal.cli import arguments
 from poecal.cli.context import Console, session
 from poecal.cli.options import FitOptions, ModelSource
 from poecal.cli.text import calibration_table
+from poecal.errors import OutputError
+from poecal.models import output_format
 from poecal.report import calibration_summary
 
 HELP = "calibrate a model on measurements"
@@ -35,11 +37,13 @@ def run(args: argparse.Namespace) -> int:
     source = ModelSource.from_args(args)
     with session(source, data=args.data, holdout=args.holdout, model_outputs=[args.output],
                  outputs=[args.json, args.report]) as (inputs, out):
+        if output_format(args.output) == "urdf" and poecal.io.dropin_problem(inputs.model):
+            raise OutputError(poecal.io.dropin_problem(inputs.model), source=args.output)
         with console.progress(fit.max_iterations, "calibrating") as callback:
             result = poecal.calibrate(inputs.model, inputs.data, holdout=inputs.holdout,
                                       callback=callback, **fit.calibrate_kwargs())
         fit.check_identifiable(result, inputs.data)
-        out.write_model(result.model, args.output)
+        out.write_model(result.model, args.output, note=f"calibrated on {args.data}")
         options = {"argv_command": args.command, **fit.record(),
                    "base_link": source.base_link, "tip_link": source.tip_link}
         out.write_reports(lambda: calibration_summary(result, inputs=inputs.records(),

@@ -128,8 +128,9 @@ class Outputs:
         self.write(path, lambda p, inputs: poecal.io.atomic_write_text(p, text, inputs=inputs))
 
     def write_model(self, model: poecal.RobotModel, path: str | os.PathLike, *,
-                    to: str = "auto") -> None:
-        self.write(path, lambda p, inputs: poecal.dump_any_model(model, p, to=to, inputs=inputs))
+                    to: str = "auto", note: str = "") -> None:
+        self.write(path, lambda p, inputs: poecal.dump_any_model(model, p, to=to, inputs=inputs,
+                                                                 note=note))
 
     def write_measurements(self, meas: poecal.Measurements, model: poecal.RobotModel,
                            path: str | os.PathLike) -> None:

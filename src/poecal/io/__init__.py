@@ -35,7 +35,8 @@ from poecal.io.model_file import (
     model_to_dict,
 )
 from poecal.io.targets_csv import Targets, compensation_csv, dump_compensation, load_targets
-from poecal.io.urdf import dump_urdf, load_urdf, model_to_urdf_string, urdf_links
+from poecal.io.urdf import load_urdf, model_to_urdf_string, urdf_links
+from poecal.io.urdf_writer import dropin_problem, dump_urdf
 
 __all__ = [
     "read_document",
@@ -59,6 +60,7 @@ __all__ = [
     "is_dh_document",
     "load_urdf",
     "dump_urdf",
+    "dropin_problem",
     "model_to_urdf_string",
     "urdf_links",
     "load_measurements",

@@ -19,6 +19,12 @@ Schema (``poecal: 1``)::
       smr1: [0.0, 0.01, 0.05]
       smr2: {position: [0.02, 0.0, 0.05], fixed: true}
     base: {position: [...], quaternion: [...]}   # optional: robot base in measurement frame
+    urdf:                                # optional: the URDF the chain was read from
+      file: ../ur10.urdf                 # relative to this file's folder, or absolute
+      sha256: 9b1d...                    # of the URDF's bytes when it was read
+      base_link: base_link               # the chain's ends
+      tip_link: tool0
+      marker_links: [smr1, smr2, smr3]   # optional: links fixed to the tip = the markers
 
 Meaning (eq 10 of Okamura & Park): joint ``i`` has the screw
 ``(omega, -omega x point + pitch * omega)`` (pitch 0 for revolute joints, ``point``
@@ -42,6 +48,11 @@ it is then normalized exactly), quaternions must have norm 1 within 1e-6,
 matrices must be orthonormal within 1e-6 with determinant +1, all numbers finite.
 Unknown keys are errors (a typo must not be ignored silently).  Every problem is
 a :class:`poecal.errors.ModelError` ``"<file>: <field>: <problem>"``.
+
+``urdf`` records where a model read from a URDF came from, so that writing the model
+(say, after calibration) as a ``.urdf`` gives that URDF with only the chain's joint
+origins changed (:func:`poecal.io.dump_urdf`); the write checks ``sha256`` against the
+file.  It is written by :func:`dump_model` for such models and kept through calibration.
 
 A file whose top-level key is ``dh: 1`` is a DH table (:mod:`poecal.io.dh`), read by
 :func:`poecal.io.load_dh` or, whatever the format, :func:`poecal.load_any_model`.
@@ -68,12 +79,13 @@ from poecal.io._schema import (
     read_document,
     write_document,
 )
-from poecal.kinematics.model import Joint, RobotModel
+from poecal.kinematics.model import Joint, RobotModel, UrdfSource
 
 __all__ = ["load_model", "dump_model", "model_from_dict", "model_to_dict", "FORMAT_VERSION"]
 
 FORMAT_VERSION = 1
-_TOP_KEYS = ("poecal", "name", "units", "joints", "tool", "markers", "base")
+_TOP_KEYS = ("poecal", "name", "units", "joints", "tool", "markers", "base", "urdf")
+_URDF_KEYS = ("file", "sha256", "base_link", "tip_link", "marker_links")
 _JOINT_KEYS = ("name", "type", "axis", "point", "pitch", "screw", "offset", "limits")
 _TYPES = ("revolute", "prismatic", "helical")
 
@@ -119,7 +131,8 @@ def dump_model(model: RobotModel, path: str | os.PathLike, *,
     inputs : iterable of path-like
         Files the model came from; overwriting one is refused (OutputError).
     """
-    return write_document(model_to_dict(model, units=units), path, inputs=inputs)
+    return write_document(model_to_dict(model, units=units, folder=Path(path).parent), path,
+                          inputs=inputs)
 
 
 # -- dict <-> model ---------------------------------------------------------------------
@@ -150,8 +163,9 @@ def model_from_dict(doc: Any, *, source: str = "<model>", default_name: str = "r
     home = r.pose(d["tool"], "tool", units)
     base = r.pose(d["base"], "base", units) if "base" in d else np.eye(4)
     markers = markers_from_spec(r, d.get("markers"), units)
+    urdf = _urdf_from_spec(r, d["urdf"], source) if "urdf" in d else None
     try:
-        return RobotModel(joints, home, name=name, markers=markers, base=base)
+        return RobotModel(joints, home, name=name, markers=markers, base=base, urdf=urdf)
     except ModelError as e:  # should not happen after the checks above
         raise ModelError(e.message, source=source, where=e.where) from None
 
@@ -203,8 +217,42 @@ def _joint_from_spec(r: Reader, spec: Any, where: str, units: Units) -> Joint:
                          normalize=True)
 
 
-def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None) -> dict[str, Any]:
+def _urdf_from_spec(r: Reader, spec: Any, source: str) -> UrdfSource:
+    d = r.mapping(spec, "urdf")
+    r.keys(d, "urdf", required=("file", "sha256", "base_link", "tip_link"),
+           optional=("marker_links",))
+    file = Path(r.string(d["file"], "urdf.file"))
+    if not file.is_absolute() and not source.startswith("<"):
+        file = Path(source).parent / file
+    links = d.get("marker_links", [])
+    if not isinstance(links, list) or not all(isinstance(x, str) and x for x in links):
+        raise r.error("expected a list of link names", "urdf.marker_links")
+    return UrdfSource(path=os.fspath(file), sha256=r.string(d["sha256"], "urdf.sha256"),
+                      base_link=r.string(d["base_link"], "urdf.base_link"),
+                      tip_link=r.string(d["tip_link"], "urdf.tip_link"),
+                      marker_links=tuple(links))
+
+
+def _urdf_to_spec(u: UrdfSource, folder: Path | None) -> dict[str, Any]:
+    file = u.path
+    if folder is not None:
+        try:
+            file = os.path.relpath(u.path, folder.resolve())
+        except ValueError:  # another drive (Windows): keep it absolute
+            pass
+    out: dict[str, Any] = {"file": file, "sha256": u.sha256, "base_link": u.base_link,
+                           "tip_link": u.tip_link}
+    if u.marker_links:
+        out["marker_links"] = list(u.marker_links)
+    return out
+
+
+def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None,
+                  folder: str | os.PathLike | None = None) -> dict[str, Any]:
     """The model as a plain dict of the file schema (floats, lists, strings).
+
+    ``folder``: where the document will live; a URDF source's path is written relative
+    to it (absolute without it).
 
     Joints are written as ``axis``/``point`` (/``pitch``) when that reproduces the
     screw bit for bit, otherwise as ``screw`` (lossless in SI).  The tool and base
@@ -220,6 +268,8 @@ def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None) 
         out["markers"] = markers_to_spec(model.markers, u)
     if not np.array_equal(model.base, np.eye(4)):
         out["base"] = pose_to_spec(model.base, u)
+    if model.urdf is not None and model.urdf.path is not None:
+        out["urdf"] = _urdf_to_spec(model.urdf, None if folder is None else Path(folder))
     return out
 
 

@@ -24,11 +24,16 @@ joint's ``<axis>`` is its screw direction in base coordinates.  A fixed joint
 puts the tool link at ``M``; markers become fixed child links ``<marker name>``
 of the tool link; a non-identity measurement-frame ``base`` becomes a ``world``
 link above the base link.  Helical joints have no URDF counterpart and are
-refused.  Revolute joints without limits are written as ``continuous``.
+refused.  Revolute joints without limits are written as ``continuous``.  A model
+keeps no effort or velocity limits, but URDF requires both attributes in every
+``<limit>`` (urdfdom, and so ROS and pinocchio, refuse a limit without them): they
+are written as ``0`` and a comment in the file says they are placeholders.  A model
+read from a URDF is written by :mod:`poecal.io.urdf_writer` instead, as that URDF.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
@@ -37,17 +42,20 @@ from pathlib import Path
 import numpy as np
 
 from poecal.errors import ModelError
-from poecal.io.atomic import atomic_write_text
-from poecal.kinematics.model import Joint, Marker, RobotModel
+from poecal.kinematics.model import Joint, Marker, RobotModel, UrdfSource
 from poecal.lie import se3, so3
 
-__all__ = ["load_urdf", "dump_urdf", "model_to_urdf_string", "urdf_links"]
+__all__ = ["load_urdf", "model_to_urdf_string", "urdf_links", "read_urdf_bytes", "parse_urdf",
+           "UrdfJoint", "read_tree", "chain_between"]
 
 _MOVABLE = ("revolute", "continuous", "prismatic")
 _REFUSED = ("floating", "planar")
 
 
-class _UJoint:
+class UrdfJoint:
+    """One ``<joint>`` of a URDF: name, type, parent and child links, origin (4x4),
+    axis (as written), limits, mimic flag."""
+
     __slots__ = ("name", "type", "parent", "child", "origin", "axis", "limits", "mimic")
 
     def __init__(self, **kw):
@@ -55,22 +63,35 @@ class _UJoint:
             setattr(self, k, v)
 
 
-def _parse(path_or_string: str | os.PathLike) -> tuple[ET.Element, str]:
-    text_like = isinstance(path_or_string, str) and path_or_string.lstrip().startswith("<")
-    source = "<urdf string>" if text_like else os.fspath(path_or_string)
+def read_urdf_bytes(path_or_string: str | os.PathLike | bytes) -> tuple[bytes, str, str | None]:
+    """``(bytes, source for messages, absolute path or None)`` of a URDF file or text."""
+    if isinstance(path_or_string, bytes):
+        return path_or_string, "<urdf string>", None
+    if isinstance(path_or_string, str) and path_or_string.lstrip().startswith("<"):
+        return path_or_string.encode("utf-8"), "<urdf string>", None
+    source = os.fspath(path_or_string)
     try:
-        if text_like:
-            root = ET.fromstring(path_or_string)
-        else:
-            root = ET.parse(path_or_string).getroot()
+        data = Path(path_or_string).read_bytes()
     except FileNotFoundError:
         raise ModelError("file not found", source=source) from None
+    except OSError as e:
+        raise ModelError(f"cannot read: {e}", source=source) from None
+    return data, source, os.fspath(Path(source).resolve())
+
+
+def _parse(path_or_string: str | os.PathLike | bytes) -> tuple[ET.Element, str]:
+    data, source, _ = read_urdf_bytes(path_or_string)
+    return parse_urdf(data, source)
+
+
+def parse_urdf(data: bytes, source: str) -> tuple[ET.Element, str]:
+    """The ``<robot>`` element of URDF bytes; every failure a one-line ModelError."""
+    try:
+        root = ET.fromstring(data)
     except ET.ParseError as e:
         line = e.position[0] if getattr(e, "position", None) else None
         raise ModelError(f"invalid XML: {e}", source=source,
                          where=f"line {line}" if line else None) from None
-    except OSError as e:
-        raise ModelError(f"cannot read: {e}", source=source) from None
     if root.tag != "robot":
         raise ModelError(f"not a URDF: the root element is <{root.tag}>, expected <robot>",
                          source=source)
@@ -102,9 +123,10 @@ def _origin(el: ET.Element | None, source: str, where: str) -> np.ndarray:
     return T
 
 
-def _read_tree(root: ET.Element, source: str) -> tuple[list[str], dict[str, _UJoint]]:
+def read_tree(root: ET.Element, source: str) -> tuple[list[str], dict[str, UrdfJoint]]:
+    """The link names (file order) and each link's parent joint, by child link name."""
     links = [el.get("name") for el in root.findall("link")]
-    by_child: dict[str, _UJoint] = {}
+    by_child: dict[str, UrdfJoint] = {}
     for el in root.findall("joint"):
         name = el.get("name") or "?"
         where = f"joint {name!r}"
@@ -121,7 +143,7 @@ def _read_tree(root: ET.Element, source: str) -> tuple[list[str], dict[str, _UJo
             hi = _floats(lim.get("upper"), 1, [0], source, f"{where} limit upper")[0]
             limits = (float(lo), float(hi)) if lo <= hi else None
         axis_el = el.find("axis")
-        j = _UJoint(name=name, type=jtype, parent=parent.get("link"), child=child.get("link"),
+        j = UrdfJoint(name=name, type=jtype, parent=parent.get("link"), child=child.get("link"),
                     origin=_origin(el.find("origin"), source, where),
                     axis=_floats(None if axis_el is None else axis_el.get("xyz"), 3, [1, 0, 0],
                                  source, f"{where} axis"),
@@ -136,10 +158,10 @@ def _read_tree(root: ET.Element, source: str) -> tuple[list[str], dict[str, _UJo
 def urdf_links(path_or_string: str | os.PathLike) -> list[str]:
     """Names of the links in a URDF, in file order."""
     root, source = _parse(path_or_string)
-    return _read_tree(root, source)[0]
+    return read_tree(root, source)[0]
 
 
-def _descendant_leaves(base: str, links: list[str], by_child: dict[str, _UJoint]) -> list[str]:
+def _descendant_leaves(base: str, links: list[str], by_child: dict[str, UrdfJoint]) -> list[str]:
     parents = {j.parent for j in by_child.values()}
     out = []
     for lk in links:
@@ -153,7 +175,7 @@ def _descendant_leaves(base: str, links: list[str], by_child: dict[str, _UJoint]
     return out
 
 
-def _pick_ends(links: list[str], by_child: dict[str, _UJoint], source: str) -> tuple[str, str]:
+def _pick_ends(links: list[str], by_child: dict[str, UrdfJoint], source: str) -> tuple[str, str]:
     parents = {j.parent for j in by_child.values()}
     roots = [lk for lk in links if lk not in by_child]
     leaves = [lk for lk in links if lk not in parents]
@@ -195,10 +217,11 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
         floating or planar joints on the chain, a marker link that moves relative
         to the tip, malformed numbers.
     """
-    root, source = _parse(path_or_string)
-    links, by_child = _read_tree(root, source)
+    data, source, path = read_urdf_bytes(path_or_string)
+    root, _ = parse_urdf(data, source)
+    links, by_child = read_tree(root, source)
     base_link, tip_link = _chain_ends(links, by_child, base_link, tip_link, source)
-    joints, home = _chain_model(_chain(links, by_child, base_link, tip_link, source), source)
+    joints, home = _chain_model(chain_between(links, by_child, base_link, tip_link, source), source)
     if not joints:
         raise ModelError(f"no movable joints between {base_link!r} and {tip_link!r}",
                          source=source)
@@ -207,16 +230,19 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
         if mk not in links:
             raise ModelError(f"no link named {mk!r}; available links: {', '.join(links)}",
                              source=source, where="marker links")
-        via, T = _chain_model(_chain(links, by_child, base_link, mk, source), source)
+        via, T = _chain_model(chain_between(links, by_child, base_link, mk, source), source)
         if [j.name for j in via] != [j.name for j in joints]:
             raise ModelError(f"link {mk!r} is not rigidly attached to the tip link "
                              "(its chain has other joints)", source=source, where="marker links")
         markers.append(Marker(mk, (se3.inverse(home) @ T)[:3, 3]))
+    origin = UrdfSource(path=path, sha256=hashlib.sha256(data).hexdigest(),
+                        base_link=base_link, tip_link=tip_link,
+                        marker_links=tuple(marker_links), text=data)
     return RobotModel(tuple(joints), home, name=name or root.get("name") or "robot",
-                      markers=tuple(markers))
+                      markers=tuple(markers), urdf=origin)
 
 
-def _chain_ends(links: list[str], by_child: dict[str, _UJoint], base_link: str | None,
+def _chain_ends(links: list[str], by_child: dict[str, UrdfJoint], base_link: str | None,
                 tip_link: str | None, source: str) -> tuple[str, str]:
     if tip_link is not None and base_link is None and tip_link in links:
         # Only the tip given: the chain runs down from the root of its ancestry.
@@ -238,10 +264,10 @@ def _chain_ends(links: list[str], by_child: dict[str, _UJoint], base_link: str |
     return base_link, tip_link
 
 
-def _chain(links: list[str], by_child: dict[str, _UJoint], base_link: str, tip_link: str,
-           source: str) -> list[_UJoint]:
+def chain_between(links: list[str], by_child: dict[str, UrdfJoint], base_link: str,
+                  tip_link: str, source: str) -> list[UrdfJoint]:
     """The URDF joints from ``base_link`` down to ``tip_link``, in order."""
-    chain: list[_UJoint] = []
+    chain: list[UrdfJoint] = []
     link = tip_link
     while link != base_link:
         j = by_child.get(link)
@@ -255,7 +281,7 @@ def _chain(links: list[str], by_child: dict[str, _UJoint], base_link: str, tip_l
     return chain
 
 
-def _chain_model(chain: list[_UJoint], source: str) -> tuple[list[Joint], np.ndarray]:
+def _chain_model(chain: list[UrdfJoint], source: str) -> tuple[list[Joint], np.ndarray]:
     """The POE joints of a chain of URDF joints and its end frame at ``q = 0``."""
     T = np.eye(4)
     joints: list[Joint] = []
@@ -347,11 +373,10 @@ def model_to_urdf_string(model: RobotModel, *, base_link: str = "base_link",
         T = np.eye(4)
         T[:3, 3] = mk.position
         _fixed(robot, f"{mk.name}_fixed_joint", tool_link, mk.name, T)
+    if any(j.limits is not None for j in m.joints):
+        robot.insert(0, ET.Comment(
+            " written by poecal from a model without a URDF source: one link per joint, "
+            "frames parallel to the base at zero; effort=\"0\" velocity=\"0\" are "
+            "placeholders (URDF requires them; the model does not know them) "))
     ET.indent(robot)
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
-
-
-def dump_urdf(model: RobotModel, path: str | os.PathLike, *, inputs: Iterable = (),
-              **kw) -> Path:
-    """Write :func:`model_to_urdf_string` to ``path`` atomically."""
-    return atomic_write_text(path, model_to_urdf_string(model, **kw), inputs=inputs)

@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike
 from poecal.errors import ModelError
 from poecal.lie import so3
 
-__all__ = ["Joint", "Marker", "RobotModel", "JointType"]
+__all__ = ["Joint", "Marker", "RobotModel", "JointType", "UrdfSource"]
 
 JointType = Literal["revolute", "prismatic", "helical"]
 _JOINT_TYPES = ("revolute", "prismatic", "helical")
@@ -206,6 +206,33 @@ class Marker:
                            _frozen(self.position, (3,), f"marker {self.name!r}"))
 
 
+@dataclass(frozen=True)
+class UrdfSource:
+    """The URDF a model's chain was read from, so that a URDF written from the model can be
+    that file with only the calibrated joints changed (:mod:`poecal.io.urdf`).
+
+    Attributes
+    ----------
+    path : str or None
+        The file (absolute), or None for URDF text given directly.
+    sha256 : str
+        Of the URDF's bytes: a later write checks the file is still the one read.
+    base_link, tip_link : str
+        The chain.
+    marker_links : tuple of str
+        Links fixed to the tip that are the model's markers.
+    text : bytes or None
+        The URDF itself, when it was read in this process (not stored in model files).
+    """
+
+    path: str | None
+    sha256: str
+    base_link: str
+    tip_link: str
+    marker_links: tuple[str, ...] = ()
+    text: bytes | None = field(default=None, repr=False, compare=False)
+
+
 def _pose(T: ArrayLike, what: str) -> np.ndarray:
     T = _frozen(T, (4, 4), what)
     R = T[:3, :3]
@@ -235,6 +262,9 @@ class RobotModel:
     markers : tuple of Marker
     base : ndarray, shape (4, 4)
         Robot base frame in the measurement frame (identity by default).
+    urdf : UrdfSource or None
+        The URDF the chain came from, if it did: kept through calibration so that
+        the calibrated model can be written back as that URDF.
     """
 
     joints: tuple[Joint, ...]
@@ -242,6 +272,7 @@ class RobotModel:
     name: str = "robot"
     markers: tuple[Marker, ...] = ()
     base: np.ndarray = field(default_factory=lambda: np.eye(4))
+    urdf: UrdfSource | None = None
 
     def __post_init__(self) -> None:
         joints = tuple(self.joints)
@@ -259,6 +290,9 @@ class RobotModel:
         mdup = {n for n in mnames if mnames.count(n) > 1}
         if mdup:
             raise ModelError(f"duplicate marker names {sorted(mdup)}", source=self.name)
+        if self.urdf is not None and not isinstance(self.urdf, UrdfSource):
+            raise ModelError(f"urdf must be a UrdfSource, got {type(self.urdf).__name__}",
+                             source=self.name)
         object.__setattr__(self, "joints", joints)
         object.__setattr__(self, "markers", markers)
         object.__setattr__(self, "home", _pose(self.home, f"{self.name}: home"))

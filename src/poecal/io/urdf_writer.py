@@ -1,0 +1,327 @@
+"""Writing URDF; a calibrated URDF is a drop-in replacement: the original, the chain's joints moved.
+
+:func:`dump_urdf` writes a model read from a URDF as described below, and any other
+model with :func:`poecal.io.urdf.model_to_urdf_string` (one link per joint).
+
+A model read from a URDF (:func:`poecal.io.load_urdf`) remembers that file
+(:class:`~poecal.kinematics.model.UrdfSource`).  :func:`calibrated_urdf` writes it back
+byte for byte -- links, joint names and types, limits, dynamics, safety
+controllers, mimic tags, visuals, collisions, inertials, meshes, transmissions,
+gazebo and other extension elements, comments and formatting -- except:
+
+* the ``<origin>`` of the joints of the chain ``base_link -> tip_link`` from the
+  first moving joint on (and of the fixed joints to the marker links), so that the
+  URDF's forward kinematics equals the calibrated POE model at every link of the
+  chain, its markers included;
+* a comment before ``<robot>`` saying that the file is calibrated, by what and when.
+
+The calibrated link frames.  Each moving joint's child link keeps its nominal frame
+moved by the smallest rigid motion that carries the nominal joint axis onto the
+calibrated one (the rotation between the two directions, then onto the calibrated
+line: its point nearest the nominal link origin; a prismatic joint's position is
+free, so only its direction turns).  Its local ``<axis>`` is therefore unchanged,
+and link ``i`` of the URDF is at ``exp([S_1] q_1) ... exp([S_i] q_i) C_i`` with ``C_i``
+that frame -- the calibrated model's link frames.  Joint offsets are folded into
+the screws first (:meth:`RobotModel.with_offsets_folded`), so joint readings keep
+their meaning and the limits stay valid.  Fixed joints between moving ones keep
+their nominal origin; the last fixed joint before the tip carries the calibrated
+tool frame ``M``, and the joint into each marker link the calibrated marker
+position.  Links off the chain (another branch, a gripper, a sensor, an extra
+``base`` frame) stay where they were relative to their parent link.  The model's
+measurement-frame ``base`` (a tracker registration) is not part of the robot and
+is not written.
+
+The written text is checked: read back with :func:`poecal.io.load_urdf`, its FK
+must equal the model's to 1e-9 (relative to the reach) at random configurations.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import importlib.metadata
+import os
+import re
+import xml.parsers.expat
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from poecal.errors import ModelError, OutputError
+from poecal.io.atomic import atomic_write_bytes, atomic_write_text
+from poecal.io.urdf import (
+    UrdfJoint,
+    chain_between,
+    load_urdf,
+    model_to_urdf_string,
+    parse_urdf,
+    read_tree,
+    read_urdf_bytes,
+)
+from poecal.kinematics.fk import forward_kinematics, marker_positions
+from poecal.kinematics.model import RobotModel
+from poecal.lie import se3, so3
+
+__all__ = ["dump_urdf", "calibrated_urdf", "source_urdf", "dropin_problem"]
+
+
+@dataclass
+class _Tag:
+    start: int  # byte offset of "<"
+    end: int  # byte offset just past ">"
+
+
+def _start_tags(data: bytes) -> tuple[dict[str, _Tag], dict[str, _Tag], int]:
+    """Byte spans of every top-level ``<joint>`` start tag and its ``<origin>`` child, by
+    joint name, and the offset of the ``<robot`` start tag."""
+    joints: dict[str, _Tag] = {}
+    origins: dict[str, _Tag] = {}
+    stack: list[str] = []
+    state = {"robot": -1, "joint": None}
+    p = xml.parsers.expat.ParserCreate()
+
+    def tag_end(start: int) -> int:
+        quote = None
+        for i in range(start, len(data)):
+            c = data[i:i + 1]
+            if quote:
+                if c == quote:
+                    quote = None
+            elif c in (b'"', b"'"):
+                quote = c
+            elif c == b">":
+                return i + 1
+        return len(data)
+
+    def start(name, attrs):
+        at = p.CurrentByteIndex
+        if not stack and name == "robot":
+            state["robot"] = at
+        elif len(stack) == 1 and name == "joint":
+            state["joint"] = attrs.get("name")
+            joints[state["joint"]] = _Tag(at, tag_end(at))
+        elif len(stack) == 2 and stack[1] == "joint" and name == "origin" and state["joint"]:
+            origins[state["joint"]] = _Tag(at, tag_end(at))
+        stack.append(name)
+
+    def end(name):
+        stack.pop()
+
+    p.StartElementHandler = start
+    p.EndElementHandler = end
+    p.Parse(data, True)
+    return joints, origins, state["robot"]
+
+
+def _fmt(values) -> str:
+    return " ".join(repr(float(v) + 0.0) for v in values)
+
+
+def _origin_attrs(O: np.ndarray) -> dict[str, str]:
+    rpy = so3.as_rpy_radians(O[:3, :3]) if not np.allclose(O[:3, :3], np.eye(3), 0, 1e-16) \
+        else np.zeros(3)
+    return {"xyz": _fmt(O[:3, 3]), "rpy": _fmt(rpy)}
+
+
+def _set_attrs(tag: bytes, attrs: dict[str, str]) -> bytes:
+    for k, v in attrs.items():
+        pat = re.compile(rb"(\s" + k.encode() + rb"\s*=\s*)([\"'])(.*?)\2", re.S)
+        if pat.search(tag):
+            tag = pat.sub(lambda m, v=v: m.group(1) + m.group(2) + v.encode() + m.group(2),
+                          tag, count=1)
+        else:
+            close = tag.rfind(b"/>") if tag.rstrip().endswith(b"/>") else tag.rfind(b">")
+            tag = tag[:close].rstrip() + b" " + k.encode() + b'="' + v.encode() + b'"' + \
+                tag[close:]
+    return tag
+
+
+def _link_frames(model: RobotModel, chain: list[UrdfJoint], source: str) -> list[np.ndarray]:
+    """The calibrated home frame of every chain link (see the module docstring)."""
+    m = model.with_offsets_folded()
+    moving = [k for k, j in enumerate(chain) if j.type != "fixed"]
+    names = [chain[k].name for k in moving]
+    if names != list(m.joint_names):
+        raise OutputError(f"the model's joints ({', '.join(m.joint_names)}) are not the moving "
+                          f"joints of the URDF chain ({', '.join(names)})", source=source)
+    N = np.eye(4)
+    nominal, frames = [], []
+    for k, j in enumerate(chain):
+        N = N @ j.origin
+        nominal.append(N)
+        if k < moving[0]:
+            frames.append(N)  # before the first moving joint: unchanged
+        elif j.type == "fixed":  # carried rigidly by the previous chain link
+            frames.append(frames[-1] @ se3.inverse(nominal[-2]) @ N)
+        else:
+            jc = m.joints[moving.index(k)]
+            a = j.axis / np.linalg.norm(j.axis)
+            frames.append(_move_onto_axis(N, a, jc))
+    return frames
+
+
+def _move_onto_axis(N: np.ndarray, a: np.ndarray, joint) -> np.ndarray:
+    """``N`` moved least so that its local axis ``a`` lies on ``joint``'s calibrated axis."""
+    w0 = N[:3, :3] @ a
+    w1 = joint.axis
+    c = np.cross(w0, w1)
+    s, cos = float(np.linalg.norm(c)), float(np.clip(w0 @ w1, -1.0, 1.0))
+    R = so3.exp(c / s * np.arctan2(s, cos)) if s > 1e-15 else np.eye(3)
+    C = np.eye(4)
+    C[:3, :3] = R @ N[:3, :3]
+    if joint.type == "prismatic":
+        C[:3, 3] = N[:3, 3]
+    else:
+        p = joint.point
+        C[:3, 3] = p + ((N[:3, 3] - p) @ w1) * w1
+    return C
+
+
+def dropin_problem(model: RobotModel) -> str | None:
+    """Why ``model`` cannot be written as a drop-in URDF (None if it can, or has no URDF).
+
+    The tip link must be attached by a fixed joint: a tip that is the child of a
+    moving joint has no joint to carry a calibrated tool frame.
+    """
+    u = model.urdf
+    if u is None:
+        return None
+    data = u.text if u.text is not None else read_urdf_bytes(u.path)[0]
+    root, source = parse_urdf(data, u.path or "<urdf string>")
+    links, by_child = read_tree(root, source)
+    last = chain_between(links, by_child, u.base_link, u.tip_link, source)[-1]
+    if last.type == "fixed":
+        return None
+    return (f"the tip link {u.tip_link!r} is the child of the moving joint {last.name!r}, so a "
+            "calibrated tool frame has no fixed joint to go into; calibrate with --tip-link at "
+            "a link fixed to it (a flange or tool frame), or write a .yaml model")
+
+
+def calibrated_urdf(model: RobotModel, data: bytes, *, note: str = "") -> bytes:
+    """The URDF ``data`` with the chain's joints set to ``model`` (module docstring).
+
+    Raises
+    ------
+    OutputError
+        The model does not fit the URDF's chain, or the tip link is the child of a
+        moving joint (there is no fixed joint to carry the calibrated tool frame).
+    """
+    u = model.urdf
+    source = u.path or "<urdf string>"
+    root, _ = parse_urdf(data, source)
+    links, by_child = read_tree(root, source)
+    chain = chain_between(links, by_child, u.base_link, u.tip_link, source)
+    frames = _link_frames(model, chain, source)
+    M = model.with_offsets_folded().home
+    new = {j.name: frames[k] for k, j in enumerate(chain)}
+    if chain[-1].type != "fixed":
+        if np.abs(se3.inverse(frames[-1]) @ M - np.eye(4)).max() > 1e-9:
+            raise OutputError(dropin_problem(model), source=source)
+    else:
+        new[chain[-1].name] = M
+    # markers: the fixed joint into each marker link carries the calibrated position
+    for mk in u.marker_links:
+        sub = chain_between(links, by_child, u.tip_link, mk, source)
+        T = M
+        N_tip = np.eye(4)
+        for j in sub:
+            N_tip = N_tip @ j.origin
+            T = M @ N_tip  # rigid from the calibrated tool frame
+            new[j.name] = T
+        C = np.array(T)
+        C[:3, 3] = (M @ np.append(model.marker(mk).position, 1.0))[:3]
+        new[sub[-1].name] = C
+    # each joint's new origin: its parent link's calibrated frame to its child's
+    by_name = {j.name: j for j in by_child.values()}
+    link_frame = {u.base_link: np.eye(4)}
+    edits = {}
+    for name, C in new.items():  # in chain order, then each marker's joints in order
+        j = by_name[name]
+        link_frame[j.child] = C
+        O = se3.inverse(link_frame[j.parent]) @ C
+        if np.abs(O - j.origin).max() > 1e-12:
+            edits[name] = O
+    return _edit(data, edits, model, note, source)
+
+
+def _edit(data: bytes, edits: dict[str, np.ndarray], model: RobotModel, note: str,
+          source: str) -> bytes:
+    joints, origins, robot_at = _start_tags(data)
+    pieces = []
+    for name, O in edits.items():
+        attrs = _origin_attrs(O)
+        if name in origins:
+            t = origins[name]
+            pieces.append((t.start, t.end, _set_attrs(data[t.start:t.end], attrs)))
+        else:  # no <origin>: it was the identity; add one after the joint's start tag
+            t = joints[name]
+            line = data.rfind(b"\n", 0, t.start) + 1
+            indent = re.match(rb"[ \t]*", data[line:t.start]).group(0) + b"  "
+            tag = f'<origin xyz="{attrs["xyz"]}" rpy="{attrs["rpy"]}"/>'.encode()
+            pieces.append((t.end, t.end, b"\n" + indent + tag))
+    stamp = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    text = (f"poecal {_version()}, {stamp}: calibrated kinematics of {model.name!r}; "
+            f"chain {model.urdf.base_link} -> {model.urdf.tip_link}, origins of "
+            f"{len(edits)} joints changed ({', '.join(edits) or 'none'}); everything else "
+            f"is the original file{'; ' + note if note else ''}")
+    comment = ("<!-- " + text.replace("--", "- -") + " -->\n").encode()
+    pieces.append((robot_at, robot_at, comment))
+    out = bytearray()
+    at = 0
+    for start, end, repl in sorted(pieces, key=lambda x: (x[0], x[1])):
+        out += data[at:start] + repl
+        at = end
+    out += data[at:]
+    result = bytes(out)
+    _check(result, model, source)
+    return result
+
+
+def _version() -> str:
+    try:
+        return importlib.metadata.version("poecal")
+    except importlib.metadata.PackageNotFoundError:
+        return "(not installed)"
+
+
+def _check(data: bytes, model: RobotModel, source: str) -> None:
+    u = model.urdf
+    back = load_urdf(data, u.base_link, u.tip_link, marker_links=u.marker_links)
+    q = np.random.default_rng(0).uniform(-np.pi, np.pi, size=(64, model.n_joints))
+    reach = 1.0 + float(np.abs(model.home[:3, 3]).max())
+    err = float(np.abs(forward_kinematics(back, q) - forward_kinematics(model, q)).max())
+    if model.markers:
+        err = max(err, float(np.abs(marker_positions(back, q) - marker_positions(model, q)).max()))
+    if err > 1e-9 * reach:
+        raise ModelError(f"internal: the calibrated URDF does not reproduce the model (max "
+                         f"error {err:.3g}); please report it", source=source)
+
+
+def dump_urdf(model: RobotModel, path: str | os.PathLike, *, inputs: Iterable = (),
+              note: str = "", **kw) -> Path:
+    """Write ``model`` as a URDF to ``path`` atomically.
+
+    A model read from a URDF (``model.urdf`` set) is written as that URDF with only its
+    chain's joint origins changed (:func:`calibrated_urdf`; ``note``
+    goes into its header comment); the source file must still be the one read (its
+    SHA-256).  Any other model is written by :func:`model_to_urdf_string` (``**kw``).
+    """
+    if model.urdf is None:
+        return atomic_write_text(path, model_to_urdf_string(model, **kw), inputs=inputs)
+    return atomic_write_bytes(path, calibrated_urdf(model, source_urdf(model), note=note),
+                              inputs=inputs)
+
+
+def source_urdf(model: RobotModel) -> bytes:
+    """The bytes of the URDF ``model`` was read from, checked against its SHA-256."""
+    u = model.urdf
+    if u.text is not None:
+        return u.text
+    data, source, _ = read_urdf_bytes(u.path)
+    if hashlib.sha256(data).hexdigest() != u.sha256:
+        raise OutputError(f"the model came from this URDF, which has changed since (SHA-256 "
+                          f"{u.sha256[:12]}... when read); restore it, or convert the model "
+                          "without its URDF source", source=source)
+    return data
