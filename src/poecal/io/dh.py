@@ -10,7 +10,10 @@ theta_offset_i``; for a prismatic row as ``d_i + q_i`` (``theta_i = theta_offset
 is fixed).  The link transform is
 
 * ``standard`` (Denavit-Hartenberg, as in Corke's toolbox):
-  ``A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``;
+  ``A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``, and for a row with ``beta`` (the
+  Hayati-Mooring modification for nearly parallel consecutive axes)
+  ``A_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i) Ry(beta_i)`` (its ``d_i`` is 0 when
+  poecal writes it);
 * ``modified`` (Craig): ``A_i = Rx(alpha_i) Tx(a_i) Rz(theta_i) Tz(d_i)``;
 
 and ``T_base_tool(q) = base A_1(q_1) ... A_n(q_n) tool``, where ``base`` is DH
@@ -45,9 +48,10 @@ YAML (or ``.json``) with this schema::
 
 Row keys: ``a``, ``alpha``, ``d`` required; ``name`` (default ``j<i>``), ``type``
 (``revolute`` default, or ``prismatic``), ``theta_offset`` (default 0), ``limits``
-(of the reading: angle units for revolute rows, length units for prismatic rows).
-``a``, ``d``, positions in the length unit; ``alpha``, ``theta_offset``, ``rpy`` and
-revolute limits in the angle unit.  Poses take ``position`` plus one of
+(of the reading: angle units for revolute rows, length units for prismatic rows),
+``beta`` (standard convention only: the Hayati rotation about ``y``, angle unit).
+``a``, ``d``, positions in the length unit; ``alpha``, ``theta_offset``, ``beta``,
+``rpy`` and revolute limits in the angle unit.  Poses take ``position`` plus one of
 ``quaternion`` (x, y, z, w), ``rpy`` or ``matrix`` exactly as in the poecal model
 file.  Unknown keys are errors.  :func:`poecal.load_any_model` also reads these
 files (it recognizes the ``dh: 1`` key).
@@ -92,7 +96,7 @@ __all__ = [
 
 Convention = Literal["standard", "modified"]
 _CONVENTIONS = ("standard", "modified")
-_ROW_KEYS = ("name", "type", "a", "alpha", "d", "theta_offset", "limits")
+_ROW_KEYS = ("name", "type", "a", "alpha", "d", "theta_offset", "limits", "beta")
 _TOP_KEYS = ("dh", "name", "convention", "units", "rows", "base", "tool", "markers")
 
 
@@ -107,11 +111,13 @@ class DHRow:
     type: Literal["revolute", "prismatic"] = "revolute"
     name: str | None = None
     limits: tuple[float, float] | None = None
+    beta: float | None = None  #: Hayati rotation about y (standard convention), rad
 
     def __post_init__(self) -> None:
         if self.type not in ("revolute", "prismatic"):
             raise ModelError(f"unknown DH row type {self.type!r}; expected revolute or prismatic")
-        for k in ("a", "alpha", "d", "theta_offset"):
+        for k in ("a", "alpha", "d", "theta_offset") + (("beta",) if self.beta is not None
+                                                         else ()):
             v = float(getattr(self, k))
             if not np.isfinite(v):
                 raise ModelError(f"DH parameter {k} is not finite")
@@ -157,6 +163,8 @@ class DHTable:
                 raise ModelError(f"DH {k} must be a 4x4 pose, got shape {T.shape}")
             T.setflags(write=False)
             object.__setattr__(self, k, T)
+        if self.convention != "standard" and any(r.beta is not None for r in rows):
+            raise ModelError("a Hayati row (beta) needs the standard convention")
 
     @property
     def n_joints(self) -> int:
@@ -194,7 +202,8 @@ class DHTable:
 def dh_link_transform(row: DHRow, q: ArrayLike, convention: Convention) -> np.ndarray:
     """The link transform ``A_i(q)`` as one closed-form matrix, shape ``q.shape + (4, 4)``.
 
-    Standard: ``Rz(theta) Tz(d) Tx(a) Rx(alpha)``; modified: ``Rx(alpha) Tx(a) Rz(theta) Tz(d)``.
+    Standard: ``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` (then ``Ry(beta)`` for a Hayati row);
+    modified: ``Rx(alpha) Tx(a) Rz(theta) Tz(d)``.
     """
     q = np.asarray(q, float)
     if row.type == "revolute":
@@ -216,6 +225,9 @@ def dh_link_transform(row: DHRow, q: ArrayLike, convention: Convention) -> np.nd
     else:
         raise ModelError(f"unknown DH convention {convention!r}")
     A[..., 3, 3] = 1.0
+    if row.beta is not None:
+        cb, sb = np.cos(row.beta), np.sin(row.beta)
+        A = A @ np.array([[cb, 0, sb, 0], [0, 1, 0, 0], [-sb, 0, cb, 0], [0, 0, 0, 1.0]])
     return A
 
 
@@ -308,7 +320,8 @@ def table_from_dict(doc: Any, *, source: str = "<dh>", default_name: str = "robo
             d=float(units.to_length(r.number(s["d"], f"{w}.d"))),
             theta_offset=units.to_angle(r.number(s.get("theta_offset", 0.0),
                                                  f"{w}.theta_offset")),
-            type=jtype, name=name, limits=lim))
+            type=jtype, name=name, limits=lim,
+            beta=units.to_angle(r.number(s["beta"], f"{w}.beta")) if "beta" in s else None))
     names = [n for n in (rw.name for rw in rows) if n]
     for n in names:
         if names.count(n) > 1:
@@ -317,6 +330,8 @@ def table_from_dict(doc: Any, *, source: str = "<dh>", default_name: str = "robo
     tool = r.pose(d["tool"], "tool", units) if "tool" in d else np.eye(4)
     markers = markers_from_spec(r, d.get("markers"), units)
     name = r.string(d["name"], "name") if "name" in d else default_name
+    if d["convention"] != "standard" and any(rw.beta is not None for rw in rows):
+        raise r.error("beta (a Hayati row) needs convention: standard", "rows")
     return DHTable(tuple(rows), d["convention"], base, tool, name, markers)
 
 
@@ -337,6 +352,8 @@ def table_to_dict(table: DHTable, *, units: Mapping[str, str] | None = None) -> 
         spec["alpha"] = u.from_angle(row.alpha)
         spec["d"] = float(u.from_length(row.d))
         spec["theta_offset"] = u.from_angle(row.theta_offset)
+        if row.beta is not None:
+            spec["beta"] = u.from_angle(row.beta)
         if row.limits is not None:
             spec["limits"] = [u.from_si(x, prismatic=row.type == "prismatic")
                               for x in row.limits]
