@@ -16,8 +16,8 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src" / "poecal"
 
 #: Bottom up; a module may import from its own layer and the layers below.
-LAYERS = ("errors", "lie", "kinematics", "calibration", "io", "robots", "models", "facade",
-          "report", "cli")
+LAYERS = ("errors", "lie", "kinematics", "calibration", "io", "robots", "exports", "models",
+          "facade", "report", "cli")
 MAX_LINES = 450
 MAX_COMMAND_LINES = 90
 

@@ -9,31 +9,49 @@ A model is named by a string, as on the command line:
   table file (``dh: 1``), told apart by their content.
 
 :func:`load_any_model` reads any of them and :func:`dump_any_model` writes a model
-as a poecal file, a URDF or a modified-DH table.  This module sits above
-:mod:`poecal.io` and :mod:`poecal.robots` (``builtin:`` needs the built-ins, which
-themselves are read by :mod:`poecal.io`); the CLI and the Python API both use it.
+in any of :data:`FORMATS` -- a poecal file, a URDF, DH tables (standard, modified,
+Hayati), controller offsets, a UR kinematics file -- and checks what it wrote by FK.
+This module sits above :mod:`poecal.io`, :mod:`poecal.robots` (``builtin:`` needs the
+built-ins, which themselves are read by :mod:`poecal.io`) and :mod:`poecal.exports`;
+the CLI and the Python API both use it.
 """
 
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from poecal import io, robots
+import numpy as np
+
+from poecal import exports, io, robots
 from poecal.errors import ModelError, OutputError
+from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
+from poecal.lie import so3
 
 __all__ = ["BUILTIN_PREFIX", "MODEL_EXTENSIONS", "is_builtin", "load_any_model",
-           "dump_any_model", "output_format", "OutputFormat"]
+           "dump_any_model", "output_format", "OutputFormat", "FORMATS", "Written"]
 
 BUILTIN_PREFIX = "builtin:"
 MODEL_EXTENSIONS = (".yaml", ".yml", ".json", ".urdf")
 _DH_SUFFIXES = (".dh.yaml", ".dh.yml", ".dh.json")
 
-#: What :func:`dump_any_model` writes: a poecal model file, a URDF or a modified-DH table.
-OutputFormat = Literal["model", "urdf", "dh"]
+#: What :func:`dump_any_model` writes (``FORMATS`` says what each is).
+OutputFormat = Literal["model", "urdf", "dh", "mdh", "hayati", "offsets", "ur-kinematics"]
+FORMATS = {
+    "model": "poecal model file",
+    "urdf": "URDF",
+    "dh": "standard DH table with base and tool frames",
+    "mdh": "modified-DH (Craig) table with base and tool frames",
+    "hayati": "standard DH table with Hayati rows for nearly parallel axes",
+    "offsets": "joint offsets with base and tool frames for a controller",
+    "ur-kinematics": "Universal Robots kinematics file (ur_description)",
+}
+_SUFFIXES = {".mdh": "mdh", ".dh": "dh", ".hayati": "hayati", ".offsets": "offsets"}
 
 
 def is_builtin(source: str | os.PathLike) -> bool:
@@ -82,42 +100,115 @@ def load_any_model(source: str | os.PathLike, *, base_link: str | None = None,
 def output_format(path: str | os.PathLike, to: str = "auto") -> OutputFormat:
     """The format :func:`dump_any_model` writes to ``path``.
 
-    ``to="auto"``: from the name -- ``.urdf`` a URDF, ``.dh.yaml``/``.dh.yml``/
-    ``.dh.json`` a DH table, ``.yaml``/``.yml``/``.json`` a poecal model file.
-    ``to="model"``: a poecal model file (a URDF for ``.urdf``); ``to="dh"``: a DH
-    table (YAML or JSON only).
+    ``to="auto"``: from the name -- ``.urdf`` a URDF; ``NAME.dh.yaml``, ``.mdh.yaml``,
+    ``.hayati.yaml``, ``.offsets.yaml`` (or ``.yml``/``.json``) those tables; any other
+    ``.yaml``/``.yml``/``.json`` a poecal model file.  Otherwise one of :data:`FORMATS`
+    (``model`` writes a URDF to a ``.urdf`` name; the others are YAML or JSON files,
+    ``ur-kinematics`` YAML only).
     """
-    name = os.fspath(path).lower()
-    ext = Path(name).suffix
+    name = os.fspath(path)
+    ext = Path(name).suffix.lower()
     if ext not in MODEL_EXTENSIONS:
         raise OutputError(f"unknown model file type {ext!r}; expected .yaml, .yml, .json or "
-                          ".urdf", source=os.fspath(path))
+                          ".urdf", source=name)
     if to == "auto":
-        return "urdf" if ext == ".urdf" else "dh" if name.endswith(_DH_SUFFIXES) else "model"
+        inner = Path(Path(name).stem).suffix.lower()
+        return "urdf" if ext == ".urdf" else _SUFFIXES.get(inner, "model")  # type: ignore
     if to == "model":
         return "urdf" if ext == ".urdf" else "model"
-    if to != "dh":
-        raise OutputError(f"unknown output kind {to!r}; expected auto, model or dh",
-                          source=os.fspath(path))
+    if to not in FORMATS or to == "urdf":
+        raise OutputError(f"unknown output kind {to!r}; expected auto, "
+                          f"{', '.join(k for k in FORMATS if k != 'urdf')}", source=name)
     if ext == ".urdf":
-        raise OutputError("a DH table is YAML or JSON, not a URDF; name the output .dh.yaml "
-                          "or .json", source=os.fspath(path))
-    return "dh"
+        raise OutputError(f"a {FORMATS[to]} is YAML or JSON, not a URDF; name the output "
+                          ".yaml or .json", source=name)
+    if to == "ur-kinematics" and ext == ".json":
+        raise OutputError("the UR kinematics file is YAML; name the output .yaml", source=name)
+    return to  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class Written:
+    """What :func:`dump_any_model` wrote and how well it reproduces the model.
+
+    ``position_deviation_m``/``rotation_deviation_rad``: the worst FK difference
+    between what the file describes and the model, at random configurations (for
+    ``offsets``: of the restricted model the controller will run); ``notes``: what a
+    user should know (the accuracy an offsets export keeps, a UR TCP to set).
+    """
+
+    path: Path
+    format: str
+    position_deviation_m: float
+    rotation_deviation_rad: float
+    notes: tuple[str, ...] = ()
+
+
+def _q(model: RobotModel) -> np.ndarray:
+    return np.random.default_rng(0).uniform(-np.pi, np.pi, size=(64, model.n_joints))
 
 
 def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "auto",
-                   inputs: Iterable[str | os.PathLike] = (), note: str = "") -> Path:
+                   inputs: Iterable[str | os.PathLike] = (), note: str = "",
+                   nominal: RobotModel | None = None,
+                   configurations: np.ndarray | None = None) -> Written:
     """Write ``model`` to ``path`` atomically in the format of :func:`output_format`.
 
-    A DH table (:func:`poecal.io.model_to_dh`, modified DH with base and tool
-    frames) is checked against the model's FK before it is written.  A model read
-    from a URDF is written as that URDF with the calibrated chain
-    (:func:`poecal.io.dump_urdf`; ``note`` goes into its header comment).
+    Every file is checked by FK on write (:class:`Written` reports the worst
+    deviation).  A model read from a URDF is written as that URDF with the
+    calibrated chain (:func:`poecal.io.dump_urdf`; ``note`` goes into its header
+    comment).  ``offsets`` needs ``nominal`` (the controller's model) and fits on
+    ``configurations`` (default: random within the limits).  A DH table whose ``d``
+    or ``a`` exceed the robot's reach warns (:class:`poecal.io.ExportWarning`).
     ``inputs``: files the model came from; overwriting one is refused.
     """
     fmt = output_format(path, to)
-    if fmt == "urdf":
-        return io.dump_urdf(model, path, inputs=inputs, note=note)
-    if fmt == "dh":
-        return io.dump_dh(io.model_to_dh(model), path, inputs=inputs)
-    return io.dump_model(model, path, inputs=inputs)
+    notes: list[str] = []
+    if fmt in ("dh", "mdh", "hayati"):
+        table = io.model_to_dh(model, convention={"dh": "standard", "mdh": "modified",
+                                                  "hayati": "hayati"}[fmt])
+        out = io.dump_dh(table, path, inputs=inputs)
+        big = io.blown_up_joints(model, table)
+        if big and fmt != "hayati":
+            warnings.warn(io.ExportWarning(
+                f"{os.fspath(path)}: DH parameters of {', '.join(big)} are beyond the robot's "
+                f"reach (up to {max(max(abs(r.d), abs(r.a)) for r in table.rows):.3g} m): "
+                "nearly parallel axes; --to hayati describes them with small numbers"),
+                stacklevel=2)
+        pos, rot = io.table_deviation(model, table)
+    elif fmt == "offsets":
+        if nominal is None:
+            raise OutputError("an offsets export needs the controller's nominal model "
+                              "(--nominal)", source=os.fspath(path))
+        ex = exports.controller_offsets(model, nominal, configurations)
+        out = exports.dump_offsets(ex, path, inputs=inputs)
+        a = ex.accuracy  # the restricted model against the calibrated one, on the fit's q
+        pos, rot = a["offsets"]["position_max_mm"] * 1e-3, a["offsets"]["rotation_max_mrad"] * 1e-3
+        notes.append(f"offsets + base + tool keep {a['kept_percent']:.3g}% of the correction: "
+                     f"{a['nominal']['position_rms_mm']:.3g} mm RMS (nominal) -> "
+                     f"{a['offsets']['position_rms_mm']:.3g} mm RMS, "
+                     f"{a['offsets']['position_max_mm']:.3g} mm max from the calibrated model, "
+                     f"over {a['configurations']} configurations")
+    elif fmt == "ur-kinematics":
+        out, uk = exports.dump_ur_kinematics(model, path, inputs=inputs)
+        q = _q(model)
+        T = uk.tool0(q) @ uk.tcp
+        ref = forward_kinematics(model, q)
+        pos = float(np.linalg.norm(T[:, :3, 3] - ref[:, :3, 3], axis=1).max())
+        rot = float(np.linalg.norm(so3.log(T[:, :3, :3] @ np.swapaxes(
+            ref[:, :3, :3], 1, 2)), axis=1).max())
+        notes.append("set the TCP given in the file's header on the controller (the file "
+                     "cannot move tool0 off the last axis)")
+    else:
+        if fmt == "urdf":
+            out = io.dump_urdf(model, path, inputs=inputs, note=note)
+            u = model.urdf
+            back = io.load_urdf(out, *((u.base_link, u.tip_link) if u else ("base_link",
+                                                                           "tool0")))
+            frame = "base"
+        else:
+            out = io.dump_model(model, path, inputs=inputs)
+            back, frame = load_any_model(out), "world"
+        d = exports.pose_deviation(back, model, _q(model), frame)
+        pos, rot = float(d[0].max()), float(d[1].max())
+    return Written(Path(out), fmt, pos, rot, tuple(notes))

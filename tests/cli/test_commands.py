@@ -255,9 +255,31 @@ def test_convert_to_modified_dh_reproduces_a_calibrated_model(tmp_path):
 
     cal = poecal.calibration.perturb_model(poecal.robots.load("ur10"), np.random.default_rng(1))
     poecal.dump_model(cal, tmp_path / "cal.yaml")
-    assert main(["convert", str(tmp_path / "cal.yaml"), str(tmp_path / "cal.dh.yaml"), "-q"]) == 0
-    table = poecal.load_dh(tmp_path / "cal.dh.yaml")
-    assert table.convention == "modified"
     q = np.random.default_rng(2).uniform(-2, 2, size=(50, 6))
-    np.testing.assert_allclose(poecal.io.dh_forward_kinematics(table, q),
-                               poecal.forward_kinematics(cal, q, frame="world"), atol=1e-12)
+    for name, convention, betas in (("cal.mdh.yaml", "modified", False),
+                                    ("cal.dh.yaml", "standard", False),
+                                    ("cal.hayati.yaml", "standard", True)):
+        assert main(["convert", str(tmp_path / "cal.yaml"), str(tmp_path / name), "-q"]) == 0
+        table = poecal.load_dh(tmp_path / name)
+        assert table.convention == convention
+        assert any(r.beta is not None for r in table.rows) == betas  # UR10: parallel axes
+        np.testing.assert_allclose(poecal.io.dh_forward_kinematics(table, q),
+                                   poecal.forward_kinematics(cal, q, frame="world"), atol=1e-12)
+
+
+def test_convert_exports_print_their_fk_check(cli, tmp_path):
+    cal = poecal.calibration.perturb_model(poecal.robots.load("ur10"), np.random.default_rng(1))
+    poecal.dump_model(cal, tmp_path / "cal.yaml")
+    r = cli("convert", tmp_path / "cal.yaml", tmp_path / "c.hayati.yaml")
+    assert r.code == 0 and "checked by FK: worst deviation" in r.out and r.err == ""
+    r = cli("convert", tmp_path / "cal.yaml", tmp_path / "c.dh.yaml")
+    assert r.code == 0 and "--to hayati" in r.err  # the DH singularity, named
+    r = cli("convert", tmp_path / "cal.yaml", tmp_path / "o.yaml", "--to", "offsets",
+            "--nominal", "builtin:ur10")
+    assert r.code == 0 and "keep" in r.out and (tmp_path / "o.yaml").exists(), r.err
+    r = cli("convert", tmp_path / "cal.yaml", tmp_path / "o2.yaml", "--to", "offsets")
+    assert r.code == 2 and "--nominal" in r.err and not (tmp_path / "o2.yaml").exists()
+    r = cli("convert", tmp_path / "cal.yaml", tmp_path / "k.json", "--to", "ur-kinematics")
+    assert r.code == 2 and "YAML" in r.err
+    r = cli("convert", tmp_path / "cal.yaml", tmp_path / "k.yaml", "--to", "ur-kinematics")
+    assert r.code == 0 and "TCP" in r.out

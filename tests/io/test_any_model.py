@@ -16,17 +16,20 @@ def _fk(model, q):
 def test_every_source_and_destination_gives_the_same_kinematics(tmp_path):
     m0 = poecal.load_any_model("builtin:ur10")
     q = poecal.random_configurations(m0, 8, np.random.default_rng(0))
-    for name in ("m.yaml", "m.json", "m.dh.yaml", "m.urdf"):
-        poecal.dump_any_model(m0, tmp_path / name)
+    for name in ("m.yaml", "m.json", "m.dh.yaml", "m.mdh.yaml", "m.hayati.json", "m.urdf"):
+        written = poecal.dump_any_model(m0, tmp_path / name)
+        assert written.position_deviation_m < 1e-9 and written.rotation_deviation_rad < 1e-9
         links = {"base_link": "base_link", "tip_link": "tool0",
                  "marker_links": ("smr1", "smr2", "smr3")} if name.endswith(".urdf") else {}
         m = poecal.load_any_model(tmp_path / name, **links)
         np.testing.assert_allclose(_fk(m, q), _fk(m0, q), atol=1e-9, err_msg=name)
         np.testing.assert_allclose(poecal.marker_positions(m, q, frame="world"),
                                    poecal.marker_positions(m0, q, frame="world"), atol=1e-9)
-    assert poecal.io.load_dh(tmp_path / "m.dh.yaml").convention == "modified"
-    poecal.dump_any_model(m0, tmp_path / "forced.yaml", to="dh")
-    assert poecal.io.load_dh(tmp_path / "forced.yaml").n_joints == 6
+    assert poecal.io.load_dh(tmp_path / "m.dh.yaml").convention == "standard"
+    assert poecal.io.load_dh(tmp_path / "m.mdh.yaml").convention == "modified"
+    assert any(r.beta is not None for r in poecal.io.load_dh(tmp_path / "m.hayati.json").rows)
+    poecal.dump_any_model(m0, tmp_path / "forced.yaml", to="mdh")
+    assert poecal.io.load_dh(tmp_path / "forced.yaml").convention == "modified"
 
 
 def test_urdf_marker_links_in_the_python_api(tmp_path):
@@ -42,15 +45,18 @@ def test_urdf_marker_links_in_the_python_api(tmp_path):
         poecal.load_urdf(tmp_path / "r.urdf", "base_link", "tool0", marker_links=["nope"])
 
 
-@pytest.mark.parametrize("name, to, fmt", [("a.yaml", "auto", "model"), ("a.JSON", "auto", "model"),
-                                           ("a.urdf", "auto", "urdf"), ("a.dh.yml", "auto", "dh"),
-                                           ("a.yaml", "dh", "dh"), ("a.urdf", "model", "urdf")])
+@pytest.mark.parametrize("name, to, fmt", [
+    ("a.yaml", "auto", "model"), ("a.JSON", "auto", "model"), ("a.urdf", "auto", "urdf"),
+    ("a.dh.yml", "auto", "dh"), ("a.MDH.yaml", "auto", "mdh"), ("a.hayati.json", "auto", "hayati"),
+    ("a.offsets.yaml", "auto", "offsets"), ("a.yaml", "dh", "dh"), ("a.urdf", "model", "urdf"),
+    ("a.yaml", "ur-kinematics", "ur-kinematics")])
 def test_output_format_from_name_and_choice(name, to, fmt):
     assert output_format(name, to) == fmt
 
 
 @pytest.mark.parametrize("name, to, match", [("a.txt", "auto", "unknown model file type"),
                                              ("a.urdf", "dh", "not a URDF"),
+                                             ("a.json", "ur-kinematics", "is YAML"),
                                              ("a.yaml", "xml", "unknown output kind")])
 def test_output_format_refusals(name, to, match):
     with pytest.raises(poecal.OutputError, match=match):

@@ -119,10 +119,12 @@ class Outputs:
         self._planned[out] = out.exists()
         return out
 
-    def write(self, path: str | os.PathLike, writer: Callable[..., object]) -> None:
-        """``writer(path, inputs=...)`` (an atomic ``poecal.io`` writer), recorded."""
-        writer(path, inputs=self.inputs)
+    def write(self, path: str | os.PathLike, writer: Callable[..., object]) -> object:
+        """``writer(path, inputs=...)`` (an atomic ``poecal.io`` writer), recorded; returns
+        what the writer returns."""
+        result = writer(path, inputs=self.inputs)
         self._written.append(Path(path).expanduser().resolve())
+        return result
 
     def write_text(self, path: str | os.PathLike, text: str) -> None:
         self.write(path, lambda p, inputs: poecal.io.atomic_write_text(p, text, inputs=inputs))
@@ -198,23 +200,26 @@ def session(source: ModelSource, *, data: str | None = None, holdout: str | None
             joints: str | None = None, targets: str | None = None,
             nominal: ModelSource | None = None, outputs: Iterable[str | None] = (),
             model_outputs: Iterable[str | None] = ()) -> Iterator[tuple[Inputs, Outputs]]:
-    """Check the outputs, read the inputs, yield both; clean up the outputs on failure."""
+    """Check the outputs, read the inputs, yield both; clean up the outputs on failure.
+
+    Warnings raised inside (while reading or working) are printed as
+    ``poecal: warning: ...`` when the block ends.
+    """
     files = {"model": source.spec, "nominal": nominal.spec if nominal else None, "data": data,
              "holdout": holdout, "joints": joints, "targets": targets}
     files = {k: v for k, v in files.items() if v is not None}
-    with Outputs(files.values()) as out:
+    with Outputs(files.values()) as out, collect_warnings():
         for path in model_outputs:
             out.add(path, model=True)
         for path in outputs:
             out.add(path)
-        with collect_warnings():
-            model = source.load()
-            inputs = Inputs(
-                model=model,
-                data=None if data is None else poecal.load_measurements(data, model),
-                holdout=None if holdout is None else poecal.load_measurements(holdout, model),
-                joints=None if joints is None else poecal.load_joints(joints, model),
-                targets=None if targets is None else poecal.load_targets(targets, model),
-                nominal=None if nominal is None else nominal.load(),
-                files=files)
+        model = source.load()
+        inputs = Inputs(
+            model=model,
+            data=None if data is None else poecal.load_measurements(data, model),
+            holdout=None if holdout is None else poecal.load_measurements(holdout, model),
+            joints=None if joints is None else poecal.load_joints(joints, model),
+            targets=None if targets is None else poecal.load_targets(targets, model),
+            nominal=None if nominal is None else nominal.load(),
+            files=files)
         yield inputs, out

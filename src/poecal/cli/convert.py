@@ -1,36 +1,56 @@
-"""``poecal convert``: between poecal YAML/JSON model files, URDF, and DH tables."""
+"""``poecal convert``: between model formats, and exports for controllers and drivers."""
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
+import poecal
 from poecal.cli import arguments
 from poecal.cli.context import Console, session
 from poecal.cli.options import ModelSource
-from poecal.models import output_format
+from poecal.cli.text import angle, length
+from poecal.errors import DataError
+from poecal.models import FORMATS, output_format
 
-HELP = "convert a model between poecal .yaml/.json, .urdf and DH tables"
+HELP = "convert a model between formats: poecal .yaml/.json, .urdf, DH tables, controller files"
 
 
 def register(sub, common) -> None:
     p = sub.add_parser("convert", parents=[common], help=HELP, description=(
-        HELP + ". The input type is found from the extension (.urdf) or the file's "
-        "content (a 'dh: 1' table or a 'poecal: 1' model); the output type from OUT's "
-        "extension: .urdf, .yaml/.yml/.json for a poecal model, or --to dh (or an OUT "
-        "ending in .dh.yaml/.dh.json) for a modified-DH (Craig) table with base and tool "
-        "frames, which reproduces the model's kinematics exactly (checked on write)."))
+        HELP + ". The input type comes from the extension (.urdf) or the content (a 'dh: 1' "
+        "table or a 'poecal: 1' model); the output from --to, or from OUT's name: .urdf, "
+        "NAME.dh.yaml (standard DH), NAME.mdh.yaml (modified DH), NAME.hayati.yaml, "
+        "NAME.offsets.yaml, else a poecal model. Every output is checked by FK on write and "
+        "its worst deviation printed. A model read from a URDF is written as that URDF with "
+        "the calibrated joints."))
     arguments.add_model(p, "input")
     p.add_argument("output", metavar="OUT", help="file to write (.yaml, .yml, .json, .urdf)")
-    p.add_argument("--to", choices=("auto", "model", "dh"), default="auto",
-                   help="output kind (default: from OUT's name)")
+    p.add_argument("--to", choices=("auto", "model", *[k for k in FORMATS if k != "urdf"]),
+                   default="auto", help="output kind (default: from OUT's name): "
+                   + "; ".join(f"{k}: {v}" for k, v in FORMATS.items() if k != "urdf"))
+    p.add_argument("--nominal", metavar="NOMINAL",
+                   help="offsets: the controller's nominal model the offsets correct")
+    p.add_argument("--data", metavar="DATA",
+                   help="offsets: fit and judge at this file's configurations (default: "
+                        "2,000 random ones within the limits)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     fmt = output_format(args.output, args.to)
-    with session(ModelSource.from_args(args, "input"), model_outputs=[args.output]) as (inp, out):
-        out.write_model(inp.model, args.output, to=args.to)
-    kind = " modified-DH table" if fmt == "dh" else ""
-    Console.from_args(args).echo(f"wrote {inp.model.name!r} ({inp.model.n_joints} joints) to "
-                                 f"{args.output}{kind}")
+    source = ModelSource.from_args(args, "input")
+    if fmt == "offsets" and not args.nominal:
+        raise DataError("needs --nominal, the controller's model", where="--to offsets")
+    nominal = replace(source, spec=args.nominal) if args.nominal else None
+    with session(source, nominal=nominal, data=args.data,
+                 model_outputs=[args.output]) as (inputs, out):
+        model, nom = inputs.model, inputs.nominal
+        q = None if inputs.data is None else inputs.data.q
+        w = out.write(args.output, lambda path, inputs: poecal.dump_any_model(
+            model, path, to=args.to, inputs=inputs, nominal=nom, configurations=q))
+    Console.from_args(args).echo(
+        f"wrote {model.name!r} ({model.n_joints} joints) to {args.output}: {FORMATS[fmt]}; "
+        f"checked by FK: worst deviation {length(w.position_deviation_m)}, "
+        f"{angle(w.rotation_deviation_rad)}", *w.notes)
     return 0

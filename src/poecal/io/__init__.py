@@ -6,8 +6,8 @@ the format of a file (``builtin:NAME``, ``.urdf``, ``poecal: 1``, ``dh: 1``) is
 :mod:`poecal.models`' job, above this package and :mod:`poecal.robots`.
 """
 
-from poecal.io._schema import read_document
-from poecal.io._warnings import UnitsWarning
+from poecal.io._schema import read_document, write_document
+from poecal.io._warnings import ExportWarning, UnitsWarning
 from poecal.io.atomic import atomic_write_bytes, atomic_write_text, check_output_path
 from poecal.io.dh import (
     DHRow,
@@ -19,7 +19,7 @@ from poecal.io.dh import (
     load_dh,
     table_from_dict,
 )
-from poecal.io.dh_export import model_to_dh
+from poecal.io.dh_export import blown_up_joints, model_to_dh, table_deviation
 from poecal.io.measurements_csv import (
     dump_measurements,
     dump_poses,
@@ -40,7 +40,9 @@ from poecal.io.urdf_writer import dropin_problem, dump_urdf
 
 __all__ = [
     "read_document",
+    "write_document",
     "UnitsWarning",
+    "ExportWarning",
     "atomic_write_bytes",
     "atomic_write_text",
     "check_output_path",
@@ -50,6 +52,8 @@ __all__ = [
     "dh_link_transform",
     "dh_to_model",
     "model_to_dh",
+    "table_deviation",
+    "blown_up_joints",
     "load_dh",
     "dump_dh",
     "table_from_dict",

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
-__all__ = ["UnitsWarning"]
+__all__ = ["UnitsWarning", "ExportWarning"]
 
 
 class UnitsWarning(UserWarning):
     """A column's values look like the wrong unit (degrees in a radians column, ...)."""
+
+
+class ExportWarning(UserWarning):
+    """An export is exact but unwieldy or lossy (DH parameters beyond the reach, ...)."""

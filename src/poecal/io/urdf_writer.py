@@ -63,8 +63,9 @@ from poecal.io.urdf import (
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3, so3
+from poecal.lie.vectors import perpendicular_basis
 
-__all__ = ["dump_urdf", "calibrated_urdf", "source_urdf", "dropin_problem"]
+__all__ = ["dump_urdf", "calibrated_urdf", "source_urdf", "dropin_problem", "moving_link_frames"]
 
 
 @dataclass
@@ -162,13 +163,29 @@ def _link_frames(model: RobotModel, chain: list[UrdfJoint], source: str) -> list
     return frames
 
 
+def moving_link_frames(model: RobotModel) -> list[np.ndarray]:
+    """The calibrated home frame (base frame) of the child link of each of the model's
+    joints, as the drop-in URDF places them (module docstring); the model must come
+    from a URDF."""
+    u = model.urdf
+    data = source_urdf(model)
+    root, source = parse_urdf(data, u.path or "<urdf string>")
+    links, by_child = read_tree(root, source)
+    chain = chain_between(links, by_child, u.base_link, u.tip_link, source)
+    frames = _link_frames(model, chain, source)
+    return [F for j, F in zip(chain, frames) if j.type != "fixed"]
+
+
 def _move_onto_axis(N: np.ndarray, a: np.ndarray, joint) -> np.ndarray:
     """``N`` moved least so that its local axis ``a`` lies on ``joint``'s calibrated axis."""
     w0 = N[:3, :3] @ a
     w1 = joint.axis
     c = np.cross(w0, w1)
     s, cos = float(np.linalg.norm(c)), float(np.clip(w0 @ w1, -1.0, 1.0))
-    R = so3.exp(c / s * np.arctan2(s, cos)) if s > 1e-15 else np.eye(3)
+    if s > 1e-15:
+        R = so3.exp(c / s * np.arctan2(s, cos))
+    else:  # parallel, or opposite: a half turn about any perpendicular axis
+        R = np.eye(3) if cos > 0 else so3.exp(np.pi * perpendicular_basis(w0)[0])
     C = np.eye(4)
     C[:3, :3] = R @ N[:3, :3]
     if joint.type == "prismatic":
