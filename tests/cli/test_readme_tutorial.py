@@ -6,13 +6,15 @@ import json
 import re
 import shlex
 
+import numpy as np
+
 import poecal
 from poecal.cli.main import main
 
 
-def _tutorial_commands(root) -> list[list[str]]:
+def _tutorial_commands(root, marker: str = "tutorial-commands") -> list[list[str]]:
     text = (root / "README.md").read_text()
-    block = re.search(r"<!-- tutorial-commands[^>]*-->\s*```sh\n(.*?)```", text, re.S).group(1)
+    block = re.search(rf"<!-- {marker}[^>]*-->\s*```sh\n(.*?)```", text, re.S).group(1)
     cmds = [shlex.split(ln) for ln in block.splitlines() if ln.strip() and not
             ln.lstrip().startswith("#")]
     assert all(c[0] == "poecal" for c in cmds)
@@ -45,3 +47,28 @@ def test_readme_tutorial(tmp_path, monkeypatch, capsys, root):
     assert scope["cv"].after.position_rms < 1e-4
     assert poecal.load_any_model(tmp_path / "calibrated.urdf", base_link="base_link",
                                  tip_link="tool0").n_joints == 6
+
+
+def test_readme_using_the_calibration_on_the_robot(tmp_path, monkeypatch, capsys, root):
+    monkeypatch.chdir(tmp_path)
+    for argv in _tutorial_commands(root):
+        assert main(argv + ["-q"]) == 0
+    nominal = poecal.load_urdf("ur10.urdf", "base_link", "tool0")
+    q = poecal.random_configurations(nominal, 60, np.random.default_rng(3), margin=0.1)
+    s = np.linalg.svd(poecal.jacobian_space(nominal, q), compute_uv=False)[:, -1]
+    rows = np.rad2deg(q[s > 0.05][:10])
+    (tmp_path / "program.csv").write_text(
+        ",".join(f"q{i + 1}_deg" for i in range(6)) + "\n"
+        + "".join(",".join(repr(float(x)) for x in r) + "\n" for r in rows))
+    cmds = _tutorial_commands(root, "robot-commands")
+    assert len(cmds) == 5
+    out = {}
+    for argv in cmds:
+        assert main(argv) == 0, (argv, capsys.readouterr().err)
+        out[argv[2]] = capsys.readouterr().out
+    assert "keep" in out["offsets.yaml"] and "TCP" in out["my_robot_calibration.yaml"]
+    assert (tmp_path / "ur10-for-ros.urdf").read_bytes().split(b"<robot")[1] == \
+        (tmp_path / "ur10-calibrated.urdf").read_bytes().split(b"<robot")[1]
+    status = [ln.rsplit(",", 1)[1] for ln in
+              (tmp_path / "program-compensated.csv").read_text().splitlines()[1:]]
+    assert status == ["reached"] * len(rows)
