@@ -38,7 +38,6 @@ __all__ = ["BUILTIN_PREFIX", "MODEL_EXTENSIONS", "is_builtin", "load_any_model",
 
 BUILTIN_PREFIX = "builtin:"
 MODEL_EXTENSIONS = (".yaml", ".yml", ".json", ".urdf")
-_DH_SUFFIXES = (".dh.yaml", ".dh.yml", ".dh.json")
 
 #: What :func:`dump_any_model` writes (``FORMATS`` says what each is).
 OutputFormat = Literal["model", "urdf", "dh", "mdh", "hayati", "offsets", "ur-kinematics"]

@@ -1,6 +1,7 @@
 """Denavit-Hartenberg tables: conversion to POE, direct DH kinematics, a table file.
 
-The other direction, POE -> a modified-DH table, is :mod:`poecal.io.dh_export`.
+The other direction, POE -> a DH table (standard, modified or with Hayati rows), is
+:mod:`poecal.io.dh_export`.
 
 Conventions
 -----------
