@@ -81,14 +81,15 @@ from poecal.calibration.simulate import random_configurations
 from poecal.errors import ModelError
 from poecal.io.urdf_writer import moving_link_frames
 from poecal.kinematics.fk import forward_kinematics
+from poecal.kinematics.frames import onto_axis
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3, so3
-from poecal.lie.vectors import perpendicular_basis
 
 __all__ = ["OffsetsExport", "controller_offsets", "dump_offsets", "UrKinematics",
            "ur_kinematics", "dump_ur_kinematics", "pose_deviation", "UR_KEYS"]
 
 UR_KEYS = ("shoulder", "upper_arm", "forearm", "wrist_1", "wrist_2", "wrist_3")
+_Z = np.array([0.0, 0.0, 1.0])
 _BASE_INERTIA = se3.from_rotation_translation(so3.exp(np.array([0.0, 0.0, np.pi])), np.zeros(3))
 
 
@@ -219,14 +220,14 @@ def ur_kinematics(model: RobotModel) -> UrKinematics:
                          f"{', '.join(model.joint_types)}", source=model.name)
     m = model.with_offsets_folded()
     if model.urdf is not None:  # its link frames, turned (if need be) so z is the axis
-        frames = [_onto_axis(F, j.axis, j.point)
+        frames = [onto_axis(F, _Z, j.axis, j.point)
                   for F, j in zip(moving_link_frames(model), m.joints)]
     else:
         frames, prev = [], _BASE_INERTIA
         for j in m.joints:
-            frames.append(_onto_axis(prev, j.axis, j.point))
+            frames.append(onto_axis(prev, _Z, j.axis, j.point))
             prev = frames[-1]
-    frames[-1] = _onto_axis(m.home, m.joints[-1].axis, m.joints[-1].point)  # nearest tool0
+    frames[-1] = onto_axis(m.home, _Z, m.joints[-1].axis, m.joints[-1].point)  # nearest tool0
     parents = [_BASE_INERTIA] + frames[:-1]
     origins = tuple(se3.inverse(P) @ C for P, C in zip(parents, frames))
     kin: dict = {}
@@ -238,21 +239,6 @@ def ur_kinematics(model: RobotModel) -> UrKinematics:
                             .encode()).hexdigest()[:16]
     kin["hash"] = f"poecal_{digest}"
     return UrKinematics(origins=origins, tcp=se3.inverse(frames[-1]) @ m.home, kinematics=kin)
-
-
-def _onto_axis(N: np.ndarray, w: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """Frame ``N`` turned least so that its z is ``w``, and moved onto the line (p, w)."""
-    z = N[:3, 2]
-    c = np.cross(z, w)
-    s, cos = float(np.linalg.norm(c)), float(np.clip(z @ w, -1.0, 1.0))
-    if s > 1e-15:
-        R = so3.exp(c / s * np.arctan2(s, cos))
-    else:  # parallel, or opposite: a half turn about any perpendicular axis
-        R = np.eye(3) if cos > 0 else so3.exp(np.pi * perpendicular_basis(z)[0])
-    C = np.eye(4)
-    C[:3, :3] = R @ N[:3, :3]
-    C[:3, 3] = p + ((N[:3, 3] - p) @ w) * w
-    return C
 
 
 def dump_ur_kinematics(model: RobotModel, path: str | os.PathLike, *,

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,19 +13,6 @@ from poecal.errors import ModelError
 from poecal.io import dump_urdf, load_urdf, model_to_urdf_string, urdf_links
 
 pin = importlib.import_module("pinocchio")  # a declared test dependency: fail if missing
-
-
-@pytest.fixture(scope="module")
-def erd_robots() -> Path:
-    """The ``robots`` folder of the installed example-robot-data package."""
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        pytest.fail("example-robot-data (a test dependency) is not installed")
-    for f in dist.files or ():
-        if f.as_posix().endswith("ur_description/urdf/ur5_robot.urdf"):
-            return Path(dist.locate_file(f)).resolve().parents[2]
-    pytest.fail("example-robot-data has no URDF files")
 
 
 def _pin_q(pm, model, q):

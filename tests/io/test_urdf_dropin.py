@@ -30,15 +30,6 @@ CHAINS = {
 ERRORS = Perturbation(position_m=2e-3, angle_rad=0.01, offset_rad=0.01, marker_m=1e-3)
 
 
-@pytest.fixture(scope="module")
-def erd() -> Path:
-    dist = importlib.metadata.distribution("example-robot-data")
-    for f in dist.files or ():
-        if f.as_posix().endswith("ur_description/urdf/ur5_robot.urdf"):
-            return Path(dist.locate_file(f)).resolve().parents[2]
-    pytest.fail("example-robot-data has no URDF files")
-
-
 def _pin_q(pm, model, q):
     out = pin.neutral(pm)
     for j, v in zip(model.joints, q):
@@ -83,9 +74,9 @@ def _diff(a: ET.Element, b: ET.Element, path: tuple, out: list[tuple]) -> None:
 
 
 @pytest.fixture(scope="module", params=sorted(CHAINS))
-def written(request, erd, tmp_path_factory):
+def written(request, erd_robots, tmp_path_factory):
     rel, base, tip = CHAINS[request.param]
-    src = erd / rel
+    src = erd_robots / rel
     nominal = poecal.load_urdf(src, base, tip)
     cal = perturb_model(nominal, np.random.default_rng(4), ERRORS)
     out = tmp_path_factory.mktemp(request.param) / "calibrated.urdf"
@@ -110,7 +101,7 @@ def test_only_the_chain_origins_change(written):
     assert "poecal" in text.split("<robot")[0] and "test" in text.split("<robot")[0]
 
 
-def test_pinocchio_fk_equals_the_calibrated_model_at_every_chain_link(written, erd):
+def test_pinocchio_fk_equals_the_calibrated_model_at_every_chain_link(written, erd_robots):
     name, src, out, nominal, cal = written
     pm = pin.buildModelFromUrdf(str(out))
     links = _chain_links(src, cal.urdf.base_link, cal.urdf.tip_link)
@@ -176,15 +167,16 @@ def test_markers_and_a_model_file_in_between(tmp_path):
         poecal.dump_any_model(back, tmp_path / "again.urdf")
 
 
-def test_a_tip_on_a_moving_joint_is_refused_with_the_fix(erd, tmp_path):
-    src = erd / "z1_description/urdf/z1.urdf"
+def test_a_tip_on_a_moving_joint_is_refused_with_the_fix(erd_robots, tmp_path):
+    src = erd_robots / "z1_description/urdf/z1.urdf"
     nominal = poecal.load_urdf(src, "link00", "link06")
     assert "link06" in dropin_problem(nominal) and "--tip-link" in dropin_problem(nominal)
     cal = perturb_model(nominal, np.random.default_rng(1), ERRORS)
     with pytest.raises(poecal.OutputError, match="no fixed joint"):
         calibrated_urdf(cal, src.read_bytes())
-    # the axes alone can be written: the tool frame then stays on the last axis
-    assert dropin_problem(poecal.load_urdf(erd / CHAINS["ur5"][0], "base_link", "tool0")) is None
+    # a tip below a fixed joint (UR5 tool0) is accepted
+    ur5 = poecal.load_urdf(erd_robots / CHAINS["ur5"][0], "base_link", "tool0")
+    assert dropin_problem(ur5) is None
 
 
 def test_model_without_urdf_source_says_its_limits_are_placeholders():

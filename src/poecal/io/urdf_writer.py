@@ -61,9 +61,9 @@ from poecal.io.urdf import (
     read_urdf_bytes,
 )
 from poecal.kinematics.fk import forward_kinematics, marker_positions
+from poecal.kinematics.frames import onto_axis
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3, so3
-from poecal.lie.vectors import perpendicular_basis
 
 __all__ = ["dump_urdf", "calibrated_urdf", "source_urdf", "dropin_problem", "moving_link_frames"]
 
@@ -158,8 +158,8 @@ def _link_frames(model: RobotModel, chain: list[UrdfJoint], source: str) -> list
             frames.append(frames[-1] @ se3.inverse(nominal[-2]) @ N)
         else:
             jc = m.joints[moving.index(k)]
-            a = j.axis / np.linalg.norm(j.axis)
-            frames.append(_move_onto_axis(N, a, jc))
+            frames.append(onto_axis(N, j.axis / np.linalg.norm(j.axis), jc.axis,
+                                    None if jc.type == "prismatic" else jc.point))
     return frames
 
 
@@ -174,26 +174,6 @@ def moving_link_frames(model: RobotModel) -> list[np.ndarray]:
     chain = chain_between(links, by_child, u.base_link, u.tip_link, source)
     frames = _link_frames(model, chain, source)
     return [F for j, F in zip(chain, frames) if j.type != "fixed"]
-
-
-def _move_onto_axis(N: np.ndarray, a: np.ndarray, joint) -> np.ndarray:
-    """``N`` moved least so that its local axis ``a`` lies on ``joint``'s calibrated axis."""
-    w0 = N[:3, :3] @ a
-    w1 = joint.axis
-    c = np.cross(w0, w1)
-    s, cos = float(np.linalg.norm(c)), float(np.clip(w0 @ w1, -1.0, 1.0))
-    if s > 1e-15:
-        R = so3.exp(c / s * np.arctan2(s, cos))
-    else:  # parallel, or opposite: a half turn about any perpendicular axis
-        R = np.eye(3) if cos > 0 else so3.exp(np.pi * perpendicular_basis(w0)[0])
-    C = np.eye(4)
-    C[:3, :3] = R @ N[:3, :3]
-    if joint.type == "prismatic":
-        C[:3, 3] = N[:3, 3]
-    else:
-        p = joint.point
-        C[:3, 3] = p + ((N[:3, 3] - p) @ w1) * w1
-    return C
 
 
 def dropin_problem(model: RobotModel) -> str | None:
