@@ -96,10 +96,8 @@ _BASE_INERTIA = se3.from_rotation_translation(so3.exp(np.array([0.0, 0.0, np.pi]
 def pose_deviation(a: RobotModel, b: RobotModel, q: np.ndarray, frame: str = "world"
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Position (m) and rotation (rad) distance of ``a``'s tool pose from ``b``'s at ``q``."""
-    Ta, Tb = forward_kinematics(a, q, frame=frame), forward_kinematics(b, q, frame=frame)
-    pos = np.linalg.norm(Ta[:, :3, 3] - Tb[:, :3, 3], axis=1)
-    rot = np.linalg.norm(so3.log(Ta[:, :3, :3] @ np.swapaxes(Tb[:, :3, :3], 1, 2)), axis=1)
-    return pos, rot
+    return se3.distance(forward_kinematics(a, q, frame=frame),
+                        forward_kinematics(b, q, frame=frame))
 
 
 def _stats(pos: np.ndarray, rot: np.ndarray) -> dict:

@@ -31,7 +31,7 @@ from poecal import exports, io, robots
 from poecal.errors import ModelError, OutputError
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
-from poecal.lie import so3
+from poecal.lie import se3
 
 __all__ = ["BUILTIN_PREFIX", "MODEL_EXTENSIONS", "is_builtin", "load_any_model",
            "dump_any_model", "output_format", "OutputFormat", "FORMATS", "Written"]
@@ -191,11 +191,8 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
     elif fmt == "ur-kinematics":
         out, uk = exports.dump_ur_kinematics(model, path, inputs=inputs)
         q = _q(model)
-        T = uk.tool0(q) @ uk.tcp
-        ref = forward_kinematics(model, q)
-        pos = float(np.linalg.norm(T[:, :3, 3] - ref[:, :3, 3], axis=1).max())
-        rot = float(np.linalg.norm(so3.log(T[:, :3, :3] @ np.swapaxes(
-            ref[:, :3, :3], 1, 2)), axis=1).max())
+        d = se3.distance(uk.tool0(q) @ uk.tcp, forward_kinematics(model, q))
+        pos, rot = float(d[0].max()), float(d[1].max())
         notes.append("set the TCP given in the file's header on the controller (the file "
                      "cannot move tool0 off the last axis)")
     else:

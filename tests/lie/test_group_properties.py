@@ -90,3 +90,16 @@ def test_so3_left_jacobian_times_inverse(w):
         return
     np.testing.assert_allclose(so3.left_jacobian_inverse(w) @ so3.left_jacobian(w), np.eye(3),
                                rtol=0, atol=1e-10)
+
+
+@FAST
+@given(twist, twist)
+def test_distance_is_the_translation_gap_and_the_relative_angle(a, b):
+    A, B = se3.exp(a), se3.exp(b)
+    pos, rot = se3.distance(np.stack([A, B]), np.stack([B, B]))
+    np.testing.assert_allclose(pos, [np.linalg.norm(A[:3, 3] - B[:3, 3]), 0.0], atol=1e-12)
+    # the angle from the trace, independent of so3.log (good away from 0 and pi)
+    c = np.clip((np.trace(A[:3, :3] @ B[:3, :3].T) - 1.0) / 2.0, -1.0, 1.0)
+    if abs(c) < 0.99:
+        np.testing.assert_allclose(rot[0], np.arccos(c), atol=1e-9)
+    assert rot[1] < 1e-12 and pos.shape == rot.shape == (2,)

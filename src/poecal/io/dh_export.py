@@ -229,12 +229,9 @@ def table_deviation(model: RobotModel, table: DHTable, n: int = 64,
     """Worst position (m) and rotation (rad) difference of the table's FK from the model's
     (world frame) at ``n`` random configurations."""
     q = np.random.default_rng(seed).uniform(-np.pi, np.pi, size=(n, model.n_joints))
-    ref = forward_kinematics(model, q, frame="world")
-    got = dh_forward_kinematics(table, q)
-    pos = float(np.linalg.norm(got[:, :3, 3] - ref[:, :3, 3], axis=1).max())
-    rot = float(np.linalg.norm(so3.log(got[:, :3, :3] @ np.swapaxes(ref[:, :3, :3], 1, 2)),
-                               axis=1).max())
-    return pos, rot
+    pos, rot = se3.distance(dh_forward_kinematics(table, q),
+                            forward_kinematics(model, q, frame="world"))
+    return float(pos.max()), float(rot.max())
 
 
 def blown_up_joints(model: RobotModel, table: DHTable, factor: float = 2.0) -> list[str]:

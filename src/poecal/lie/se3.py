@@ -19,6 +19,7 @@ __all__ = [
     "exp",
     "log",
     "inverse",
+    "distance",
     "adjoint",
     "ad",
     "left_jacobian",
@@ -120,6 +121,16 @@ def inverse(T: ArrayLike) -> np.ndarray:
     out[..., :3, :3] = Rt
     out[..., :3, 3] = -np.einsum("...ij,...j->...i", Rt, T[..., :3, 3])
     return out
+
+
+def distance(A: ArrayLike, B: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Position (length units of the poses) and rotation (rad) distance of poses ``A``
+    from ``B``: ``|p_A - p_B|`` and the angle of ``R_A R_B^T``, shape ``(...)`` each."""
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    pos = np.linalg.norm(A[..., :3, 3] - B[..., :3, 3], axis=-1)
+    rot = np.linalg.norm(so3.log(A[..., :3, :3] @ np.swapaxes(B[..., :3, :3], -1, -2)), axis=-1)
+    return pos, rot
 
 
 def adjoint(T: ArrayLike) -> np.ndarray:
