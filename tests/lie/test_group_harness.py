@@ -322,3 +322,16 @@ def test_no_floating_point_warnings_at_the_branch_ends(group, sampler):
         group.log(X)
         group.left_jacobian(x)
         group.left_jacobian_inverse(x)
+
+
+@group_param
+def test_no_floating_point_warnings_in_a_batch_mixing_the_branch_ends(group):
+    """A batch with an identity beside a half turn: the near-pi branch of log, computed
+    for the whole batch, divided 0/0 on the identity row."""
+    x = np.concatenate([tangent(group, (1,), "identity"), tangent(group, (1,), "pi"),
+                        tangent(group, (2,), "uniform")])
+    with np.errstate(all="raise"):
+        X = group.exp(x)
+        np.testing.assert_allclose(group.exp(group.log(X)), X, rtol=0, atol=1e-12)
+        group.left_jacobian(x)
+        group.left_jacobian_inverse(x)

@@ -120,7 +120,8 @@ def log(R: ArrayLike) -> np.ndarray:
         k = np.argmax(diag, axis=-1)
         col = np.take_along_axis(nnT, k[..., None, None], axis=-1)[..., 0]
         n = col / np.sqrt(np.maximum(np.take_along_axis(diag, k[..., None], -1), 1e-300))
-        n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+        # rows not near pi give n = 0 here and are discarded below: no 0/0 warning
+        n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
         sign = np.where(np.einsum("...i,...i->...", n, s) < 0.0, -1.0, 1.0)
         w_pi = (sign * phi)[..., None] * n
         return np.where(near_pi[..., None], w_pi, w_reg)
