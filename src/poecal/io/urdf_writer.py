@@ -163,15 +163,22 @@ def _link_frames(model: RobotModel, chain: list[UrdfJoint], source: str) -> list
     return frames
 
 
+def _source_chain(model: RobotModel, data: bytes
+                  ) -> tuple[dict, dict, list[UrdfJoint], str]:
+    """Links, joints by child link, the chain ``base_link -> tip_link`` of the URDF
+    ``data`` the model came from, and the name to report it by."""
+    u = model.urdf
+    root, source = parse_urdf(data, u.path or "<urdf string>")
+    links, by_child = read_tree(root, source)
+    return links, by_child, chain_between(links, by_child, u.base_link, u.tip_link, source), \
+        source
+
+
 def moving_link_frames(model: RobotModel) -> list[np.ndarray]:
     """The calibrated home frame (base frame) of the child link of each of the model's
     joints, as the drop-in URDF places them (module docstring); the model must come
     from a URDF."""
-    u = model.urdf
-    data = source_urdf(model)
-    root, source = parse_urdf(data, u.path or "<urdf string>")
-    links, by_child = read_tree(root, source)
-    chain = chain_between(links, by_child, u.base_link, u.tip_link, source)
+    _, _, chain, source = _source_chain(model, source_urdf(model))
     frames = _link_frames(model, chain, source)
     return [F for j, F in zip(chain, frames) if j.type != "fixed"]
 
@@ -186,9 +193,7 @@ def dropin_problem(model: RobotModel) -> str | None:
     if u is None:
         return None
     data = u.text if u.text is not None else read_urdf_bytes(u.path)[0]
-    root, source = parse_urdf(data, u.path or "<urdf string>")
-    links, by_child = read_tree(root, source)
-    last = chain_between(links, by_child, u.base_link, u.tip_link, source)[-1]
+    last = _source_chain(model, data)[2][-1]
     if last.type == "fixed":
         return None
     return (f"the tip link {u.tip_link!r} is the child of the moving joint {last.name!r}, so a "
@@ -206,10 +211,7 @@ def calibrated_urdf(model: RobotModel, data: bytes, *, note: str = "") -> bytes:
         moving joint (there is no fixed joint to carry the calibrated tool frame).
     """
     u = model.urdf
-    source = u.path or "<urdf string>"
-    root, _ = parse_urdf(data, source)
-    links, by_child = read_tree(root, source)
-    chain = chain_between(links, by_child, u.base_link, u.tip_link, source)
+    links, by_child, chain, source = _source_chain(model, data)
     frames = _link_frames(model, chain, source)
     M = model.with_offsets_folded().home
     new = {j.name: frames[k] for k, j in enumerate(chain)}
