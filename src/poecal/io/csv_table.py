@@ -11,12 +11,15 @@ import csv
 import io
 import math
 import os
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+
+import numpy as np
 
 from poecal.errors import DataError
 from poecal.io._schema import read_text
 
-__all__ = ["Table", "read_table", "cell_float", "check_widths", "is_number"]
+__all__ = ["Table", "read_table", "cell_float", "check_widths", "is_number", "csv_text"]
 
 
 @dataclass
@@ -109,3 +112,12 @@ def check_widths(t: Table) -> None:
                             source=t.source, where=f"line {t.lines[r]}")
 
 
+def csv_text(header: Sequence[str], rows: Iterable[Sequence[object]]) -> str:
+    """CSV text (``,``, ``\\n`` line ends) of a header and rows; floats written with
+    ``repr``, so they read back exactly."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for row in rows:
+        w.writerow([repr(float(x)) if isinstance(x, (float, np.floating)) else x for x in row])
+    return buf.getvalue()

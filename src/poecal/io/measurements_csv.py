@@ -36,8 +36,6 @@ column beyond 20 m warns that it looks like millimetres.
 
 from __future__ import annotations
 
-import csv
-import io
 import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -57,7 +55,7 @@ from poecal.io.csv_columns import (
     rotations,
     to_si,
 )
-from poecal.io.csv_table import cell_float, check_widths, read_table
+from poecal.io.csv_table import cell_float, check_widths, csv_text, read_table
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.lie import so3
@@ -134,18 +132,9 @@ def _joint_header(model: RobotModel) -> list[str]:
     return list(model.joint_names)
 
 
-def _csv_text(header: Sequence[str], rows: Iterable[Sequence[object]]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    for row in rows:
-        w.writerow([repr(float(x)) if isinstance(x, (float, np.floating)) else x for x in row])
-    return buf.getvalue()
-
-
 def _write_csv(path, header: Sequence[str], rows: Iterable[Sequence[object]],
                inputs: Iterable) -> Path:
-    return atomic_write_text(path, _csv_text(header, rows), inputs=inputs)
+    return atomic_write_text(path, csv_text(header, rows), inputs=inputs)
 
 
 def dump_measurements(meas: Measurements, model: RobotModel, path: str | os.PathLike, *,
@@ -228,4 +217,4 @@ def poses_csv(model: RobotModel, q: ArrayLike, *, kind: str = "pose",
             data = [list(q[i]) + list(T[i, :3, 3]) for i in range(len(q))]
     else:
         raise DataError(f"kind must be 'pose' or 'position', got {kind!r}")
-    return _csv_text(header, data)
+    return csv_text(header, data)

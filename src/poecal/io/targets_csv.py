@@ -26,8 +26,6 @@ singularity ...``, ``not reached ...``).  One row per input row, in order.
 
 from __future__ import annotations
 
-import csv
-import io
 import os
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -37,7 +35,7 @@ import numpy as np
 
 from poecal.io.atomic import atomic_write_text
 from poecal.io.csv_columns import classify, from_si, joint_matrix, positions, rotations
-from poecal.io.csv_table import check_widths, read_table
+from poecal.io.csv_table import check_widths, csv_text, read_table
 from poecal.kinematics.ik import IKResult
 from poecal.kinematics.model import RobotModel
 
@@ -88,15 +86,10 @@ def load_targets(path: str | os.PathLike, model: RobotModel) -> Targets:
 
 def compensation_csv(targets: Targets, result: IKResult) -> str:
     """CSV text of the compensated readings (format in the module docstring)."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(list(targets.joint_columns) + ["position_error", "rotation_error", "status"])
     q = np.column_stack([from_si(result.q[:, k], u) for k, u in enumerate(targets.joint_units)])
-    for i in range(len(q)):
-        w.writerow([repr(float(x)) for x in q[i]]
-                   + [repr(float(result.position_error[i])), repr(float(result.rotation_error[i])),
-                      result.reasons[i] or "reached"])
-    return buf.getvalue()
+    return csv_text(list(targets.joint_columns) + ["position_error", "rotation_error", "status"],
+                    ([*q[i], result.position_error[i], result.rotation_error[i],
+                      result.reasons[i] or "reached"] for i in range(len(q))))
 
 
 def dump_compensation(targets: Targets, result: IKResult, path: str | os.PathLike, *,

@@ -46,7 +46,7 @@ from poecal.kinematics.model import Joint, Marker, RobotModel, UrdfSource
 from poecal.lie import se3, so3
 
 __all__ = ["load_urdf", "model_to_urdf_string", "urdf_links", "read_urdf_bytes", "parse_urdf",
-           "UrdfJoint", "read_tree", "chain_between"]
+           "UrdfJoint", "origin_attrs", "read_tree", "chain_between"]
 
 _MOVABLE = ("revolute", "continuous", "prismatic")
 _REFUSED = ("floating", "planar")
@@ -319,10 +319,17 @@ def _fmt(x: Iterable[float]) -> str:
     return " ".join(repr(float(v) + 0.0) for v in x)
 
 
-def _origin_el(parent: ET.Element, T: np.ndarray) -> None:
-    rpy = so3.as_rpy_radians(T[:3, :3]) if not np.array_equal(T[:3, :3], np.eye(3)) \
+def origin_attrs(T: np.ndarray) -> dict[str, str]:
+    """The ``xyz`` and ``rpy`` attributes of an ``<origin>`` for the pose ``T`` (4x4):
+    exact (``repr``) numbers, no ``-0``, rpy zeros for a rotation equal to the identity
+    to rounding."""
+    rpy = so3.as_rpy_radians(T[:3, :3]) if not np.allclose(T[:3, :3], np.eye(3), 0, 1e-16) \
         else np.zeros(3)
-    ET.SubElement(parent, "origin", xyz=_fmt(T[:3, 3]), rpy=_fmt(rpy))
+    return {"xyz": _fmt(T[:3, 3]), "rpy": _fmt(rpy)}
+
+
+def _origin_el(parent: ET.Element, T: np.ndarray) -> None:
+    ET.SubElement(parent, "origin", **origin_attrs(T))
 
 
 def _fixed(robot: ET.Element, name: str, parent: str, child: str, T: np.ndarray, *,

@@ -56,6 +56,7 @@ from poecal.io.urdf import (
     chain_between,
     load_urdf,
     model_to_urdf_string,
+    origin_attrs,
     parse_urdf,
     read_tree,
     read_urdf_bytes,
@@ -63,7 +64,7 @@ from poecal.io.urdf import (
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.frames import onto_axis
 from poecal.kinematics.model import RobotModel
-from poecal.lie import se3, so3
+from poecal.lie import se3
 
 __all__ = ["dump_urdf", "calibrated_urdf", "source_urdf", "dropin_problem", "moving_link_frames"]
 
@@ -114,16 +115,6 @@ def _start_tags(data: bytes) -> tuple[dict[str, _Tag], dict[str, _Tag], int]:
     p.EndElementHandler = end
     p.Parse(data, True)
     return joints, origins, state["robot"]
-
-
-def _fmt(values) -> str:
-    return " ".join(repr(float(v) + 0.0) for v in values)
-
-
-def _origin_attrs(O: np.ndarray) -> dict[str, str]:
-    rpy = so3.as_rpy_radians(O[:3, :3]) if not np.allclose(O[:3, :3], np.eye(3), 0, 1e-16) \
-        else np.zeros(3)
-    return {"xyz": _fmt(O[:3, 3]), "rpy": _fmt(rpy)}
 
 
 def _set_attrs(tag: bytes, attrs: dict[str, str]) -> bytes:
@@ -250,7 +241,7 @@ def _edit(data: bytes, edits: dict[str, np.ndarray], model: RobotModel, note: st
     joints, origins, robot_at = _start_tags(data)
     pieces = []
     for name, O in edits.items():
-        attrs = _origin_attrs(O)
+        attrs = origin_attrs(O)
         if name in origins:
             t = origins[name]
             pieces.append((t.start, t.end, _set_attrs(data[t.start:t.end], attrs)))
