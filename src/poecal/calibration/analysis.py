@@ -205,11 +205,15 @@ def _expected_rank(model: RobotModel, kind: str, markers: tuple[int, ...], spec:
         qq = np.repeat(q, len(mk), axis=0)
         return Measurements.from_positions(qq, np.zeros((len(qq), 3)), np.tile(mk, n_conf))
 
-    blocks = spec.build(generic, simulated(1))
+    # 60 configurations, more if needed to keep the problem well overdetermined
+    # (blocks such as compliance depend on the configurations, so they are built on them)
+    sim = simulated(60)
+    blocks = spec.build(generic, sim)
     p = sum(b.size for b in blocks)
     rows_per_conf = 6 if kind == "pose" else 3 * len(mk)
-    # 60 configurations, more if needed to keep the problem well overdetermined
-    sim = simulated(max(60, int(np.ceil(2 * p / rows_per_conf))))
+    if 60 * rows_per_conf < 2 * p:
+        sim = simulated(int(np.ceil(2 * p / rows_per_conf)))
+        blocks = spec.build(generic, sim)
     res = residuals(generic, sim, blocks, sigmas)
     return svd_from_gram(gram(res.J, res.r), rtol).rank
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from poecal.calibration.analysis import data_hints, expected_rank, identifiability_from_svd
 from poecal.calibration.measurements import Measurements
+from poecal.calibration.nongeometric import compliance_joints, with_unit_load
 from poecal.calibration.registration import register_base
 from poecal.calibration.residuals import (
     MeasurementErrors,
@@ -61,7 +62,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
               register: bool | str = "auto", estimate_markers: bool = True,
               rtol: float = DEFAULT_RTOL, max_iterations: int = 50, ftol: float = 1e-12,
               xtol: float = 1e-12, outlier_threshold: float = 3.0,
-              holdout: Measurements | None = None,
+              holdout: Measurements | None = None, terms: str | tuple[str, ...] = (),
               callback: Callable[[Iteration], None] | None = None) -> CalibrationResult:
     """Calibrate ``model`` on ``meas``.
 
@@ -92,6 +93,11 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     holdout : Measurements, optional
         Held-out measurements, never fitted: the errors of ``model`` and of the
         calibrated model on them are part of the result.
+    terms : str or tuple of str
+        Non-geometric terms on top of ``parameters``: ``"compliance"``,
+        ``"harmonics1"``, ``"harmonics2"`` (a tuple or a comma list; see
+        :mod:`poecal.calibration.nongeometric`).  Compliance without loads in the
+        model uses a unit load at the wrist centre.
     callback : callable, optional
         Called with each solver :class:`Iteration` (a progress bar).
 
@@ -103,6 +109,13 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         spec = parameters
     else:
         spec = ParameterSpec.named(parameters, markers=estimate_markers)
+    if terms:
+        spec = spec.with_terms(terms)
+    nominal = model
+    if spec.compliance:
+        model = with_unit_load(model)
+        if spec.compliance_joints is None:  # fixed once, for the fit and its expected rank
+            spec = dataclasses.replace(spec, compliance_joints=compliance_joints(model, meas.q))
     n_par = sum(b.size for b in spec.build(model, meas))
     exp_rank = expected_rank(model, meas, spec, sigmas, rtol)
     rows = meas.n_residuals
@@ -136,7 +149,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
                           before=measurement_errors(model, holdout))
     return CalibrationResult(
         model=out.model,
-        nominal=model,
+        nominal=nominal,
         start=start,
         registered=reg is not None,
         data=DataErrors(meas, after=errors_from_residuals(r, meas, sigmas),  # no new FK
@@ -159,7 +172,8 @@ def calibrate(model: RobotModel, meas: Measurements, *,
                  "method": method, "loss": loss, "f_scale": f_scale,
                  "sigma_position_m": sigmas.position_m,
                  "sigma_rotation_rad": sigmas.rotation_rad, "rtol": rtol,
-                 "register": register, "estimate_markers": estimate_markers},
+                 "register": register, "estimate_markers": estimate_markers,
+                 "terms": list(spec.terms)},
     )
 
 

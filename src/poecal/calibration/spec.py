@@ -8,15 +8,28 @@ with it: ``exp(A_k (x + o)) = exp(A_k x) exp(A_k o)`` moves an offset into the
 following screws and ``M``; ``base exp(A_i x) = exp(Ad_base A_i x) base`` moves
 the base into every screw and ``M``.  With marker (position-only) data, the free
 markers take the place of the tool frame.
+
+Non-geometric terms (:mod:`poecal.calibration.nongeometric`) are added on top
+of any set with :meth:`ParameterSpec.with_terms`: ``compliance`` (joints whose
+gravity torque varies over the data), ``harmonics1`` (first harmonic of every
+revolute joint's transmission error) and ``harmonics2`` (first and second).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from poecal.calibration.measurements import Measurements
+from poecal.calibration.nongeometric import (
+    TERMS,
+    Compliance,
+    Harmonics,
+    compliance_joints,
+    harmonic_joints,
+)
 from poecal.calibration.parameters import (
     BaseFrame,
     Block,
@@ -43,6 +56,14 @@ class ParameterSpec:
     offsets, axes, raw_screws, tool, base : bool
     markers : bool
         Estimate the non-fixed markers that the data measure.
+    compliance : bool
+        Joint compliances under gravity (the model must carry loads).
+    compliance_joints : tuple of int or None
+        The joints given a compliance; None: those whose gravity torque varies
+        over the data at the starting model
+        (:func:`~poecal.calibration.nongeometric.compliance_joints`).
+    harmonics : {0, 1, 2}
+        Orders of transmission-error harmonics.
     """
 
     offsets: bool = False
@@ -51,6 +72,32 @@ class ParameterSpec:
     tool: bool = True
     base: bool = False
     markers: bool = True
+    compliance: bool = False
+    harmonics: int = 0
+    compliance_joints: tuple[int, ...] | None = None
+
+    def with_terms(self, terms: str | tuple[str, ...] | list[str]) -> ParameterSpec:
+        """This set plus non-geometric ``terms`` (names of :data:`TERMS`, or a comma list)."""
+        if isinstance(terms, str):
+            terms = [t for t in terms.split(",") if t.strip()]
+        compliance, harmonics = False, 0
+        for t in terms:
+            if not isinstance(t, str):
+                raise PoecalError(f"a term name must be text, got {t!r}")
+            key = t.strip().lower()
+            if key not in TERMS:
+                raise PoecalError(f"unknown term {t!r}; choose from {', '.join(TERMS)}")
+            if key == "compliance":
+                compliance = True
+            else:
+                harmonics = max(harmonics, int(key[-1]))
+        return dataclasses.replace(self, compliance=compliance, harmonics=harmonics)
+
+    @property
+    def terms(self) -> tuple[str, ...]:
+        """The non-geometric terms of this set, in :data:`TERMS` order."""
+        out = ("compliance",) if self.compliance else ()
+        return out + ((f"harmonics{self.harmonics}",) if self.harmonics else ())
 
     @classmethod
     def named(cls, name: str, *, markers: bool = True) -> ParameterSpec:
@@ -94,4 +141,16 @@ class ParameterSpec:
             blocks.append(BaseFrame.build(model))
         if free_markers:
             blocks.append(Markers.build(model, free_markers))
+        # Which joints get a compliance is decided on the starting model, so the
+        # blocks keep their size while the solver moves the geometry.
+        if self.compliance:
+            joints = self.compliance_joints
+            if joints is None:
+                joints = compliance_joints(model if reference is None else reference, meas.q)
+            if joints:
+                blocks.append(Compliance.build(model, joints))
+        if self.harmonics:
+            joints = harmonic_joints(model)
+            if joints:
+                blocks.append(Harmonics.build(model, joints, self.harmonics))
         return tuple(blocks)

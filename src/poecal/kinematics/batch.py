@@ -14,13 +14,12 @@ Each joint's exponential is one small matrix product of cached per-joint constan
 with ``[theta, sin theta, 1 - cos theta, theta - sin theta, 1]``
 (:func:`exp_constants`), a product of two poses is one ``einsum`` plus a
 translation add (:func:`compose`), and configurations are processed in blocks of
-:data:`BLOCK` so the working set stays in cache (:func:`configuration_blocks`).
+:data:`BLOCK` so the working set stays in cache
+(:func:`poecal.kinematics.joints.configuration_blocks`).
 Within the package these are public; they are not part of poecal's API.
 """
 
 from __future__ import annotations
-
-from collections.abc import Iterator
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -38,7 +37,6 @@ __all__ = [
     "compose",
     "chain",
     "times_home",
-    "configuration_blocks",
     "block_width",
     "write_poses",
     "as_poses",
@@ -151,15 +149,6 @@ def chain(E: np.ndarray, home: np.ndarray, *, start: np.ndarray | None = None,
     for i in range(1, n):
         T = compose(T, E[i], out=None if prefixes is None else prefixes[i])
     return times_home(T, home)
-
-
-def configuration_blocks(model: RobotModel, q: np.ndarray
-                         ) -> Iterator[tuple[slice, np.ndarray]]:
-    """``(slice, t)`` per block of at most :data:`BLOCK` rows of ``q`` ``(m, n)``;
-    ``t = (q + offsets)`` of the block, batch-last ``(n, N)`` and contiguous."""
-    for start in range(0, q.shape[0], BLOCK):
-        sl = slice(start, start + BLOCK)
-        yield sl, np.ascontiguousarray((q[sl] + model.offsets).T)
 
 
 def block_width(m: int) -> int:

@@ -16,6 +16,7 @@ import numpy as np
 
 from poecal.kinematics import batch
 from poecal.kinematics.fk import check_joints
+from poecal.kinematics.joints import joint_variables
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["ChainState", "chain_state"]
@@ -33,12 +34,15 @@ class ChainState:
     q : ndarray, shape (N, n)
         Joint readings.
     t : ndarray, shape (n, N)
-        Joint variables ``q + offsets``, batch-last.
+        Joint variables ``q + offsets`` plus the joint errors
+        (:func:`poecal.kinematics.joints.joint_variables`), batch-last.
     prefix : tuple of ndarray, length n + 1
         ``prefix[k]`` = affine block ``(3, 4, N)`` of ``base E_1 ... E_k`` (world
         frame); ``prefix[0]`` is the base.
     T : ndarray, shape (3, 4, N)
         World-frame tool pose ``base f(q)``.
+    torques : ndarray, shape (n, N), or None
+        Gravity torques at ``q + offsets`` (models with loads only).
     """
 
     model: RobotModel
@@ -46,6 +50,7 @@ class ChainState:
     t: np.ndarray
     prefix: tuple[np.ndarray, ...]
     T: np.ndarray
+    torques: np.ndarray | None = None
 
     @property
     def n_configurations(self) -> int:
@@ -70,9 +75,9 @@ class ChainState:
 def chain_state(model: RobotModel, q: np.ndarray) -> ChainState:
     """Evaluate the chain once at configurations ``q`` of shape ``(N, n)``."""
     q = check_joints(model, q)
-    t = np.ascontiguousarray((q + model.offsets).T)
+    t, torques = joint_variables(model, q)
     N = q.shape[0]
     base = np.ascontiguousarray(np.broadcast_to(model.base[:3, :, None], (3, 4, N)))
     prefixes = np.empty((model.n_joints, 3, 4, N))
     T = batch.chain(batch.exponentials(model, t), model.home, start=base, prefixes=prefixes)
-    return ChainState(model=model, q=q, t=t, prefix=(base, *prefixes), T=T)
+    return ChainState(model=model, q=q, t=t, prefix=(base, *prefixes), T=T, torques=torques)

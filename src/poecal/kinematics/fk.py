@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike
 
 from poecal.errors import DataError
 from poecal.kinematics import batch
+from poecal.kinematics.joints import configuration_blocks, joint_variables
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
 
@@ -56,12 +57,13 @@ def joint_exponentials(model: RobotModel, q: ArrayLike) -> np.ndarray:
     Returns
     -------
     ndarray, shape (..., n, 4, 4)
-        Equal to ``se3.exp(model.screws * (q + model.offsets)[..., None])``.
+        Equal to ``se3.exp(model.screws * t[..., None])`` with ``t = q + model.offsets``
+        plus the model's joint errors (:mod:`poecal.kinematics.joints`).
     """
     q = check_joints(model, q)
     qf = q.reshape(-1, model.n_joints)
     E = np.empty(qf.shape + (4, 4))
-    for sl, t in batch.configuration_blocks(model, qf):
+    for sl, t in configuration_blocks(model, qf):
         batch.write_poses(E[sl], batch.exponentials(model, t))
     return E.reshape(q.shape + (4, 4))
 
@@ -73,7 +75,7 @@ def link_poses(model: RobotModel, q: ArrayLike) -> np.ndarray:
     qf = q.reshape(-1, n)
     out = np.empty((qf.shape[0], n, 4, 4))
     prefixes = np.empty((n, 3, 4, batch.block_width(qf.shape[0])))
-    for sl, t in batch.configuration_blocks(model, qf):
+    for sl, t in configuration_blocks(model, qf):
         P = prefixes[..., : t.shape[1]]
         batch.chain(batch.exponentials(model, t), model.home, prefixes=P)
         batch.write_poses(out[sl], P)
@@ -87,7 +89,8 @@ def forward_kinematics(model: RobotModel, q: ArrayLike, *, frame: Frame = "base"
     ----------
     model : RobotModel
     q : array_like, shape (..., n)
-        Joint readings; the model's offsets are added.
+        Joint readings; the model's offsets (and joint errors, if any:
+        :mod:`poecal.kinematics.joint_errors`) are added.
     frame : {"base", "world"}
         ``"base"``: in the robot base frame (eq 10).  ``"world"``: in the
         measurement frame, ``model.base @ f(q)``.
@@ -106,7 +109,7 @@ def forward_kinematics(model: RobotModel, q: ArrayLike, *, frame: Frame = "base"
     q = check_joints(model, q)
     qf = q.reshape(-1, model.n_joints)
     T = np.empty((qf.shape[0], 4, 4))
-    for sl, t in batch.configuration_blocks(model, qf):
+    for sl, t in configuration_blocks(model, qf):
         batch.write_poses(T[sl], batch.chain(batch.exponentials(model, t), model.home))
     T = T.reshape(q.shape[:-1] + (4, 4))
     return model.base @ T if frame == "world" else T
@@ -120,7 +123,7 @@ def forward_kinematics_body(model: RobotModel, q: ArrayLike, *,
     (plain batch-first matrix products, no shared kernel).
     """
     q = check_joints(model, q)
-    t = q + model.offsets
+    t = joint_variables(model, q.reshape(-1, model.n_joints))[0].T.reshape(q.shape)
     B = model.body_screws
     T = np.broadcast_to(model.home, q.shape[:-1] + (4, 4)).copy()
     for i in range(model.n_joints):

@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike
 
 from poecal.kinematics import batch
 from poecal.kinematics.fk import check_joints
+from poecal.kinematics.joints import configuration_blocks
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
 
@@ -46,7 +47,7 @@ def space_jacobian_and_pose(model: RobotModel, q: ArrayLike) -> tuple[np.ndarray
     width = batch.block_width(m)
     prefixes = np.empty((n, 3, 4, width))
     Jb = np.empty((6, n, width))
-    for sl, t in batch.configuration_blocks(model, qf):
+    for sl, t in configuration_blocks(model, qf):
         N = t.shape[1]
         P = prefixes[..., :N]
         Tb = batch.chain(batch.exponentials(model, t), model.home, prefixes=P)

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from poecal.errors import ModelError
+from poecal.kinematics.joint_errors import JointErrors
 from poecal.lie import so3
 
 __all__ = ["Joint", "Marker", "RobotModel", "JointType", "UrdfSource"]
@@ -265,6 +266,9 @@ class RobotModel:
     urdf : UrdfSource or None
         The URDF the chain came from, if it did: kept through calibration so that
         the calibrated model can be written back as that URDF.
+    joint_errors : JointErrors or None
+        Non-geometric joint errors (compliance, transmission error;
+        :mod:`poecal.kinematics.joint_errors`), or None for a purely geometric model.
     """
 
     joints: tuple[Joint, ...]
@@ -273,6 +277,7 @@ class RobotModel:
     markers: tuple[Marker, ...] = ()
     base: np.ndarray = field(default_factory=lambda: np.eye(4))
     urdf: UrdfSource | None = None
+    joint_errors: JointErrors | None = None
 
     def __post_init__(self) -> None:
         joints = tuple(self.joints)
@@ -293,6 +298,14 @@ class RobotModel:
         if self.urdf is not None and not isinstance(self.urdf, UrdfSource):
             raise ModelError(f"urdf must be a UrdfSource, got {type(self.urdf).__name__}",
                              source=self.name)
+        je = self.joint_errors
+        if je is not None:
+            if not isinstance(je, JointErrors):
+                raise ModelError(f"joint_errors must be JointErrors, got {type(je).__name__}",
+                                 source=self.name)
+            if je.n_joints != len(joints):
+                raise ModelError(f"joint_errors has {je.n_joints} joints, the chain "
+                                 f"{len(joints)}", source=self.name)
         object.__setattr__(self, "joints", joints)
         object.__setattr__(self, "markers", markers)
         object.__setattr__(self, "home", _pose(self.home, f"{self.name}: home"))
@@ -390,4 +403,21 @@ class RobotModel:
         # Limits apply to the readings, which do not change.
         joints = tuple(dataclasses.replace(j, screw=s, offset=0.0)
                        for j, s in zip(self.joints, screws))
-        return self.replace(joints=joints, home=home)
+        je = self.joint_errors
+        if je is not None and je.loads:
+            # Load points are given at t = 0, which moves with the offsets: carry
+            # each to where the old chain put it at the new home (t = offsets).
+            P = np.eye(4)
+            at_home = []
+            for k in range(self.n_joints):
+                P = P @ se3.exp(self.screws[k] * self.offsets[k])
+                at_home.append(np.array(P))
+            loads = tuple(dataclasses.replace(ld, point=at_home[ld.joint][:3, :3] @ ld.point
+                                              + at_home[ld.joint][:3, 3]) for ld in je.loads)
+            je = je.replace(loads=loads)
+        return self.replace(joints=joints, home=home, joint_errors=je)
+
+    @property
+    def is_geometric(self) -> bool:
+        """True when the model has no non-geometric joint errors (or all are zero)."""
+        return self.joint_errors is None or self.joint_errors.is_zero

@@ -1,0 +1,197 @@
+"""Parameter blocks beyond geometry: joint compliance and gear transmission error.
+
+Both change the joint variable that the geometry sees
+(:mod:`poecal.kinematics.joint_errors`), so their columns are joint ``i``'s
+offset column ``Ad_{prefix_i} A_i`` (eq 21) times the derivative of ``t_i``:
+
+* :class:`Compliance` -- ``dt_i / dc_i = tau_i(q)``, the gravity torque;
+* :class:`Harmonics` -- ``dt_i / da1_i = sin q_i``, ``cos q_i``, ``sin 2q_i``, ``cos 2q_i``.
+
+The torques do not depend on the compliance, so these columns are exact.  The
+geometric blocks' columns leave out the (second-order) change of the torques
+with the geometry.  Load helpers: :func:`with_unit_load` (a 1 kg load at the
+wrist centre, when neither the URDF nor the user gives masses) and
+:func:`with_payload`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from poecal.calibration.parameters import Block
+from poecal.errors import ModelError
+from poecal.kinematics.data import ChainState, chain_state
+from poecal.kinematics.joint_errors import HARMONIC_LABELS, JointErrors, Load
+from poecal.kinematics.joints import harmonic_terms
+from poecal.kinematics.model import RobotModel
+
+__all__ = ["Compliance", "Harmonics", "TERMS", "compliance_joints", "harmonic_joints",
+           "with_joint_errors", "with_unit_load", "with_payload", "wrist_centre",
+           "torque_spans"]
+
+#: The terms ``--terms`` and ``--select`` know.
+TERMS = ("compliance", "harmonics1", "harmonics2")
+
+#: A joint whose gravity torque varies by less than this fraction of the largest
+#: variation over the data is not given a compliance (it cannot be told from an offset).
+TORQUE_SPAN_RTOL = 1e-3
+
+
+def with_joint_errors(model: RobotModel) -> RobotModel:
+    """``model`` with a (zero) :class:`JointErrors` if it had none."""
+    if model.joint_errors is not None:
+        return model
+    return model.replace(joint_errors=JointErrors.zeros(model.n_joints))
+
+
+def wrist_centre(model: RobotModel) -> np.ndarray:
+    """The wrist centre at home (base frame, m): nearest point to the last three axes.
+
+    When the last three joints are not revolute axes that (nearly, within 5 cm)
+    meet, the tool origin is used instead.
+    """
+    tool = np.array(model.home[:3, 3])
+    last = [j for j in model.joints[-3:] if j.type != "prismatic"]
+    if model.n_joints < 3 or len(last) < 3:
+        return tool
+    A = np.zeros((3, 3))
+    b = np.zeros(3)
+    for j in last:
+        Pj = np.eye(3) - np.outer(j.axis, j.axis)
+        A += Pj
+        b += Pj @ j.point
+    if np.linalg.cond(A) > 1e6:
+        return tool
+    c = np.linalg.solve(A, b)
+    far = max(np.linalg.norm((np.eye(3) - np.outer(j.axis, j.axis)) @ (c - j.point))
+              for j in last)
+    return c if far < 0.05 else tool
+
+
+def with_unit_load(model: RobotModel) -> RobotModel:
+    """``model`` with a 1 kg load at the wrist centre if it has no loads (``load_source='unit'``).
+
+    The compliances then absorb the real mass: ``c_i`` is in rad per (N m of a
+    1 kg wrist load), not a physical stiffness.
+    """
+    model = with_joint_errors(model)
+    if model.joint_errors.loads:
+        return model
+    load = Load("unit load at the wrist centre", 1.0, wrist_centre(model), model.n_joints - 1)
+    return model.replace(joint_errors=model.joint_errors.replace(loads=(load,),
+                                                                 load_source="unit"))
+
+
+def with_payload(model: RobotModel, mass_kg: float, tool_point: np.ndarray,
+                 name: str = "payload") -> RobotModel:
+    """``model`` with a point mass at ``tool_point`` (tool frame, m) on the last body.
+
+    A unit-load default is replaced; URDF or earlier user loads are kept.
+    """
+    model = with_joint_errors(model)
+    je = model.joint_errors
+    p = np.asarray(tool_point, dtype=float)
+    point = model.home[:3, :3] @ p + model.home[:3, 3]
+    keep = () if je.load_source == "unit" else je.loads
+    source = "user" if je.load_source in ("none", "unit") else je.load_source
+    load = Load(name, mass_kg, point, model.n_joints - 1)
+    return model.replace(joint_errors=je.replace(loads=keep + (load,), load_source=source))
+
+
+def torque_spans(model: RobotModel, q: np.ndarray) -> np.ndarray:
+    """Range (max - min) of each joint's gravity torque over configurations ``q``."""
+    st = chain_state(with_joint_errors(model).replace(base=np.eye(4)), q)
+    if st.torques is None:
+        return np.zeros(model.n_joints)
+    return np.ptp(st.torques, axis=1)
+
+
+def compliance_joints(model: RobotModel, q: np.ndarray) -> tuple[int, ...]:
+    """Joints whose gravity torque varies over ``q``: the default compliant joints."""
+    span = torque_spans(model, q)
+    if span.max(initial=0.0) <= 0.0:
+        return ()
+    return tuple(int(i) for i in np.flatnonzero(span > TORQUE_SPAN_RTOL * span.max()))
+
+
+def harmonic_joints(model: RobotModel) -> tuple[int, ...]:
+    """Joints with a transmission error: the revolute and helical ones."""
+    return tuple(i for i, j in enumerate(model.joints) if j.type != "prismatic")
+
+
+def _offset_columns(st: ChainState, joints: tuple[int, ...]) -> np.ndarray:
+    S = st.model.screws
+    return np.stack([st.ad_prefix(i, S[i]) for i in joints], axis=1)  # (6, k, N)
+
+
+@dataclass(frozen=True, eq=False)
+class Compliance(Block):
+    """Joint compliances ``c_i`` under gravity (one per listed joint)."""
+
+    hold_priority = 20.0
+    joints: tuple[int, ...] = ()
+
+    @classmethod
+    def build(cls, model: RobotModel, joints: tuple[int, ...]) -> Compliance:
+        if model.joint_errors is None or not model.joint_errors.loads:
+            raise ModelError("compliance needs loads (URDF inertials, --payload or the "
+                             "unit load)", source=model.name)
+        unit = model.joint_errors.load_source == "unit"
+        per = "per (N m of the unit load)" if unit else "per N m"
+        units = tuple("m/N" if model.joints[i].type == "prismatic" else "rad/(N m)"
+                      for i in joints)
+        labels = tuple(f"joint {model.joints[i].name}: compliance "
+                       f"({'m per N' if u == 'm/N' else 'rad ' + per})"
+                       for i, u in zip(joints, units))
+        return cls("compliance", labels, units, tuple(joints))
+
+    def twist_columns(self, st: ChainState) -> np.ndarray:
+        if st.torques is None:
+            raise ModelError("the chain state has no torques (the model has no loads)")
+        idx = list(self.joints)
+        return _offset_columns(st, self.joints) * st.torques[idx][None]
+
+    def values(self, model: RobotModel) -> np.ndarray:
+        return with_joint_errors(model).joint_errors.compliance[list(self.joints)]
+
+    def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
+        model = with_joint_errors(model)
+        c = np.array(model.joint_errors.compliance)
+        c[list(self.joints)] += delta
+        return model.replace(joint_errors=model.joint_errors.replace(compliance=c))
+
+
+@dataclass(frozen=True, eq=False)
+class Harmonics(Block):
+    """Transmission-error harmonics ``(a1, b1[, a2, b2])`` of the listed joints."""
+
+    hold_priority = 20.0
+    joints: tuple[int, ...] = ()
+    order: int = 1
+
+    @classmethod
+    def build(cls, model: RobotModel, joints: tuple[int, ...], order: int) -> Harmonics:
+        if order not in (1, 2):
+            raise ModelError(f"harmonic order must be 1 or 2, got {order!r}")
+        labels = tuple(f"joint {model.joints[i].name}: transmission error {h} (rad)"
+                       for i in joints for h in HARMONIC_LABELS[: 2 * order])
+        return cls("transmission error", labels, ("rad",) * len(labels), tuple(joints), order)
+
+    def twist_columns(self, st: ChainState) -> np.ndarray:
+        k = 2 * self.order
+        idx = list(self.joints)
+        H = harmonic_terms(st.q[:, idx].T)[:k]  # (k, j, N)
+        cols = _offset_columns(st, self.joints)[:, :, None, :] * np.moveaxis(H, 0, 1)[None]
+        return cols.reshape(6, len(idx) * k, -1)
+
+    def values(self, model: RobotModel) -> np.ndarray:
+        H = with_joint_errors(model).joint_errors.harmonics
+        return H[list(self.joints), : 2 * self.order].reshape(-1)
+
+    def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
+        model = with_joint_errors(model)
+        H = np.array(model.joint_errors.harmonics)
+        H[list(self.joints), : 2 * self.order] += delta.reshape(len(self.joints), 2 * self.order)
+        return model.replace(joint_errors=model.joint_errors.replace(harmonics=H))
