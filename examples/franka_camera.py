@@ -12,7 +12,9 @@ Run from the project root::
     .venv/bin/python examples/franka_camera.py [path/to/camera_in_board.csv]
 
 It prints 5-fold cross-validated held-out errors before and after calibration
-for three parameter sets.
+for three parameter sets, then the term selection of ``poecal calibrate --select``
+(compliance, transmission-error harmonics, by 5-fold cross-validation grouped by
+configuration) on the full set.
 """
 
 from __future__ import annotations
@@ -54,6 +56,15 @@ def main(argv: list[str]) -> int:
         print(f"{parameters:>18s}  {cv.before.position_rms * 1e3:17.2f} mm  "
               f"{cv.after.position_rms * 1e3:15.2f} mm  "
               f"{np.rad2deg(cv.after.rotation_rms):11.3f} deg")
+    sel = poecal.select_terms(model, meas, k=5, sigmas=SIGMAS)
+    print(f"\nterm selection ({sel.k}-fold CV grouped by configuration, full set):")
+    print(f"{'terms':>22s}  {'parameters':>10s}  {'identifiable':>12s}  {'CV RMS':>9s}  "
+          f"{'CV max':>9s}  chosen")
+    for i, c in enumerate(sel.candidates):
+        print(f"{c.name:>22s}  {c.n_parameters:10d}  {c.rank:>5d}/{c.n_parameters:<6d}  "
+              f"{c.cv_position_rms * 1e3:6.3f} mm  {c.cv_position_max * 1e3:6.3f} mm  "
+              f"{'yes' if i == sel.chosen else ''}")
+    print("chosen:", ", ".join(sel.terms) if sel.terms else "geometric only")
     return 0
 
 

@@ -28,6 +28,7 @@ from typing import Literal
 import numpy as np
 
 from poecal import exports, io, robots
+from poecal.calibration.simulate import random_configurations
 from poecal.errors import ModelError, OutputError
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
@@ -147,6 +148,20 @@ def _q(model: RobotModel) -> np.ndarray:
     return np.random.default_rng(0).uniform(-np.pi, np.pi, size=(64, model.n_joints))
 
 
+def _geometric_part(model: RobotModel, path: str | os.PathLike, fmt: str) -> RobotModel:
+    """``model`` without its joint errors, and a warning saying what that costs."""
+    geo = model.replace(joint_errors=None)
+    q = random_configurations(model, 256, np.random.default_rng(0))
+    d = se3.distance(forward_kinematics(geo, q), forward_kinematics(model, q))[0]
+    text = (f"{os.fspath(path)}: a {FORMATS[fmt]} cannot carry joint compliance or transmission "
+            f"error; written without them, the geometric part alone is "
+            f"{np.sqrt(np.mean(d**2)) * 1e3:.3g} mm RMS, {d.max() * 1e3:.3g} mm max from the "
+            f"calibrated model over {len(q)} configurations within the joint limits (a poecal "
+            ".yaml keeps them)")
+    warnings.warn(io.ExportWarning(text), stacklevel=3)
+    return geo
+
+
 def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "auto",
                    inputs: Iterable[str | os.PathLike] = (), note: str = "",
                    nominal: RobotModel | None = None,
@@ -159,10 +174,16 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
     comment).  ``offsets`` needs ``nominal`` (the controller's model) and fits on
     ``configurations`` (default: random within the limits).  A DH table whose ``d``
     or ``a`` exceed the robot's reach warns (:class:`poecal.io.ExportWarning`).
-    ``inputs``: files the model came from; overwriting one is refused.
+    ``inputs``: files the model came from; overwriting one is refused.  Formats other
+    than the poecal file cannot carry joint errors (compliance, transmission error):
+    the geometric part is written, with an :class:`poecal.io.ExportWarning` (and a
+    note) giving how far it is from the full model; ``offsets`` are fitted to the
+    full model.
     """
     fmt = output_format(path, to)
     notes: list[str] = []
+    if fmt not in ("model", "offsets") and not model.is_geometric:
+        model = _geometric_part(model, path, fmt)  # warns what that costs
     if fmt in ("dh", "mdh", "hayati"):
         table = io.model_to_dh(model, convention={"dh": "standard", "mdh": "modified",
                                                   "hayati": "hayati"}[fmt])

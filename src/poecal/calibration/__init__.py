@@ -4,12 +4,21 @@ Modules, in the order data flows through them: ``measurements`` (the data), ``pa
 and ``spec`` (what is estimated), ``residuals`` (errors and their Jacobian), ``svd``
 (the rank-revealing factorization), ``solvers``, ``analysis`` (identifiability),
 ``results`` (what a calibration returns, and its JSON form, keys in ``schema``),
-``calibrate`` (the API verbs); beside them ``registration`` and ``simulate``.
+``calibrate`` (the API verbs), ``selection`` (which non-geometric terms, by
+cross-validation); beside them ``registration``, ``simulate`` and ``nongeometric``
+(the compliance and transmission-error blocks).
 """
 
 from poecal.calibration.analysis import Identifiability, analyze, expected_rank
 from poecal.calibration.calibrate import calibrate, cross_validate, validate
 from poecal.calibration.measurements import Measurements
+from poecal.calibration.nongeometric import (
+    TERMS,
+    Compliance,
+    Harmonics,
+    with_payload,
+    with_unit_load,
+)
 from poecal.calibration.parameters import (
     BaseFrame,
     Block,
@@ -29,6 +38,7 @@ from poecal.calibration.residuals import (
     residuals,
 )
 from poecal.calibration.results import CalibrationResult, CrossValidation, DataErrors, ErrorStats
+from poecal.calibration.selection import CANDIDATES, Candidate, Selection, select_terms
 from poecal.calibration.simulate import (
     Perturbation,
     Simulation,
@@ -51,4 +61,6 @@ __all__ = [
     "kabsch", "register_base",
     "Perturbation", "TrackerNoise", "perturb_model", "random_configurations",
     "simulate_measurements", "simulate_calibration", "Simulation",
+    "Compliance", "Harmonics", "TERMS", "with_payload", "with_unit_load",
+    "select_terms", "Selection", "Candidate", "CANDIDATES",
 ]

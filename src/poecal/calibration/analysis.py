@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from poecal.calibration.measurements import Measurements
+from poecal.calibration.nongeometric import compliance_joints, torque_spans, with_unit_load
 from poecal.calibration.parameters import Block, hold_priorities
 from poecal.calibration.residuals import Sigmas, residuals
 from poecal.calibration.schema import AccuracyDict, IdentifiabilityDict
@@ -39,7 +40,7 @@ from poecal.kinematics.model import RobotModel
 from poecal.lie.vectors import cross
 
 __all__ = ["Identifiability", "identifiability_from_svd", "analyze", "expected_rank",
-           "data_hints", "predicted_position_std", "accuracy_summary"]
+           "data_hints", "term_hints", "predicted_position_std", "accuracy_summary"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -254,14 +255,56 @@ def data_hints(model: RobotModel, meas: Measurements) -> tuple[str, ...]:
     return tuple(hints)
 
 
+def term_hints(model: RobotModel, meas: Measurements, spec: ParameterSpec,
+               unidentifiable: list[str] = ()) -> tuple[str, ...]:  # type: ignore[assignment]
+    """Why non-geometric terms are left out or cannot be determined, in words.
+
+    ``model`` carries the loads the compliance used; ``unidentifiable``: labels of
+    the parameters held (:attr:`Identifiability.unidentifiable_labels`).
+    """
+    hints = []
+    if spec.compliance:
+        span = torque_spans(model, meas.q)
+        chosen = set(spec.compliance_joints or compliance_joints(model, meas.q))
+        for i, j in enumerate(model.joints):
+            unit = "N" if j.type == "prismatic" else "N m"
+            label = f"joint {j.name}: compliance"
+            if i not in chosen:
+                hints.append(f"joint {j.name}'s compliance is not estimated: its gravity torque "
+                             f"changes by only {span[i]:.3g} {unit} over these data (its axis is "
+                             "along gravity or passes through the loads it carries), so it "
+                             "cannot be told from a zero offset")
+            elif any(lab.startswith(label) for lab in unidentifiable):
+                hints.append(f"joint {j.name}'s compliance is not identifiable: its gravity "
+                             f"torque changes by {span[i]:.3g} {unit} over these data, in step "
+                             "with the geometry; vary the arm's posture against gravity more")
+    if spec.harmonics:
+        span = np.ptp(meas.q, axis=0)
+        for j, sp in zip(model.joints, span):
+            label = f"joint {j.name}: transmission error"
+            if any(lab.startswith(label) for lab in unidentifiable):
+                hints.append(f"joint {j.name}'s transmission error is not fully identifiable: "
+                             f"the joint moves over {sp:.3g} rad in these data; a harmonic "
+                             "needs most of a turn, or the tool to see that joint's rotation")
+    return tuple(hints)
+
+
 def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSpec = "full", *,
-            sigmas: Sigmas = Sigmas(), rtol: float = DEFAULT_RTOL) -> Identifiability:
-    """Identifiability of ``parameters`` from the configurations of ``meas``, without fitting.
+            sigmas: Sigmas = Sigmas(), rtol: float = DEFAULT_RTOL,
+            terms: str | tuple[str, ...] = ()) -> Identifiability:
+    """Identifiability of ``parameters`` (and non-geometric ``terms``) from the
+    configurations of ``meas``, without fitting.
 
     Only the joint readings (and which markers are read) matter, so this
     answers "are my poses good enough?" before a measurement campaign.
     """
     spec = parameters if isinstance(parameters, ParameterSpec) else ParameterSpec.named(parameters)
+    if terms:
+        spec = spec.with_terms(terms)
+    if spec.compliance:
+        model = with_unit_load(model)
+        if spec.compliance_joints is None:
+            spec = dataclasses.replace(spec, compliance_joints=compliance_joints(model, meas.q))
     blocks = spec.build(model, meas)
     res = residuals(model, meas, blocks, sigmas)
     G = gram(res.J, res.r)
@@ -270,7 +313,8 @@ def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSp
     return dataclasses.replace(ident, model=model, blocks=blocks,
                                covariance=free_covariance(G, ~ident.unidentifiable, rtol),
                                configurations=np.unique(meas.q, axis=0),
-                               hints=data_hints(model, meas))
+                               hints=data_hints(model, meas) + term_hints(
+                                   model, meas, spec, ident.unidentifiable_labels))
 
 
 def predicted_position_std(model: RobotModel, blocks: tuple[Block, ...], covariance: np.ndarray,

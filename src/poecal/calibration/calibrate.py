@@ -17,7 +17,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from poecal.calibration.analysis import data_hints, expected_rank, identifiability_from_svd
+from poecal.calibration.analysis import (
+    data_hints,
+    expected_rank,
+    identifiability_from_svd,
+    term_hints,
+)
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.nongeometric import compliance_joints, with_unit_load
 from poecal.calibration.registration import register_base
@@ -34,7 +39,7 @@ from poecal.calibration.svd import DEFAULT_RTOL, free_covariance, svd_from_gram
 from poecal.errors import IdentifiabilityError
 from poecal.kinematics.model import RobotModel
 
-__all__ = ["calibrate", "validate", "cross_validate"]
+__all__ = ["calibrate", "validate", "cross_validate", "configuration_folds"]
 
 
 def validate(model: RobotModel, meas: Measurements) -> ErrorStats:
@@ -137,8 +142,10 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         raise IdentifiabilityError("no parameter is identifiable from these data",
                                    source=meas.source)
     ident = identifiability_from_svd(svd, out.blocks, meas, exp_rank)
-    ident = dataclasses.replace(ident, unidentifiable=~out.free,
-                                hints=data_hints(out.model, meas) if svd.rank < exp_rank else ())
+    ident = dataclasses.replace(ident, unidentifiable=~out.free)
+    hints = data_hints(out.model, meas) if svd.rank < exp_rank else ()
+    ident = dataclasses.replace(ident, hints=hints + term_hints(
+        start, meas, spec, ident.unidentifiable_labels))
     r = out.r
     dof = max(r.size - int(out.free.sum()), 1)
     k = out.rows_per_measurement
@@ -152,7 +159,10 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         nominal=nominal,
         start=start,
         registered=reg is not None,
-        data=DataErrors(meas, after=errors_from_residuals(r, meas, sigmas),  # no new FK
+        # The residuals give the errors without a new FK, unless they are whitened.
+        data=DataErrors(meas, after=(errors_from_residuals(r, meas, sigmas)
+                                     if sigmas.joint is None
+                                     else measurement_errors(out.model, meas)),
                         before=before),
         holdout=held,
         identifiability=ident,
@@ -171,10 +181,28 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         options={"parameters": parameters if isinstance(parameters, str) else "custom",
                  "method": method, "loss": loss, "f_scale": f_scale,
                  "sigma_position_m": sigmas.position_m,
-                 "sigma_rotation_rad": sigmas.rotation_rad, "rtol": rtol,
+                 "sigma_rotation_rad": sigmas.rotation_rad,
+                 "sigma_joint": (None if sigmas.joint is None
+                                 else sigmas.joint_sigmas(model.n_joints).tolist()),
+                 "rtol": rtol,
                  "register": register, "estimate_markers": estimate_markers,
                  "terms": list(spec.terms)},
     )
+
+
+def configuration_folds(meas: Measurements, k: int, rng: np.random.Generator | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """Fold (``0 .. k-1``) and configuration index of every measurement.
+
+    Distinct joint configurations are numbered in ``np.unique`` order, shuffled
+    with ``rng`` (default: a fixed seed, so folds are repeatable) and dealt to the
+    folds in turn: rows sharing a configuration (several markers) share a fold.
+    """
+    rng = np.random.default_rng(0) if rng is None else rng
+    _, config = np.unique(meas.q, axis=0, return_inverse=True)
+    config = config.reshape(-1)
+    perm = rng.permutation(config.max() + 1)
+    return (np.argsort(perm) % k)[config], config
 
 
 def cross_validate(model: RobotModel, meas: Measurements, k: int = 5,
@@ -187,11 +215,7 @@ def cross_validate(model: RobotModel, meas: Measurements, k: int = 5,
     """
     if k < 2:
         raise IdentifiabilityError("cross-validation needs k >= 2 folds")
-    rng = np.random.default_rng(0) if rng is None else rng
-    _, config = np.unique(meas.q, axis=0, return_inverse=True)
-    config = config.reshape(-1)
-    perm = rng.permutation(config.max() + 1)
-    fold_of = (np.argsort(perm) % k)[config]
+    fold_of, _ = configuration_folds(meas, k, rng)
     position, rotation, folds = [], [], []
     for f in range(k):
         test = fold_of == f

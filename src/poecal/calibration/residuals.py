@@ -21,6 +21,7 @@ import numpy as np
 
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block, JointOffsets, RawScrews
+from poecal.errors import DataError
 from poecal.kinematics.data import ChainState, chain_state
 from poecal.kinematics.fk import check_joints
 from poecal.kinematics.model import RobotModel
@@ -50,10 +51,35 @@ class Sigmas:
     ``position_m`` (10 µm) and ``rotation_rad`` (0.1 mrad) are a good laser
     tracker's; per-row ``sigma_*`` columns of the data override them.  Residuals
     are divided by them, so they weigh position against rotation.
+
+    ``joint`` (errors in variables): the standard deviation of each joint
+    reading (rad; m for prismatic joints), one number for all joints or one per
+    joint; None (default) treats the readings as exact.  With it, the joint
+    corrections ``delta`` of every measurement are nuisance parameters with
+    prior ``N(0, diag(joint^2))``, eliminated in closed form: for the linearized
+    problem, ``min_delta |r + B delta|^2 + |delta|^2 = r^T (I + B B^T)^-1 r`` with
+    ``B = dr/dq diag(joint)`` (Schur complement / Woodbury), so each
+    measurement's scaled residual and Jacobian rows are whitened by the Cholesky
+    factor of ``I + B B^T`` (total least squares in its weighted form).  Rows of
+    several markers at one configuration are whitened each on its own (their
+    shared joint noise is not correlated across rows).
     """
 
     position_m: float = 10e-6
     rotation_rad: float = 1e-4
+    joint: float | tuple[float, ...] | None = None
+
+    def joint_sigmas(self, n: int) -> np.ndarray | None:
+        """Per-joint reading sigmas ``(n,)``, or None when the readings are exact."""
+        if self.joint is None:
+            return None
+        s = np.broadcast_to(np.asarray(self.joint, dtype=float), (n,)) if np.ndim(
+            self.joint) == 0 or len(self.joint) == n else None  # type: ignore[arg-type]
+        if s is None:
+            raise DataError(f"joint sigmas: expected 1 or {n} values, got {len(self.joint)}")
+        if not np.all(np.isfinite(s)) or np.any(s < 0):
+            raise DataError(f"joint sigmas must be finite and >= 0, got {list(s)}")
+        return np.array(s)
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,10 +194,11 @@ def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
         pts = marker_points(st.model, meas.marker)
         x = np.einsum("ikn,kn->in", R, pts) + T[:, 3]
         r = (x - meas.positions.T) / sp
-    if not jacobian:
+    joint_sigma = None if sigmas is None else sigmas.joint_sigmas(st.model.n_joints)
+    if not jacobian and joint_sigma is None:
         return r, None
+    rows = _RowMap(meas.kind, x, rot if meas.kind == "pose" else None, 1.0 / sp, 1.0 / sr)
     J = np.empty((k, sum(b.size for b in blocks), N))
-    inv_sp = 1.0 / sp
     # Twist columns of all blocks first, then one pass maps them to rows.
     twists, twist_index, col = [], [], 0
     for b in blocks:
@@ -179,7 +206,7 @@ def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
         sl = slice(col, col + b.size)
         col += b.size
         if tw is None:
-            direct = b.marker_columns(st, meas.marker) * inv_sp
+            direct = b.marker_columns(st, meas.marker) * rows.inv_sp
             if meas.kind == "pose":
                 J[:3, sl] = 0.0
                 J[3:, sl] = direct
@@ -192,21 +219,53 @@ def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
         tw = twists[0] if len(twists) == 1 else np.concatenate(twists, axis=1)
         idx = np.concatenate(twist_index)
         contiguous = idx[0] == 0 and idx[-1] == idx.size - 1
-        where = slice(0, idx.size) if contiguous else idx
+        J[:, slice(0, idx.size) if contiguous else idx] = rows.map(tw)
+    if joint_sigma is not None:
+        r, J = _whiten(st, rows, joint_sigma, r, J)
+    return r, (J if jacobian else None)
+
+
+@dataclass(frozen=True, eq=False)
+class _RowMap:
+    """Maps world tool twists to scaled residual rows (pose: rotation, position)."""
+
+    kind: str
+    x: np.ndarray  # (3, N) measured point, world
+    rot: np.ndarray | None  # (3, N) rotation error, pose data
+    inv_sp: np.ndarray
+    inv_sr: np.ndarray
+
+    def map(self, tw: np.ndarray) -> np.ndarray:
+        """Rows ``(k, g, N)`` of twist columns ``(6, g, N)``."""
         w, v = tw[:3], tw[3:]
         # A world twist (w, v) of the tool moves a point x by w x x + v ...
-        dpos = v + cross(w, x[:, None])
-        if meas.kind == "pose":
+        dpos = v + cross(w, self.x[:, None])
+        if self.kind == "pose":
             # ... and the rotation error by J_l^{-1}(phi) w = w - (phi x w)/2
             # + D(|phi|) phi x (phi x w)  (eq 6), per column.
+            rot = self.rot
             D = numerics.left_jacobian_inverse_w2(np.einsum("in,in->n", rot, rot))
             c1 = cross(rot[:, None], w)
             c2 = cross(rot[:, None], c1)
-            J[:3, where] = (w - 0.5 * c1 + D * c2) * (1.0 / sr)
-            J[3:, where] = dpos * inv_sp
-        else:
-            J[:, where] = dpos * inv_sp
-    return r, J
+            return np.concatenate([(w - 0.5 * c1 + D * c2) * self.inv_sr,
+                                   dpos * self.inv_sp])
+        return dpos * self.inv_sp
+
+
+def _whiten(st: ChainState, rows: _RowMap, joint_sigma: np.ndarray, r: np.ndarray,
+            J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``L^-1 r`` and ``L^-1 J`` per measurement, ``L L^T = I + B B^T`` (see :class:`Sigmas`)."""
+    n = st.model.n_joints
+    S = st.model.screws
+    k, _, N = J.shape
+    B = rows.map(np.stack([st.ad_prefix(i, S[i]) for i in range(n)], axis=1))
+    B *= joint_sigma[None, :, None]
+    C = np.einsum("inm,jnm->mij", B, B)
+    C[:, range(k), range(k)] += 1.0
+    L = np.linalg.cholesky(C)  # (N, k, k)
+    A = np.concatenate([r.T[:, :, None], np.moveaxis(J, -1, 0)], axis=2)  # (N, k, 1 + p)
+    W = np.linalg.solve(L, A)
+    return np.ascontiguousarray(W[:, :, 0].T), np.ascontiguousarray(np.moveaxis(W[:, :, 1:], 0, -1))
 
 
 def residuals(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] = (),

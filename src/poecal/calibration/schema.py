@@ -28,6 +28,8 @@ __all__ = [
     "MarkerGeometryDict",
     "GeometryDict",
     "CalibrationDict",
+    "CandidateDict",
+    "SelectionDict",
     "CrossValidationDict",
     "ValidationDict",
 ]
@@ -218,6 +220,36 @@ class CalibrationDict(_Calibration, total=False):
     """A calibration (:meth:`CalibrationResult.as_dict`)."""
 
     holdout: HoldoutDict  #: with held-out data only
+
+
+class CandidateDict(TypedDict):
+    """One row of the term-selection table (:class:`poecal.calibration.selection.Selection`)."""
+
+    terms: list[str]  #: [] = geometric; "compliance", "harmonics1", "harmonics2"
+    name: str  #: the terms joined by "+", or "geometric"
+    parameters: int
+    rank: int  #: identifiable parameters on these data
+    expected_rank: int
+    identifiable: bool  #: rank == parameters
+    cv_position_rms: float  #: m, held-out (k-fold, grouped by configuration)
+    cv_position_max: float  #: m
+    cv_rotation_rms: float | None  #: rad, pose data; null for positions
+    fit_position_rms: float  #: m, on the data it was fitted to
+    score: float  #: m^2, mean over configurations of the held-out squared position error
+    difference: float  #: m^2, mean paired difference of the score against the best candidate
+    difference_se: float  #: m^2, its standard error
+    chosen: bool
+
+
+class SelectionDict(TypedDict):
+    """``--select``: the table the choice was made from."""
+
+    k: int  #: folds
+    grouped_by: str  #: "configuration"
+    refit: bool  #: folds solved to convergence (true) or one step from the all-data fit
+    rule: str  #: the decision rule, in words
+    chosen: list[str]  #: the chosen terms ([] = geometric)
+    candidates: list[CandidateDict]
 
 
 class CrossValidationDict(TypedDict):

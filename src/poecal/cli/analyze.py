@@ -7,7 +7,7 @@ import argparse
 import poecal
 from poecal.cli import arguments
 from poecal.cli.context import Console, session
-from poecal.cli.options import ModelSource, positive
+from poecal.cli.options import ModelSource, positive, split_names
 from poecal.report import json_text
 
 HELP = "identifiability of the parameters from the data's configurations (no fit)"
@@ -23,6 +23,8 @@ def register(sub, common) -> None:
     p.add_argument("data", metavar="DATA", help="measurement CSV (or a planned one)")
     p.add_argument("--parameters", default="full", choices=poecal.SUBSETS,
                    help="parameter set (default full)")
+    p.add_argument("--terms", metavar="T1,T2",
+                   help=f"non-geometric terms on top of the set ({', '.join(poecal.TERMS)})")
     arguments.add_sigmas(p)
     p.add_argument("--json", metavar="PATH", help="write the result as JSON ('-' for stdout)")
     p.set_defaults(func=run)
@@ -58,8 +60,11 @@ def run(args: argparse.Namespace) -> int:
     to_file = args.json not in (None, "-")
     with session(ModelSource.from_args(args), data=args.data,
                  outputs=[args.json if to_file else None]) as (inputs, out):
-        ident = poecal.analyze(inputs.model, inputs.data, args.parameters, sigmas=sigmas)
-        d = {**ident.as_dict(), "inputs": inputs.records(), "parameter_set": args.parameters}
+        terms = split_names(args.terms)
+        ident = poecal.analyze(inputs.model, inputs.data, args.parameters, sigmas=sigmas,
+                               terms=terms)
+        d = {**ident.as_dict(), "inputs": inputs.records(), "parameter_set": args.parameters,
+             "terms": list(terms)}
         if args.json == "-":
             print(json_text(d), end="")
             return 0

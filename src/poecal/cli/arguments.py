@@ -6,7 +6,7 @@ import argparse
 
 import poecal
 
-__all__ = ["add_common", "add_model", "add_sigmas", "add_fit", "add_reports"]
+__all__ = ["add_common", "add_model", "add_sigmas", "add_fit", "add_terms", "add_reports"]
 
 
 def add_common(p: argparse.ArgumentParser) -> None:
@@ -55,6 +55,31 @@ def add_fit(p: argparse.ArgumentParser) -> None:
     p.add_argument("--allow-deficient", action="store_true",
                    help="write the result even when the data determine fewer parameters than "
                         "generic data would (the undetermined ones stay at their start value)")
+
+
+def add_terms(p: argparse.ArgumentParser) -> None:
+    """Non-geometric terms, their load data and errors in the joint readings."""
+    terms = p.add_mutually_exclusive_group()
+    terms.add_argument("--terms", metavar="T1,T2",
+                       help="non-geometric terms to fit on top of --parameters: "
+                            f"{', '.join(poecal.TERMS)} (comma list)")
+    terms.add_argument("--select", action="store_true",
+                       help="choose the terms by k-fold cross-validation grouped by "
+                            "configuration: an extension is kept only if it lowers the held-out "
+                            "error by more than its standard error; prints the table")
+    p.add_argument("--folds", type=int, default=5, metavar="K",
+                   help="folds of --select (default 5)")
+    p.add_argument("--payload", action="append", metavar="KG@X,Y,Z",
+                   help="a point mass (kg) at X,Y,Z (tool frame, metres) for the compliance "
+                        "term; repeatable (default: the URDF's inertials, else a unit load at "
+                        "the wrist centre)")
+    p.add_argument("--gravity", metavar="GX,GY,GZ",
+                   help="gravity in the robot base frame, m/s^2 (default 0,0,-9.80665; "
+                        "a wall or ceiling mount differs)")
+    p.add_argument("--sigma-joint-urad", metavar="URAD[,URAD...]",
+                   help="standard deviation of the joint readings, microradians (micrometres "
+                        "for prismatic joints), one value or one per joint: fits with errors "
+                        "in variables (total least squares)")
 
 
 def add_reports(p: argparse.ArgumentParser) -> None:

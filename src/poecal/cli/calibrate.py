@@ -7,8 +7,8 @@ import argparse
 import poecal
 from poecal.cli import arguments
 from poecal.cli.context import Console, session
-from poecal.cli.options import FitOptions, ModelSource
-from poecal.cli.text import calibration_table
+from poecal.cli.options import FitOptions, ModelSource, TermOptions
+from poecal.cli.text import calibration_table, selection_table
 from poecal.errors import OutputError
 from poecal.models import output_format
 from poecal.report import calibration_summary
@@ -25,6 +25,7 @@ def register(sub, common) -> None:
     p.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="calibrated model to write (.yaml, .json or .urdf)")
     arguments.add_fit(p)
+    arguments.add_terms(p)
     arguments.add_reports(p)
     p.add_argument("--holdout", metavar="DATA2",
                    help="held-out measurement CSV, only validated (before and after)")
@@ -34,20 +35,30 @@ def register(sub, common) -> None:
 def run(args: argparse.Namespace) -> int:
     console = Console.from_args(args)
     fit = FitOptions.from_args(args)
+    terms = TermOptions.from_args(args)
     source = ModelSource.from_args(args)
     with session(source, data=args.data, holdout=args.holdout, model_outputs=[args.output],
                  outputs=[args.json, args.report]) as (inputs, out):
         if output_format(args.output) == "urdf" and poecal.io.dropin_problem(inputs.model):
             raise OutputError(poecal.io.dropin_problem(inputs.model), source=args.output)
-        with console.progress(fit.max_iterations, "calibrating") as callback:
-            result = poecal.calibrate(inputs.model, inputs.data, holdout=inputs.holdout,
-                                      callback=callback, **fit.calibrate_kwargs())
+        model = terms.prepare(inputs.model)
+        kwargs = terms.calibrate_kwargs(fit)
+        selection = None
+        if terms.select:
+            selection = poecal.select_terms(model, inputs.data, k=terms.folds,
+                                            holdout=inputs.holdout, **kwargs)
+            result = selection.result
+        else:
+            with console.progress(fit.max_iterations, "calibrating") as callback:
+                result = poecal.calibrate(model, inputs.data, holdout=inputs.holdout,
+                                          callback=callback, **kwargs)
         fit.check_identifiable(result, inputs.data)
         out.write_model(result.model, args.output, note=f"calibrated on {args.data}")
-        options = {"argv_command": args.command, **fit.record(),
+        options = {"argv_command": args.command, **fit.record(), **terms.record(),
                    "base_link": source.base_link, "tip_link": source.tip_link}
         out.write_reports(lambda: calibration_summary(result, inputs=inputs.records(),
-                                                      options=options),
+                                                      options=options, selection=selection),
                           json_path=args.json, html_path=args.report)
-    console.echo(calibration_table(result), f"wrote {args.output}")
+    console.echo(*([selection_table(selection)] if selection is not None else []),
+                 calibration_table(result), f"wrote {args.output}")
     return 0

@@ -26,7 +26,7 @@ def register(sub, common) -> None:
         "the calibrated joints."))
     arguments.add_model(p, "input")
     p.add_argument("output", metavar="OUT", help="file to write (.yaml, .yml, .json, .urdf)")
-    p.add_argument("--to", choices=("auto", "model", *[k for k in FORMATS if k != "urdf"]),
+    p.add_argument("--to", choices=("auto", *[k for k in FORMATS if k != "urdf"]),
                    default="auto", help="output kind (default: from OUT's name): "
                    + "; ".join(f"{k}: {v}" for k, v in FORMATS.items() if k != "urdf"))
     p.add_argument("--nominal", metavar="NOMINAL",

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import math
 from dataclasses import asdict, dataclass
 
 import poecal
 from poecal.errors import DataError, IdentifiabilityError
 
-__all__ = ["ModelSource", "FitOptions", "positive", "split_names"]
+__all__ = ["ModelSource", "FitOptions", "TermOptions", "positive", "split_names", "numbers"]
 
 
 def positive(value: float, option: str, *, zero: bool = False) -> float:
@@ -22,6 +24,84 @@ def positive(value: float, option: str, *, zero: bool = False) -> float:
 def split_names(text: str | None) -> tuple[str, ...]:
     """``"a, b,c"`` -> ``("a", "b", "c")``; None -> ``()``."""
     return tuple(n.strip() for n in (text or "").split(",") if n.strip())
+
+
+def numbers(text: str, option: str, count: int | None = None) -> tuple[float, ...]:
+    """``"1, 2,3"`` -> ``(1.0, 2.0, 3.0)``, finite numbers only, else a DataError."""
+    out = []
+    for part in text.split(","):
+        try:
+            if "_" in part:  # float() would take "1_0" as 10
+                raise ValueError
+            x = float(part.strip())
+        except ValueError:
+            raise DataError(f"{part.strip()!r} is not a number", where=option) from None
+        if not math.isfinite(x):
+            raise DataError(f"{part.strip()!r} is not a finite number", where=option)
+        out.append(x)
+    if count is not None and len(out) != count:
+        raise DataError(f"expected {count} comma-separated numbers, got {len(out)}",
+                        where=option)
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class TermOptions:
+    """``--terms``/``--select``, the load data and the joint-reading sigmas."""
+
+    terms: tuple[str, ...] = ()
+    select: bool = False
+    folds: int = 5
+    payloads: tuple[tuple[float, tuple[float, ...]], ...] = ()
+    gravity: tuple[float, ...] | None = None
+    sigma_joint_urad: tuple[float, ...] | None = None
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> TermOptions:
+        terms = split_names(getattr(args, "terms", None))
+        poecal.ParameterSpec().with_terms(terms)  # unknown names fail here, before any work
+        folds = getattr(args, "folds", 5)
+        if getattr(args, "select", False) and folds < 2:
+            raise DataError(f"must be at least 2, got {folds}", where="--folds")
+        payloads = []
+        for text in getattr(args, "payload", None) or ():
+            mass, at, point = text.partition("@")
+            if not at:
+                raise DataError(f"expected KG@X,Y,Z, got {text!r}", where="--payload")
+            m = positive(numbers(mass, "--payload", 1)[0], "--payload")
+            payloads.append((m, numbers(point, "--payload", 3)))
+        gravity = getattr(args, "gravity", None)
+        g = None if gravity is None else numbers(gravity, "--gravity", 3)
+        sj = getattr(args, "sigma_joint_urad", None)
+        sig = None if sj is None else tuple(positive(x, "--sigma-joint-urad", zero=True)
+                                            for x in numbers(sj, "--sigma-joint-urad"))
+        return cls(terms, getattr(args, "select", False), folds, tuple(payloads), g, sig)
+
+    def prepare(self, model: poecal.RobotModel) -> poecal.RobotModel:
+        """``model`` with the given payloads and gravity."""
+        for i, (mass, point) in enumerate(self.payloads):
+            model = poecal.with_payload(model, mass, point, name=f"payload {i + 1}")
+        if self.gravity is not None:
+            je = (model.joint_errors if model.joint_errors is not None
+                  else poecal.JointErrors.zeros(model.n_joints))
+            model = model.replace(joint_errors=je.replace(gravity=self.gravity))
+        return model
+
+    def record(self) -> dict:
+        """The options as given, for the summary's ``cli_options``."""
+        return asdict(self)
+
+    def calibrate_kwargs(self, fit: FitOptions) -> dict:
+        """``fit``'s keyword arguments of :func:`poecal.calibrate` with the terms and the
+        joint sigmas (SI: rad, m)."""
+        kw = fit.calibrate_kwargs()
+        if self.sigma_joint_urad is not None:
+            joint = tuple(x * 1e-6 for x in self.sigma_joint_urad)
+            kw["sigmas"] = dataclasses.replace(kw["sigmas"],
+                                               joint=joint[0] if len(joint) == 1 else joint)
+        if self.terms:
+            kw["terms"] = self.terms
+        return kw
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,8 @@ import numpy as np
 
 import poecal
 
-__all__ = ["mm", "length", "angle", "stats_table", "calibration_table", "demo_lines"]
+__all__ = ["mm", "length", "angle", "stats_table", "calibration_table", "selection_table",
+           "demo_lines"]
 
 
 def mm(x: float | None) -> str:
@@ -51,6 +52,33 @@ def calibration_table(result: poecal.CalibrationResult) -> str:
         f"(expected {ident.expected_rank}), {result.iterations} iterations, "
         f"{'converged' if result.converged else 'NOT converged'}; "
         f"{len(result.outliers)} outliers"])
+
+
+def _table(head: list[str], body: list[list[str]]) -> str:
+    widths = [max(len(r[i]) for r in [head] + body) for i in range(len(head))]
+    fmt = [f"{{:<{widths[0]}}}"] + [f"{{:>{w}}}" for w in widths[1:]]
+    return "\n".join("  ".join(f.format(c) for f, c in zip(fmt, r)).rstrip()
+                     for r in [head] + body)
+
+
+def selection_table(sel: poecal.Selection) -> str:
+    """The table ``--select`` decided from: terms, parameters, identifiable, CV errors, chosen."""
+    head = ["terms", "parameters", "identifiable", "CV RMS", "CV max", "vs best (µm²)",
+            "chosen"]
+    body = []
+    for i, c in enumerate(sel.candidates):
+        d, se = sel.difference[i] * 1e12, sel.difference_se[i] * 1e12
+        body.append([c.name, str(c.n_parameters), f"{c.rank}/{c.n_parameters}",
+                     mm(c.cv_position_rms), mm(c.cv_position_max),
+                     "best" if i == sel.best else f"+{d:.3g} ± {se:.2g}",
+                     "yes" if i == sel.chosen else ""])
+    return "\n".join([
+        f"term selection: {sel.k}-fold cross-validation grouped by configuration "
+        f"({len(sel.candidates[0].configuration_mse)} configurations)",
+        _table(head, body),
+        "kept: the fewest parameters whose held-out mean squared position error is within "
+        "one standard error of the best -> "
+        + (", ".join(sel.terms) if sel.terms else "geometric only")])
 
 
 def demo_lines(result: poecal.CalibrationResult, sim: poecal.Simulation) -> list[str]:

@@ -9,12 +9,17 @@ from poecal.kinematics.fk import (
 )
 from poecal.kinematics.ik import IKResult, compensate, inverse_kinematics
 from poecal.kinematics.jacobian import jacobian_body, jacobian_space, space_jacobian_and_pose
+from poecal.kinematics.joint_errors import JointErrors, Load
+from poecal.kinematics.joints import gravity_torques
 from poecal.kinematics.model import Joint, Marker, RobotModel
 
 __all__ = [
     "Joint",
     "Marker",
     "RobotModel",
+    "JointErrors",
+    "Load",
+    "gravity_torques",
     "forward_kinematics",
     "forward_kinematics_body",
     "joint_exponentials",

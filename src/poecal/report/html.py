@@ -27,7 +27,8 @@ max-width:1100px;color:#222;line-height:1.4}
 h1{font-size:1.6em;margin-bottom:0}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;
 margin-top:2em}table{border-collapse:collapse;margin:.5em 0;font-size:.9em}
 td,th{border:1px solid #ddd;padding:.25em .6em;text-align:right}th{background:#f4f4f4}
-td.l,th.l{text-align:left}tr.bad td{background:#fff3cd}.headline{font-size:1.3em;
+td.l,th.l{text-align:left}tr.bad td{background:#fff3cd}
+tr.good td{background:#d1e7dd}.headline{font-size:1.3em;
 background:#eef5ff;padding:.6em 1em;border-left:4px solid #4f81bd}
 .muted{color:#777}code{background:#f4f4f4;padding:0 .2em}img{max-width:100%}
 """
@@ -139,6 +140,24 @@ def _parameters(p: _Page) -> None:
               + "".join(f"<td>{p.num(f'parameter_table.{i}.{k}', u)}</td>"
                         for k in ("nominal", "calibrated", "change", "std_error"))
               + f"<td>{'yes' if row['identifiable'] else 'no'}</td></tr>")
+    p.add("</table>")
+
+
+def _selection(p: _Page) -> None:
+    sel = p.s["selection"]
+    p.add(f"<h2>Term selection</h2><p class=muted>{p.num('selection.k')}-fold cross-validation "
+          "grouped by configuration. Kept: the fewest parameters whose held-out mean squared "
+          "position error is within one standard error of the best.</p><table><tr>"
+          "<th class=l>terms</th><th>parameters</th><th>identifiable</th><th>CV RMS</th>"
+          "<th>CV max</th><th>fit RMS</th><th>chosen</th></tr>")
+    for i, row in enumerate(sel["candidates"]):
+        k = f"selection.candidates.{i}"
+        cls = " class=good" if row["chosen"] else ""
+        p.add(f"<tr{cls}><td class=l>{_esc(row['name'])}</td><td>{p.num(k + '.parameters')}"
+              f"</td><td>{p.num(k + '.rank')}</td><td>{p.num(k + '.cv_position_rms', 'mm')}</td>"
+              f"<td>{p.num(k + '.cv_position_max', 'mm')}</td>"
+              f"<td>{p.num(k + '.fit_position_rms', 'mm')}</td>"
+              f"<td>{'yes' if row['chosen'] else ''}</td></tr>")
     p.add("</table>")
 
 
@@ -258,6 +277,8 @@ def render_html(summary: dict) -> str:
         _data_figures(p, "calibration", "calibration set")
         if held:
             _data_figures(p, "holdout", "held-out set")
+        if "selection" in s:
+            _selection(p)
         _identifiability(p)
         _parameters(p)
         _geometry(p)

@@ -79,9 +79,11 @@ def header(command: str, inputs: Sequence[InputRecord], options: dict | None) ->
 
 def calibration_summary(result: poecal.CalibrationResult, *,
                         inputs: Sequence[InputRecord] = (), options: dict | None = None,
-                        command: str = "calibrate") -> dict:
-    """:class:`Header` + :meth:`CalibrationResult.as_dict`, JSON-ready."""
-    return to_jsonable({**header(command, inputs, options), **result.as_dict()})
+                        command: str = "calibrate",
+                        selection: poecal.Selection | None = None) -> dict:
+    """:class:`Header` + :meth:`CalibrationResult.as_dict` (+ ``selection``), JSON-ready."""
+    extra = {} if selection is None else {"selection": selection.as_dict()}
+    return to_jsonable({**header(command, inputs, options), **result.as_dict(), **extra})
 
 
 def validation_summary(model: poecal.RobotModel, meas: poecal.Measurements, *,
