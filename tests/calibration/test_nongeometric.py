@@ -32,7 +32,7 @@ from poecal.calibration.simulate import (
 )
 from poecal.kinematics.data import chain_state
 from poecal.kinematics.joint_errors import JointErrors, Load
-from poecal.kinematics.joints import gravity_torques
+from poecal.kinematics.joints import gravity_torques, torques_at
 from poecal.lie import se3
 
 
@@ -136,8 +136,7 @@ def test_payload_replaces_the_unit_load_and_converts_tool_coordinates():
     Js = poecal.jacobian_space(ur5, q)[0]
     F = 2.0 * np.array([0, 0, -9.80665])
     expected = Js.T @ np.concatenate([np.cross(x, F), F])  # tau = J^T W
-    np.testing.assert_allclose(chain_state(m, q).torques[:, 0], expected, rtol=1e-12,
-                               atol=1e-12)
+    np.testing.assert_allclose(torques_at(m, q)[:, 0], expected, rtol=1e-12, atol=1e-12)
 
 
 def _rph():
@@ -271,8 +270,13 @@ def test_one_step_fold_fits_agree_with_refits(puma_case):
     meas = simulate_measurements(_with_errors(true_geo, c), q[:120], rng)
     a = select_terms(nom, meas, candidates=((), ("compliance",)))
     b = select_terms(nom, meas, candidates=((), ("compliance",)), refit=True)
+    # one step from the geometric solution: second order in the extension's change
+    # (0.1 mm of tool deflection here), i.e. well below a micrometre per point
     for ca, cb in zip(a.candidates, b.candidates):
-        np.testing.assert_allclose(ca.cv_position, cb.cv_position, rtol=1e-3, atol=1e-9)
+        np.testing.assert_allclose(ca.cv_position, cb.cv_position, rtol=0, atol=2e-7)
+        assert ca.cv_position_rms == pytest.approx(cb.cv_position_rms, rel=1e-4)
+        assert ca.score == pytest.approx(cb.score, rel=1e-3)
+    assert a.terms == b.terms == ("compliance",)
 
 
 def test_folds_group_configurations():
@@ -356,8 +360,14 @@ def test_joint_sigma_validation():
     with pytest.raises(poecal.DataError, match="1 or 6"):
         Sigmas(joint=(1e-4, 2e-4)).joint_sigmas(6)
     with pytest.raises(poecal.DataError, match="finite"):
-        Sigmas(joint=float("nan")).joint_sigmas(6)
+        Sigmas(joint=float("nan"))
+    with pytest.raises(poecal.DataError, match="must be numbers"):
+        Sigmas(joint="lots")
+    with pytest.raises(poecal.DataError, match="one number or one per joint"):
+        Sigmas(joint=[[1e-4]])
     np.testing.assert_array_equal(Sigmas(joint=1e-4).joint_sigmas(3), [1e-4] * 3)
+    s = Sigmas(joint=np.array([1e-4, 2e-4, 3e-4]))
+    assert s.joint == (1e-4, 2e-4, 3e-4) and hash(s) == hash(Sigmas(joint=[1e-4, 2e-4, 3e-4]))
 
 
 def test_unknown_terms_and_missing_loads_are_clear_errors():
@@ -372,3 +382,23 @@ def test_gravity_torques_without_loads_are_zero():
     st = chain_state(model, np.zeros((3, 6)))
     assert st.torques is None
     np.testing.assert_array_equal(gravity_torques(model, st.prefix, np.array([0, 0, -9.8])), 0)
+
+
+def test_compensation_uses_the_joint_errors():
+    """The corrected readings make the bent robot (model with compliance and gear error)
+    reach the nominal poses; its geometric part alone would miss them."""
+    nominal = poecal.robots.load("puma560")
+    c, H = _puma_errors()
+    bent = _with_errors(nominal, c * 3, H * 3)
+    rng = np.random.default_rng(6)
+    q = random_configurations(nominal, 40, rng, margin=0.15)
+    q = q[np.linalg.svd(poecal.jacobian_space(nominal, q), compute_uv=False)[:, -1] > 0.05]
+    fix = poecal.compensate(bent, q, nominal=nominal)
+    assert fix.reached.all()
+    want = poecal.forward_kinematics(nominal, q, frame="world")
+    got = poecal.forward_kinematics(bent, fix.q, frame="world")
+    pos, rot = se3.distance(got, want)
+    assert pos.max() < 1.5e-6 and rot.max() < 1.5e-6
+    geo = poecal.compensate(bent.replace(joint_errors=None), q, nominal=nominal)
+    miss = se3.distance(poecal.forward_kinematics(bent, geo.q, frame="world"), want)[0]
+    assert miss.max() > 1e-4  # the joint errors are worth compensating

@@ -72,3 +72,24 @@ def test_readme_using_the_calibration_on_the_robot(tmp_path, monkeypatch, capsys
     status = [ln.rsplit(",", 1)[1] for ln in
               (tmp_path / "program-compensated.csv").read_text().splitlines()[1:]]
     assert status == ["reached"] * len(rows)
+
+
+def test_readme_beyond_geometry_commands(tmp_path, monkeypatch, capsys, root):
+    monkeypatch.chdir(tmp_path)
+    for argv in _tutorial_commands(root):
+        assert main(argv + ["-q"]) == 0
+    cmds = _tutorial_commands(root, "beyond-commands")
+    assert len(cmds) == 3
+    out = []
+    for argv in cmds:
+        assert main(argv) == 0, (argv, capsys.readouterr().err)
+        out.append(capsys.readouterr().out)
+    # the tutorial's robot is purely geometric: the selection keeps the geometry
+    assert "term selection: 5-fold cross-validation grouped by configuration" in out[0]
+    assert "-> geometric only" in out[0]
+    assert "Term selection" in (tmp_path / "selected.html").read_text()
+    bent = poecal.load_model(tmp_path / "bent.yaml")
+    assert bent.joint_errors.load_source == "user"
+    assert bent.joint_errors.loads[0].mass_kg == 2.5
+    eiv = poecal.load_model(tmp_path / "eiv.yaml")
+    assert eiv.is_geometric

@@ -22,9 +22,9 @@ import numpy as np
 
 from poecal.calibration.parameters import Block
 from poecal.errors import ModelError
-from poecal.kinematics.data import ChainState, chain_state
+from poecal.kinematics.data import ChainState
 from poecal.kinematics.joint_errors import HARMONIC_LABELS, JointErrors, Load
-from poecal.kinematics.joints import harmonic_terms
+from poecal.kinematics.joints import harmonic_terms, torques_at
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["Compliance", "Harmonics", "TERMS", "compliance_joints", "harmonic_joints",
@@ -102,10 +102,7 @@ def with_payload(model: RobotModel, mass_kg: float, tool_point: np.ndarray,
 
 def torque_spans(model: RobotModel, q: np.ndarray) -> np.ndarray:
     """Range (max - min) of each joint's gravity torque over configurations ``q``."""
-    st = chain_state(with_joint_errors(model).replace(base=np.eye(4)), q)
-    if st.torques is None:
-        return np.zeros(model.n_joints)
-    return np.ptp(st.torques, axis=1)
+    return np.ptp(torques_at(model, np.asarray(q, dtype=float)), axis=1)
 
 
 def compliance_joints(model: RobotModel, q: np.ndarray) -> tuple[int, ...]:
@@ -148,10 +145,10 @@ class Compliance(Block):
         return cls("compliance", labels, units, tuple(joints))
 
     def twist_columns(self, st: ChainState) -> np.ndarray:
-        if st.torques is None:
-            raise ModelError("the chain state has no torques (the model has no loads)")
+        # At zero compliance the chain did not need the torques: one more pass.
+        tau = torques_at(st.model, st.q) if st.torques is None else st.torques
         idx = list(self.joints)
-        return _offset_columns(st, self.joints) * st.torques[idx][None]
+        return _offset_columns(st, self.joints) * tau[idx][None]
 
     def values(self, model: RobotModel) -> np.ndarray:
         return with_joint_errors(model).joint_errors.compliance[list(self.joints)]

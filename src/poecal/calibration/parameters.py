@@ -51,6 +51,7 @@ __all__ = [
     "BaseFrame",
     "Markers",
     "hold_priorities",
+    "apply_step",
 ]
 
 _AXES = "xyz"
@@ -229,6 +230,15 @@ class JointAxes(Block):
         idx = list(self.joints)
         screws[idx] = np.einsum("kij,kj->ki", se3.adjoint(se3.exp(xi)), screws[idx])
         return _with_projected_screws(model, screws)
+
+
+def apply_step(model: RobotModel, blocks: tuple[Block, ...], dp: np.ndarray) -> RobotModel:
+    """``model`` with the step ``dp`` (the blocks' parameters, concatenated) retracted."""
+    pos = 0
+    for b in blocks:
+        model = b.apply(model, dp[pos : pos + b.size])
+        pos += b.size
+    return model
 
 
 def hold_priorities(blocks: tuple[Block, ...]) -> np.ndarray:

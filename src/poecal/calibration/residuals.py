@@ -69,17 +69,30 @@ class Sigmas:
     rotation_rad: float = 1e-4
     joint: float | tuple[float, ...] | None = None
 
+    def __post_init__(self) -> None:
+        j = self.joint
+        if j is None:
+            return
+        try:
+            arr = np.asarray(j, dtype=float)
+        except (TypeError, ValueError):
+            raise DataError(f"joint sigmas must be numbers, got {j!r}") from None
+        if arr.ndim > 1 or arr.size == 0:
+            raise DataError(f"joint sigmas: expected one number or one per joint, got {j!r}")
+        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+            raise DataError(f"joint sigmas must be finite and >= 0, got {arr.tolist()}")
+        # hashable, so that results keyed on the sigmas can be cached
+        object.__setattr__(self, "joint", float(arr) if arr.ndim == 0
+                           else tuple(float(x) for x in arr))
+
     def joint_sigmas(self, n: int) -> np.ndarray | None:
         """Per-joint reading sigmas ``(n,)``, or None when the readings are exact."""
         if self.joint is None:
             return None
-        s = np.broadcast_to(np.asarray(self.joint, dtype=float), (n,)) if np.ndim(
-            self.joint) == 0 or len(self.joint) == n else None  # type: ignore[arg-type]
-        if s is None:
-            raise DataError(f"joint sigmas: expected 1 or {n} values, got {len(self.joint)}")
-        if not np.all(np.isfinite(s)) or np.any(s < 0):
-            raise DataError(f"joint sigmas must be finite and >= 0, got {list(s)}")
-        return np.array(s)
+        arr = np.asarray(self.joint, dtype=float)
+        if arr.ndim == 1 and arr.size != n:
+            raise DataError(f"joint sigmas: expected 1 or {n} values, got {arr.size}")
+        return np.array(np.broadcast_to(arr, (n,)))
 
 
 @dataclass(frozen=True, eq=False)

@@ -236,7 +236,10 @@ class CandidateDict(TypedDict):
     cv_rotation_rms: float | None  #: rad, pose data; null for positions
     fit_position_rms: float  #: m, on the data it was fitted to
     score: float  #: m^2, mean over configurations of the held-out squared position error
-    difference: float  #: m^2, mean paired difference of the score against the best candidate
+    gain: float  #: m^2, how much it lowers the geometric score (paired by configuration)
+    gain_se: float  #: m^2, the standard error of ``gain``
+    supported: bool  #: gain > 2 gain_se (never for the geometric candidate)
+    difference: float  #: m^2, score minus the best supported candidate's (paired)
     difference_se: float  #: m^2, its standard error
     chosen: bool
 

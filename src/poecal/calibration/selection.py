@@ -1,25 +1,36 @@
 """Model selection: which non-geometric terms earn their place, by cross-validation.
 
-:func:`select_terms` fits the geometric model and every candidate extension
-(:data:`CANDIDATES`: compliance, harmonics of order 1 and 2, and their
-combinations) on all the data, then estimates each fit's held-out error by
-k-fold cross-validation **grouped by configuration** (all readings of one
-configuration fall in the same fold, :func:`~poecal.calibration.calibrate.configuration_folds`).
+:func:`select_terms` estimates the held-out error of the geometric model and of
+every candidate extension (:data:`CANDIDATES`: compliance, harmonics of order 1
+and 2, and their combinations) by k-fold cross-validation **grouped by
+configuration** (all readings of one configuration fall in the same fold,
+:func:`~poecal.calibration.calibrate.configuration_folds`), decides, and
+calibrates the chosen candidate on all the data.
 
-Held-out fits.  By default each fold's fit is one Gauss-Newton step from the
-all-data solution using the Gram matrix of the other folds (the data change by
-a fraction 1/k, so the fold optimum is a small step away and one step reaches it
-to second order); the held-out errors are then evaluated exactly (FK of the fold
-model).  ``refit=True`` solves every fold to convergence instead.
+Held-out fits.  By default (``refit=False``) the geometric model is calibrated
+once on all data, and every candidate is then linearized at that solution: the
+Gram matrix of ``[J | r]`` of each fold, with the candidate's blocks (extension
+parameters at zero).  A fold's fit is one Gauss-Newton step from the geometric
+solution on the Gram matrix of the other folds, and a candidate's all-data fit one
+step on them all (the steps are small -- the extensions move the tool by tenths of
+a millimetre -- so one step reaches the optimum to second order); held-out
+errors are then evaluated exactly (FK of the fold model).  The chosen candidate
+is finally calibrated to convergence on all data.  ``refit=True`` instead solves
+every candidate and every fold to convergence.
 
-Decision rule (the one-standard-error rule).  The score of a candidate is the
-mean over configurations of ``e_c``, the held-out squared position error of
-configuration ``c`` (mean over its readings, m^2).  With ``best`` the candidate
-of lowest score and ``d_c = e_c(candidate) - e_c(best)``, a candidate is
-*within uncertainty* when ``mean(d) <= std(d) / sqrt(n_configurations)``.  The
-chosen candidate is the one with the fewest parameters within uncertainty of the
-best; so an extension is kept only if it lowers the held-out error of the
-geometric model by more than the standard error of that difference.
+Decision rule.  The score of a candidate is the mean over configurations of
+``e_c``, the held-out squared position error of configuration ``c`` (mean over
+its readings, m^2).  Differences are paired by configuration: for candidates
+``a`` and ``b``, ``d_c = e_c(a) - e_c(b)`` has the mean ``mean(d)`` and the standard
+error ``std(d) / sqrt(n_configurations)``.
+
+1. An extension is *supported* when it lowers the geometric model's score by
+   more than its uncertainty, taken as :data:`SUPPORT_Z` = 2 standard errors of
+   that paired difference (the one-sided 95 % level; with five candidates, a
+   looser threshold often keeps some extension on purely geometric data).
+2. With no supported extension, the geometric model is chosen.  Otherwise, of
+   the supported ones, the one with the fewest parameters whose score is within
+   one standard error of the best supported score (the one-standard-error rule).
 """
 
 from __future__ import annotations
@@ -29,19 +40,34 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from poecal.calibration.analysis import expected_rank
 from poecal.calibration.calibrate import calibrate, configuration_folds
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.nongeometric import compliance_joints, with_unit_load
-from poecal.calibration.parameters import Block
+from poecal.calibration.nongeometric import (
+    Compliance,
+    Harmonics,
+    compliance_joints,
+    harmonic_joints,
+    with_unit_load,
+)
+from poecal.calibration.parameters import Block, apply_step, hold_priorities
 from poecal.calibration.residuals import Sigmas, measurement_errors, residual_blocks
 from poecal.calibration.results import CalibrationResult, DataErrors
 from poecal.calibration.schema import CandidateDict, SelectionDict
 from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.svd import DEFAULT_RTOL, svd_from_gram_columns
+from poecal.calibration.svd import (
+    DEFAULT_RTOL,
+    full_rank_columns,
+    svd_from_gram,
+    svd_from_gram_columns,
+)
 from poecal.errors import IdentifiabilityError
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["CANDIDATES", "Candidate", "Selection", "select_terms"]
+
+#: Standard errors by which an extension must beat the geometric model (module docstring).
+SUPPORT_Z = 2.0
 
 CANDIDATES: tuple[tuple[str, ...], ...] = (
     (), ("compliance",), ("harmonics1",), ("harmonics2",),
@@ -51,39 +77,40 @@ CANDIDATES: tuple[tuple[str, ...], ...] = (
 
 @dataclass(frozen=True, eq=False)
 class Candidate:
-    """One candidate term set, fitted on all data and cross-validated.
+    """One candidate term set, cross-validated.
 
     Attributes
     ----------
     terms : tuple of str
         ``()`` is the geometric model.
-    result : CalibrationResult
-        The fit on all data.
+    n_parameters, rank, expected_rank : int
+        Its parameters, how many the data identify, how many generic data would.
+    fit_position_rms : float
+        Position RMS (m) of its all-data fit on the data.
     cv_position : ndarray, shape (m,)
         Held-out position error of every measurement (m).
     cv_rotation : ndarray or None
         Held-out rotation error (rad), pose data.
     configuration_mse : ndarray, shape (n_configurations,)
         ``e_c`` of the module docstring (m^2).
+    result : CalibrationResult or None
+        Its calibration to convergence on all data: the geometric and the chosen
+        candidates (every candidate with ``refit=True``).
     """
 
     terms: tuple[str, ...]
-    result: CalibrationResult
+    n_parameters: int
+    rank: int
+    expected_rank: int
+    fit_position_rms: float
     cv_position: np.ndarray
     cv_rotation: np.ndarray | None
     configuration_mse: np.ndarray
+    result: CalibrationResult | None = None
 
     @property
     def name(self) -> str:
         return "+".join(self.terms) if self.terms else "geometric"
-
-    @property
-    def n_parameters(self) -> int:
-        return self.result.identifiability.n_parameters
-
-    @property
-    def rank(self) -> int:
-        return self.result.identifiability.rank
 
     @property
     def score(self) -> float:
@@ -102,13 +129,18 @@ class Candidate:
 class Selection:
     """The table :func:`select_terms` decided from, and its choice.
 
-    ``difference[i]`` and ``difference_se[i]`` are ``mean(d)`` and its standard
-    error for candidate ``i`` against the best (m^2, module docstring).
+    ``gain[i]`` and ``gain_se[i]``: how much candidate ``i`` lowers the geometric
+    model's score, and its standard error; ``difference[i]``, ``difference_se[i]``:
+    its score minus that of the best supported candidate (or of the geometric model
+    if none is supported), and its standard error (m^2, module docstring).
     """
 
     candidates: tuple[Candidate, ...]
     chosen: int
     best: int
+    gain: np.ndarray
+    gain_se: np.ndarray
+    supported: np.ndarray
     difference: np.ndarray
     difference_se: np.ndarray
     k: int
@@ -117,7 +149,9 @@ class Selection:
     @property
     def result(self) -> CalibrationResult:
         """The chosen candidate's calibration on all data."""
-        return self.candidates[self.chosen].result
+        res = self.candidates[self.chosen].result
+        assert res is not None  # select_terms always calibrates the chosen candidate
+        return res
 
     @property
     def terms(self) -> tuple[str, ...]:
@@ -129,67 +163,166 @@ class Selection:
             rot = c.cv_rotation
             rows.append({
                 "terms": list(c.terms), "name": c.name, "parameters": c.n_parameters,
-                "rank": c.rank, "expected_rank": c.result.identifiability.expected_rank,
+                "rank": c.rank, "expected_rank": c.expected_rank,
                 "identifiable": c.rank == c.n_parameters,
                 "cv_position_rms": c.cv_position_rms, "cv_position_max": c.cv_position_max,
                 "cv_rotation_rms": None if rot is None else float(np.sqrt(np.mean(rot**2))),
-                "fit_position_rms": c.result.after.position_rms,
-                "score": c.score, "difference": float(self.difference[i]),
+                "fit_position_rms": c.fit_position_rms,
+                "score": c.score, "gain": float(self.gain[i]),
+                "gain_se": float(self.gain_se[i]), "supported": bool(self.supported[i]),
+                "difference": float(self.difference[i]),
                 "difference_se": float(self.difference_se[i]), "chosen": i == self.chosen,
             })
         return {"k": self.k, "grouped_by": "configuration", "refit": self.refit,
-                "rule": "fewest parameters within one standard error of the best "
-                        "held-out mean squared position error",
+                "rule": f"an extension must lower the geometric model's held-out mean "
+                        f"squared position error by more than {SUPPORT_Z:g} standard errors; "
+                        "of those, the fewest parameters within one standard error of the best",
                 "chosen": list(self.terms), "candidates": rows}
 
 
-def _apply(model: RobotModel, blocks: tuple[Block, ...], dp: np.ndarray) -> RobotModel:
-    pos = 0
-    for b in blocks:
-        model = b.apply(model, dp[pos : pos + b.size])
-        pos += b.size
-    return model
-
-
-def _fold_grams(res: CalibrationResult, meas: Measurements, folds: list[np.ndarray],
-                sigmas: Sigmas) -> list[np.ndarray]:
-    """Gram matrix of ``[J | r]`` (robust weights of the fit) of every fold at the solution."""
+def _fold_grams(model: RobotModel, blocks: tuple[Block, ...], meas: Measurements,
+                folds: list[np.ndarray], weights: np.ndarray, sigmas: Sigmas
+                ) -> list[np.ndarray]:
+    """Gram matrix of ``[J | r]`` (with robust ``weights``) of every fold at ``model``."""
     out = []
     for rows in folds:
-        part = meas.subset(rows)
-        r, J = residual_blocks(res.model, part, res.blocks, sigmas)
-        sw = np.sqrt(res.measurement_weights[rows])
-        A = np.concatenate([J, r[:, None]], axis=1) * sw  # (k, p + 1, N)
+        r, J = residual_blocks(model, meas.subset(rows), blocks, sigmas)
+        A = np.concatenate([J, r[:, None]], axis=1) * np.sqrt(weights[rows])  # (k, p + 1, N)
         out.append(np.einsum("kin,kjn->ij", A, A))
     return out
 
 
-def _held_out(res: CalibrationResult, meas: Measurements, fold_of: np.ndarray, k: int,
-              spec: ParameterSpec, refit: bool, options: dict
-              ) -> tuple[np.ndarray, np.ndarray | None]:
-    folds = [np.flatnonzero(fold_of == f) for f in range(k)]
-    pos = np.empty(len(meas))
-    rot = None if meas.kind != "pose" else np.empty(len(meas))
-    sigmas = options.get("sigmas", Sigmas())
-    rtol = options.get("rtol", DEFAULT_RTOL)
-    if not refit:
-        grams = _fold_grams(res, meas, folds, sigmas)
-        total = sum(grams)
-        free = ~res.identifiability.unidentifiable
-    for f, test in enumerate(folds):
-        if refit:
-            train = np.flatnonzero(fold_of != f)
-            fit = calibrate(res.model, meas.subset(train), parameters=spec,
-                            **{**options, "register": False}).model
-        else:
-            step = np.zeros(free.size)
-            step[free] = svd_from_gram_columns(total - grams[f], free, rtol).solve()
-            fit = _apply(res.model, res.blocks, step)
-        e = measurement_errors(fit, meas.subset(test))
-        pos[test] = e.position
-        if rot is not None:
-            rot[test] = e.rotation
-    return pos, rot
+@dataclass(frozen=True)
+class _Context:
+    meas: Measurements
+    fold_of: np.ndarray
+    config: np.ndarray
+    k: int
+    options: dict
+
+    @property
+    def folds(self) -> list[np.ndarray]:
+        return [np.flatnonzero(self.fold_of == f) for f in range(self.k)]
+
+    def errors(self, fold_models: list[RobotModel]) -> tuple[np.ndarray, np.ndarray | None]:
+        """Held-out errors of every measurement, each by its fold's model."""
+        pos = np.empty(len(self.meas))
+        rot = None if self.meas.kind != "pose" else np.empty(len(self.meas))
+        for test, fit in zip(self.folds, fold_models):
+            e = measurement_errors(fit, self.meas.subset(test))
+            pos[test] = e.position
+            if rot is not None:
+                rot[test] = e.rotation
+        return pos, rot
+
+    def candidate(self, terms: tuple[str, ...], pos: np.ndarray, rot: np.ndarray | None,
+                  n_parameters: int, rank: int, expected: int, fit_rms: float,
+                  result: CalibrationResult | None) -> Candidate:
+        n_conf = int(self.config.max()) + 1
+        mse = np.bincount(self.config, pos**2, n_conf) / np.bincount(self.config,
+                                                                     minlength=n_conf)
+        return Candidate(terms, n_parameters, rank, expected, fit_rms, pos, rot, mse, result)
+
+
+@dataclass(frozen=True, eq=False)
+class _Superset:
+    """Every candidate's blocks at once, linearized at the geometric solution.
+
+    The blocks of every candidate are a subset of the columns of the geometric
+    blocks, one :class:`Compliance` and one :class:`Harmonics` of the highest order
+    (order 1 is the first two columns per joint of order 2), so one evaluation
+    gives every candidate's Gram matrices.
+    """
+
+    start: RobotModel
+    geometric: tuple[Block, ...]
+    compliance: Compliance | None
+    harmonics: Harmonics | None
+    grams: list[np.ndarray]  # per fold, of [J | r] over all the superset's columns
+
+    @classmethod
+    def build(cls, ctx: _Context, specs: list[ParameterSpec], geometric: CalibrationResult,
+              joints: tuple[int, ...]) -> _Superset:
+        start = (with_unit_load(geometric.model) if any(s.compliance for s in specs)
+                 else geometric.model)
+        comp = Compliance.build(start, joints) if start is not geometric.model and joints \
+            else None
+        order = max(s.harmonics for s in specs)
+        hj = harmonic_joints(start)
+        harm = Harmonics.build(start, hj, order) if order and hj else None
+        blocks = geometric.blocks + tuple(b for b in (comp, harm) if b is not None)
+        grams = _fold_grams(start, blocks, ctx.meas, ctx.folds, geometric.measurement_weights,
+                            ctx.options.get("sigmas", Sigmas()))
+        return cls(start, geometric.blocks, comp, harm, grams)
+
+    def columns(self, spec: ParameterSpec) -> tuple[tuple[Block, ...], np.ndarray]:
+        """The blocks of ``spec`` and their columns in the superset's parameters."""
+        n_geo = sum(b.size for b in self.geometric)
+        cols = [np.arange(n_geo)]
+        blocks = list(self.geometric)
+        pos = n_geo
+        if self.compliance is not None:
+            if spec.compliance:
+                blocks.append(self.compliance)
+                cols.append(pos + np.arange(self.compliance.size))
+            pos += self.compliance.size
+        if self.harmonics is not None and spec.harmonics:
+            h = self.harmonics
+            blocks.append(Harmonics.build(self.start, h.joints, spec.harmonics))
+            per = 2 * h.order
+            cols.append(pos + (np.arange(len(h.joints))[:, None] * per
+                               + np.arange(2 * spec.harmonics)).reshape(-1))
+        return tuple(blocks), np.concatenate(cols)
+
+
+def _linearized(ctx: _Context, terms: tuple[str, ...], spec: ParameterSpec, sup: _Superset,
+                result: CalibrationResult | None = None) -> Candidate:
+    """A candidate cross-validated by one-step fits from the geometric solution."""
+    sigmas = ctx.options.get("sigmas", Sigmas())
+    rtol = ctx.options.get("rtol", DEFAULT_RTOL)
+    blocks, cols = sup.columns(spec)
+    idx = np.append(cols, sup.grams[0].shape[0] - 1)  # and the residual column
+    grams = [G[np.ix_(idx, idx)] for G in sup.grams]
+    total = sum(grams)
+    p = cols.size
+    rank = svd_from_gram(total, rtol).rank
+    svd, free = full_rank_columns(total, np.ones(p, dtype=bool), hold_priorities(blocks), rtol)
+
+    def stepped(G: np.ndarray) -> RobotModel:
+        step = np.zeros(p)
+        step[free] = svd_from_gram_columns(G, free, rtol).solve()
+        return apply_step(sup.start, blocks, step)
+
+    pos, rot = ctx.errors([stepped(total - G) for G in grams])
+    if result is not None:
+        expected, fit_rms = result.identifiability.expected_rank, result.after.position_rms
+    else:
+        expected = expected_rank(sup.start, ctx.meas, spec, sigmas, rtol)
+        fit_rms = float(np.sqrt(np.mean(measurement_errors(stepped(total),
+                                                           ctx.meas).position ** 2)))
+    return ctx.candidate(terms, pos, rot, p, rank, expected, fit_rms, result)
+
+
+def _refitted(ctx: _Context, terms: tuple[str, ...], spec: ParameterSpec,
+              res: CalibrationResult) -> Candidate:
+    """A candidate cross-validated by fits to convergence from its all-data solution."""
+    opts = {**ctx.options, "register": False}
+    fits = [calibrate(res.model, ctx.meas.subset(np.flatnonzero(ctx.fold_of != f)),
+                      parameters=spec, **opts).model for f in range(ctx.k)]
+    pos, rot = ctx.errors(fits)
+    ident = res.identifiability
+    return ctx.candidate(terms, pos, rot, ident.n_parameters, ident.rank, ident.expected_rank,
+                         res.after.position_rms, res)
+
+
+def _extension_fit(model: RobotModel, meas: Measurements, spec: ParameterSpec,
+                   geometric: CalibrationResult, options: dict) -> CalibrationResult:
+    """Calibrate an extension from the geometric solution; errors before are the nominal's."""
+    start = with_unit_load(geometric.model) if spec.compliance else geometric.model
+    res = calibrate(start, meas, parameters=spec, **{**options, "register": False})
+    return dataclasses.replace(res, nominal=model, start=geometric.start,
+                               registered=geometric.registered,
+                               data=dataclasses.replace(res.data, before=geometric.data.before))
 
 
 def select_terms(model: RobotModel, meas: Measurements, *,
@@ -197,18 +330,19 @@ def select_terms(model: RobotModel, meas: Measurements, *,
                  parameters: str = "full", refit: bool = False,
                  rng: np.random.Generator | None = None, holdout: Measurements | None = None,
                  **options) -> Selection:
-    """Fit every candidate term set and keep the one cross-validation supports (module doc).
+    """Cross-validate every candidate term set and keep the one the data support (module doc).
 
     Parameters
     ----------
     candidates : tuple of term tuples
-        The geometric set ``()`` is always included.
+        The geometric set ``()`` is always included (first).
     k : int
         Folds, grouped by configuration.
     parameters : str
         The geometric parameter set all candidates build on.
     refit : bool
-        Solve each fold to convergence instead of one step from the all-data fit.
+        Solve every candidate and fold to convergence instead of one step from the
+        geometric solution.
     holdout : Measurements, optional
         Held-out data, never used to choose: the chosen result carries its errors.
     options :
@@ -222,43 +356,50 @@ def select_terms(model: RobotModel, meas: Measurements, *,
                                    f"{k} folds", source=meas.source)
     options = {key: v for key, v in options.items()
                if key not in ("terms", "holdout", "parameters", "callback")}
+    ctx = _Context(meas, fold_of, config, k, options)
     cands = tuple(dict.fromkeys(((),) + tuple(tuple(c) for c in candidates)))
-    loaded = with_unit_load(model)
     base = ParameterSpec.named(parameters, markers=options.get("estimate_markers", True))
-    fitted: list[Candidate] = []
-    geometric: CalibrationResult | None = None
+    joints = compliance_joints(with_unit_load(model), meas.q)
     specs = {}
     for terms in cands:
         spec = base.with_terms(terms)
-        if spec.compliance:
-            spec = dataclasses.replace(spec, compliance_joints=compliance_joints(loaded, meas.q))
-        specs[terms] = spec
-        if geometric is None:
-            res = geometric = calibrate(model, meas, parameters=spec, **options)
+        specs[terms] = dataclasses.replace(spec, compliance_joints=joints) if spec.compliance \
+            else spec
+    geometric = calibrate(model, meas, parameters=specs[()], **options)
+    sup = None if refit else _Superset.build(ctx, list(specs.values()), geometric, joints)
+    fitted: list[Candidate] = []
+    for terms in cands:
+        if sup is None:
+            res = geometric if not terms else _extension_fit(model, meas, specs[terms],
+                                                             geometric, options)
+            fitted.append(_refitted(ctx, terms, specs[terms], res))
         else:
-            # Extensions start from the geometric solution: a few iterations, not a fit from
-            # scratch.  Its errors before and its starting point are the geometric fit's.
-            start = with_unit_load(geometric.model) if spec.compliance else geometric.model
-            res = calibrate(start, meas, parameters=spec, **{**options, "register": False})
-            res = dataclasses.replace(res, nominal=model, start=geometric.start,
-                                      registered=geometric.registered,
-                                      data=dataclasses.replace(res.data,
-                                                               before=geometric.data.before))
-        pos, rot = _held_out(res, meas, fold_of, k, spec, refit, options)
-        n_conf = config.max() + 1
-        mse = np.bincount(config, pos**2, n_conf) / np.bincount(config, minlength=n_conf)
-        fitted.append(Candidate(terms, res, pos, rot, mse))
+            fitted.append(_linearized(ctx, terms, specs[terms], sup,
+                                      None if terms else geometric))
     scores = np.array([c.score for c in fitted])
-    best = int(np.argmin(scores))
-    d = np.array([c.configuration_mse - fitted[best].configuration_mse for c in fitted])
-    diff = d.mean(axis=1)
-    se = d.std(axis=1, ddof=1) / np.sqrt(d.shape[1]) if d.shape[1] > 1 else np.zeros(len(d))
-    within = [i for i in range(len(fitted)) if diff[i] <= se[i]]
-    chosen = min(within, key=lambda i: (fitted[i].n_parameters, scores[i]))
+    gain, gain_se = _paired(fitted, 0)
+    gain = -gain  # geometric minus candidate
+    supported = gain > SUPPORT_Z * gain_se
+    supported[0] = False
+    pool = np.flatnonzero(supported)
+    best = int(pool[np.argmin(scores[pool])]) if pool.size else 0
+    diff, se = _paired(fitted, best)
+    within = pool[diff[pool] <= se[pool]] if pool.size else np.array([0])
+    chosen = int(min(within, key=lambda i: (fitted[i].n_parameters, scores[i])))
+    c = fitted[chosen]
+    res = c.result if c.result is not None else _extension_fit(model, meas, specs[c.terms],
+                                                               geometric, options)
     if holdout is not None:
-        c = fitted[chosen]
-        held = DataErrors(holdout, after=measurement_errors(c.result.model, holdout),
-                          before=measurement_errors(model, holdout))
-        fitted[chosen] = dataclasses.replace(c, result=dataclasses.replace(c.result,
-                                                                           holdout=held))
-    return Selection(tuple(fitted), chosen, best, diff, se, k, refit)
+        res = dataclasses.replace(res, holdout=DataErrors(
+            holdout, after=measurement_errors(res.model, holdout),
+            before=measurement_errors(model, holdout)))
+    fitted[chosen] = dataclasses.replace(c, result=res)
+    return Selection(tuple(fitted), chosen, best, gain, gain_se, supported, diff, se, k, refit)
+
+
+def _paired(fitted: list[Candidate], ref: int) -> tuple[np.ndarray, np.ndarray]:
+    """Mean paired difference of every candidate's ``e_c`` against ``ref``'s, and its SE."""
+    d = np.array([c.configuration_mse - fitted[ref].configuration_mse for c in fitted])
+    n = d.shape[1]
+    se = d.std(axis=1, ddof=1) / np.sqrt(n) if n > 1 else np.zeros(len(d))
+    return d.mean(axis=1), se

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.parameters import Block, hold_priorities
+from poecal.calibration.parameters import Block, apply_step, hold_priorities
 from poecal.calibration.residuals import Sigmas, residual_blocks, rows_per_measurement
 from poecal.calibration.spec import ParameterSpec
 from poecal.calibration.svd import DEFAULT_RTOL, ScaledSVD, full_rank_columns
@@ -110,14 +110,6 @@ class _Evaluation:
 Evaluate = Callable[[RobotModel, np.ndarray], _Evaluation]
 
 
-def _apply(model: RobotModel, blocks: tuple[Block, ...], dp: np.ndarray) -> RobotModel:
-    pos = 0
-    for b in blocks:
-        model = b.apply(model, dp[pos : pos + b.size])
-        pos += b.size
-    return model
-
-
 def _chunks(meas: Measurements, size: int) -> list[tuple[slice, Measurements]]:
     if len(meas) <= size:
         return [(slice(0, len(meas)), meas)]
@@ -167,7 +159,7 @@ def _ils_step(evaluate: Evaluate, cur: _Evaluation, svd: ScaledSVD, free: np.nda
     step = full
     for _ in range(8):
         step = alpha * full
-        cand = evaluate(_apply(cur.model, cur.blocks, step), cur.weights)
+        cand = evaluate(apply_step(cur.model, cur.blocks, step), cur.weights)
         if cand.cost_with <= cur.cost * (1 + 1e-12) or alpha < 0.01:
             return step, cand
         alpha *= 0.5
@@ -185,7 +177,7 @@ def _lm_step(evaluate: Evaluate, cur: _Evaluation, svd: ScaledSVD, free: np.ndar
     for _ in range(12):
         step = np.zeros(free.size)
         step[free] = svd.solve(damping=lam * svd.s[0] ** 2)
-        cand = evaluate(_apply(cur.model, cur.blocks, step), cur.weights)
+        cand = evaluate(apply_step(cur.model, cur.blocks, step), cur.weights)
         if cand.cost_with < cur.cost or cur.cost == 0.0:
             return step, cand, max(lam / 10.0, 1e-12)
         lam *= 10.0

@@ -79,12 +79,18 @@ class TermOptions:
 
     def prepare(self, model: poecal.RobotModel) -> poecal.RobotModel:
         """``model`` with the given payloads and gravity."""
-        for i, (mass, point) in enumerate(self.payloads):
-            model = poecal.with_payload(model, mass, point, name=f"payload {i + 1}")
+        try:
+            for i, (mass, point) in enumerate(self.payloads):
+                model = poecal.with_payload(model, mass, point, name=f"payload {i + 1}")
+        except poecal.ModelError as e:
+            raise DataError(e.message, where="--payload") from None
         if self.gravity is not None:
             je = (model.joint_errors if model.joint_errors is not None
                   else poecal.JointErrors.zeros(model.n_joints))
-            model = model.replace(joint_errors=je.replace(gravity=self.gravity))
+            try:
+                model = model.replace(joint_errors=je.replace(gravity=self.gravity))
+            except poecal.ModelError as e:
+                raise DataError(e.message, where="--gravity") from None
         return model
 
     def record(self) -> dict:

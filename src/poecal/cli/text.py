@@ -63,21 +63,22 @@ def _table(head: list[str], body: list[list[str]]) -> str:
 
 def selection_table(sel: poecal.Selection) -> str:
     """The table ``--select`` decided from: terms, parameters, identifiable, CV errors, chosen."""
-    head = ["terms", "parameters", "identifiable", "CV RMS", "CV max", "vs best (µm²)",
-            "chosen"]
+    head = ["terms", "parameters", "identifiable", "CV RMS", "CV max",
+            "gain vs geometric (µm²)", "chosen"]
     body = []
     for i, c in enumerate(sel.candidates):
-        d, se = sel.difference[i] * 1e12, sel.difference_se[i] * 1e12
+        g, se = sel.gain[i] * 1e12, sel.gain_se[i] * 1e12
         body.append([c.name, str(c.n_parameters), f"{c.rank}/{c.n_parameters}",
                      mm(c.cv_position_rms), mm(c.cv_position_max),
-                     "best" if i == sel.best else f"+{d:.3g} ± {se:.2g}",
+                     "" if i == 0 else f"{g:+.3g} ± {se:.2g}" + (" *" if sel.supported[i] else ""),
                      "yes" if i == sel.chosen else ""])
     return "\n".join([
         f"term selection: {sel.k}-fold cross-validation grouped by configuration "
         f"({len(sel.candidates[0].configuration_mse)} configurations)",
         _table(head, body),
-        "kept: the fewest parameters whose held-out mean squared position error is within "
-        "one standard error of the best -> "
+        "gain: how much the held-out mean squared position error drops against the geometric "
+        "model; * supported (gain > 2 standard errors). Kept: the supported candidate with the "
+        "fewest parameters within one standard error of the best -> "
         + (", ".join(sel.terms) if sel.terms else "geometric only")])
 
 

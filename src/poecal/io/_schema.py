@@ -108,7 +108,8 @@ class Reader:
     # -- numbers -------------------------------------------------------------------
     def number(self, value: Any, where: str) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(f"expected a number, got {_kind(value)}", where)
+            raise self.error(f"expected a number, got {_kind(value)}{_number_hint(value)}",
+                             where)
         x = float(value)
         if not math.isfinite(x):
             raise self.error(f"must be finite, got {x}", where)
@@ -246,6 +247,18 @@ def _kind(value: Any) -> str:
     if isinstance(value, Mapping):
         return "a mapping"
     return f"{value!r}"
+
+
+def _number_hint(value: Any) -> str:
+    """For text YAML did not take as a number: ``4e-5`` (YAML 1.1 wants ``4.0e-5``)."""
+    try:
+        x = float(value) if isinstance(value, str) else None
+    except ValueError:
+        return ""
+    if x is None or not math.isfinite(x) or "e" not in value.lower():
+        return ""
+    text = repr(x) if "." in repr(x) or "e" not in repr(x) else repr(x).replace("e", ".0e", 1)
+    return f" (YAML 1.1 reads this way of writing an exponent as text; write {text})"
 
 
 def _join(where: str | None, key: str) -> str:

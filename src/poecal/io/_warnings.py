@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-__all__ = ["UnitsWarning", "ExportWarning"]
+import warnings
+
+import numpy as np
+
+from poecal.kinematics.model import RobotModel
+
+__all__ = ["UnitsWarning", "ExportWarning", "warn_joint_errors_dropped"]
 
 
 class UnitsWarning(UserWarning):
@@ -11,3 +17,21 @@ class UnitsWarning(UserWarning):
 
 class ExportWarning(UserWarning):
     """An export is exact but unwieldy or lossy (DH parameters beyond the reach, ...)."""
+
+
+def warn_joint_errors_dropped(model: RobotModel, fmt: str, *, stacklevel: int = 3) -> None:
+    """Warn (:class:`ExportWarning`) that ``fmt`` ("a URDF", "a DH table") loses the model's
+    non-geometric joint errors; nothing for a geometric model (``model.is_geometric``)."""
+    if model.is_geometric:
+        return
+    je = model.joint_errors
+    names = model.joint_names
+    lost = []
+    for what, mask in (("compliance", je.compliance != 0.0),
+                       ("transmission-error harmonics", np.any(je.harmonics != 0.0, axis=1))):
+        if np.any(mask):
+            lost.append(f"{what} of {', '.join(n for n, m in zip(names, mask) if m)}")
+    warnings.warn(ExportWarning(
+        f"{model.name}: {fmt} cannot carry joint compliance or transmission errors; the "
+        f"model's {' and '.join(lost)} are dropped, and the file describes the geometric "
+        "model only"), stacklevel=stacklevel)

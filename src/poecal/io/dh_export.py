@@ -33,6 +33,7 @@ from typing import Literal
 import numpy as np
 
 from poecal.errors import ModelError
+from poecal.io._warnings import warn_joint_errors_dropped
 from poecal.io.dh import DHRow, DHTable, dh_forward_kinematics, dh_link_transform
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
@@ -154,6 +155,10 @@ def model_to_dh(model: RobotModel, *, convention: Style = "modified", tol: float
         The table is checked against the model at random configurations; a mismatch
         above ``tol`` (relative to the reach) raises.
 
+    A table describes the geometry only: a model's non-zero joint errors
+    (compliance, transmission harmonics) are dropped with an
+    :class:`~poecal.io.ExportWarning`, and the table reproduces the model without them.
+
     Raises
     ------
     ModelError
@@ -167,6 +172,8 @@ def model_to_dh(model: RobotModel, *, convention: Style = "modified", tol: float
     if convention not in ("modified", "standard", "hayati"):
         raise ModelError(f"unknown DH convention {convention!r}; expected modified, standard "
                          "or hayati")
+    warn_joint_errors_dropped(model, "a DH table")
+    model = model.replace(joint_errors=None)  # what a table carries
     m = model.with_offsets_folded()
     F = _axis_frames(m)
     n = m.n_joints

@@ -19,6 +19,14 @@ Schema (``poecal: 1``)::
       smr1: [0.0, 0.01, 0.05]
       smr2: {position: [0.02, 0.0, 0.05], fixed: true}
     base: {position: [...], quaternion: [...]}   # optional: robot base in measurement frame
+    joint_errors:                        # optional: non-geometric joint errors (below)
+      gravity: [0, 0, -9.80665]          # optional (default this): m/s^2, robot base frame
+      load_source: urdf                  # optional: none | urdf | user | unit
+      loads:                             # optional: the point masses the joints carry
+        - {name: link3, mass: 2.5, joint: j3, point: [0.1, 0, 0.4]}
+      joints:                            # optional: any subset of the joints, by name
+        j2: {compliance: 4.0e-5, harmonics: [1.0e-4, -2.0e-5, 0.0, 3.0e-6]}
+        j3: {harmonics: [1.0e-4, 0.0]}   # [a1, b1]: a2 = b2 = 0
     urdf:                                # optional: the URDF the chain was read from
       file: ../ur10.urdf                 # relative to this file's folder, or absolute
       sha256: 9b1d...                    # of the URDF's bytes when it was read
@@ -40,6 +48,45 @@ part of a revolute/helical ``screw``; and in degrees: revolute/helical ``offset`
 and ``limits``, and ``rpy``.  A ``pitch`` is always length per **radian**
 (mm/rad in a mm file), like the ``v`` of a screw; a prismatic ``screw``'s ``v`` is
 a unit direction and is not scaled.  Axes, quaternions and matrices carry no unit.
+In ``joint_errors`` (below) a load ``point`` is a length, and a compliance (per N m,
+or per N) and the harmonics are in their joint's unit, like its ``offset``; masses
+(kg), gravity (m/s^2), torques (N m) and forces (N) are never scaled.
+
+Joint errors
+------------
+``joint_errors`` holds a :class:`~poecal.kinematics.joint_errors.JointErrors`: the
+joint variable that the geometry sees is
+``t_i = q_i + offset_i + compliance_i tau_i(q) + a1_i sin q_i + b1_i cos q_i
++ a2_i sin 2q_i + b2_i cos 2q_i`` (:mod:`poecal.kinematics.joint_errors`), with
+``tau_i`` the gravity torque about joint ``i`` (N m; a force in N for a prismatic
+joint) of the ``loads``.
+
+* ``gravity``: the gravity vector in the robot base frame (not the measurement
+  frame of ``base``), always m/s^2; default ``[0, 0, -9.80665]``.
+* ``load_source``: where the loads came from: ``urdf`` (the URDF's ``<inertial>``
+  masses, :func:`poecal.io.load_urdf`), ``user`` (a payload, or this file), ``unit``
+  (a 1 kg load at the wrist centre standing in for unknown masses: the compliances
+  are then per N m of that load), ``none``.  Default ``user`` if ``loads`` are
+  given, else ``none``.
+* ``loads``: a list of point masses, each with all four keys: ``name`` (text),
+  ``mass`` (kg, positive, at most 1e6), ``joint`` (the name of the last joint that
+  moves the mass: it and every joint before it carry its weight) and ``point`` (its
+  centre of mass in the robot base frame at home, every ``q + offset = 0``; length
+  unit).  Default: none (then no joint feels a torque).
+* ``joints``: per joint name (any subset; a name not in the chain is an error),
+  ``compliance`` (the joint's angle unit per N m: rad/(N m), deg/(N m) in a deg file,
+  for revolute and helical joints; m/N, mm/N in a mm file, for prismatic joints) and
+  ``harmonics``, the transmission error ``[a1, b1]`` or ``[a1, b1, a2, b2]`` (the
+  joint's unit, like ``offset``: rad or deg; m or mm for prismatic joints, which
+  poecal's fits give none).  ``sin q`` takes the reading ``q`` in radians whatever
+  the file's angle unit.  Everything not given is 0.
+
+:func:`dump_model` writes the section for a model whose ``joint_errors`` is not None
+(none without): ``gravity`` and ``load_source`` always, every load, and the joints
+with a non-zero compliance or harmonic (two harmonics when ``a2 = b2 = 0``), so an
+SI file reads back bit for bit.  YAML 1.1 reads an exponent without both a decimal
+point and a sign (``4e-5``, ``1.0e3``) as text, which is an error here: write
+``4.0e-5``, ``1.0e+3``.
 
 Checks
 ------
@@ -69,6 +116,7 @@ from typing import Any
 import numpy as np
 
 from poecal.errors import ModelError
+from poecal.io._joint_errors_spec import joint_errors_from_spec, joint_errors_to_spec
 from poecal.io._schema import (
     Reader,
     Units,
@@ -84,7 +132,8 @@ from poecal.kinematics.model import Joint, RobotModel, UrdfSource
 __all__ = ["load_model", "dump_model", "model_from_dict", "model_to_dict", "FORMAT_VERSION"]
 
 FORMAT_VERSION = 1
-_TOP_KEYS = ("poecal", "name", "units", "joints", "tool", "markers", "base", "urdf")
+_TOP_KEYS = ("poecal", "name", "units", "joints", "tool", "markers", "base", "joint_errors",
+             "urdf")
 _URDF_KEYS = ("file", "sha256", "base_link", "tip_link", "marker_links")
 _JOINT_KEYS = ("name", "type", "axis", "point", "pitch", "screw", "offset", "limits")
 _TYPES = ("revolute", "prismatic", "helical")
@@ -164,8 +213,11 @@ def model_from_dict(doc: Any, *, source: str = "<model>", default_name: str = "r
     base = r.pose(d["base"], "base", units) if "base" in d else np.eye(4)
     markers = markers_from_spec(r, d.get("markers"), units)
     urdf = _urdf_from_spec(r, d["urdf"], source) if "urdf" in d else None
+    errors = (joint_errors_from_spec(r, d["joint_errors"], joints, units)
+              if "joint_errors" in d else None)
     try:
-        return RobotModel(joints, home, name=name, markers=markers, base=base, urdf=urdf)
+        return RobotModel(joints, home, name=name, markers=markers, base=base, urdf=urdf,
+                          joint_errors=errors)
     except ModelError as e:  # should not happen after the checks above
         raise ModelError(e.message, source=source, where=e.where) from None
 
@@ -256,7 +308,8 @@ def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None,
 
     Joints are written as ``axis``/``point`` (/``pitch``) when that reproduces the
     screw bit for bit, otherwise as ``screw`` (lossless in SI).  The tool and base
-    rotations are written as matrices (a quaternion would round off).
+    rotations are written as matrices (a quaternion would round off).  Joint errors
+    are written when ``model.joint_errors`` is not None (module docstring).
     """
     u = Reader("<units>").units(dict(units)) if units is not None else Units()
     out: dict[str, Any] = {"poecal": FORMAT_VERSION, "name": model.name}
@@ -268,6 +321,8 @@ def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None,
         out["markers"] = markers_to_spec(model.markers, u)
     if not np.array_equal(model.base, np.eye(4)):
         out["base"] = pose_to_spec(model.base, u)
+    if model.joint_errors is not None:
+        out["joint_errors"] = joint_errors_to_spec(model.joint_errors, model.joints, u)
     if model.urdf is not None and model.urdf.path is not None:
         out["urdf"] = _urdf_to_spec(model.urdf, None if folder is None else Path(folder))
     return out

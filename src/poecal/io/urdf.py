@@ -10,10 +10,16 @@ joint on the path the child frame is ``T_parent @ origin(xyz, rpy) @ motion(q)``
 continuous joints and ``Ad_J (0, axis)`` for prismatic joints.  Fixed joints are
 folded into the frames, ``M`` is the ``tip_link`` frame at ``q = 0``.  Axes are
 normalized (URDF axes are often not exactly unit).  Joint names and ``<limit>``
-lower/upper come from the URDF (continuous joints have no limits).  Meshes,
-inertias and everything else are ignored.  Mimic, floating and planar joints on
-the chain are refused.  Links fixed to the tip link can be named as tracker
-markers (``marker_links``): each becomes a marker at its origin in the tool frame.
+lower/upper come from the URDF (continuous joints have no limits).  Mimic,
+floating and planar joints on the chain are refused.  Links fixed to the tip link
+can be named as tracker markers (``marker_links``): each becomes a marker at its
+origin in the tool frame.  The links' ``<inertial>`` masses and centres of mass
+become the model's gravity loads (:func:`poecal.io.urdf_tree.chain_loads`: every
+link the chain moves, the hand after the tip and gripper fingers at their zero
+position included), in ``JointErrors.zeros(n, loads=..., load_source="urdf")``
+with the default gravity ``(0, 0, -9.80665)`` m/s^2 in the ``base_link`` frame;
+without any mass the model has no joint errors.  Inertia tensors, meshes and
+everything else are ignored.
 
 Export
 ------
@@ -24,7 +30,10 @@ joint's ``<axis>`` is its screw direction in base coordinates.  A fixed joint
 puts the tool link at ``M``; markers become fixed child links ``<marker name>``
 of the tool link; a non-identity measurement-frame ``base`` becomes a ``world``
 link above the base link.  Helical joints have no URDF counterpart and are
-refused.  Revolute joints without limits are written as ``continuous``.  A model
+refused.  Revolute joints without limits are written as ``continuous``.  The links
+written carry no ``<inertial>`` (a model's loads are not written), and a URDF cannot
+hold non-geometric joint errors: a model with non-zero compliance or transmission
+harmonics is written without them, with a :class:`~poecal.io.ExportWarning`.  A model
 keeps no effort or velocity limits, but URDF requires both attributes in every
 ``<limit>`` (urdfdom, and so ROS and pinocchio, refuse a limit without them): they
 are written as ``0`` and a comment in the file says they are placeholders.  A model
@@ -37,11 +46,20 @@ import hashlib
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
-from pathlib import Path
 
 import numpy as np
 
 from poecal.errors import ModelError
+from poecal.io._warnings import warn_joint_errors_dropped
+from poecal.io.urdf_tree import (
+    UrdfJoint,
+    chain_between,
+    chain_loads,
+    parse_urdf,
+    read_tree,
+    read_urdf_bytes,
+)
+from poecal.kinematics.joint_errors import JointErrors
 from poecal.kinematics.model import Joint, Marker, RobotModel, UrdfSource
 from poecal.lie import se3, so3
 
@@ -52,107 +70,9 @@ _MOVABLE = ("revolute", "continuous", "prismatic")
 _REFUSED = ("floating", "planar")
 
 
-class UrdfJoint:
-    """One ``<joint>`` of a URDF: name, type, parent and child links, origin (4x4),
-    axis (as written), limits, mimic flag."""
-
-    __slots__ = ("name", "type", "parent", "child", "origin", "axis", "limits", "mimic")
-
-    def __init__(self, **kw):
-        for k, v in kw.items():
-            setattr(self, k, v)
-
-
-def read_urdf_bytes(path_or_string: str | os.PathLike | bytes) -> tuple[bytes, str, str | None]:
-    """``(bytes, source for messages, absolute path or None)`` of a URDF file or text."""
-    if isinstance(path_or_string, bytes):
-        return path_or_string, "<urdf string>", None
-    if isinstance(path_or_string, str) and path_or_string.lstrip().startswith("<"):
-        return path_or_string.encode("utf-8"), "<urdf string>", None
-    source = os.fspath(path_or_string)
-    try:
-        data = Path(path_or_string).read_bytes()
-    except FileNotFoundError:
-        raise ModelError("file not found", source=source) from None
-    except OSError as e:
-        raise ModelError(f"cannot read: {e}", source=source) from None
-    return data, source, os.fspath(Path(source).resolve())
-
-
 def _parse(path_or_string: str | os.PathLike | bytes) -> tuple[ET.Element, str]:
     data, source, _ = read_urdf_bytes(path_or_string)
     return parse_urdf(data, source)
-
-
-def parse_urdf(data: bytes, source: str) -> tuple[ET.Element, str]:
-    """The ``<robot>`` element of URDF bytes; every failure a one-line ModelError."""
-    try:
-        root = ET.fromstring(data)
-    except ET.ParseError as e:
-        line = e.position[0] if getattr(e, "position", None) else None
-        raise ModelError(f"invalid XML: {e}", source=source,
-                         where=f"line {line}" if line else None) from None
-    if root.tag != "robot":
-        raise ModelError(f"not a URDF: the root element is <{root.tag}>, expected <robot>",
-                         source=source)
-    return root, source
-
-
-def _floats(text: str | None, n: int, default: list[float], source: str, where: str
-            ) -> np.ndarray:
-    if text is None:
-        return np.array(default, float)
-    try:
-        vals = [float(x) for x in text.split()]
-    except ValueError:
-        raise ModelError(f"expected {n} numbers, got {text!r}", source=source,
-                         where=where) from None
-    if len(vals) != n or not np.all(np.isfinite(vals)):
-        raise ModelError(f"expected {n} finite numbers, got {text!r}", source=source, where=where)
-    return np.array(vals)
-
-
-def _origin(el: ET.Element | None, source: str, where: str) -> np.ndarray:
-    T = np.eye(4)
-    if el is None:
-        return T
-    xyz = _floats(el.get("xyz"), 3, [0, 0, 0], source, f"{where} origin xyz")
-    rpy = _floats(el.get("rpy"), 3, [0, 0, 0], source, f"{where} origin rpy")
-    T[:3, :3] = so3.from_rpy_radians(rpy)
-    T[:3, 3] = xyz
-    return T
-
-
-def read_tree(root: ET.Element, source: str) -> tuple[list[str], dict[str, UrdfJoint]]:
-    """The link names (file order) and each link's parent joint, by child link name."""
-    links = [el.get("name") for el in root.findall("link")]
-    by_child: dict[str, UrdfJoint] = {}
-    for el in root.findall("joint"):
-        name = el.get("name") or "?"
-        where = f"joint {name!r}"
-        parent, child = el.find("parent"), el.find("child")
-        if parent is None or child is None or not parent.get("link") or not child.get("link"):
-            raise ModelError("joint needs <parent link=...> and <child link=...>",
-                             source=source, where=where)
-        jtype = el.get("type") or ""
-        lim = el.find("limit")
-        limits = None
-        if jtype in ("revolute", "prismatic") and lim is not None \
-                and lim.get("lower") is not None and lim.get("upper") is not None:
-            lo = _floats(lim.get("lower"), 1, [0], source, f"{where} limit lower")[0]
-            hi = _floats(lim.get("upper"), 1, [0], source, f"{where} limit upper")[0]
-            limits = (float(lo), float(hi)) if lo <= hi else None
-        axis_el = el.find("axis")
-        j = UrdfJoint(name=name, type=jtype, parent=parent.get("link"), child=child.get("link"),
-                    origin=_origin(el.find("origin"), source, where),
-                    axis=_floats(None if axis_el is None else axis_el.get("xyz"), 3, [1, 0, 0],
-                                 source, f"{where} axis"),
-                    limits=limits, mimic=el.find("mimic") is not None)
-        if j.child in by_child:
-            raise ModelError(f"link {j.child!r} has two parent joints ({by_child[j.child].name!r}"
-                             f" and {name!r})", source=source, where=where)
-        by_child[j.child] = j
-    return links, by_child
 
 
 def urdf_links(path_or_string: str | os.PathLike) -> list[str]:
@@ -208,20 +128,24 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
     Returns
     -------
     RobotModel
-        Screws in the ``base_link`` frame; home ``M`` = ``tip_link`` at ``q = 0``.
+        Screws in the ``base_link`` frame; home ``M`` = ``tip_link`` at ``q = 0``;
+        ``joint_errors`` zero with the links' masses as loads (module docstring), or
+        None if no link the chain moves has a mass.
 
     Raises
     ------
     ModelError
         Unknown links, no path between them (the message lists the links), mimic,
         floating or planar joints on the chain, a marker link that moves relative
-        to the tip, malformed numbers.
+        to the tip, malformed numbers (of the chain and of the inertials of the
+        links it moves), a negative mass.
     """
     data, source, path = read_urdf_bytes(path_or_string)
     root, _ = parse_urdf(data, source)
     links, by_child = read_tree(root, source)
     base_link, tip_link = _chain_ends(links, by_child, base_link, tip_link, source)
-    joints, home = _chain_model(chain_between(links, by_child, base_link, tip_link, source), source)
+    chain = chain_between(links, by_child, base_link, tip_link, source)
+    joints, home = _chain_model(chain, source)
     if not joints:
         raise ModelError(f"no movable joints between {base_link!r} and {tip_link!r}",
                          source=source)
@@ -238,8 +162,10 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
     origin = UrdfSource(path=path, sha256=hashlib.sha256(data).hexdigest(),
                         base_link=base_link, tip_link=tip_link,
                         marker_links=tuple(marker_links), text=data)
+    loads = chain_loads(root, by_child, base_link, chain, source)
+    errors = JointErrors.zeros(len(joints), loads=loads, load_source="urdf") if loads else None
     return RobotModel(tuple(joints), home, name=name or root.get("name") or "robot",
-                      markers=tuple(markers), urdf=origin)
+                      markers=tuple(markers), urdf=origin, joint_errors=errors)
 
 
 def _chain_ends(links: list[str], by_child: dict[str, UrdfJoint], base_link: str | None,
@@ -262,23 +188,6 @@ def _chain_ends(links: list[str], by_child: dict[str, UrdfJoint], base_link: str
             raise ModelError(f"no {what} link named {lk!r}; available links: {', '.join(links)}",
                              source=source)
     return base_link, tip_link
-
-
-def chain_between(links: list[str], by_child: dict[str, UrdfJoint], base_link: str,
-                  tip_link: str, source: str) -> list[UrdfJoint]:
-    """The URDF joints from ``base_link`` down to ``tip_link``, in order."""
-    chain: list[UrdfJoint] = []
-    link = tip_link
-    while link != base_link:
-        j = by_child.get(link)
-        if j is None:
-            raise ModelError(f"no chain of joints from {base_link!r} to {tip_link!r} "
-                             f"({tip_link!r} does not descend from {base_link!r}); available "
-                             f"links: {', '.join(links)}", source=source)
-        chain.append(j)
-        link = j.parent
-    chain.reverse()
-    return chain
 
 
 def _chain_model(chain: list[UrdfJoint], source: str) -> tuple[list[Joint], np.ndarray]:
@@ -346,12 +255,14 @@ def model_to_urdf_string(model: RobotModel, *, base_link: str = "base_link",
     """The model's chain as URDF text (see the module docstring for the frames chosen).
 
     Loading it back with ``load_urdf(text, base_link, tool_link)`` gives the same
-    forward kinematics (to round-off).
+    forward kinematics (to round-off) as the model's geometry: non-zero joint errors
+    are dropped with an :class:`~poecal.io.ExportWarning`.
     """
     if any(j.type == "helical" for j in model.joints):
         bad = next(j.name for j in model.joints if j.type == "helical")
         raise ModelError("URDF has no helical joints; cannot export", source=model.name,
                          where=f"joint {bad!r}")
+    warn_joint_errors_dropped(model, "a URDF")
     m = model.with_offsets_folded()
     robot = ET.Element("robot", name=robot_name or model.name)
     ET.SubElement(robot, "link", name=base_link)

@@ -31,8 +31,14 @@ position.  Links off the chain (another branch, a gripper, a sensor, an extra
 measurement-frame ``base`` (a tracker registration) is not part of the robot and
 is not written.
 
+The ``<inertial>`` elements stay as they are, so the file read back has the same
+link masses (as loads at the calibrated link frames).  A URDF cannot carry the
+model's non-geometric joint errors (compliance, transmission harmonics): non-zero
+ones are dropped with an :class:`~poecal.io.ExportWarning`.
+
 The written text is checked: read back with :func:`poecal.io.load_urdf`, its FK
-must equal the model's to 1e-9 (relative to the reach) at random configurations.
+must equal the model's geometric FK to 1e-9 (relative to the reach) at random
+configurations.
 """
 
 from __future__ import annotations
@@ -50,17 +56,10 @@ from pathlib import Path
 import numpy as np
 
 from poecal.errors import ModelError, OutputError
+from poecal.io._warnings import warn_joint_errors_dropped
 from poecal.io.atomic import atomic_write_bytes, atomic_write_text
-from poecal.io.urdf import (
-    UrdfJoint,
-    chain_between,
-    load_urdf,
-    model_to_urdf_string,
-    origin_attrs,
-    parse_urdf,
-    read_tree,
-    read_urdf_bytes,
-)
+from poecal.io.urdf import load_urdf, model_to_urdf_string, origin_attrs
+from poecal.io.urdf_tree import UrdfJoint, chain_between, parse_urdf, read_tree, read_urdf_bytes
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.frames import onto_axis
 from poecal.kinematics.model import RobotModel
@@ -201,6 +200,7 @@ def calibrated_urdf(model: RobotModel, data: bytes, *, note: str = "") -> bytes:
         The model does not fit the URDF's chain, or the tip link is the child of a
         moving joint (there is no fixed joint to carry the calibrated tool frame).
     """
+    warn_joint_errors_dropped(model, "a URDF")
     u = model.urdf
     links, by_child, chain, source = _source_chain(model, data)
     frames = _link_frames(model, chain, source)
@@ -278,6 +278,7 @@ def _version() -> str:
 
 def _check(data: bytes, model: RobotModel, source: str) -> None:
     u = model.urdf
+    model = model.replace(joint_errors=None)  # what a URDF carries
     back = load_urdf(data, u.base_link, u.tip_link, marker_links=u.marker_links)
     q = np.random.default_rng(0).uniform(-np.pi, np.pi, size=(64, model.n_joints))
     reach = 1.0 + float(np.abs(model.home[:3, 3]).max())

@@ -42,7 +42,9 @@ class ChainState:
     T : ndarray, shape (3, 4, N)
         World-frame tool pose ``base f(q)``.
     torques : ndarray, shape (n, N), or None
-        Gravity torques at ``q + offsets`` (models with loads only).
+        Gravity torques at ``q + offsets``, when the chain needed them (a model
+        with loads and a non-zero compliance); else None
+        (:func:`poecal.kinematics.joints.torques_at` computes them).
     """
 
     model: RobotModel

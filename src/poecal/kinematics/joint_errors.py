@@ -35,14 +35,20 @@ from numpy.typing import ArrayLike
 
 from poecal.errors import ModelError
 
-__all__ = ["Load", "JointErrors", "STANDARD_GRAVITY", "LOAD_SOURCES", "HARMONIC_LABELS"]
+__all__ = ["Load", "JointErrors", "frozen_array", "STANDARD_GRAVITY", "LOAD_SOURCES",
+           "HARMONIC_LABELS"]
 
 STANDARD_GRAVITY = 9.80665  # m/s^2
 LOAD_SOURCES = ("none", "urdf", "user", "unit")
+MAX_LENGTH_M = 1e3  # a load point farther from the base is an error (units, typos)
+MAX_GRAVITY = 1e3  # m/s^2
 HARMONIC_LABELS = ("sin q", "cos q", "sin 2q", "cos 2q")
 
 
-def _finite(a: ArrayLike, shape: tuple[int, ...], what: str) -> np.ndarray:
+def frozen_array(a: ArrayLike, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """``a`` as a read-only float array of ``shape`` with finite entries, or a ModelError
+    naming ``what`` (the one check of the model's arrays; :mod:`poecal.kinematics.model`
+    uses it too)."""
     try:
         arr = np.array(a, dtype=float)
     except (TypeError, ValueError):
@@ -83,7 +89,11 @@ class Load:
             raise ModelError(f"mass must be positive and at most 1e6 kg, got {self.mass_kg!r}",
                              where=where)
         object.__setattr__(self, "mass_kg", m)
-        object.__setattr__(self, "point", _finite(self.point, (3,), f"{where} point"))
+        point = frozen_array(self.point, (3,), f"{where} point")
+        if np.abs(point).max() > MAX_LENGTH_M:
+            raise ModelError(f"point {point.tolist()} is more than {MAX_LENGTH_M:g} m from the "
+                             "base: not a point of a robot (a unit mix-up?)", where=where)
+        object.__setattr__(self, "point", point)
         if not isinstance(self.joint, (int, np.integer)) or isinstance(self.joint, bool):
             raise ModelError(f"joint must be an index, got {self.joint!r}", where=where)
         object.__setattr__(self, "joint", int(self.joint))
@@ -115,13 +125,17 @@ class JointErrors:
     load_source: str = "none"
 
     def __post_init__(self) -> None:
-        c = _finite(self.compliance, np.shape(self.compliance), "joint_errors compliance")
+        c = frozen_array(self.compliance, np.shape(self.compliance), "joint_errors compliance")
         if c.ndim != 1:
             raise ModelError("compliance must be one number per joint", where="joint_errors")
         object.__setattr__(self, "compliance", c)
         object.__setattr__(self, "harmonics",
-                           _finite(self.harmonics, (c.size, 4), "joint_errors harmonics"))
-        object.__setattr__(self, "gravity", _finite(self.gravity, (3,), "joint_errors gravity"))
+                           frozen_array(self.harmonics, (c.size, 4), "joint_errors harmonics"))
+        g = frozen_array(self.gravity, (3,), "joint_errors gravity")
+        if np.linalg.norm(g) > MAX_GRAVITY:
+            raise ModelError(f"gravity {g.tolist()} is stronger than {MAX_GRAVITY:g} m/s^2 "
+                             "(expected about 9.81)", where="joint_errors gravity")
+        object.__setattr__(self, "gravity", g)
         loads = tuple(self.loads)
         for ld in loads:
             if not isinstance(ld, Load):

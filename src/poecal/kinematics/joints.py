@@ -16,7 +16,8 @@ from poecal.kinematics import batch
 from poecal.kinematics.model import RobotModel
 from poecal.lie.vectors import cross
 
-__all__ = ["gravity_torques", "harmonic_terms", "joint_variables", "configuration_blocks"]
+__all__ = ["gravity_torques", "torques_at", "harmonic_terms", "joint_variables",
+           "configuration_blocks"]
 
 
 def gravity_torques(model: RobotModel, prefixes: tuple[np.ndarray, ...] | np.ndarray,
@@ -65,27 +66,36 @@ def harmonic_terms(q: np.ndarray) -> np.ndarray:
     return np.stack([s, c, 2.0 * s * c, c * c - s * s])
 
 
+def torques_at(model: RobotModel, q: np.ndarray) -> np.ndarray:
+    """Gravity torques ``(n, N)`` at readings ``q`` ``(N, n)``: at ``q + o``, base frame."""
+    t = np.ascontiguousarray((q + model.offsets).T)
+    n, N = t.shape
+    je = model.joint_errors
+    if je is None or not je.loads:
+        return np.zeros((n, N))
+    prefixes = np.empty((n, 3, 4, N))
+    start = np.zeros((3, 4, N))
+    start[[0, 1, 2], [0, 1, 2]] = 1.0
+    batch.chain(batch.exponentials(model, t), model.home, prefixes=prefixes)
+    return gravity_torques(model, (start, *prefixes), je.gravity)
+
+
 def joint_variables(model: RobotModel, q: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     """Joint variables ``t`` ``(n, N)`` of readings ``q`` ``(N, n)``, and the torques.
 
     ``t = q + o + c tau(q) + harmonics(q)``
     (:mod:`poecal.kinematics.joint_errors`); the torques ``(n, N)`` are those at
-    ``q + o`` in the base frame (None for a model without loads).
+    ``q + o`` in the base frame (:func:`torques_at`), computed only when a
+    compliance is not zero (None otherwise: a geometric chain costs one pass).
     """
     t = np.ascontiguousarray((q + model.offsets).T)
     je = model.joint_errors
     if je is None:
         return t, None
     tau = None
-    if je.loads:
-        n, N = t.shape
-        prefixes = np.empty((n, 3, 4, N))
-        start = np.zeros((3, 4, N))
-        start[[0, 1, 2], [0, 1, 2]] = 1.0
-        batch.chain(batch.exponentials(model, t), model.home, prefixes=prefixes)
-        tau = gravity_torques(model, (start, *prefixes), je.gravity)
-        if np.any(je.compliance != 0.0):
-            t = t + je.compliance[:, None] * tau
+    if je.loads and np.any(je.compliance != 0.0):
+        tau = torques_at(model, q)
+        t = t + je.compliance[:, None] * tau
     if je.has_harmonics:
         H = harmonic_terms(q.T)
         t = t + np.einsum("jk,kjn->jn", je.harmonics, H)

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from poecal.errors import ModelError
-from poecal.kinematics.joint_errors import JointErrors
+from poecal.kinematics.joint_errors import JointErrors, frozen_array
 from poecal.lie import so3
 
 __all__ = ["Joint", "Marker", "RobotModel", "JointType", "UrdfSource"]
@@ -38,17 +38,7 @@ _JOINT_TYPES = ("revolute", "prismatic", "helical")
 _UNIT_TOL = 1e-9
 
 
-def _frozen(a: ArrayLike, shape: tuple[int, ...], what: str) -> np.ndarray:
-    try:
-        arr = np.array(a, dtype=float)
-    except (TypeError, ValueError):
-        raise ModelError(f"expected numbers, got {a!r}", where=what) from None
-    if arr.shape != shape:
-        raise ModelError(f"expected shape {shape}, got {arr.shape}", where=what)
-    if not np.all(np.isfinite(arr)):
-        raise ModelError("contains NaN or infinity", where=what)
-    arr.setflags(write=False)
-    return arr
+_frozen = frozen_array
 
 
 def _unit(a: ArrayLike, what: str, *, normalize: bool) -> np.ndarray:
