@@ -86,6 +86,7 @@ def targets(res: dict) -> list[tuple[str, str, str]]:
                      f"{fmt_time(sp['poecal_s'])} for {sp['targets']:,} "
                      f"({sp['peer_over_poecal']:.1f}x roboticstoolbox's C++ ik_LM per target)",
                      _ok(t10k <= 1.0 and sp["targets"] >= 10_000)))
+    rows += _beyond_geometry_targets(P.get("beyond_geometry", {}))
     cv = P.get("convergence", {})
     if "rows" in cv:
         sel = [r for r in cv["rows"] if r["position_m"] <= 10e-3 + 1e-12]
@@ -94,6 +95,223 @@ def targets(res: dict) -> list[tuple[str, str, str]]:
                      f"{worst * 100:.0f}% (worst of sizes ≤ 10 mm / 2°, "
                      f"{cv['trials']} trials each)", _ok(worst >= 1.0)))
     return rows
+
+
+def _terms(t) -> str:
+    return "+".join(t) if t else "geometric"
+
+
+def _eiv_verdict(diff: float, se: float, *, better: str = "tls") -> str:
+    """Verdict on a paired OLS-minus-TLS difference: resolved at 2 standard errors or not."""
+    if abs(diff) <= 2 * se:
+        return "not resolved (within Monte Carlo error)"
+    return _ok((diff > 0) == (better == "tls"))
+
+
+def _beyond_geometry_targets(bg: dict) -> list[tuple[str, str, str]]:
+    rows: list[tuple[str, str, str]] = []
+    sel = bg.get("select", {})
+    if "cases" in sel:
+        cs = sel["cases"]
+        def chosen(c):
+            wrong = "" if c["correct"] else f" (expected {_terms(c['expected_terms'])})"
+            return f"{c['case']}: {_terms(c['chosen_terms'])}{wrong}"
+
+        rows.append(("select keeps the true cause and rejects absent effects (PUMA cases a-d)",
+                     "; ".join(chosen(c) for c in cs), _ok(all(c["correct"] for c in cs))))
+        for c in cs:
+            rows.append((f"Held-out error with selection within 10% of the noise floor "
+                         f"(case {c['case']}: {c['truth']})",
+                         f"{_um(c['chosen_heldout_rms_m'])} vs floor "
+                         f"{_um(c['noise_floor_rms_m'])} ({c['chosen_over_floor']:.3f}x; "
+                         f"geometric {c['geometric_over_floor']:.2f}x)",
+                         _ok(c["chosen_over_floor"] <= 1.10)))
+    cost = bg.get("cost", {})
+    if "rows" in cost:
+        worst = max(cost["rows"], key=lambda r: r["ratio"])
+        rows.append(("--select cost within 5x of a plain calibration",
+                     ", ".join(f"{r['ratio']:.1f}x at {r['n']:,} poses "
+                               f"({fmt_time(r['select_s'])} vs {fmt_time(r['calibrate_s'])})"
+                               for r in cost["rows"]), _ok(worst["ratio"] <= 5.0)))
+    eiv = bg.get("eiv", {})
+    if "rows" in eiv:
+        at = [r for r in eiv["rows"] if abs(r["sigma_q_rad"] - 200e-6) < 1e-9]
+        if at:
+            r = at[0]
+            o, t = r["methods"]["ols"], r["methods"]["tls"]
+            rows.append(("TLS lower model error than OLS at sigma_q = 200 µrad",
+                         f"TLS {_um(t['model_rms_m'])} vs OLS {_um(o['model_rms_m'])} RMS "
+                         f"(difference {_um(r['model_rms_diff_m'])} ± "
+                         f"{_um(r['model_rms_diff_se_m'])}, {r['trials']} trials)",
+                         _eiv_verdict(r["model_rms_diff_m"], r["model_rms_diff_se_m"])))
+        verdicts = [_eiv_verdict(r["bias2_diff_m2"], r["bias2_diff_se_m2"]) for r in eiv["rows"]]
+        if all(v == "met" for v in verdicts):
+            verdict = "met"
+        elif any(v == _ok(False) for v in verdicts):
+            verdict = _ok(False)
+        elif all(v.startswith("not resolved") for v in verdicts):
+            verdict = "not resolved (within Monte Carlo error)"
+        else:
+            verdict = "met at some sigma_q only, not resolved at the others"
+        er = eiv["rows"]
+        measured = ("squared bias OLS - TLS: " + ", ".join(
+            f"{r['bias2_diff_m2'] * 1e12:.1f} ± {r['bias2_diff_se_m2'] * 1e12:.1f} µm² at "
+            f"{r['sigma_q_rad'] * 1e6:g} µrad" for r in er) + "; bias / MC resolution OLS "
+            + ", ".join(f"{r['methods']['ols']['bias_over_mc_se']:.2f}" for r in er) + ", TLS "
+            + ", ".join(f"{r['methods']['tls']['bias_over_mc_se']:.2f}" for r in er)
+            + f" ({eiv['trials']} trials)")
+        rows.append(("TLS bias lower than OLS (Monte Carlo)", measured, verdict))
+    return rows
+
+
+def _beyond_geometry(bg: dict) -> list[str]:
+    L = ["", "## 9. Beyond geometry: joint errors, term selection, errors in variables", ""]
+    if "select" not in bg:
+        return L + [f"Not run: {bg}"]
+    sel = bg["select"]
+    c0 = sel["cases"][0]
+    comp = ", ".join(f"c{int(k) + 1} = {v:g}" for k, v in sel["compliance_rad_per_Nm"].items())
+    L.append(f"Simulated PUMA 560 (one true robot with {sel['geometric_errors']} geometric "
+             f"errors), {c0['n_calibration']} calibration and {c0['n_holdout']} held-out full "
+             f"poses, noise {sel['noise']}. Compliance: unit load (1 kg) at the wrist centre, "
+             f"{comp} rad/(N m); transmission error: first harmonics of 15-45 µrad on every "
+             f"joint. `poecal.select_terms(nominal, meas, k={sel['k']})` (cross-validation "
+             "grouped by configuration; an extension must lower the geometric model's held-out "
+             "mean squared error by more than 2 standard errors, then the one-standard-error "
+             "rule among those); held-out RMS is against the "
+             "noisy held-out measurements, the noise floor is the true robot's own error on "
+             "them (`poecal.validate(true, holdout)`); 'vs truth' is the noise-free model error "
+             "at the held-out configurations.")
+    L += ["", "### Held-out error, geometric only vs selected", ""]
+    L += _table(["Case", "Truth", "Joint-error deflection (RMS / max)", "Chosen",
+                 "Held-out RMS geometric", "Held-out RMS chosen", "Noise floor",
+                 "Chosen / floor", "vs truth geometric", "vs truth chosen"],
+                [[c["case"], c["truth"],
+                  f"{_um(c['joint_error_deflection_rms_m'])} / "
+                  f"{_um(c['joint_error_deflection_max_m'])}",
+                  _terms(c["chosen_terms"]) + ("" if c["correct"] else " (**wrong**)"),
+                  _um(c["geometric_heldout_rms_m"]), _um(c["chosen_heldout_rms_m"]),
+                  _um(c["noise_floor_rms_m"]), f"{c['chosen_over_floor']:.3f}",
+                  _um(c["geometric_vs_truth_rms_m"]), _um(c["chosen_vs_truth_rms_m"])]
+                 for c in sel["cases"]])
+    for c in sel["cases"]:
+        L += ["", f"Case {c['case']} ({c['truth']}): selection table "
+                  f"(gain = how much the mean over configurations of the held-out squared "
+                  f"error drops against the geometric model, ± its standard error, * = "
+                  f"supported; select_terms took "
+                  f"{fmt_time(c['select_s'])}).", ""]
+        L += _table(["Candidate", "Parameters", "Rank", "CV RMS", "CV max", "Gain (µm²)",
+                     "Chosen"],
+                    [[t["name"], t["parameters"], t["rank"], _um(t["cv_position_rms_m"]),
+                      _um(t["cv_position_max_m"]),
+                      ("" if t["name"] == "geometric" else
+                       f"{t['gain_m2'] * 1e12:+.1f} ± {t['gain_se_m2'] * 1e12:.1f}"
+                       + (" *" if t["supported"] else "")),
+                      "**yes**" if t["chosen"] else ""]
+                     for t in c["candidates"]])
+    for c in sel["cases"]:
+        if "coefficients" not in c or c["case"] not in ("a", "c"):
+            continue
+        L += ["", f"Case {c['case']}: recovered vs injected coefficients (fit with "
+                  f"{_terms(c['coefficients_terms'])}); z = (estimated - injected) / standard "
+                  f"error, RMS {c['coefficients_z_rms']:.2f}, max |z| "
+                  f"{c['coefficients_z_max_abs']:.2f}.", ""]
+        rows = []
+        for k in c["coefficients"]:
+            scale, unit = (1e6, "µrad/(N m)") if k["unit"] == "rad/(N m)" else (1e6, "µrad")
+            rows.append([k["label"].split(" (")[0], unit, f"{k['injected'] * scale:.2f}",
+                         f"{k['estimated'] * scale:.2f}", f"{k['standard_error'] * scale:.2f}",
+                         "n/a" if k["z"] is None else f"{k['z']:+.2f}"])
+        L += _table(["Coefficient", "Unit", "Injected", "Estimated", "Standard error", "z"],
+                    rows)
+    cost = bg.get("cost", {})
+    if "rows" in cost:
+        L += ["", "### Cost of selection", "",
+              f"Median wall time over {cost['repeats']} repeats (BLAS 1 thread) of "
+              f"`select_terms(..., k={cost['k']})` ({cost['candidates']} candidates, one-step "
+              "fold fits) against one plain `poecal.calibrate` (geometric, registration auto) "
+              "on the same data (true robot of case c). 'Fits' and 'cross-validation' are "
+              "the shares of one profiled `select_terms` call spent in the candidates' "
+              "`calibrate` and in the fold evaluation.", ""]
+        L += _table(["Poses", "calibrate", "calibrate +compliance+harmonics1", "select_terms",
+                     "select / calibrate", "select (refit=True)", "fits / cross-validation"],
+                    [[f"{r['n']:,}", fmt_time(r["calibrate_s"]), fmt_time(r["calibrate_terms_s"]),
+                      fmt_time(r["select_s"]), f"**{r['ratio']:.1f}x**",
+                      "-" if r.get("select_refit_s") is None else
+                      f"{fmt_time(r['select_refit_s'])} ({r['refit_ratio']:.1f}x)",
+                      "-" if not r.get("profile") else
+                      f"{r['profile']['fits_share'] * 100:.0f}% / "
+                      f"{r['profile']['cross_validation_share'] * 100:.0f}%"]
+                     for r in cost["rows"]])
+    eiv = bg.get("eiv", {})
+    if "rows" in eiv:
+        L += ["", "### Encoder noise: errors in variables (Monte Carlo)", "",
+              f"One true PUMA 560 ({eiv['geometric_errors']}); {eiv['trials']} trials of "
+              f"{eiv['poses']} random poses; tracker noise {eiv['tracker']}; joint readings "
+              "= true joints + N(0, sigma_q²). Each trial's data fitted twice: OLS "
+              "(`Sigmas(10e-6, 50e-6)`, readings taken as exact) and TLS (`Sigmas(10e-6, "
+              "50e-6, joint=sigma_q)`). Errors are the model's tool position minus the true "
+              f"robot's at {eiv['holdout_configurations']} fixed held-out configurations. "
+              "Bias = RMS over configurations of |mean over trials of the error vector|; "
+              "spread = RMS of its trial-to-trial standard deviation; MC resolution = spread "
+              "/ sqrt(trials), the size the estimated mean has even when the true bias is "
+              "zero (so bias / resolution ≈ 1 means no measurable bias). Honesty = RMS over "
+              "trials and configurations of true error / `predicted_accuracy` (1 = honest).",
+              ""]
+        rows = []
+        for r in eiv["rows"]:
+            for name in ("ols", "tls"):
+                m = r["methods"][name]
+                rows.append([f"{r['sigma_q_rad'] * 1e6:g}" if name == "ols" else "",
+                             name.upper(), f"{_um(m['model_rms_m'])} ± {_um(m['model_rms_se_m'])}",
+                             _um(m["bias_rms_m"]), _um(m["spread_rms_m"]),
+                             _um(m["mc_se_of_mean_m"]), f"{m['bias_over_mc_se']:.2f}",
+                             f"{m['honesty_rms']:.2f}",
+                             f"{_um(m['home_tool_bias_norm_m'])} (± "
+                             f"{_um(float(np.linalg.norm(m['home_tool_bias_se_m'])))})"])
+        L += _table(["sigma_q (µrad)", "Method", "Model RMS vs truth", "Bias", "Spread",
+                     "MC resolution", "Bias / resolution", "Honesty",
+                     "Home tool position bias"], rows)
+        L += ["", "Paired OLS - TLS differences (same data, bootstrap over trials for the "
+                  "bias):", ""]
+        L += _table(["sigma_q (µrad)", "Model RMS: OLS - TLS", "Squared bias (MC-noise "
+                     "removed): OLS - TLS", "Verdict on bias"],
+                    [[f"{r['sigma_q_rad'] * 1e6:g}",
+                      f"{_um(r['model_rms_diff_m'])} ± {_um(r['model_rms_diff_se_m'])}",
+                      f"{r['bias2_diff_m2'] * 1e12:.1f} ± {r['bias2_diff_se_m2'] * 1e12:.1f} µm²",
+                      _eiv_verdict(r["bias2_diff_m2"], r["bias2_diff_se_m2"])]
+                     for r in eiv["rows"]])
+        resolved = [r for r in eiv["rows"]
+                    if abs(r["bias2_diff_m2"]) > 2 * r["bias2_diff_se_m2"]]
+        if not resolved:
+            L += ["", "No bias difference between OLS and TLS is resolved (beyond 2 standard "
+                      "errors) at any sigma_q: the measured bias of both methods is of the "
+                      "size of its Monte Carlo resolution, as expected for an effect of order "
+                      "sigma_q² times the reach (~1 µm at 1 mrad on a ~1 m arm) against a "
+                      "resolution of spread / sqrt(trials); resolving it would take orders of "
+                      "magnitude more trials."]
+        else:
+            L += ["", "A bias difference is resolved (beyond 2 standard errors) at sigma_q = "
+                      + ", ".join(f"{r['sigma_q_rad'] * 1e6:g} µrad" for r in resolved) + "."]
+        var = [r for r in eiv["rows"] if r["model_rms_diff_m"] > 2 * r["model_rms_diff_se_m"]]
+
+        def ratio(r):
+            m = r["methods"]
+            return f"{r['sigma_q_rad'] * 1e6:g} µrad: TLS/OLS " \
+                   f"{m['tls']['model_rms_m'] / m['ols']['model_rms_m']:.2f}"
+
+        L += ["", "Model RMS: TLS is lower than OLS beyond 2 standard errors at "
+                  f"{len(var)} of {len(eiv['rows'])} noise levels ("
+                  + ", ".join(ratio(r) for r in eiv["rows"])
+                  + "); honesty OLS "
+                  + ", ".join(f"{r['methods']['ols']['honesty_rms']:.2f}" for r in eiv["rows"])
+                  + ", TLS "
+                  + ", ".join(f"{r['methods']['tls']['honesty_rms']:.2f}" for r in eiv["rows"])
+                  + " (1 = the predicted accuracy is honest; above 1 it is optimistic)."]
+    if bg.get("seconds"):
+        L += ["", "Study time: " + ", ".join(f"{k} {v:.1f} s" for k, v in bg["seconds"].items())
+              + "."]
+    return L
 
 
 def _plots(res: dict, out: str) -> dict:
@@ -409,6 +627,7 @@ def write(res: dict, out: str) -> str:
         if "scale" in files:
             L += ["", f"![scale]({files['scale']})"]
     L += _compensation(P.get("compensation", {}))
+    L += _beyond_geometry(P.get("beyond_geometry", {}))
     L += ["", "## Run time per part", ""]
     L += _table(["Part", "Seconds"], [[k, f"{v:.1f}"] for k, v in res["timings_s"].items()])
     L.append("")

@@ -131,6 +131,7 @@ def main() -> int:
         results["timings_s"][name] = time.perf_counter() - t0
         print(f"[{name}] {results['timings_s'][name]:.1f} s", flush=True)
 
+    import bench_beyond_geometry
     import bench_compensation
     import bench_convergence
     import bench_dh_vs_poe
@@ -145,7 +146,7 @@ def main() -> int:
         os.environ["POECAL_BENCH_PYBOTICS_PYTHON"] = args.pybotics_python
     for study in (bench_kinematics, bench_peers_kinematics, bench_pybotics, bench_dh_vs_poe,
                   bench_efficiency, bench_convergence, bench_puma, bench_scale,
-                  bench_compensation):
+                  bench_compensation, bench_beyond_geometry):
         part(study.NAME, lambda study=study: study.run(args.quick))
     results["total_s"] = time.perf_counter() - t_start
     os.makedirs(args.out, exist_ok=True)
