@@ -402,3 +402,26 @@ def test_compensation_uses_the_joint_errors():
     geo = poecal.compensate(bent.replace(joint_errors=None), q, nominal=nominal)
     miss = se3.distance(poecal.forward_kinematics(bent, geo.q, frame="world"), want)[0]
     assert miss.max() > 1e-4  # the joint errors are worth compensating
+
+
+@pytest.mark.parametrize("call, expect", [
+    (lambda m, d: poecal.calibrate(m, d, terms=5), "terms must be a comma list"),
+    (lambda m, d: poecal.calibrate(m, d, terms=("compliance", 3)), "a term name must be text"),
+    (lambda m, d: poecal.select_terms(m, d, k="5"), "integer k >= 2"),
+    (lambda m, d: poecal.select_terms(m, d, k=True), "integer k >= 2"),
+    (lambda m, d: poecal.with_payload(m, "heavy", [0, 0, 0]), "mass must be a number"),
+    (lambda m, d: poecal.with_payload(m, 1.0, [0, 0]), "expected shape (3,)"),
+    (lambda m, d: poecal.with_payload(m, 1.0, [0, 0, 1e9]), "more than 1000 m"),
+    (lambda m, d: m.replace(joint_errors=poecal.JointErrors.zeros(5)), "has 5 joints"),
+    (lambda m, d: m.replace(joint_errors="x"), "must be JointErrors"),
+    (lambda m, d: poecal.JointErrors(np.zeros(6), np.zeros((6, 3))), "expected shape (6, 4)"),
+    (lambda m, d: poecal.JointErrors.zeros(6, gravity=[0, 0, -1e6]), "stronger than"),
+    (lambda m, d: poecal.Load("a", 1, [0, 0, 0], 1.5), "joint must be an index"),
+])
+def test_wrong_python_types_and_absurd_numbers_are_clear_errors(call, expect):
+    m = poecal.robots.load("puma560")
+    q = random_configurations(m, 20, np.random.default_rng(0))
+    meas = simulate_measurements(m, q, np.random.default_rng(1))
+    with pytest.raises(poecal.PoecalError) as info:
+        call(m, meas)
+    assert expect in str(info.value)

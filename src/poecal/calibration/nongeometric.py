@@ -23,7 +23,7 @@ import numpy as np
 from poecal.calibration.parameters import Block
 from poecal.errors import ModelError
 from poecal.kinematics.data import ChainState
-from poecal.kinematics.joint_errors import HARMONIC_LABELS, JointErrors, Load
+from poecal.kinematics.joint_errors import HARMONIC_LABELS, JointErrors, Load, frozen_array
 from poecal.kinematics.joints import harmonic_terms, torques_at
 from poecal.kinematics.model import RobotModel
 
@@ -92,7 +92,7 @@ def with_payload(model: RobotModel, mass_kg: float, tool_point: np.ndarray,
     """
     model = with_joint_errors(model)
     je = model.joint_errors
-    p = np.asarray(tool_point, dtype=float)
+    p = frozen_array(tool_point, (3,), f"load {name!r} point (tool frame)")
     point = model.home[:3, :3] @ p + model.home[:3, 3]
     keep = () if je.load_source == "unit" else je.loads
     source = "user" if je.load_source in ("none", "unit") else je.load_source

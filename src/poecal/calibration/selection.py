@@ -348,8 +348,8 @@ def select_terms(model: RobotModel, meas: Measurements, *,
     options :
         Passed to :func:`~poecal.calibration.calibrate.calibrate`.
     """
-    if k < 2:
-        raise IdentifiabilityError("cross-validation needs k >= 2 folds")
+    if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 2:
+        raise IdentifiabilityError(f"cross-validation needs an integer k >= 2 folds, got {k!r}")
     fold_of, config = configuration_folds(meas, k, rng)
     if config.max() + 1 < k:
         raise IdentifiabilityError(f"{config.max() + 1} distinct configurations cannot make "

@@ -80,6 +80,8 @@ class ParameterSpec:
         """This set plus non-geometric ``terms`` (names of :data:`TERMS`, or a comma list)."""
         if isinstance(terms, str):
             terms = [t for t in terms.split(",") if t.strip()]
+        elif not isinstance(terms, (tuple, list)):
+            raise PoecalError(f"terms must be a comma list or a tuple of names, got {terms!r}")
         compliance, harmonics = False, 0
         for t in terms:
             if not isinstance(t, str):

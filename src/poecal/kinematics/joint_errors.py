@@ -84,7 +84,11 @@ class Load:
 
     def __post_init__(self) -> None:
         where = f"load {self.name!r}"
-        m = float(self.mass_kg)
+        try:
+            m = float(self.mass_kg)
+        except (TypeError, ValueError):
+            raise ModelError(f"mass must be a number (kg), got {self.mass_kg!r}",
+                             where=where) from None
         if not np.isfinite(m) or m <= 0 or m > 1e6:
             raise ModelError(f"mass must be positive and at most 1e6 kg, got {self.mass_kg!r}",
                              where=where)
