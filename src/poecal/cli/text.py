@@ -70,7 +70,7 @@ def selection_table(sel: poecal.Selection) -> str:
         g, se = sel.gain[i] * 1e12, sel.gain_se[i] * 1e12
         body.append([c.name, str(c.n_parameters), f"{c.rank}/{c.n_parameters}",
                      mm(c.cv_position_rms), mm(c.cv_position_max),
-                     "" if i == 0 else f"{g:+.3g} ± {se:.2g}" + (" *" if sel.supported[i] else ""),
+                     "" if i == 0 else f"{g:+.1f} ± {se:.1f}" + (" *" if sel.supported[i] else ""),
                      "yes" if i == sel.chosen else ""])
     return "\n".join([
         f"term selection: {sel.k}-fold cross-validation grouped by configuration "
