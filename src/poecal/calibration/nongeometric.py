@@ -118,11 +118,6 @@ def harmonic_joints(model: RobotModel) -> tuple[int, ...]:
     return tuple(i for i, j in enumerate(model.joints) if j.type != "prismatic")
 
 
-def _offset_columns(st: ChainState, joints: tuple[int, ...]) -> np.ndarray:
-    S = st.model.screws
-    return np.stack([st.ad_prefix(i, S[i]) for i in joints], axis=1)  # (6, k, N)
-
-
 @dataclass(frozen=True, eq=False)
 class Compliance(Block):
     """Joint compliances ``c_i`` under gravity (one per listed joint)."""
@@ -148,7 +143,7 @@ class Compliance(Block):
         # At zero compliance the chain did not need the torques: one more pass.
         tau = torques_at(st.model, st.q) if st.torques is None else st.torques
         idx = list(self.joints)
-        return _offset_columns(st, self.joints) * tau[idx][None]
+        return st.joint_twists(self.joints) * tau[idx][None]
 
     def values(self, model: RobotModel) -> np.ndarray:
         return with_joint_errors(model).joint_errors.compliance[list(self.joints)]
@@ -180,7 +175,7 @@ class Harmonics(Block):
         k = 2 * self.order
         idx = list(self.joints)
         H = harmonic_terms(st.q[:, idx].T)[:k]  # (k, j, N)
-        cols = _offset_columns(st, self.joints)[:, :, None, :] * np.moveaxis(H, 0, 1)[None]
+        cols = st.joint_twists(self.joints)[:, :, None, :] * np.moveaxis(H, 0, 1)[None]
         return cols.reshape(6, len(idx) * k, -1)
 
     def values(self, model: RobotModel) -> np.ndarray:

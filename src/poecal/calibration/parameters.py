@@ -163,9 +163,7 @@ class JointOffsets(Block):
         return cls("joint offsets", labels, units, idx)
 
     def twist_columns(self, st: ChainState) -> np.ndarray:
-        S = st.model.screws
-        cols = [st.ad_prefix(i, S[i]) for i in self.joints]
-        return np.stack(cols, axis=1)
+        return st.joint_twists(self.joints)
 
     def values(self, model: RobotModel) -> np.ndarray:
         return model.offsets[list(self.joints)]

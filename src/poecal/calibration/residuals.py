@@ -268,10 +268,8 @@ class _RowMap:
 def _whiten(st: ChainState, rows: _RowMap, joint_sigma: np.ndarray, r: np.ndarray,
             J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``L^-1 r`` and ``L^-1 J`` per measurement, ``L L^T = I + B B^T`` (see :class:`Sigmas`)."""
-    n = st.model.n_joints
-    S = st.model.screws
-    k, _, N = J.shape
-    B = rows.map(np.stack([st.ad_prefix(i, S[i]) for i in range(n)], axis=1))
+    k = J.shape[0]
+    B = rows.map(st.joint_twists())
     B *= joint_sigma[None, :, None]
     C = np.einsum("inm,jnm->mij", B, B)
     C[:, range(k), range(k)] += 1.0

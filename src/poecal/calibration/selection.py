@@ -58,6 +58,7 @@ from poecal.calibration.spec import ParameterSpec
 from poecal.calibration.svd import (
     DEFAULT_RTOL,
     full_rank_columns,
+    gram_batch_last,
     svd_from_gram,
     svd_from_gram_columns,
 )
@@ -187,8 +188,7 @@ def _fold_grams(model: RobotModel, blocks: tuple[Block, ...], meas: Measurements
     out = []
     for rows in folds:
         r, J = residual_blocks(model, meas.subset(rows), blocks, sigmas)
-        A = np.concatenate([J, r[:, None]], axis=1) * np.sqrt(weights[rows])  # (k, p + 1, N)
-        out.append(np.einsum("kin,kjn->ij", A, A))
+        out.append(gram_batch_last(J, r, np.sqrt(weights[rows])))
     return out
 
 

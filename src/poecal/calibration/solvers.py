@@ -26,7 +26,7 @@ from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block, apply_step, hold_priorities
 from poecal.calibration.residuals import Sigmas, residual_blocks, rows_per_measurement
 from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.svd import DEFAULT_RTOL, ScaledSVD, full_rank_columns
+from poecal.calibration.svd import DEFAULT_RTOL, ScaledSVD, full_rank_columns, gram_batch_last
 from poecal.errors import PoecalError
 from poecal.kinematics.model import RobotModel
 
@@ -128,7 +128,7 @@ def _evaluator(meas: Measurements, spec: ParameterSpec, start: RobotModel, sigma
 
     def evaluate(m: RobotModel, w_given: np.ndarray) -> _Evaluation:
         blocks = spec.build(m, meas, start)
-        G = None
+        G = 0.0
         rs, ws = [], []
         cost = 0.0
         for sl, part in chunks:
@@ -136,10 +136,7 @@ def _evaluator(meas: Measurements, spec: ParameterSpec, start: RobotModel, sigma
             e2 = np.sum(r * r, axis=0)
             cost += 0.5 * float(w_given[sl] @ e2)
             w = robust_weights(e2 / k / f_scale**2, loss)
-            sw = np.sqrt(w)
-            for row in range(k):
-                A = np.vstack([J[row], r[row][None]]) * sw
-                G = A @ A.T if G is None else G + A @ A.T
+            G = G + gram_batch_last(J, r, np.sqrt(w))
             rs.append(r.T.reshape(-1))
             ws.append(w)
         return _Evaluation(m, blocks, G, np.concatenate(rs), np.concatenate(ws), cost)

@@ -28,6 +28,7 @@ __all__ = [
     "free_covariance",
     "full_rank_columns",
     "gram",
+    "gram_batch_last",
     "DEFAULT_RTOL",
     "observability_indices",
     "describe_null_space",
@@ -172,6 +173,16 @@ def gram(J: np.ndarray, r: np.ndarray) -> np.ndarray:
     """``A^T A`` for ``A = [J | r]``, shape ``(p+1, p+1)``."""
     A = np.column_stack([J, r])
     return A.T @ A
+
+
+def gram_batch_last(J: np.ndarray, r: np.ndarray, sqrt_w: np.ndarray) -> np.ndarray:
+    """:func:`gram` of batch-last residual blocks: ``J`` ``(k, p, N)``, ``r`` ``(k, N)``,
+    each measurement's rows weighted by ``sqrt_w`` ``(N,)``; one BLAS product per row."""
+    G = np.zeros((J.shape[1] + 1,) * 2)
+    for row in range(J.shape[0]):
+        A = np.vstack([J[row], r[row][None]]) * sqrt_w
+        G += A @ A.T
+    return G
 
 
 def scaled_svd(J: np.ndarray, rtol: float = DEFAULT_RTOL,

@@ -65,6 +65,13 @@ class ChainState:
             return batch.adjoint_columns(self.prefix[k], G[:, None])[:, 0]
         return batch.adjoint_columns(self.prefix[k], G)
 
+    def joint_twists(self, joints: tuple[int, ...] | None = None) -> np.ndarray:
+        """World twists ``Ad_{prefix[i]} A_i`` of the listed joints (all by default), ``(6, k, N)``:
+        the space Jacobian's columns (eq 12) and the joint-offset columns ``r_k`` (eq 21)."""
+        S = self.model.screws
+        idx = range(self.model.n_joints) if joints is None else joints
+        return np.stack([self.ad_prefix(i, S[i]) for i in idx], axis=1)
+
     def adjoint_tool(self) -> np.ndarray:
         """``Ad_T`` (eq 8) of the world tool poses as columns, ``(6, 6, N)``."""
         return batch.adjoint_columns(self.T, _IDENTITY_TWISTS)

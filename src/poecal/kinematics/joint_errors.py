@@ -28,6 +28,7 @@ This module only holds the data; :mod:`poecal.kinematics.joints` evaluates it.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -161,11 +162,6 @@ class JointErrors:
         return int(self.compliance.size)
 
     @property
-    def has_compliance(self) -> bool:
-        """Whether tau is needed: loads exist (coefficients may still be 0)."""
-        return bool(self.loads)
-
-    @property
     def has_harmonics(self) -> bool:
         return bool(np.any(self.harmonics != 0.0))
 
@@ -175,6 +171,4 @@ class JointErrors:
         return not np.any(self.compliance != 0.0) and not self.has_harmonics
 
     def replace(self, **changes) -> JointErrors:
-        import dataclasses
-
         return dataclasses.replace(self, **changes)

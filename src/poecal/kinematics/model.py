@@ -38,11 +38,8 @@ _JOINT_TYPES = ("revolute", "prismatic", "helical")
 _UNIT_TOL = 1e-9
 
 
-_frozen = frozen_array
-
-
 def _unit(a: ArrayLike, what: str, *, normalize: bool) -> np.ndarray:
-    arr = _frozen(a, (3,), what)
+    arr = frozen_array(a, (3,), what)
     n = float(np.linalg.norm(arr))
     if n < 1e-12:
         raise ModelError("axis has zero length", where=what)
@@ -85,7 +82,7 @@ class Joint:
                 f"unknown joint type {self.type!r}; expected one of {', '.join(_JOINT_TYPES)}",
                 where=where,
             )
-        screw = _frozen(self.screw, (6,), f"{where} screw")
+        screw = frozen_array(self.screw, (6,), f"{where} screw")
         w, v = screw[:3], screw[3:]
         if self.type == "prismatic":
             if np.linalg.norm(w) > _UNIT_TOL:
@@ -123,7 +120,7 @@ class Joint:
                  normalize: bool = False) -> Joint:
         """Revolute joint about unit ``axis`` through ``point`` (base frame, metres)."""
         w = _unit(axis, f"joint {name!r} axis", normalize=normalize)
-        p = _frozen(point, (3,), f"joint {name!r} point")
+        p = frozen_array(point, (3,), f"joint {name!r} point")
         return cls(name, "revolute", np.concatenate([w, -np.cross(w, p)]), offset, limits)
 
     @classmethod
@@ -139,7 +136,7 @@ class Joint:
                 limits: tuple[float, float] | None = None, normalize: bool = False) -> Joint:
         """Helical (screw) joint: rotation about ``axis`` with ``pitch`` metres per radian."""
         w = _unit(axis, f"joint {name!r} axis", normalize=normalize)
-        p = _frozen(point, (3,), f"joint {name!r} point")
+        p = frozen_array(point, (3,), f"joint {name!r} point")
         h = float(pitch)
         return cls(name, "helical", np.concatenate([w, -np.cross(w, p) + h * w]), offset, limits)
 
@@ -147,7 +144,7 @@ class Joint:
     def from_screw(cls, name: str, screw: ArrayLike, *, type: JointType | None = None,
                    offset: float = 0.0, limits: tuple[float, float] | None = None) -> Joint:
         """Joint from a raw screw; the type is inferred when not given."""
-        s = _frozen(screw, (6,), f"joint {name!r} screw")
+        s = frozen_array(screw, (6,), f"joint {name!r} screw")
         if type is None:
             if np.linalg.norm(s[:3]) <= _UNIT_TOL:
                 type = "prismatic"
@@ -194,7 +191,7 @@ class Marker:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "position",
-                           _frozen(self.position, (3,), f"marker {self.name!r}"))
+                           frozen_array(self.position, (3,), f"marker {self.name!r}"))
 
 
 @dataclass(frozen=True)
@@ -225,7 +222,7 @@ class UrdfSource:
 
 
 def _pose(T: ArrayLike, what: str) -> np.ndarray:
-    T = _frozen(T, (4, 4), what)
+    T = frozen_array(T, (4, 4), what)
     R = T[:3, :3]
     if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
         raise ModelError("rotation part is not orthonormal with det +1", where=what)
