@@ -153,12 +153,11 @@ def _geometric_part(model: RobotModel, path: str | os.PathLike, fmt: str) -> Rob
     geo = model.replace(joint_errors=None)
     q = random_configurations(model, 256, np.random.default_rng(0))
     d = se3.distance(forward_kinematics(geo, q), forward_kinematics(model, q))[0]
-    text = (f"{os.fspath(path)}: a {FORMATS[fmt]} cannot carry joint compliance or transmission "
-            f"error; written without them, the geometric part alone is "
-            f"{np.sqrt(np.mean(d**2)) * 1e3:.3g} mm RMS, {d.max() * 1e3:.3g} mm max from the "
-            f"calibrated model over {len(q)} configurations within the joint limits (a poecal "
-            ".yaml keeps them)")
-    warnings.warn(io.ExportWarning(text), stacklevel=3)
+    io.warn_joint_errors_dropped(
+        model, f"a {FORMATS[fmt]}", target=os.fspath(path), stacklevel=4,
+        cost=f"the geometric part alone is {np.sqrt(np.mean(d**2)) * 1e3:.3g} mm RMS, "
+             f"{d.max() * 1e3:.3g} mm max from the calibrated model over {len(q)} "
+             "configurations within the joint limits (a poecal .yaml keeps them)")
     return geo
 
 

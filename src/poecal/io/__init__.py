@@ -7,7 +7,7 @@ the format of a file (``builtin:NAME``, ``.urdf``, ``poecal: 1``, ``dh: 1``) is
 """
 
 from poecal.io._schema import read_document, write_document
-from poecal.io._warnings import ExportWarning, UnitsWarning
+from poecal.io._warnings import ExportWarning, UnitsWarning, warn_joint_errors_dropped
 from poecal.io.atomic import atomic_write_bytes, atomic_write_text, check_output_path
 from poecal.io.dh import (
     DHRow,
@@ -43,6 +43,7 @@ __all__ = [
     "write_document",
     "UnitsWarning",
     "ExportWarning",
+    "warn_joint_errors_dropped",
     "atomic_write_bytes",
     "atomic_write_text",
     "check_output_path",

@@ -19,9 +19,13 @@ class ExportWarning(UserWarning):
     """An export is exact but unwieldy or lossy (DH parameters beyond the reach, ...)."""
 
 
-def warn_joint_errors_dropped(model: RobotModel, fmt: str, *, stacklevel: int = 3) -> None:
+def warn_joint_errors_dropped(model: RobotModel, fmt: str, *, target: str | None = None,
+                              cost: str | None = None, stacklevel: int = 3) -> None:
     """Warn (:class:`ExportWarning`) that ``fmt`` ("a URDF", "a DH table") loses the model's
-    non-geometric joint errors; nothing for a geometric model (``model.is_geometric``)."""
+    non-geometric joint errors; nothing for a geometric model (``model.is_geometric``).
+
+    The message starts with ``target`` (the file written; default the model's name) and
+    ends with ``cost``, what dropping them costs, when the caller measured it."""
     if model.is_geometric:
         return
     je = model.joint_errors
@@ -32,6 +36,6 @@ def warn_joint_errors_dropped(model: RobotModel, fmt: str, *, stacklevel: int = 
         if np.any(mask):
             lost.append(f"{what} of {', '.join(n for n, m in zip(names, mask) if m)}")
     warnings.warn(ExportWarning(
-        f"{model.name}: {fmt} cannot carry joint compliance or transmission errors; the "
-        f"model's {' and '.join(lost)} are dropped, and the file describes the geometric "
-        "model only"), stacklevel=stacklevel)
+        f"{target or model.name}: {fmt} cannot carry joint compliance or transmission errors; "
+        f"the model's {' and '.join(lost)} are dropped, and the file describes the geometric "
+        "model only" + (f"; {cost}" if cost else "")), stacklevel=stacklevel)
