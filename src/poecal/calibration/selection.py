@@ -243,10 +243,9 @@ class _Superset:
     @classmethod
     def build(cls, ctx: _Context, specs: list[ParameterSpec], geometric: CalibrationResult,
               joints: tuple[int, ...]) -> _Superset:
-        start = (with_unit_load(geometric.model) if any(s.compliance for s in specs)
-                 else geometric.model)
-        comp = Compliance.build(start, joints) if start is not geometric.model and joints \
-            else None
+        compliance = any(s.compliance for s in specs)
+        start = with_unit_load(geometric.model) if compliance else geometric.model
+        comp = Compliance.build(start, joints) if compliance and joints else None
         order = max(s.harmonics for s in specs)
         hj = harmonic_joints(start)
         harm = Harmonics.build(start, hj, order) if order and hj else None
@@ -359,12 +358,12 @@ def select_terms(model: RobotModel, meas: Measurements, *,
     ctx = _Context(meas, fold_of, config, k, options)
     cands = tuple(dict.fromkeys(((),) + tuple(tuple(c) for c in candidates)))
     base = ParameterSpec.named(parameters, markers=options.get("estimate_markers", True))
-    joints = compliance_joints(with_unit_load(model), meas.q)
-    specs = {}
-    for terms in cands:
-        spec = base.with_terms(terms)
-        specs[terms] = dataclasses.replace(spec, compliance_joints=joints) if spec.compliance \
-            else spec
+    specs = {terms: base.with_terms(terms) for terms in cands}
+    joints: tuple[int, ...] = ()
+    if any(s.compliance for s in specs.values()):
+        joints = compliance_joints(with_unit_load(model), meas.q)
+        specs = {t: dataclasses.replace(s, compliance_joints=joints) if s.compliance else s
+                 for t, s in specs.items()}
     geometric = calibrate(model, meas, parameters=specs[()], **options)
     sup = None if refit else _Superset.build(ctx, list(specs.values()), geometric, joints)
     fitted: list[Candidate] = []
