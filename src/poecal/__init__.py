@@ -38,6 +38,7 @@ from poecal.calibration import (
     simulate_calibration,
     simulate_measurements,
     validate,
+    with_gravity,
     with_payload,
     with_unit_load,
 )
@@ -92,6 +93,7 @@ __all__ = [
     "Selection",
     "TERMS",
     "with_payload",
+    "with_gravity",
     "with_unit_load",
     "cross_validate",
     "CrossValidation",

@@ -16,6 +16,7 @@ from poecal.calibration.nongeometric import (
     TERMS,
     Compliance,
     Harmonics,
+    with_gravity,
     with_payload,
     with_unit_load,
 )
@@ -61,6 +62,6 @@ __all__ = [
     "kabsch", "register_base",
     "Perturbation", "TrackerNoise", "perturb_model", "random_configurations",
     "simulate_measurements", "simulate_calibration", "Simulation",
-    "Compliance", "Harmonics", "TERMS", "with_payload", "with_unit_load",
+    "Compliance", "Harmonics", "TERMS", "with_payload", "with_gravity", "with_unit_load",
     "select_terms", "Selection", "Candidate", "CANDIDATES",
 ]

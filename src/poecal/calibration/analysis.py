@@ -12,12 +12,13 @@ the accuracy a calibration on these configurations would reach
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.nongeometric import compliance_joints, torque_spans, with_unit_load
+from poecal.calibration.nongeometric import compliance_joints, torque_spans
 from poecal.calibration.parameters import Block, hold_priorities
 from poecal.calibration.residuals import Sigmas, residuals
 from poecal.calibration.schema import AccuracyDict, IdentifiabilityDict
@@ -256,7 +257,7 @@ def data_hints(model: RobotModel, meas: Measurements) -> tuple[str, ...]:
 
 
 def term_hints(model: RobotModel, meas: Measurements, spec: ParameterSpec,
-               unidentifiable: list[str] = ()) -> tuple[str, ...]:  # type: ignore[assignment]
+               unidentifiable: Sequence[str] = ()) -> tuple[str, ...]:
     """Why non-geometric terms are left out or cannot be determined, in words.
 
     ``model`` carries the loads the compliance used; ``unidentifiable``: labels of
@@ -265,7 +266,8 @@ def term_hints(model: RobotModel, meas: Measurements, spec: ParameterSpec,
     hints = []
     if spec.compliance:
         span = torque_spans(model, meas.q)
-        chosen = set(spec.compliance_joints or compliance_joints(model, meas.q))
+        chosen = set(compliance_joints(model, meas.q) if spec.compliance_joints is None
+                     else spec.compliance_joints)
         for i, j in enumerate(model.joints):
             unit = "N" if j.type == "prismatic" else "N m"
             label = f"joint {j.name}: compliance"
@@ -301,10 +303,7 @@ def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSp
     spec = parameters if isinstance(parameters, ParameterSpec) else ParameterSpec.named(parameters)
     if terms:
         spec = spec.with_terms(terms)
-    if spec.compliance:
-        model = with_unit_load(model)
-        if spec.compliance_joints is None:
-            spec = dataclasses.replace(spec, compliance_joints=compliance_joints(model, meas.q))
+    model, spec = spec.for_data(model, meas)
     blocks = spec.build(model, meas)
     res = residuals(model, meas, blocks, sigmas)
     G = gram(res.J, res.r)

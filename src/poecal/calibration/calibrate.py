@@ -24,7 +24,6 @@ from poecal.calibration.analysis import (
     term_hints,
 )
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.nongeometric import compliance_joints, with_unit_load
 from poecal.calibration.registration import register_base
 from poecal.calibration.residuals import (
     MeasurementErrors,
@@ -117,10 +116,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     if terms:
         spec = spec.with_terms(terms)
     nominal = model
-    if spec.compliance:
-        model = with_unit_load(model)
-        if spec.compliance_joints is None:  # fixed once, for the fit and its expected rank
-            spec = dataclasses.replace(spec, compliance_joints=compliance_joints(model, meas.q))
+    model, spec = spec.for_data(model, meas)
     n_par = sum(b.size for b in spec.build(model, meas))
     exp_rank = expected_rank(model, meas, spec, sigmas, rtol)
     rows = meas.n_residuals

@@ -28,7 +28,7 @@ from poecal.kinematics.joints import harmonic_terms, torques_at
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["Compliance", "Harmonics", "TERMS", "compliance_joints", "harmonic_joints",
-           "with_joint_errors", "with_unit_load", "with_payload", "wrist_centre",
+           "with_joint_errors", "with_unit_load", "with_payload", "with_gravity", "wrist_centre",
            "torque_spans"]
 
 #: The terms ``--terms`` and ``--select`` know.
@@ -98,6 +98,12 @@ def with_payload(model: RobotModel, mass_kg: float, tool_point: np.ndarray,
     source = "user" if je.load_source in ("none", "unit") else je.load_source
     load = Load(name, mass_kg, point, model.n_joints - 1)
     return model.replace(joint_errors=je.replace(loads=keep + (load,), load_source=source))
+
+
+def with_gravity(model: RobotModel, gravity: np.ndarray) -> RobotModel:
+    """``model`` with the gravity vector ``gravity`` (m/s^2, robot base frame)."""
+    model = with_joint_errors(model)
+    return model.replace(joint_errors=model.joint_errors.replace(gravity=gravity))
 
 
 def torque_spans(model: RobotModel, q: np.ndarray) -> np.ndarray:

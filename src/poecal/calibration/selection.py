@@ -46,7 +46,6 @@ from poecal.calibration.measurements import Measurements
 from poecal.calibration.nongeometric import (
     Compliance,
     Harmonics,
-    compliance_joints,
     harmonic_joints,
     with_unit_load,
 )
@@ -358,10 +357,11 @@ def select_terms(model: RobotModel, meas: Measurements, *,
     ctx = _Context(meas, fold_of, config, k, options)
     cands = tuple(dict.fromkeys(((),) + tuple(tuple(c) for c in candidates)))
     base = ParameterSpec.named(parameters, markers=options.get("estimate_markers", True))
-    specs = {terms: base.with_terms(terms) for terms in cands}
+    specs = {t: base.with_terms(t) for t in cands}
     joints: tuple[int, ...] = ()
-    if any(s.compliance for s in specs.values()):
-        joints = compliance_joints(with_unit_load(model), meas.q)
+    compliant = [s for s in specs.values() if s.compliance]
+    if compliant:  # every compliance candidate gets the joints of the first
+        joints = compliant[0].for_data(model, meas)[1].compliance_joints or ()
         specs = {t: dataclasses.replace(s, compliance_joints=joints) if s.compliance else s
                  for t, s in specs.items()}
     geometric = calibrate(model, meas, parameters=specs[()], **options)

@@ -29,6 +29,7 @@ from poecal.calibration.nongeometric import (
     Harmonics,
     compliance_joints,
     harmonic_joints,
+    with_unit_load,
 )
 from poecal.calibration.parameters import (
     BaseFrame,
@@ -94,6 +95,19 @@ class ParameterSpec:
             else:
                 harmonics = max(harmonics, int(key[-1]))
         return dataclasses.replace(self, compliance=compliance, harmonics=harmonics)
+
+    def for_data(self, model: RobotModel, meas: Measurements
+                 ) -> tuple[RobotModel, ParameterSpec]:
+        """``model`` and this set made ready for ``meas``: with compliance, the model gets
+        the unit load if it has no loads and the compliant joints are fixed once (from
+        ``meas``' configurations at ``model``), so a fit and its expected rank agree."""
+        if not self.compliance:
+            return model, self
+        model = with_unit_load(model)
+        if self.compliance_joints is not None:
+            return model, self
+        return model, dataclasses.replace(self, compliance_joints=compliance_joints(model,
+                                                                                  meas.q))
 
     @property
     def terms(self) -> tuple[str, ...]:

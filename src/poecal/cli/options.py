@@ -85,10 +85,8 @@ class TermOptions:
         except poecal.ModelError as e:
             raise DataError(e.message, where="--payload") from None
         if self.gravity is not None:
-            je = (model.joint_errors if model.joint_errors is not None
-                  else poecal.JointErrors.zeros(model.n_joints))
             try:
-                model = model.replace(joint_errors=je.replace(gravity=self.gravity))
+                model = poecal.with_gravity(model, self.gravity)
             except poecal.ModelError as e:
                 raise DataError(e.message, where="--gravity") from None
         return model
