@@ -12,7 +12,13 @@ import numpy as np
 
 from poecal.errors import ModelError
 from poecal.io._schema import Reader, Units, floats
-from poecal.kinematics.joint_errors import LOAD_SOURCES, STANDARD_GRAVITY, JointErrors, Load
+from poecal.kinematics.joint_errors import (
+    LOAD_SOURCES,
+    MAX_MASS_KG,
+    STANDARD_GRAVITY,
+    JointErrors,
+    Load,
+)
 from poecal.kinematics.model import Joint
 
 __all__ = ["joint_errors_from_spec", "joint_errors_to_spec"]
@@ -21,7 +27,6 @@ _KEYS = ("gravity", "load_source", "loads", "joints")
 _LOAD_KEYS = ("name", "mass", "joint", "point")
 _ENTRY_KEYS = ("compliance", "harmonics")
 _WHERE = "joint_errors"
-MAX_MASS_KG = 1e6
 
 
 def _scale(units: Units, joint: Joint, *, to_si: bool):

@@ -37,10 +37,11 @@ from numpy.typing import ArrayLike
 from poecal.errors import ModelError
 
 __all__ = ["Load", "JointErrors", "frozen_array", "STANDARD_GRAVITY", "LOAD_SOURCES",
-           "HARMONIC_LABELS"]
+           "HARMONIC_LABELS", "MAX_MASS_KG"]
 
 STANDARD_GRAVITY = 9.80665  # m/s^2
 LOAD_SOURCES = ("none", "urdf", "user", "unit")
+MAX_MASS_KG = 1e6  # a heavier load is an error
 MAX_LENGTH_M = 1e3  # a load point farther from the base is an error (units, typos)
 MAX_GRAVITY = 1e3  # m/s^2
 HARMONIC_LABELS = ("sin q", "cos q", "sin 2q", "cos 2q")
@@ -90,9 +91,9 @@ class Load:
         except (TypeError, ValueError):
             raise ModelError(f"mass must be a number (kg), got {self.mass_kg!r}",
                              where=where) from None
-        if not np.isfinite(m) or m <= 0 or m > 1e6:
-            raise ModelError(f"mass must be positive and at most 1e6 kg, got {self.mass_kg!r}",
-                             where=where)
+        if not np.isfinite(m) or m <= 0 or m > MAX_MASS_KG:
+            raise ModelError(f"mass must be positive and at most 1e6 kg, got "
+                             f"{self.mass_kg!r}", where=where)
         object.__setattr__(self, "mass_kg", m)
         point = frozen_array(self.point, (3,), f"{where} point")
         if np.abs(point).max() > MAX_LENGTH_M:
