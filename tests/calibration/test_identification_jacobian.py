@@ -103,7 +103,7 @@ def _blocks(model, meas):
 
 @pytest.mark.parametrize("kind", ["pose", "position"])
 @pytest.mark.parametrize("name", ["rph", "ur5"])
-def test_residual_jacobian_matches_finite_differences_for_every_block(kind, name):
+def test_residual_jacobian_matches_finite_differences_for_every_block(kind, name, block_fd):
     rng = np.random.default_rng(11)
     if name == "rph":
         model = _rrp_helical()
@@ -116,19 +116,11 @@ def test_residual_jacobian_matches_finite_differences_for_every_block(kind, name
     res = residuals(model, meas, blocks)
     J = res.J
     assert J.shape == (len(meas) * (6 if kind == "pose" else 3), sum(b.size for b in blocks))
-    col = 0
-    for b in blocks:
-        for k in range(b.size):
-            h = 1e-7
-            d = np.zeros(b.size)
-            d[k] = h
-            rp = residuals(b.apply(model, d), meas, (), jacobian=False).r
-            rm = residuals(b.apply(model, -d), meas, (), jacobian=False).r
-            fd = (rp - rm) / (2 * h)
-            scale = max(np.abs(J[:, col]).max(), 1.0)
-            np.testing.assert_allclose(J[:, col], fd, rtol=0, atol=2e-6 * scale,
-                                       err_msg=f"{b.name}: {b.labels[k]}")
-            col += 1
+    columns = block_fd(model, meas, blocks, 1e-7)
+    assert len(columns) == J.shape[1]
+    for col, (label, fd) in enumerate(columns):
+        scale = max(np.abs(J[:, col]).max(), 1.0)
+        np.testing.assert_allclose(J[:, col], fd, rtol=0, atol=2e-6 * scale, err_msg=label)
 
 
 def test_axis_retraction_keeps_joint_types_exactly():

@@ -155,7 +155,7 @@ def _rph():
 
 
 @pytest.mark.parametrize("kind", ["pose", "position"])
-def test_compliance_and_harmonic_columns_match_finite_differences(kind):
+def test_compliance_and_harmonic_columns_match_finite_differences(kind, block_fd):
     rng = np.random.default_rng(11)
     model = _rph()
     loads = (Load("l2", 3.0, [0.3, 0.1, 0.2], 1), Load("l4", 1.5, [0.5, -0.1, 0.4], 3))
@@ -165,20 +165,10 @@ def test_compliance_and_harmonic_columns_match_finite_differences(kind):
     meas = simulate_measurements(perturb_model(model, rng), q, rng, kind=kind)
     blocks = (Compliance.build(model, (0, 1, 2, 3)), Harmonics.build(model, (0, 2, 3), 2))
     J = residuals(model, meas, blocks).J
-    col = 0
-    for b in blocks:
-        for k in range(b.size):
-            h = 1e-6
-            d = np.zeros(b.size)
-            d[k] = h
-            rp = residuals(b.apply(model, d), meas, (), jacobian=False).r
-            rm = residuals(b.apply(model, -d), meas, (), jacobian=False).r
-            fd = (rp - rm) / (2 * h)
-            scale = max(np.abs(J[:, col]).max(), 1.0)
-            np.testing.assert_allclose(J[:, col], fd, rtol=0, atol=1e-6 * scale,
-                                       err_msg=b.labels[k])
-            assert np.abs(fd).max() > 1.0  # every column does move the residuals
-            col += 1
+    for col, (label, fd) in enumerate(block_fd(model, meas, blocks, 1e-6)):
+        scale = max(np.abs(J[:, col]).max(), 1.0)
+        np.testing.assert_allclose(J[:, col], fd, rtol=0, atol=1e-6 * scale, err_msg=label)
+        assert np.abs(fd).max() > 1.0  # every column does move the residuals
 
 
 def test_block_values_and_apply_round_trip():
