@@ -151,7 +151,7 @@ def controller_offsets(calibrated: RobotModel, nominal: RobotModel,
         q = random_configurations(calibrated, n, np.random.default_rng(0), margin=0.05)
     q = np.unique(np.asarray(q, dtype=float), axis=0)
     meas = Measurements.from_poses(q, forward_kinematics(calibrated, q, frame="world"))
-    fit = calibrate(nominal, meas, parameters="offsets+base+tool", register=True,
+    fit = calibrate(nominal, meas, parameters="offsets+base+tool", register=True, check_fit=False,
                     max_iterations=100).model
     nom = _stats(*pose_deviation(nominal, calibrated, q))
     off = _stats(*pose_deviation(fit, calibrated, q))

@@ -23,6 +23,7 @@ from poecal.calibration.parameters import Block, hold_priorities
 from poecal.calibration.residuals import Sigmas, residuals
 from poecal.calibration.schema import AccuracyDict, IdentifiabilityDict
 from poecal.calibration.spec import ParameterSpec
+from poecal.calibration.stations import estimated_stations
 from poecal.calibration.svd import (
     DEFAULT_RTOL,
     NullDirection,
@@ -181,9 +182,11 @@ def expected_rank(model: RobotModel, meas: Measurements, spec: ParameterSpec,
     defaults to a fixed seed, so the answer is repeatable (and cached per model).
     """
     markers = tuple(np.unique(meas.marker).tolist()) if meas.kind == "position" else ()
+    # Every station but the reference adds its 6 pose parameters.
+    stations = 6 * len(estimated_stations(meas)) if spec.stations else 0
     if rng is None:
-        return _expected_rank_seeded(model, meas.kind, markers, spec, sigmas, rtol)
-    return _expected_rank(model, meas.kind, markers, spec, sigmas, rtol, rng)
+        return stations + _expected_rank_seeded(model, meas.kind, markers, spec, sigmas, rtol)
+    return stations + _expected_rank(model, meas.kind, markers, spec, sigmas, rtol, rng)
 
 
 @per_model

@@ -24,7 +24,6 @@ from poecal.calibration.analysis import (
     term_hints,
 )
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.registration import register_base
 from poecal.calibration.residuals import (
     MeasurementErrors,
     Sigmas,
@@ -32,13 +31,17 @@ from poecal.calibration.residuals import (
     measurement_errors,
 )
 from poecal.calibration.results import CalibrationResult, CrossValidation, DataErrors, ErrorStats
+from poecal.calibration.simulate import random_configurations
 from poecal.calibration.solvers import Iteration, solve
 from poecal.calibration.spec import ParameterSpec
+from poecal.calibration.stations import register_setup, register_stations
 from poecal.calibration.svd import DEFAULT_RTOL, free_covariance, svd_from_gram
-from poecal.errors import IdentifiabilityError
+from poecal.errors import DataError, IdentifiabilityError
+from poecal.kinematics.fk import marker_positions
 from poecal.kinematics.model import RobotModel
 
-__all__ = ["calibrate", "validate", "cross_validate", "configuration_folds"]
+__all__ = ["calibrate", "validate", "cross_validate", "configuration_folds", "reach_m",
+           "MAX_FIT_ERROR"]
 
 
 def validate(model: RobotModel, meas: Measurements) -> ErrorStats:
@@ -52,12 +55,45 @@ def validate(model: RobotModel, meas: Measurements) -> ErrorStats:
 
 def _registration(model: RobotModel, meas: Measurements, register: bool | str,
                   before: MeasurementErrors) -> RobotModel | None:
-    """The registered model if registration is asked for (or, for "auto", pays), else None."""
+    """The registered model if registration is asked for (or, for "auto", pays), else None.
+
+    Registration fits the base (and every station but the reference) in closed form.
+    """
     if register == "auto":
-        registered = register_base(model, meas)
+        registered = register_setup(model, meas)
         rms = ErrorStats.of(before).position_rms
         return registered if validate(registered, meas).position_rms < 0.5 * rms else None
-    return register_base(model, meas) if register else None
+    return register_setup(model, meas) if register else None
+
+
+#: The largest RMS position error a calibrated model may leave, as a fraction of
+#: the robot's reach (a calibration brings a robot to well under 0.1 %).
+MAX_FIT_ERROR = 0.01
+
+
+def reach_m(model: RobotModel) -> float:
+    """The robot's reach (m): the farthest tool point or marker from the base origin over
+    256 configurations within the joint limits (a fixed seed: repeatable)."""
+    q = random_configurations(model, 256, np.random.default_rng(0))
+    pts = None if not model.markers else model.marker_positions
+    x = marker_positions(model, q, pts if pts is not None else np.zeros((1, 3)))
+    return float(np.linalg.norm(x, axis=-1).max())
+
+
+def _check_fit(model: RobotModel, meas: Measurements, after: MeasurementErrors) -> None:
+    rms = float(np.sqrt(np.mean(after.position ** 2)))
+    reach = reach_m(model)
+    if rms <= MAX_FIT_ERROR * reach:
+        return
+    seen = ("from one place" if meas.station is None
+            else f"from these {meas.n_stations} stations")
+    fix = ("if the tracker was moved during the campaign, give each reading its station in "
+           "a 'station' column; else " if meas.station is None else "")
+    raise DataError(
+        f"the calibrated model still misses the data by {rms * 1e3:.3g} mm RMS, more than "
+        f"{MAX_FIT_ERROR:.0%} of the robot's reach ({reach:.3g} m): these data cannot come "
+        f"from the robot {model.name!r} measured {seen}; {fix}check the units, the joint "
+        "order and the model", source=meas.source)
 
 
 def calibrate(model: RobotModel, meas: Measurements, *,
@@ -67,6 +103,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
               rtol: float = DEFAULT_RTOL, max_iterations: int = 50, ftol: float = 1e-12,
               xtol: float = 1e-12, outlier_threshold: float = 3.0,
               holdout: Measurements | None = None, terms: str | tuple[str, ...] = (),
+              check_fit: bool = True,
               callback: Callable[[Iteration], None] | None = None) -> CalibrationResult:
     """Calibrate ``model`` on ``meas``.
 
@@ -102,6 +139,12 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         ``"harmonics1"``, ``"harmonics2"`` (a tuple or a comma list; see
         :mod:`poecal.calibration.nongeometric`).  Compliance without loads in the
         model uses a unit load at the wrist centre.
+    check_fit : bool
+        Refuse (:class:`~poecal.errors.DataError`) a fit that still misses the
+        data by more than :data:`MAX_FIT_ERROR` of the robot's reach (RMS
+        position): such data cannot come from this robot measured from the
+        given stations (a moved tracker without a ``station`` column, wrong
+        units, joint order or robot).
     callback : callable, optional
         Called with each solver :class:`Iteration` (a progress bar).
 
@@ -127,18 +170,26 @@ def calibrate(model: RobotModel, meas: Measurements, *,
             "measure more configurations",
             source=meas.source,
         )
+    # Stations the model has no pose for are located in closed form in any case.
+    model = register_stations(model, meas)
     before = measurement_errors(model, meas)
     reg = _registration(model, meas, register, before)
     start = model if reg is None else reg
     out = solve(start, meas, spec, method=method, sigmas=sigmas, loss=loss, f_scale=f_scale,
                 rtol=rtol, max_iterations=max_iterations, ftol=ftol, xtol=xtol,
                 callback=callback)
+    # The residuals give the errors without a new FK, unless they are whitened.
+    after = (errors_from_residuals(out.r, meas, sigmas) if sigmas.joint is None
+             else measurement_errors(out.model, meas))
     svd = svd_from_gram(out.gram, rtol)
     if svd.rank == 0:
         raise IdentifiabilityError("no parameter is identifiable from these data",
                                    source=meas.source)
     ident = identifiability_from_svd(svd, out.blocks, meas, exp_rank)
     ident = dataclasses.replace(ident, unidentifiable=~out.free)
+    # Deficient data have a reason of their own to fit badly, said by their hints.
+    if check_fit and not ident.data_deficient:
+        _check_fit(out.model, meas, after)
     hints = data_hints(out.model, meas) if svd.rank < exp_rank else ()
     ident = dataclasses.replace(ident, hints=hints + term_hints(
         start, meas, spec, ident.unidentifiable_labels))
@@ -155,11 +206,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         nominal=nominal,
         start=start,
         registered=reg is not None,
-        # The residuals give the errors without a new FK, unless they are whitened.
-        data=DataErrors(meas, after=(errors_from_residuals(r, meas, sigmas)
-                                     if sigmas.joint is None
-                                     else measurement_errors(out.model, meas)),
-                        before=before),
+        data=DataErrors(meas, after=after, before=before),
         holdout=held,
         identifiability=ident,
         blocks=out.blocks,

@@ -44,6 +44,14 @@ class Measurements:
         File the data came from, for messages.
     rows : ndarray of int, shape (m,)
         1-based line numbers in ``source`` (header = line 1), for messages.
+    station : ndarray of int, shape (m,), or None
+        Index into ``station_names`` of the instrument station (tracker
+        placement) each row was measured from; None: one station, the frame
+        the model's ``base`` refers to.  Each row's pose or position is in its
+        own station's frame.
+    station_names : tuple of str
+        Station labels, in order of first appearance (``station_names[0]`` is
+        the reference station).
     """
 
     q: np.ndarray
@@ -55,6 +63,8 @@ class Measurements:
     sigma_rotation: np.ndarray | None = None
     source: str | None = None
     rows: np.ndarray = field(default=None)  # type: ignore[assignment]
+    station: np.ndarray | None = None
+    station_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         q = np.array(self.q, dtype=float)
@@ -87,12 +97,51 @@ class Measurements:
                     raise DataError(f"{name} must be positive", source=self.source,
                                     where=f"row {rows[bad]}")
                 object.__setattr__(self, name, val)
+        self._check_stations(m)
         # Immutable like the model: the arrays are this object's own copies, read-only.
         for name in ("q", "poses", "positions", "marker", "sigma_position", "sigma_rotation",
-                     "rows"):
+                     "rows", "station"):
             val = getattr(self, name)
             if val is not None:
                 val.setflags(write=False)
+
+    def _check_stations(self, m: int) -> None:
+        names = self.station_names
+        if not isinstance(names, (tuple, list)) or not all(isinstance(n, str) for n in names):
+            raise DataError(f"station_names must be a tuple of labels, got {names!r}",
+                            source=self.source)
+        object.__setattr__(self, "station_names", tuple(names))
+        if self.station is None:
+            if names:
+                raise DataError("station_names given without a station index per row",
+                                source=self.source)
+            return
+        st = np.asarray(self.station)
+        if st.shape != (m,) or (m and not np.issubdtype(st.dtype, np.integer)):
+            raise DataError(f"station must be one integer index per row, shape ({m},), got "
+                            f"shape {st.shape}", source=self.source)
+        st = st.astype(int)
+        bad = np.flatnonzero((st < 0) | (st >= len(names)))
+        if bad.size:
+            raise DataError(f"station index {st[bad[0]]} is not one of the {len(names)} "
+                            "station_names", source=self.source,
+                            where=f"row {self.rows[bad[0]]}")
+        if len(set(names)) != len(names):
+            raise DataError(f"station names repeat: {list(names)}", source=self.source)
+        object.__setattr__(self, "station", st)
+
+    @classmethod
+    def station_index(cls, labels: ArrayLike) -> tuple[np.ndarray, tuple[str, ...]]:
+        """``(station, station_names)`` of per-row labels, names in order of first appearance."""
+        labels = [str(x) for x in np.asarray(labels, dtype=object).reshape(-1)]
+        names: dict[str, int] = {}
+        idx = np.array([names.setdefault(x, len(names)) for x in labels], dtype=int)
+        return idx, tuple(names)
+
+    @property
+    def n_stations(self) -> int:
+        """Number of instrument stations (1 without a station column)."""
+        return max(len(self.station_names), 1)
 
     def __len__(self) -> int:
         return int(self.q.shape[0])
@@ -113,7 +162,8 @@ class Measurements:
                             positions=pick(self.positions), marker=pick(self.marker),
                             sigma_position=pick(self.sigma_position),
                             sigma_rotation=pick(self.sigma_rotation), source=self.source,
-                            rows=self.rows[idx])
+                            rows=self.rows[idx], station=pick(self.station),
+                            station_names=self.station_names)
 
     @classmethod
     def from_poses(cls, q: ArrayLike, poses: ArrayLike, **kw) -> Measurements:

@@ -17,7 +17,7 @@ from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
 
-__all__ = ["kabsch", "register_base"]
+__all__ = ["kabsch", "register_base", "corresponding_points"]
 
 
 def kabsch(x: np.ndarray, y: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
@@ -43,23 +43,37 @@ def kabsch(x: np.ndarray, y: np.ndarray, w: np.ndarray | None = None) -> np.ndar
     return se3.from_rotation_translation(R, cy - R @ cx)
 
 
-def _points(model: RobotModel, meas: Measurements, arm: float) -> tuple[np.ndarray, np.ndarray]:
-    T = forward_kinematics(model, meas.q)  # base frame
+def corresponding_points(model: RobotModel, meas: Measurements, arm_m: float = 0.1, *,
+                         frame: str = "base") -> tuple[np.ndarray, np.ndarray]:
+    """Predicted points (robot ``frame``: "base" or "world") and the measured ones, ``(k, 3)``.
+
+    A position reading is one point; a pose is its origin and three points
+    ``arm_m`` metres along its axes, so orientation counts too.  Measured points
+    stay in the frame of their own station.
+    """
+    T = forward_kinematics(model, meas.q, frame=frame)
     if meas.kind == "pose":
-        offs = np.vstack([np.zeros(3), arm * np.eye(3)])  # origin and three axis points
+        offs = np.vstack([np.zeros(3), arm_m * np.eye(3)])  # origin and three axis points
         x = np.einsum("nij,kj->nki", T[:, :3, :3], offs) + T[:, None, :3, 3]
         y = (np.einsum("nij,kj->nki", meas.poses[:, :3, :3], offs)
              + meas.poses[:, None, :3, 3])
         return x.reshape(-1, 3), y.reshape(-1, 3)
     pts = marker_points(model, meas.marker)
     x = np.einsum("nij,jn->ni", T[:, :3, :3], pts) + T[:, :3, 3]
-    return x, meas.positions
+    return x, np.array(meas.positions)
 
 
 def register_base(model: RobotModel, meas: Measurements, *, arm_m: float = 0.1) -> RobotModel:
     """The model with ``base`` set to the rigid fit of its predictions onto ``meas``.
 
     ``arm_m`` is the distance of the axis points used for pose data (metres).
+    Readings from instrument stations are first moved into the measurement
+    frame with the model's station poses (every station must have one).
     """
-    x, y = _points(model, meas, arm_m)
+    x, y = corresponding_points(model, meas, arm_m)
+    if meas.station is not None:
+        per = 4 if meas.kind == "pose" else 1
+        pose = np.array([model.station_pose(n) for n in meas.station_names])[
+            np.repeat(meas.station, per)]
+        y = np.einsum("kij,kj->ki", pose[:, :3, :3], y) + pose[:, :3, 3]
     return model.replace(base=kabsch(x, y))

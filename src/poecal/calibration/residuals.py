@@ -41,6 +41,7 @@ __all__ = [
     "measurement_errors",
     "errors_from_residuals",
     "marker_points",
+    "measurement_state",
 ]
 
 
@@ -182,6 +183,25 @@ def marker_points(model: RobotModel, marker: np.ndarray) -> np.ndarray:
     return pts
 
 
+def measurement_state(model: RobotModel, meas: Measurements) -> ChainState:
+    """The chain at ``meas``' configurations, each in the frame of its own station.
+
+    A station of ``meas`` that ``model`` has no pose for is a :class:`DataError`
+    naming the data file.
+    """
+    if meas.station is None:
+        return chain_state(model, meas.q)
+    used = np.unique(meas.station)
+    missing = [meas.station_names[i] for i in used
+               if model.station_pose(meas.station_names[i]) is None]
+    if missing:
+        known = ", ".join(model.station_names) or "none"
+        raise DataError(f"the model {model.name!r} has no pose for station(s) "
+                        f"{', '.join(map(repr, missing))} (it has {known}): calibrate on "
+                        "these data to register the stations", source=meas.source)
+    return chain_state(model, meas.q, station=meas.station, station_names=meas.station_names)
+
+
 def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] = (),
                     sigmas: Sigmas | None = Sigmas(), *, jacobian: bool = True,
                     state: ChainState | None = None) -> tuple[np.ndarray, np.ndarray | None]:
@@ -191,7 +211,7 @@ def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
     3 for positions).  The solvers fold ``J`` straight into ``J^T J`` without
     reordering it.
     """
-    st = chain_state(model, meas.q) if state is None else state
+    st = measurement_state(model, meas) if state is None else state
     sp, sr = row_sigmas(meas, sigmas)
     N = len(meas)
     k = rows_per_measurement(meas)

@@ -14,10 +14,12 @@ from poecal.calibration.parameters import JointAxes
 from poecal.calibration.residuals import marker_points
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.stations import Station
 from poecal.lie import se3, so3
 
 __all__ = ["Perturbation", "perturb_model", "random_configurations", "simulate_measurements",
-           "simulate_calibration", "Simulation", "TrackerNoise"]
+           "simulate_calibration", "Simulation", "TrackerNoise", "ring_of_stations",
+           "nearest_station"]
 
 
 @dataclass(frozen=True)
@@ -86,18 +88,52 @@ class TrackerNoise:
     rotation_rad: float = 5e-5
 
 
+def ring_of_stations(model: RobotModel, k: int, *, radius_m: float = 3.0,
+                     height_m: float = 0.5) -> tuple[Station, ...]:
+    """``k`` tracker stations on a circle of ``radius_m`` around the robot base, ``height_m``
+    above it, ``360/k`` degrees apart, each with its x axis towards the base and z up."""
+    c = model.base[:3, 3]
+    out = []
+    for i in range(k):
+        a = 2 * np.pi * i / k
+        radial = np.array([np.cos(a), np.sin(a), 0.0])
+        R = np.column_stack([-radial, np.cross([0.0, 0.0, 1.0], -radial), [0.0, 0.0, 1.0]])
+        out.append(Station(f"S{i + 1}", se3.from_rotation_translation(
+            R, c + radius_m * radial + [0.0, 0.0, height_m])))
+    return tuple(out)
+
+
+def nearest_station(model: RobotModel, q: np.ndarray) -> np.ndarray:
+    """Index into ``model.stations`` of the station nearest the tool point at each ``q``:
+    each station measures the part of the workspace in front of it."""
+    x = forward_kinematics(model, q, frame="world")[:, :3, 3]
+    origins = np.array([s.pose[:3, 3] for s in model.stations])
+    return np.argmin(np.linalg.norm(x[:, None] - origins[None], axis=2), axis=1)
+
+
 def simulate_measurements(true_model: RobotModel, q: np.ndarray, rng: np.random.Generator, *,
                           kind: str = "pose", noise: TrackerNoise | None = TrackerNoise(),
-                          markers: list[str] | None = None) -> Measurements:
+                          markers: list[str] | None = None,
+                          station: np.ndarray | None = None) -> Measurements:
     """Measurements of ``true_model`` at configurations ``q`` with ``noise``.
 
     For ``kind="position"`` every configuration measures every marker in
     ``markers`` (default: all of the model's markers, or the tool origin if it
     has none), one row per marker.  Per-row ``sigma_position`` is the noise
     model's standard deviation at that point (the a priori sigma of each row).
+    ``station`` (an index into ``true_model.stations`` per configuration)
+    measures each configuration from that station, in its frame; the noise
+    grows with the distance from the station.
     """
     q = np.asarray(q, dtype=float)
     T = forward_kinematics(true_model, q, frame="world")
+    labels: dict = {}
+    if station is not None:
+        station = np.asarray(station, dtype=int)
+        X = np.array([se3.inverse(s.pose) for s in true_model.stations])
+        T = X[station] @ T
+        labels = dict(zip(("station", "station_names"), Measurements.station_index(
+            [true_model.stations[i].name for i in station])))
     if kind == "pose":
         poses = T.copy()
         sp = np.full(len(q), 1e-6)
@@ -108,7 +144,7 @@ def simulate_measurements(true_model: RobotModel, q: np.ndarray, rng: np.random.
             sr = np.full(len(q), noise.rotation_rad)
             poses[:, :3, 3] += rng.normal(size=(len(q), 3)) * sp[:, None]
             poses[:, :3, :3] = so3.exp(rng.normal(size=(len(q), 3)) * sr[:, None]) @ T[:, :3, :3]
-        return Measurements.from_poses(q, poses, sigma_position=sp, sigma_rotation=sr)
+        return Measurements.from_poses(q, poses, sigma_position=sp, sigma_rotation=sr, **labels)
     names = list(true_model.marker_names) if markers is None else list(markers)
     idx = [true_model.marker_names.index(n) for n in names] if names else [-1]
     mk = np.tile(np.array(idx), len(q))
@@ -119,7 +155,9 @@ def simulate_measurements(true_model: RobotModel, q: np.ndarray, rng: np.random.
     if noise is not None:
         sp = noise.position_m + noise.position_per_m * np.linalg.norm(x, axis=1)
         x = x + rng.normal(size=x.shape) * sp[:, None]
-    return Measurements.from_positions(qq, x, mk, sigma_position=sp)
+    if labels:
+        labels["station"] = np.repeat(labels["station"], len(idx))
+    return Measurements.from_positions(qq, x, mk, sigma_position=sp, **labels)
 
 
 
@@ -158,20 +196,27 @@ def simulate_calibration(nominal: RobotModel, n_configurations: int, rng: np.ran
                          perturbation: Perturbation = Perturbation(),
                          noise: TrackerNoise | None = TrackerNoise(), kind: str = "pose",
                          markers: list[str] | None = None, margin: float = 0.05,
-                         n_holdout: int = 0) -> Simulation:
+                         n_holdout: int = 0, stations: int = 0) -> Simulation:
     """A "true" robot near ``nominal`` and its measurements: a calibration's data, simulated.
 
     The true robot is :func:`perturb_model` of ``nominal`` by ``perturbation``; it
     is measured (:func:`simulate_measurements` with ``noise``, ``kind`` and
     ``markers``) at ``n_configurations`` random configurations a ``margin``
     (fraction of each range) inside the joint limits, then, if ``n_holdout``, at
-    that many more configurations for a held-out set.
+    that many more configurations for a held-out set.  With ``stations`` >= 2
+    the tracker stands at that many places around the robot
+    (:func:`ring_of_stations`; the true model carries their poses) and each
+    configuration is measured from the nearest one (:func:`nearest_station`).
     """
     true = perturb_model(nominal, rng, perturbation)
+    if stations >= 2:
+        true = true.replace(stations=ring_of_stations(true, stations))
 
     def measure(n: int) -> Measurements:
         q = random_configurations(nominal, n, rng, margin=margin)
-        return simulate_measurements(true, q, rng, kind=kind, noise=noise, markers=markers)
+        st = nearest_station(true, q) if true.stations else None
+        return simulate_measurements(true, q, rng, kind=kind, noise=noise, markers=markers,
+                                     station=st)
 
     meas = measure(n_configurations)
     return Simulation(true, meas, measure(n_holdout) if n_holdout else None)

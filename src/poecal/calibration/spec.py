@@ -40,6 +40,7 @@ from poecal.calibration.parameters import (
     RawScrews,
     ToolFrame,
 )
+from poecal.calibration.stations import Stations, estimated_stations
 from poecal.errors import PoecalError
 from poecal.kinematics.model import RobotModel
 
@@ -65,6 +66,9 @@ class ParameterSpec:
         (:func:`~poecal.calibration.nongeometric.compliance_joints`).
     harmonics : {0, 1, 2}
         Orders of transmission-error harmonics.
+    stations : bool
+        Estimate the poses of the data's instrument stations other than the
+        reference (:mod:`poecal.calibration.stations`).
     """
 
     offsets: bool = False
@@ -76,6 +80,7 @@ class ParameterSpec:
     compliance: bool = False
     harmonics: int = 0
     compliance_joints: tuple[int, ...] | None = None
+    stations: bool = True
 
     def with_terms(self, terms: str | tuple[str, ...] | list[str]) -> ParameterSpec:
         """This set plus non-geometric ``terms`` (names of :data:`TERMS`, or a comma list)."""
@@ -157,6 +162,9 @@ class ParameterSpec:
             blocks.append(BaseFrame.build(model))
         if free_markers:
             blocks.append(Markers.build(model, free_markers))
+        stations = estimated_stations(meas) if self.stations else ()
+        if stations:
+            blocks.append(Stations.build(model, stations))
         # Which joints get a compliance is decided on the starting model, so the
         # blocks keep their size while the solver moves the geometry.
         if self.compliance:

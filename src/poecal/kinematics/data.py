@@ -14,12 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from poecal.errors import ModelError
 from poecal.kinematics import batch
 from poecal.kinematics.fk import check_joints
 from poecal.kinematics.joints import joint_variables
 from poecal.kinematics.model import RobotModel
+from poecal.lie import se3
 
-__all__ = ["ChainState", "chain_state"]
+__all__ = ["ChainState", "chain_state", "station_bases"]
 
 _IDENTITY_TWISTS = np.eye(6)
 
@@ -45,6 +47,12 @@ class ChainState:
         Gravity torques at ``q + offsets``, when the chain needed them (a model
         with loads and a non-zero compliance); else None
         (:func:`poecal.kinematics.joints.torques_at` computes them).
+    station : ndarray of int, shape (N,), or None
+        Index into ``station_names`` of the instrument station whose frame each
+        configuration is expressed in (:mod:`poecal.kinematics.stations`): the
+        "world" of that column of ``prefix`` and ``T`` is that station's frame,
+        ``prefix[0] = inverse(station pose) @ base``.  None: the measurement frame.
+    station_names : tuple of str
     """
 
     model: RobotModel
@@ -53,6 +61,8 @@ class ChainState:
     prefix: tuple[np.ndarray, ...]
     T: np.ndarray
     torques: np.ndarray | None = None
+    station: np.ndarray | None = None
+    station_names: tuple[str, ...] = ()
 
     @property
     def n_configurations(self) -> int:
@@ -81,12 +91,39 @@ class ChainState:
         return batch.as_poses(self.T if k is None else self.prefix[k])
 
 
-def chain_state(model: RobotModel, q: np.ndarray) -> ChainState:
-    """Evaluate the chain once at configurations ``q`` of shape ``(N, n)``."""
+def station_bases(model: RobotModel, names: tuple[str, ...]) -> np.ndarray:
+    """``inverse(pose_s) @ base`` of each named station, ``(S, 4, 4)``: the robot base in
+    each station's frame.  A station the model does not have is a :class:`ModelError`."""
+    out = np.empty((len(names), 4, 4))
+    for k, name in enumerate(names):
+        pose = model.station_pose(name)
+        if pose is None:
+            known = ", ".join(model.station_names) or "none"
+            raise ModelError(f"the model has no pose for station {name!r} (it has {known}); "
+                             "calibrate on these data to register it", source=model.name)
+        out[k] = se3.inverse(pose) @ model.base
+    return out
+
+
+def chain_state(model: RobotModel, q: np.ndarray, *, station: np.ndarray | None = None,
+                station_names: tuple[str, ...] = ()) -> ChainState:
+    """Evaluate the chain once at configurations ``q`` of shape ``(N, n)``.
+
+    With ``station`` (an index into ``station_names`` per configuration) each
+    configuration is evaluated in its station's frame (see :class:`ChainState`).
+    """
     q = check_joints(model, q)
     t, torques = joint_variables(model, q)
     N = q.shape[0]
-    base = np.ascontiguousarray(np.broadcast_to(model.base[:3, :, None], (3, 4, N)))
+    if station is None:
+        base = np.ascontiguousarray(np.broadcast_to(model.base[:3, :, None], (3, 4, N)))
+    else:
+        station = np.asarray(station, dtype=int)
+        used = np.unique(station)
+        bases = np.zeros((len(station_names), 4, 4))
+        bases[used] = station_bases(model, tuple(station_names[i] for i in used))
+        base = np.ascontiguousarray(np.moveaxis(bases[station, :3], 0, -1))
     prefixes = np.empty((model.n_joints, 3, 4, N))
     T = batch.chain(batch.exponentials(model, t), model.home, start=base, prefixes=prefixes)
-    return ChainState(model=model, q=q, t=t, prefix=(base, *prefixes), T=T, torques=torques)
+    return ChainState(model=model, q=q, t=t, prefix=(base, *prefixes), T=T, torques=torques,
+                      station=station, station_names=tuple(station_names))

@@ -29,9 +29,9 @@ from numpy.typing import ArrayLike
 
 from poecal.errors import ModelError
 from poecal.kinematics.joint_errors import JointErrors, frozen_array
-from poecal.lie import so3
+from poecal.kinematics.stations import Station, rigid_pose
 
-__all__ = ["Joint", "Marker", "RobotModel", "JointType", "UrdfSource"]
+__all__ = ["Joint", "Marker", "RobotModel", "JointType", "UrdfSource", "Station"]
 
 JointType = Literal["revolute", "prismatic", "helical"]
 _JOINT_TYPES = ("revolute", "prismatic", "helical")
@@ -221,22 +221,6 @@ class UrdfSource:
     text: bytes | None = field(default=None, repr=False, compare=False)
 
 
-def _pose(T: ArrayLike, what: str) -> np.ndarray:
-    T = frozen_array(T, (4, 4), what)
-    R = T[:3, :3]
-    if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
-        raise ModelError("rotation part is not orthonormal with det +1", where=what)
-    if np.abs(T[3] - [0, 0, 0, 1]).max() > 1e-12:
-        raise ModelError("last row must be [0, 0, 0, 1]", where=what)
-    # Re-orthonormalize so round-off in a file does not leak into exp/log
-    # identities; leave rotations that are orthonormal to round-off bit-exact.
-    out = np.array(T)
-    if np.abs(R.T @ R - np.eye(3)).max() > 1e-14:
-        out[:3, :3] = so3.project_to_so3(R)
-    out.setflags(write=False)
-    return out
-
-
 @dataclass(frozen=True, eq=False)
 class RobotModel:
     """An open serial chain in product-of-exponentials form (eq 10).
@@ -256,6 +240,9 @@ class RobotModel:
     joint_errors : JointErrors or None
         Non-geometric joint errors (compliance, transmission error;
         :mod:`poecal.kinematics.joint_errors`), or None for a purely geometric model.
+    stations : tuple of Station
+        Instrument stations the robot was measured from
+        (:mod:`poecal.kinematics.stations`); empty for one instrument placement.
     """
 
     joints: tuple[Joint, ...]
@@ -265,6 +252,7 @@ class RobotModel:
     base: np.ndarray = field(default_factory=lambda: np.eye(4))
     urdf: UrdfSource | None = None
     joint_errors: JointErrors | None = None
+    stations: tuple[Station, ...] = ()
 
     def __post_init__(self) -> None:
         joints = tuple(self.joints)
@@ -293,10 +281,18 @@ class RobotModel:
             if je.n_joints != len(joints):
                 raise ModelError(f"joint_errors has {je.n_joints} joints, the chain "
                                  f"{len(joints)}", source=self.name)
+        stations = tuple(self.stations)
+        if not all(isinstance(s, Station) for s in stations):
+            raise ModelError("stations must be Station objects", source=self.name)
+        snames = [s.name for s in stations]
+        sdup = {n for n in snames if snames.count(n) > 1}
+        if sdup:
+            raise ModelError(f"duplicate station names {sorted(sdup)}", source=self.name)
         object.__setattr__(self, "joints", joints)
         object.__setattr__(self, "markers", markers)
-        object.__setattr__(self, "home", _pose(self.home, f"{self.name}: home"))
-        object.__setattr__(self, "base", _pose(self.base, f"{self.name}: base"))
+        object.__setattr__(self, "stations", stations)
+        object.__setattr__(self, "home", rigid_pose(self.home, f"{self.name}: home"))
+        object.__setattr__(self, "base", rigid_pose(self.base, f"{self.name}: base"))
         screws = np.array([j.screw for j in joints])
         offsets = np.array([j.offset for j in joints])
         screws.setflags(write=False)
@@ -342,6 +338,23 @@ class RobotModel:
     def marker_positions(self) -> np.ndarray:
         """Marker coordinates in the tool frame, shape ``(k, 3)``."""
         return np.array([m.position for m in self.markers]).reshape(-1, 3)
+
+    @property
+    def station_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.stations)
+
+    def station_pose(self, name: str) -> np.ndarray | None:
+        """The pose of station ``name`` in the measurement frame, or None if unknown."""
+        for s in self.stations:
+            if s.name == name:
+                return s.pose
+        return None
+
+    def with_station_poses(self, poses: dict[str, ArrayLike]) -> RobotModel:
+        """This model with the stations in ``poses`` set (added if new, in ``poses`` order)."""
+        out = [Station(s.name, poses[s.name]) if s.name in poses else s for s in self.stations]
+        out += [Station(n, T) for n, T in poses.items() if n not in self.station_names]
+        return self.replace(stations=tuple(out))
 
     def marker(self, name: str) -> Marker:
         for m in self.markers:
