@@ -269,5 +269,6 @@ def cross_validate(model: RobotModel, meas: Measurements, k: int = 5,
         rotation.append(e.rotation)
     pooled = MeasurementErrors(np.concatenate(position),
                                None if rotation[0] is None else np.concatenate(rotation))
-    return CrossValidation(k=k, before=validate(model, meas), after=ErrorStats.of(pooled),
+    return CrossValidation(k=k, before=validate(register_stations(model, meas), meas),
+                           after=ErrorStats.of(pooled),
                            fold_after=tuple(folds))

@@ -28,9 +28,11 @@ from poecal.calibration.schema import (
     ErrorStatsDict,
     GeometryDict,
     ParameterRowDict,
+    StationDict,
     ValidationDict,
 )
 from poecal.calibration.solvers import Iteration
+from poecal.calibration.stations import reference_station, station_errors
 from poecal.kinematics.model import RobotModel
 from poecal.lie import so3
 
@@ -65,6 +67,11 @@ class ErrorStats:
         return {"n": self.n, "position_rms": self.position_rms, "position_max": self.position_max,
                 "position_mean": self.position_mean, "rotation_rms": self.rotation_rms,
                 "rotation_max": self.rotation_max}
+
+
+def _rows(e: MeasurementErrors | None, rows: np.ndarray) -> MeasurementErrors:
+    assert e is not None
+    return MeasurementErrors(e.position[rows], None if e.rotation is None else e.rotation[rows])
 
 
 def _errors_dict(e: MeasurementErrors) -> ErrorsDict:
@@ -107,6 +114,8 @@ class DataErrors:
             "marker": ([marker_names[i] if i >= 0 else "" for i in meas.marker]
                        if meas.kind == "position" else None),
         }
+        if meas.station is not None:
+            d["station"] = [meas.station_names[i] for i in meas.station]
         if self.before is None:
             d["errors"] = _errors_dict(self.after)
         else:
@@ -269,6 +278,29 @@ class CalibrationResult:
                                              self.identifiability.unidentifiable)
         ]
 
+    def station_table(self) -> list[StationDict]:
+        """Every station with readings: its pose, standard errors and own errors
+        (empty for data without a station column)."""
+        meas = self.data.measurements
+        if meas.station is None:
+            return []
+        std = station_errors(self.blocks, self.standard_errors)
+        ref = reference_station(meas)
+        out: list[StationDict] = []
+        for i, name in enumerate(meas.station_names):
+            rows = np.flatnonzero(meas.station == i)
+            if not rows.size:
+                continue
+            pose = self.model.station_pose(name)
+            rot, pos = std.get(name, (None, None))
+            out.append({"name": name, "reference": name == ref, "readings": int(rows.size),
+                        "pose": np.asarray(pose).tolist(), "position": pose[:3, 3].tolist(),
+                        "position_std": None if pos is None else pos.tolist(),
+                        "rotation_std": None if rot is None else rot.tolist(),
+                        "before": ErrorStats.of(_rows(self.data.before, rows)).as_dict(),
+                        "after": ErrorStats.of(_rows(self.data.after, rows)).as_dict()})
+        return out
+
     def as_dict(self) -> CalibrationDict:
         """The JSON summary of ``poecal calibrate --json`` (without the run header)."""
         ident = self.identifiability
@@ -303,6 +335,7 @@ class CalibrationResult:
                 k: accuracy_summary(self.predicted_accuracy(np.unique(v.measurements.q, axis=0)))
                 for k, v in sets.items()},
             "geometry": geometry(self.nominal, self.model),
+            "stations": self.station_table(),
         }
         if self.holdout is not None:
             d["holdout"] = {"poses": len(self.holdout.measurements),

@@ -27,11 +27,14 @@ __all__ = [
     "FrameGeometryDict",
     "MarkerGeometryDict",
     "GeometryDict",
+    "StationDict",
     "CalibrationDict",
     "CandidateDict",
     "SelectionDict",
     "CrossValidationDict",
     "ValidationDict",
+    "PlanConstraintDict",
+    "PlanDict",
 ]
 
 
@@ -66,6 +69,8 @@ class _DataBlock(TypedDict):
 
 class DataBlockDict(_DataBlock, total=False):
     """One measurement set and the errors of the models on it (the report's figures)."""
+
+    station: list[str]  #: station label per row; data with a station column only
 
     before: ErrorsDict  #: the starting (nominal) model; calibrations only
     after: ErrorsDict  #: the calibrated model; calibrations only
@@ -192,6 +197,20 @@ class GeometryDict(TypedDict):
     base: FrameGeometryDict
 
 
+class StationDict(TypedDict):
+    """One instrument station of a calibration (:mod:`poecal.calibration.stations`)."""
+
+    name: str  #: the label of the data's ``station`` column
+    reference: bool  #: its pose was held (the measurement frame's own station)
+    readings: int  #: rows measured from it
+    pose: list[list[float]]  #: 4x4, the station frame in the measurement frame
+    position: list[float]  #: m, the station origin in the measurement frame
+    position_std: list[float] | None  #: m, per axis of the measurement frame; null: held
+    rotation_std: list[float] | None  #: rad, about the station's own axes; null: held
+    before: ErrorStatsDict  #: the starting model (new stations located in closed form)
+    after: ErrorStatsDict  #: the calibrated model on this station's readings
+
+
 class _Calibration(TypedDict):
     kind: str  #: "pose" or "position"
     model_name: str  #: the nominal model's name
@@ -214,6 +233,7 @@ class _Calibration(TypedDict):
     data: dict[str, DataBlockDict]  #: "calibration" and, with held-out data, "holdout"
     predicted_accuracy: dict[str, AccuracyDict]  #: same keys as ``data``
     geometry: GeometryDict
+    stations: list[StationDict]  #: [] without a station column; else every station with readings
 
 
 class CalibrationDict(_Calibration, total=False):
@@ -272,3 +292,40 @@ class ValidationDict(TypedDict):
     poses: int
     errors: ErrorStatsDict
     data: dict[str, DataBlockDict]  #: "calibration": the data validated on
+
+
+class PlanConstraintDict(TypedDict):
+    """How many candidate configurations survived one constraint of a plan."""
+
+    constraint: str  #: "n_candidates" / "candidates" (drawn / given), "margin", "range", "cone"
+    description: str  #: the constraint in words
+    remaining: int  #: candidates left after it (and the ones before)
+
+
+class PlanDict(TypedDict):
+    """A measurement plan (:class:`poecal.calibration.planning.Plan`, ``poecal plan --json``).
+
+    Predicted accuracies are the linearized covariance of a calibration on the
+    planned configurations with the a priori sigmas, RMS over the evaluation
+    configurations (random, within the joint limits) and the measured points.
+    """
+
+    kind: str  #: "pose" or "position"
+    markers: list[str]  #: the markers measured at each configuration ("" = tool origin)
+    configurations: int  #: N, configurations planned
+    parameters: int  #: parameters of the set
+    rank: int  #: dimension of the identifiable subspace planned in
+    expected_rank: int  #: rank generic, plentiful data reach
+    candidates: int  #: candidate configurations the plan was chosen from
+    constraints: list[PlanConstraintDict]  #: in the order applied
+    criterion: str  #: "I", "D", "O1" or "O3"
+    value: float  #: the plan's criterion (I: m^2; D: log det; O1, O3: singular values)
+    position_std_rms: float  #: m, predicted 1-sigma position error (sqrt of I)
+    random_value: float | None  #: median criterion of random N-subsets of the candidates
+    random_position_std_rms: float | None  #: m, the same for the accuracy
+    random_draws: int  #: random subsets drawn per count
+    random_equivalent: int | None  #: fewest random configurations reaching the plan's
+    #: accuracy (median); null when all the candidates do not
+    evaluation_configurations: int  #: configurations the accuracy is averaged over
+    excursions: int  #: DETMAX excursions that improved the design
+    q: list[list[float]]  #: the planned configurations (rad; m for prismatic joints)

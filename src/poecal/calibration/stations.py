@@ -31,7 +31,7 @@ from poecal.kinematics.model import RobotModel
 from poecal.lie import se3, so3
 
 __all__ = ["Stations", "reference_station", "estimated_stations", "register_stations",
-           "register_setup"]
+           "register_setup", "station_errors"]
 
 _AXES = "xyz"
 
@@ -143,3 +143,19 @@ def register_setup(model: RobotModel, meas: Measurements, *, arm_m: float = 0.1)
     rows = meas if ref is None else _station_rows(meas, ref)
     model = register_base(model, rows, arm_m=arm_m)
     return register_stations(model, meas, only_missing=False, arm_m=arm_m)
+
+
+
+def station_errors(blocks: tuple[Block, ...], std_errors: np.ndarray
+                   ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """``(rotation_std, position_std)`` of each estimated station, from the standard
+    errors of the concatenated ``blocks`` (rad about the station axes; m)."""
+    out = {}
+    col = 0
+    for b in blocks:
+        if isinstance(b, Stations):
+            for k, n in enumerate(b.names):
+                s = std_errors[col + 6 * k : col + 6 * k + 6]
+                out[n] = (s[:3], s[3:])
+        col += b.size
+    return out

@@ -40,6 +40,10 @@ def register(sub, common) -> None:
                                    "offsets, degrees")):
         p.add_argument(flag, type=float, default=default, metavar="X",
                        help=f"{text} (default {default:g})")
+    p.add_argument("--stations", type=int, default=1, metavar="K",
+                   help="tracker stations around the robot, 3 m out (default 1: the data's "
+                        "frame); with K >= 2 each reading is taken from the nearest one, in its "
+                        "frame, and labelled in a station column")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--truth", metavar="TRUE.yaml",
                    help="also write the hidden true model (.yaml/.json/.urdf)")
@@ -47,8 +51,9 @@ def register(sub, common) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.poses < 1:
-        raise DataError(f"must be at least 1, got {args.poses}", where="--poses")
+    for flag, v in (("--poses", args.poses), ("--stations", args.stations)):
+        if v < 1:
+            raise DataError(f"must be at least 1, got {v}", where=flag)
     mm = positive(args.perturb_mm, "--perturb-mm", zero=True) * 1e-3
     rad = np.deg2rad(positive(args.perturb_deg, "--perturb-deg", zero=True))
     noise = poecal.TrackerNoise(
@@ -69,13 +74,15 @@ def run(args: argparse.Namespace) -> int:
             model, args.poses, np.random.default_rng(args.seed),
             perturbation=poecal.Perturbation(position_m=mm, angle_rad=rad, offset_rad=rad,
                                              marker_m=mm),
-            noise=noise, kind=kind, markers=markers)
+            noise=noise, kind=kind, markers=markers, stations=args.stations)
         meas = sim.measurements
         out.write_measurements(meas, model, args.output)
         if args.truth:
             out.write_model(sim.true, args.truth)
+    nominal = poecal.validate(model.replace(stations=sim.true.stations), meas).position_rms
     Console.from_args(args).echo(
         f"wrote {len(meas)} {kind} measurements at {args.poses} configurations to "
-        f"{args.output}; nominal error {poecal.validate(model, meas).position_rms * 1e3:.3g} mm "
-        "RMS")
+        f"{args.output}; nominal error {nominal * 1e3:.3g} mm RMS"
+        + (f" (from {args.stations} stations, each placed where it truly is)"
+           if args.stations > 1 else ""))
     return 0

@@ -7,7 +7,7 @@ import numpy as np
 import poecal
 
 __all__ = ["mm", "length", "angle", "stats_table", "calibration_table", "selection_table",
-           "demo_lines"]
+           "demo_lines", "station_lines"]
 
 
 def mm(x: float | None) -> str:
@@ -51,7 +51,25 @@ def calibration_table(result: poecal.CalibrationResult) -> str:
         f"{ident.rank} of {ident.n_parameters} parameters identifiable "
         f"(expected {ident.expected_rank}), {result.iterations} iterations, "
         f"{'converged' if result.converged else 'NOT converged'}; "
-        f"{len(result.outliers)} outliers"])
+        f"{len(result.outliers)} outliers"] + station_lines(result.station_table()))
+
+
+def station_lines(stations: list) -> list[str]:
+    """The stations table: where each one stood (± 1 sigma) and its own errors."""
+    if not stations:
+        return []
+    body = []
+    for s in stations:
+        pos = ", ".join(f"{x:.4f}" for x in s["position"])
+        if s["reference"]:
+            sig = "reference (held)"
+        else:
+            sig = (f"± {length(max(s['position_std']))}, "
+                   f"± {angle(max(s['rotation_std']))}")
+        body.append([s["name"], str(s["readings"]), f"({pos}) m", sig,
+                     mm(s["after"]["position_rms"])])
+    return ["stations (pose in the measurement frame, largest 1-sigma per axis):",
+            _table(["station", "readings", "position", "std error", "RMS after"], body)]
 
 
 def _table(head: list[str], body: list[list[str]]) -> str:

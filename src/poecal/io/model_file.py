@@ -19,6 +19,9 @@ Schema (``poecal: 1``)::
       smr1: [0.0, 0.01, 0.05]
       smr2: {position: [0.02, 0.0, 0.05], fixed: true}
     base: {position: [...], quaternion: [...]}   # optional: robot base in measurement frame
+    stations:                            # optional: instrument stations (tracker places)
+      S1: {position: [0, 0, 0]}          # the reference station: the measurement frame
+      S2: {position: [4.5, 2.6, 0.0], matrix: [[-0.5, 0.866, 0], [-0.866, -0.5, 0], [0, 0, 1]]}
     joint_errors:                        # optional: non-geometric joint errors (below)
       gravity: [0, 0, -9.80665]          # optional (default this): m/s^2, robot base frame
       load_source: urdf                  # optional: none | urdf | user | unit
@@ -88,6 +91,18 @@ SI file reads back bit for bit.  YAML 1.1 reads an exponent without both a decim
 point and a sign (``4e-5``, ``1.0e3``) as text, which is an error here: write
 ``4.0e-5``, ``1.0e+3``.
 
+Stations
+--------
+``stations`` maps each instrument station's label (the ``station`` column of a
+measurement file, :mod:`poecal.io.measurements_csv`) to its pose: the station's
+frame in the measurement frame (the frame ``base`` refers to), a pose like
+``base`` (``position`` in the length unit; ``quaternion``, ``rpy`` or
+``matrix``, none = identity), so that a reading taken from station ``s`` is
+predicted by ``inverse(pose_s) @ base @ f(q)`` (:mod:`poecal.kinematics.stations`).
+A calibration on data with a ``station`` column writes every station of the data
+(the reference one at the identity), in the order the data first name them;
+without the key the model has no stations.  Labels are non-empty text and unique.
+
 Checks
 ------
 ``axis`` must be unit within 1e-6 (the message suggests the normalized vector;
@@ -127,13 +142,13 @@ from poecal.io._schema import (
     read_document,
     write_document,
 )
-from poecal.kinematics.model import Joint, RobotModel, UrdfSource
+from poecal.kinematics.model import Joint, RobotModel, Station, UrdfSource
 
 __all__ = ["load_model", "dump_model", "model_from_dict", "model_to_dict", "FORMAT_VERSION"]
 
 FORMAT_VERSION = 1
-_TOP_KEYS = ("poecal", "name", "units", "joints", "tool", "markers", "base", "joint_errors",
-             "urdf")
+_TOP_KEYS = ("poecal", "name", "units", "joints", "tool", "markers", "base", "stations",
+             "joint_errors", "urdf")
 _URDF_KEYS = ("file", "sha256", "base_link", "tip_link", "marker_links")
 _JOINT_KEYS = ("name", "type", "axis", "point", "pitch", "screw", "offset", "limits")
 _TYPES = ("revolute", "prismatic", "helical")
@@ -212,14 +227,26 @@ def model_from_dict(doc: Any, *, source: str = "<model>", default_name: str = "r
     home = r.pose(d["tool"], "tool", units)
     base = r.pose(d["base"], "base", units) if "base" in d else np.eye(4)
     markers = markers_from_spec(r, d.get("markers"), units)
+    stations = _stations_from_spec(r, d["stations"], units) if "stations" in d else ()
     urdf = _urdf_from_spec(r, d["urdf"], source) if "urdf" in d else None
     errors = (joint_errors_from_spec(r, d["joint_errors"], joints, units)
               if "joint_errors" in d else None)
     try:
         return RobotModel(joints, home, name=name, markers=markers, base=base, urdf=urdf,
-                          joint_errors=errors)
+                          joint_errors=errors, stations=stations)
     except ModelError as e:  # should not happen after the checks above
         raise ModelError(e.message, source=source, where=e.where) from None
+
+
+def _stations_from_spec(r: Reader, spec: Any, units: Units) -> tuple[Station, ...]:
+    d = r.mapping(spec, "stations")
+    out = []
+    for label, pose in d.items():
+        where = f"stations.{label}"
+        if not isinstance(label, str) or not label.strip():
+            raise r.error(f"a station label must be non-empty text, got {label!r}", "stations")
+        out.append(Station(label, r.pose(pose, where, units)))
+    return tuple(out)
 
 
 def _joint_from_spec(r: Reader, spec: Any, where: str, units: Units) -> Joint:
@@ -321,6 +348,8 @@ def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None,
         out["markers"] = markers_to_spec(model.markers, u)
     if not np.array_equal(model.base, np.eye(4)):
         out["base"] = pose_to_spec(model.base, u)
+    if model.stations:
+        out["stations"] = {st.name: pose_to_spec(st.pose, u) for st in model.stations}
     if model.joint_errors is not None:
         out["joint_errors"] = joint_errors_to_spec(model.joint_errors, model.joints, u)
     if model.urdf is not None and model.urdf.path is not None:

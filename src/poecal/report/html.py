@@ -161,6 +161,26 @@ def _selection(p: _Page) -> None:
     p.add("</table>")
 
 
+def _stations(p: _Page) -> None:
+    p.add("<h2>Stations</h2><p class=muted>Where the instrument stood, as the station frame in "
+          "the measurement frame; the reference station's pose is held, every other one was "
+          "located in closed form and refined with the robot. Standard errors (1 sigma) of the "
+          "position per measurement-frame axis and of the rotation about the station's own "
+          "axes.</p><table><tr><th class=l>station</th><th>readings</th><th>position</th>"
+          "<th>position std error</th><th>rotation std error</th><th>RMS before</th>"
+          "<th>RMS after</th></tr>")
+    for i, st in enumerate(p.s["stations"]):
+        k = f"stations.{i}"
+        held = "reference (held)" if st["reference"] else None
+        p.add(f"<tr><td class=l>{_esc(st['name'])}</td><td>{p.num(k + '.readings')}</td>"
+              f"<td>{_vec(p, k + '.position', 'mm')}</td>"
+              f"<td>{held or _vec(p, k + '.position_std', 'mm')}</td>"
+              f"<td>{held or _vec(p, k + '.rotation_std', 'mrad')}</td>"
+              f"<td>{p.num(k + '.before.position_rms', 'mm', 3)}</td>"
+              f"<td>{p.num(k + '.after.position_rms', 'mm', 3)}</td></tr>")
+    p.add("</table>")
+
+
 def _vec(p: _Page, key: str, unit: str) -> str:
     n = len(lookup(p.s, key))
     return "(" + ", ".join(p.num(f"{key}.{i}", unit, 6) for i in range(n)) + ")"
@@ -279,6 +299,8 @@ def render_html(summary: dict) -> str:
             _data_figures(p, "holdout", "held-out set")
         if "selection" in s:
             _selection(p)
+        if s.get("stations"):
+            _stations(p)
         _identifiability(p)
         _parameters(p)
         _geometry(p)
