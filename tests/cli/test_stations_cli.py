@@ -35,6 +35,9 @@ def test_three_stations_end_to_end(cli, tmp_path):
     html = (tmp_path / "r.html").read_text()
     assert "<h2>Stations</h2>" in html and 'data-key="stations.1.position_std.0"' in html
 
+    r = cli("analyze", "builtin:puma560", data)  # the station parameters are counted
+    assert r.code == 0 and "45 parameters" in r.out and "rank 45 (expected 45" in r.out, r.err
+
     # The model file carries the stations; with them, validate predicts the station data
     model = poecal.load_model(cal)
     true = poecal.load_model(truth)

@@ -23,7 +23,7 @@ from poecal.calibration.parameters import Block, hold_priorities
 from poecal.calibration.residuals import Sigmas, residuals
 from poecal.calibration.schema import AccuracyDict, IdentifiabilityDict
 from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.stations import estimated_stations
+from poecal.calibration.stations import estimated_stations, register_stations
 from poecal.calibration.svd import (
     DEFAULT_RTOL,
     NullDirection,
@@ -307,6 +307,7 @@ def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSp
     if terms:
         spec = spec.with_terms(terms)
     model, spec = spec.for_data(model, meas)
+    model = register_stations(model, meas)  # station poses are needed roughly: closed form
     blocks = spec.build(model, meas)
     res = residuals(model, meas, blocks, sigmas)
     G = gram(res.J, res.r)
