@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import warnings
 
 import numpy as np
@@ -272,3 +273,186 @@ def test_column_names_ignore_case(tmp_path):
     (tmp_path / "j.csv").write_text(lines[0].replace("Q", "J") + "\n" + "\n".join(lines[1:]))
     np.testing.assert_allclose(poecal.load_measurements(tmp_path / "j.csv", model).q, q,
                                rtol=0, atol=1e-15)
+
+
+# -- column headers as tracker and spreadsheet software write them ------------------------
+def _position_file(puma, header, scale_q, scale_x, marker=True):
+    """A position file with the given header for known values; returns (text, q, x)."""
+    rng = np.random.default_rng(7)
+    q = rng.uniform(-1, 1, size=(4, 6))
+    x = poecal.marker_positions(puma, q)[:, 2]
+    rows = [",".join(repr(float(v)) for v in [*(qi * scale_q), *(xi * scale_x)]) +
+            (",smr3" if marker else "") for qi, xi in zip(q, x)]
+    return ",".join(header) + "\n" + "\n".join(rows) + "\n", q, x
+
+
+@pytest.mark.parametrize(("form", "deg"), [("{} [mm]", "{} [deg]"), ("{} (mm)", "{} (deg)"),
+                                           ("{}_mm", "{}_deg"), ("{} mm", "{} deg"),
+                                           ("{} [MM]", "{} [DEG]"), ("{}_Mm", "{} (°)")])
+def test_unit_spellings_of_tracker_exports(tmp_path, puma, form, deg):
+    header = [deg.format(f"Q{i}") for i in range(1, 7)] + [form.format(c) for c in "XYZ"]
+    text, q, x = _position_file(puma, header + ["Point Name"], np.rad2deg(1.0), 1e3)
+    meas = load_measurements(_write(tmp_path, text), puma)
+    np.testing.assert_allclose(meas.q, q, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(meas.positions, x, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(meas.marker, [2] * 4)
+
+
+@pytest.mark.parametrize("form", ["{} [m]", "{} (m)", "{}_m", "{} M"])
+def test_si_units_spelled_out(tmp_path, puma, form):
+    rad = form.replace("m", "rad").replace("M", "RAD")
+    header = [rad.format(f"q{i}") for i in range(1, 7)] + [form.format(c) for c in "xyz"]
+    text, q, x = _position_file(puma, header, 1.0, 1.0, marker=False)
+    meas = load_measurements(_write(tmp_path, text), puma)
+    np.testing.assert_array_equal(meas.q, q)  # SI: the numbers as written
+    np.testing.assert_array_equal(meas.positions, x)
+
+
+def test_units_of_joint_names_sigmas_and_degree_sign(tmp_path, scara):
+    p = _write(tmp_path, "j1 [°],J2 (deg),j3 [mm],j4 (rad),x (mm),y (mm),z (mm),"
+                         "Sigma Position [mm],marker\n90,-45,120,0.5,100,200,-100,0.02,smr1\n")
+    m = load_measurements(p, scara)
+    np.testing.assert_allclose(m.q, [[np.pi / 2, -np.pi / 4, 0.12, 0.5]], rtol=0, atol=1e-16)
+    np.testing.assert_allclose(m.positions, [[0.1, 0.2, -0.1]], rtol=0, atol=1e-17)
+    assert m.sigma_position[0] == pytest.approx(2e-5, rel=1e-15)
+    p = _write(tmp_path, "q1,q2,q3,q4,q5,q6,x,y,z,qx,qy,qz,qw,sigma_rotation [deg]\n"
+                         "0,0,0,0,0,0,1,2,3,0,0,0,1,0.5\n", "r.csv")
+    assert load_measurements(p, poecal.robots.load("puma560")).sigma_rotation[0] == \
+        pytest.approx(np.deg2rad(0.5), abs=1e-18)
+    q = load_joints(_write(tmp_path, "Q1 [deg],q2 (rad),q3,q4,q5,q6\n180,1,0,0,0,0\n", "j.csv"),
+                    poecal.robots.load("puma560"))
+    np.testing.assert_allclose(q, [[np.pi, 1, 0, 0, 0, 0]], rtol=0, atol=1e-16)
+
+
+@pytest.mark.parametrize("alias", ["marker", "Point", "point name", "Point_Name", "POINTNAME",
+                                   "name", "Target", "SMR", "marker name"])
+def test_point_name_column_is_the_marker(tmp_path, puma, alias):
+    p = _write(tmp_path, f"q1,q2,q3,q4,q5,q6,x,y,z,{alias}\n0,0,0,0,0,0,1,2,3,smr2\n"
+                         "0,0,0,0,0,0,1,2,3,\n")
+    np.testing.assert_array_equal(load_measurements(p, puma).marker, [1, -1])
+
+
+HEAD6 = "q1,q2,q3,q4,q5,q6,"
+BAD_HEADERS = {
+    "x twice": ("x,X [mm],y,z", "column 'X [mm]' and column 'x' are the same coordinate 'x'; "
+                                "keep one of them"),
+    "x twice, other case": ("X,y,z,x", "column 'x' and column 'X' are the same coordinate 'x'"),
+    "marker and point": ("x,y,z,marker,point", "column 'point' and column 'marker' are the "
+                                               "same marker (point name)"),
+    "two point names": ("x,y,z,Point Name,name", "column 'name' and column 'Point Name' are"),
+    "sigma twice": ("x,y,z,sigma_position,sigma_position [mm]",
+                    "column 'sigma_position [mm]' and column 'sigma_position' are the same "
+                    "sigma_position"),
+    "station twice": ("x,y,z,station,Station Name", "column 'Station Name' and column "
+                                                    "'station' are the same station"),
+    "joint twice": ("x,y,z,Q1 [deg]", "column 'Q1 [deg]' and column 'q1' are the same joint 'j1'"),
+    "revolute in mm": ("x,y,z", "column 'q1 [mm]': joint 'j1' is revolute; use q1 (rad) or "
+                                "q1_deg"),
+    "revolute in m": ("x,y,z", "column 'q1 (m)': joint 'j1' is revolute; use q1 (rad) or q1_deg"),
+    "position in degrees": ("x [deg],y,z", "column 'x [deg]': x is a length; use x (m) or x_mm"),
+    "old spelling x_deg": ("x_deg,y,z", "column 'x_deg': x is a length; use x (m) or x_mm"),
+    "unknown unit": ("X [in],Y [in],Z [in]", "column 'X [in]': X is a length; use X (m) or X_mm"),
+    "sigma_rotation in mm": ("x,y,z,qx,qy,qz,qw,sigma_rotation_mm",
+                             "column 'sigma_rotation_mm': sigma_rotation is an angle; use "
+                             "sigma_rotation (rad) or sigma_rotation_deg"),
+    "marker with a unit": ("x,y,z,marker [mm]", "column 'marker [mm]': the marker (point name) "
+                                                "has no unit; name the column marker"),
+    "quaternion with a unit": ("x,y,z,qx [m],qy,qz,qw", "column 'qx [m]': the quaternion "
+                                                        "component 'qx' has no unit"),
+    "mixed position units": ("x [mm],y_mm,z (m)", "x, y, z must use the same unit"),
+    "time stamp in a measurement file": ("x,y,z,time", "unknown column 'time'; expected joint "
+                                                       "columns j1, j2, j3, j4, j5, j6 or q1..q6"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_HEADERS))
+def test_bad_headers_name_file_and_line(tmp_path, puma, case):
+    rest, problem = BAD_HEADERS[case]
+    head = HEAD6.replace("q1,", "q1 [mm],") if case == "revolute in mm" else \
+        HEAD6.replace("q1,", "q1 (m),") if case == "revolute in m" else HEAD6
+    cells = len((head + rest).split(","))
+    p = _write(tmp_path, "# an export\n" + head + rest + "\n" + ",".join(["1"] * cells) + "\n",
+               "bad.csv")
+    with pytest.raises(DataError) as e:
+        load_measurements(p, puma)
+    msg = str(e.value)
+    assert msg.startswith(f"{p}: line 2: "), msg
+    assert problem in msg, msg
+    assert "\n" not in msg
+
+
+# -- the station column ---------------------------------------------------------------------
+def test_station_column(tmp_path, puma):
+    p = _write(tmp_path, "q1,q2,q3,q4,q5,q6,x,y,z,marker,Station\n"
+                         "0,0,0,0,0,0,1,2,3,smr1, east \n"
+                         "0,0,0,0,0,0,1,2,3,smr2,Leica AT960 #2\n"
+                         "0,0,0,0,0,0,1,2,3,smr1,east\n"
+                         "0,0,0,0,0,0,1,2,3,smr3,north\n")
+    m = load_measurements(p, puma)
+    assert m.station_names == ("east", "Leica AT960 #2", "north")
+    np.testing.assert_array_equal(m.station, [0, 1, 0, 2])
+    assert m.n_stations == 3
+    none = load_measurements(_write(tmp_path, "q1,q2,q3,q4,q5,q6,x,y,z\n0,0,0,0,0,0,1,2,3\n",
+                                    "n.csv"), puma)
+    assert none.station is None and none.station_names == ()
+    poses = _write(tmp_path, HEAD[:-1] + ",station_name\n" + ROW[:-1] + ",A\n" + ROW[:-1] +
+                   ",B\n", "p.csv")
+    np.testing.assert_array_equal(load_measurements(poses, puma).station, [0, 1])
+    with pytest.raises(DataError, match=r"e.csv: line 3: empty cell in column 'station': every "
+                                        "row needs the label of the station"):
+        load_measurements(_write(tmp_path, "q1,q2,q3,q4,q5,q6,x,y,z,station\n"
+                                           "0,0,0,0,0,0,1,2,3,A\n0,0,0,0,0,0,1,2,3,  \n",
+                                 "e.csv"), puma)
+
+
+@pytest.mark.parametrize("kind", ["position", "pose"])
+def test_station_round_trip(tmp_path, puma, kind):
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-1, 1, (7, 6))
+    station, names = poecal.Measurements.station_index(
+        ["B 1", "B 1", "a,2", "B 1", "third", "a,2", "third"])
+    if kind == "pose":
+        meas = poecal.Measurements.from_poses(q, poecal.forward_kinematics(puma, q),
+                                              station=station, station_names=names)
+    else:
+        meas = poecal.Measurements.from_positions(q, poecal.marker_positions(puma, q)[:, 0],
+                                                  marker=[0] * 7, station=station,
+                                                  station_names=names)
+    path = dump_measurements(meas, puma, tmp_path / "s.csv")
+    assert path.read_text().splitlines()[0].endswith(",station")
+    back = load_measurements(path, puma)
+    assert back.station_names == ("B 1", "a,2", "third")
+    np.testing.assert_array_equal(back.station, meas.station)
+    np.testing.assert_array_equal(back.q, q)
+    again = load_measurements(dump_measurements(back, puma, tmp_path / "t.csv"), puma)
+    assert again.station_names == back.station_names
+    np.testing.assert_array_equal(again.station, meas.station)
+    cells = [r[-1] for r in csv.reader((tmp_path / "t.csv").read_text().splitlines())]
+    assert cells == ["station", "B 1", "B 1", "a,2", "B 1", "third", "a,2", "third"]
+
+
+def test_dump_refuses_stations_a_file_cannot_keep(tmp_path, puma):
+    q = np.zeros((3, 6))
+    P = poecal.marker_positions(puma, q)[:, 0]
+    for station, names, problem in (
+            ([0, 0, 0], (" ref",), "station label ' ref' would not read back"),
+            ([0, 0, 0], ("",), "station label '' would not read back")):
+        meas = poecal.Measurements.from_positions(q, P, station=station, station_names=names)
+        with pytest.raises(DataError, match=problem):
+            dump_measurements(meas, puma, tmp_path / "x.csv")
+        assert not (tmp_path / "x.csv").exists()
+
+
+def test_a_subset_written_and_read_back_keeps_its_reference_station(tmp_path, puma):
+    """The reference station is the first row's, in memory and in a file alike."""
+    from poecal.calibration.stations import reference_station
+
+    q = np.zeros((4, 6))
+    P = poecal.marker_positions(puma, q)[:, 0]
+    meas = poecal.Measurements.from_positions(q, P, station=[0, 1, 0, 1],
+                                              station_names=("ref", "other"))
+    part = meas.subset([1, 2, 3])  # starts with "other"; the names keep their order
+    assert part.station_names == ("ref", "other") and reference_station(part) == "other"
+    back = load_measurements(dump_measurements(part, puma, tmp_path / "p.csv"), puma)
+    assert back.station_names == ("other", "ref") and reference_station(back) == "other"
+

@@ -50,8 +50,9 @@ class Measurements:
         the model's ``base`` refers to.  Each row's pose or position is in its
         own station's frame.
     station_names : tuple of str
-        Station labels, in order of first appearance (``station_names[0]`` is
-        the reference station).
+        Station labels (from a file: in order of first appearance).  The
+        reference station, whose frame is the measurement frame, is the first
+        row's (:func:`poecal.calibration.stations.reference_station`).
     """
 
     q: np.ndarray

@@ -54,6 +54,7 @@ from poecal.calibration.residuals import Sigmas, measurement_errors, residual_bl
 from poecal.calibration.results import CalibrationResult, DataErrors
 from poecal.calibration.schema import CandidateDict, SelectionDict
 from poecal.calibration.spec import ParameterSpec
+from poecal.calibration.stations import register_stations
 from poecal.calibration.svd import (
     DEFAULT_RTOL,
     full_rank_columns,
@@ -391,7 +392,7 @@ def select_terms(model: RobotModel, meas: Measurements, *,
     if holdout is not None:
         res = dataclasses.replace(res, holdout=DataErrors(
             holdout, after=measurement_errors(res.model, holdout),
-            before=measurement_errors(model, holdout)))
+            before=measurement_errors(register_stations(model, meas), holdout)))
     fitted[chosen] = dataclasses.replace(c, result=res)
     return Selection(tuple(fitted), chosen, best, gain, gain_se, supported, diff, se, k, refit)
 

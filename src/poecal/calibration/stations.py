@@ -1,8 +1,8 @@
 """Several instrument stations in one calibration: their poses as parameters.
 
 A tracker moved to ``S`` places measures in ``S`` frames
-(:mod:`poecal.kinematics.stations`).  The *reference* station -- the first of
-the data's ``station_names`` that has readings -- keeps its pose (identity when
+(:mod:`poecal.kinematics.stations`).  The *reference* station -- that of the
+first reading -- keeps its pose (identity when
 new: its frame becomes the measurement frame, and the model's ``base`` is
 registered to it); every other station gets 6 parameters, registered in closed
 form first (:func:`register_stations`, Kabsch/Horn on the model's predictions)
@@ -37,11 +37,11 @@ _AXES = "xyz"
 
 
 def reference_station(meas: Measurements) -> str | None:
-    """The station whose pose is held: the first of ``station_names`` with readings."""
-    if meas.station is None:
+    """The station whose pose is held: the first row's (so a subset written to a file
+    and read back keeps it)."""
+    if meas.station is None or not len(meas):
         return None
-    used = set(np.unique(meas.station).tolist())
-    return next((n for i, n in enumerate(meas.station_names) if i in used), None)
+    return meas.station_names[int(meas.station[0])]
 
 
 def estimated_stations(meas: Measurements) -> tuple[str, ...]:

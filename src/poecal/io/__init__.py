@@ -35,6 +35,7 @@ from poecal.io.model_file import (
     model_to_dict,
 )
 from poecal.io.targets_csv import Targets, compensation_csv, dump_compensation, load_targets
+from poecal.io.tracker_join import TrackerJoin, join_tracker
 from poecal.io.urdf import load_urdf, model_to_urdf_string, urdf_links
 from poecal.io.urdf_writer import dropin_problem, dump_urdf
 
@@ -77,4 +78,6 @@ __all__ = [
     "load_targets",
     "compensation_csv",
     "dump_compensation",
+    "TrackerJoin",
+    "join_tracker",
 ]

@@ -1,15 +1,44 @@
-"""Which column of a CSV file is what: joints, position, quaternion, marker, sigmas.
+"""Which column of a CSV file is what: joints, position, quaternion, marker, sigmas, station,
+time stamps and sequence numbers.
 
-Shared by :mod:`poecal.io.measurements_csv` and :mod:`poecal.io.targets_csv`.
-Column names ignore case (joint names too, where unambiguous); a ``_mm`` or
-``_deg`` suffix gives the unit (prismatic joints and lengths ``_mm``, revolute
-joints and angles ``_deg``); everything else is SI.  Every problem is a
-one-line :class:`~poecal.errors.DataError` naming the file and the line.
+Shared by :mod:`poecal.io.measurements_csv`, :mod:`poecal.io.targets_csv` and
+:mod:`poecal.io.tracker_join`.  Every problem is a one-line
+:class:`~poecal.errors.DataError` naming the file and the line.
+
+Column names
+------------
+A header is a name and, optionally, a unit, spelled any of the ways tracker and
+controller software write them -- ``X_mm``, ``X [mm]``, ``X (mm)``, ``X mm`` -- in any
+case.  Units: ``mm`` or ``m`` for lengths, ``deg`` (or ``°``) or ``rad`` for angles,
+``s`` or ``ms`` for time stamps; a name without a unit is SI (m, rad, s), and the SI
+unit may be spelled out too (``x [m]``, ``q1 (rad)``, ``x_m``).  Names ignore case,
+and inside a name spaces and ``-`` count as ``_`` (``Point Name`` is ``point_name``,
+``Sigma Position [mm]`` is ``sigma_position_mm``).
+
+* joint k: the model's joint name (exactly, or ignoring case where that is
+  unambiguous) or ``qk``; revolute (and helical) joints in rad or deg, prismatic
+  joints in m or mm;
+* position: ``x``, ``y``, ``z`` (m or mm, the same for all three);
+* quaternion: ``qx``, ``qy``, ``qz``, ``qw`` (no unit);
+* marker, the point name of a tracker export: ``marker``, ``marker_name``, ``point``,
+  ``point_name``, ``pointname``, ``name``, ``target``, ``target_name``, ``smr``;
+* station: ``station``, ``station_name``;
+* ``sigma_position`` (m or mm), ``sigma_rotation`` (rad or deg);
+* time stamp (joins only): ``time``, ``timestamp``, ``time_stamp``, ``t``, ``stamp``,
+  ``datetime``, ``date_time`` (s or ms; or ISO 8601 date-times, no unit);
+* sequence number (joins only): ``seq``, ``sequence``, ``index``, ``idx``, ``n``,
+  ``no``, ``nr``, ``sample``.
+
+A unit the quantity does not take (``q1 [mm]`` on a revolute joint, ``x [deg]``,
+``x [in]``) is an error, and so are two columns for one quantity (``x`` and
+``X [mm]``, ``marker`` and ``point``).  Which quantities a file may hold depends on
+the file (:data:`Mode`); any other column is an error.
 """
 
 from __future__ import annotations
 
 import math
+import re
 import warnings
 from dataclasses import dataclass
 from typing import Literal
@@ -22,26 +51,76 @@ from poecal.io.csv_table import Table, cell_float
 from poecal.kinematics.model import RobotModel
 from poecal.lie import so3
 
-__all__ = ["QUAT_TOL", "POSITION", "QUATERNION", "Columns", "classify", "to_si", "from_si",
-           "joint_matrix", "positions", "rotations"]
+__all__ = ["QUAT_TOL", "POSITION", "QUATERNION", "ALIASES", "Columns", "Mode", "classify",
+           "split_unit", "to_si", "from_si", "joint_matrix", "positions", "rotations"]
 
 QUAT_TOL = 1e-3
 _RAD_WARN = 1.5 * 2 * math.pi
 _M_WARN = 20.0
 POSITION = ("x", "y", "z")
 QUATERNION = ("qx", "qy", "qz", "qw")
+#: The names of the quantities that have more than one (normalized: lower case, ``_``).
+ALIASES: dict[str, tuple[str, ...]] = {
+    "marker": ("marker", "marker_name", "point", "point_name", "pointname", "name", "target",
+               "target_name", "smr"),
+    "station": ("station", "station_name"),
+    "time": ("time", "timestamp", "time_stamp", "t", "stamp", "datetime", "date_time"),
+    "seq": ("seq", "sequence", "index", "idx", "n", "no", "nr", "sample"),
+}
+_QUANTITY = {name: q for q, names in ALIASES.items() for name in names}
+_QUANTITY.update({p: p for p in POSITION + QUATERNION + ("sigma_position", "sigma_rotation")})
+# kind of quantity -> (SI unit, the other unit); units as written -> as stored (None = SI)
+_KINDS = {"length": ("m", "mm"), "angle": ("rad", "deg"), "time": ("s", "ms")}
+_UNIT_OK = {kind: {None: None, si: None, other: other} for kind, (si, other) in _KINDS.items()}
+_UNIT_OK[None] = {None: None}
+_KIND = {**{p: "length" for p in POSITION}, "sigma_position": "length",
+         "sigma_rotation": "angle", "time": "time"}
+_WHAT = {**{p: f"coordinate {p!r}" for p in POSITION},
+         **{p: f"quaternion component {p!r}" for p in QUATERNION},
+         "marker": "marker (point name)", "station": "station", "time": "time stamp",
+         "seq": "sequence number"}
+_UNIT_SPELLINGS = {"mm": "mm", "m": "m", "deg": "deg", "°": "deg", "rad": "rad", "s": "s",
+                   "ms": "ms"}
+_BRACKETED = re.compile(r"^(?P<name>.*?\S)\s*(?:\[(?P<b>[^\[\]]*)\]|\((?P<p>[^()]*)\))$")
+_SUFFIXED = re.compile(r"^(?P<name>.+?)(?:_|\s+)(?P<unit>mm|ms|m|deg|rad|s)$", re.IGNORECASE)
+_SEPARATORS = re.compile(r"[\s\-]+")
+
+Mode = Literal["joints", "measurements", "targets", "tracker", "joint_log"]
+_JOINT = "joint"
+_ALLOWED: dict[str, set[str]] = {
+    "joints": {_JOINT},
+    "targets": {_JOINT, *POSITION, *QUATERNION},
+    "measurements": {_JOINT, *POSITION, *QUATERNION, "marker", "station", "sigma_position",
+                     "sigma_rotation"},
+    "tracker": {*POSITION, "marker", "station", "sigma_position", "time", "seq"},
+    "joint_log": {_JOINT, "time", "seq"},
+}
 
 
-def _split_unit(name: str) -> tuple[str, str | None]:
-    for suf in ("_mm", "_deg"):
-        if name.endswith(suf) and len(name) > len(suf):
-            return name[: -len(suf)], suf[1:]
-    return name, None
+def split_unit(header: str) -> tuple[str, str | None]:
+    """``(name, unit)`` of a column header: ``"X [mm]"``, ``"X (mm)"``, ``"X_mm"`` and
+    ``"X mm"`` all give ``("X", "mm")``; ``"X"`` gives ``("X", None)``.
+
+    The unit is lower case, ``°`` is ``"deg"``; a bracketed unit poecal does not know
+    is returned as written (the caller refuses it).
+    """
+    m = _BRACKETED.match(header)
+    if m:
+        unit = (m["b"] if m["b"] is not None else m["p"]).strip()
+        return m["name"], _UNIT_SPELLINGS.get(unit.lower(), unit)
+    m = _SUFFIXED.match(header)
+    if m:
+        return m["name"], m["unit"].lower()
+    return header, None
+
+
+def _norm(name: str) -> str:
+    return _SEPARATORS.sub("_", name.strip().lower())
 
 
 @dataclass
 class Columns:
-    """Column indices (and units: \"mm\", \"deg\" or None for SI) of each quantity."""
+    """Column indices (and units: \"mm\", \"deg\", \"ms\" or None for SI) of each quantity."""
 
     joints: list[int]              # column index per model joint
     joint_unit: list[str | None]   # "mm", "deg" or None (SI)
@@ -53,92 +132,110 @@ class Columns:
     sigma_p_unit: str | None
     sigma_r: int | None
     sigma_r_unit: str | None
+    station: int | None = None
+    time: int | None = None
+    time_unit: str | None = None   # "ms" or None (s)
+    seq: int | None = None
 
 
-Mode = Literal["joints", "measurements", "targets"]
+def _joint(h: str, base: str, names: list[str], by_lower: dict[str, int],
+           qnames: list[str]) -> tuple[int, bool, str] | None:
+    """``(joint index, whether the unit of the header applies, style)``, or None."""
+    if h in names:
+        return names.index(h), False, "names"
+    if base in names:
+        return names.index(base), True, "names"
+    if h.lower() in by_lower:
+        return by_lower[h.lower()], False, "names"
+    if base.lower() in by_lower:
+        return by_lower[base.lower()], True, "names"
+    if _norm(base) in qnames:
+        return qnames.index(_norm(base)), True, "q"
+    return None
+
+
+def _unit_problem(h: str, q: str | None, kind: str | None) -> str:
+    """What is wrong with the unit of column ``h`` (quantity ``q`` or a joint)."""
+    base = split_unit(h)[0]
+    if kind is None:
+        return f"column {h!r}: the {_WHAT.get(q, q)} has no unit; name the column {base}"
+    si, other = _KINDS[kind]
+    article = "an" if kind == "angle" else "a"
+    return f"column {h!r}: {base} is {article} {kind}; use {base} ({si}) or {base}_{other}"
 
 
 def classify(t: Table, model: RobotModel, *, mode: Mode) -> Columns:
     """The columns of ``t``: ``joints`` (joint columns only), ``measurements`` (joints and
-    a position, a quaternion or a marker, sigmas) or ``targets`` (joints and, optionally,
-    a whole pose ``x, y, z, qx, qy, qz, qw``)."""
-    joints_only = mode == "joints"
+    a position, a quaternion or a marker, sigmas, station) or ``targets`` (joints and,
+    optionally, a whole pose ``x, y, z, qx, qy, qz, qw``); for joins, ``tracker`` (a
+    position, marker, station, sigma_position, time stamp, sequence number) and
+    ``joint_log`` (joints, time stamp, sequence number)."""
+    allowed = _ALLOWED[mode]
     n = model.n_joints
     where = f"line {t.header_line}"
     names = list(model.joint_names)
     qnames = [f"q{i + 1}" for i in range(n)]
     joints: dict[int, tuple[int, str | None]] = {}
-    pos: dict[str, tuple[int, str | None]] = {}
-    quat: dict[str, int] = {}
-    marker = sigma_p = sigma_r = None
-    sp_unit = sr_unit = None
+    found: dict[str, tuple[int, str | None]] = {}
     styles = set()
 
     def err(msg: str) -> DataError:
         return DataError(msg, source=t.source, where=where)
 
     # Joint names match exactly, or ignoring case when that is unambiguous; the
-    # standard columns (q1, x, qx, marker, sigma_*, _mm, _deg) ignore case.
+    # standard columns (q1, x, qx, marker, sigma_*, units) ignore case.
     lower = [name.lower() for name in names]
     by_lower = {nm: i for i, nm in enumerate(lower) if lower.count(nm) == 1}
     for c, h in enumerate(t.header):
-        base, unit = _split_unit(h)
-        if base not in names:
-            base, unit = _split_unit(h.lower())
-            if base in by_lower:
-                base = names[by_lower[base]]
-        key = h if h in names else h.lower()
-        if base in names or base in qnames:
-            k = names.index(base) if base in names else qnames.index(base)
-            styles.add("names" if base in names else "q")
+        base, unit = split_unit(h)
+        hit = _joint(h, base, names, by_lower, qnames) if _JOINT in allowed else None
+        if hit is not None:
+            k, has_unit, style = hit
+            unit = unit if has_unit else None
+            base = base if has_unit else h
+            styles.add(style)
             jt = model.joints[k].type
-            if unit == "mm" and jt != "prismatic":
-                raise err(f"column {h!r}: joint {names[k]!r} is {jt}; use {base} (rad) or "
-                          f"{base}_deg")
-            if unit == "deg" and jt == "prismatic":
-                raise err(f"column {h!r}: joint {names[k]!r} is prismatic; use {base} (m) or "
-                          f"{base}_mm")
+            kind = "length" if jt == "prismatic" else "angle"
+            if unit not in _UNIT_OK[kind]:
+                si, other = _KINDS[kind]
+                raise err(f"column {h!r}: joint {names[k]!r} is {jt}; use {base} ({si}) or "
+                          f"{base}_{other}")
             if k in joints:
                 raise err(f"column {h!r} and column {t.header[joints[k][0]]!r} are the same "
                           f"joint {names[k]!r}")
-            joints[k] = (c, unit)
+            joints[k] = (c, _UNIT_OK[kind][unit])
             continue
-        if not joints_only:
-            if base in POSITION and unit in (None, "mm"):
-                pos[base] = (c, unit)
-                continue
-            if key in QUATERNION:
-                quat[key] = c
-                continue
-            if mode == "measurements":
-                if key == "marker":
-                    marker = c
-                    continue
-                if base == "sigma_position" and unit in (None, "mm"):
-                    sigma_p, sp_unit = c, unit
-                    continue
-                if base == "sigma_rotation" and unit in (None, "deg"):
-                    sigma_r, sr_unit = c, unit
-                    continue
-        m = _qnumber(base)
-        if m is not None and m > n:
-            raise err(f"unknown column {h!r}: the model {model.name!r} has {n} joints "
-                      f"({', '.join(names)})")
-        others = {"joints": "", "targets": ", x, y, z, qx, qy, qz, qw",
-                  "measurements": ", x, y, z, qx, qy, qz, qw, marker, sigma_position, "
-                                  "sigma_rotation"}[mode]
-        expected = (f"joint columns {', '.join(names)} or q1..q{n}{others} (optionally ending "
-                    "in _mm/_deg)")
-        raise err(f"unknown column {h!r}; expected {expected}")
+        q = _QUANTITY.get(_norm(base))
+        if q in allowed:
+            units = _UNIT_OK[_KIND.get(q)]
+            if unit not in units:
+                raise err(_unit_problem(h, q, _KIND.get(q)))
+            if q in found:
+                raise err(f"column {h!r} and column {t.header[found[q][0]]!r} are the same "
+                          f"{_WHAT.get(q, q)}; keep one of them")
+            found[q] = (c, units[unit])
+            continue
+        raise err(_unknown(h, _norm(base), model, mode))
     if len(styles) > 1:
         raise err("mixed joint column styles: use either the joint names or q1..qn")
     missing = [qnames[k] if "q" in styles else names[k] for k in range(n) if k not in joints]
-    if missing:
+    if missing and _JOINT in allowed:
         raise err(f"missing joint column(s) {', '.join(missing)}: the model {model.name!r} has "
                   f"{n} joints ({', '.join(names)}), the file has {len(joints)}")
-    cols = Columns([joints[k][0] for k in range(n)], [joints[k][1] for k in range(n)],
-                    None, None, None, marker, sigma_p, sp_unit, sigma_r, sr_unit)
-    if joints_only or (mode == "targets" and not pos and not quat):
+
+    def col(q: str) -> int | None:
+        return found[q][0] if q in found else None
+
+    def unit_of(q: str) -> str | None:
+        return found[q][1] if q in found else None
+
+    cols = Columns([joints[k][0] for k in sorted(joints)], [joints[k][1] for k in sorted(joints)],
+                   None, None, None, col("marker"), col("sigma_position"),
+                   unit_of("sigma_position"), col("sigma_rotation"), unit_of("sigma_rotation"),
+                   col("station"), col("time"), unit_of("time"), col("seq"))
+    pos = {p: found[p] for p in POSITION if p in found}
+    quat = {p: found[p][0] for p in QUATERNION if p in found}
+    if mode in ("joints", "joint_log") or (mode == "targets" and not pos and not quat):
         return cols
     if mode == "targets" and (len(pos) != 3 or len(quat) != 4):
         miss = [c for c in POSITION + QUATERNION if c not in pos and c not in quat]
@@ -156,11 +253,31 @@ def classify(t: Table, model: RobotModel, *, mode: Mode) -> Columns:
             miss = ", ".join(q for q in QUATERNION if q not in quat)
             raise err(f"incomplete quaternion: missing {miss}")
         cols.quat = [quat[q] for q in QUATERNION]
-        if marker is not None:
+        if cols.marker is not None:
             raise err("a marker column goes with position data (x, y, z), not with poses")
-    elif sigma_r is not None:
+    elif cols.sigma_r is not None:
         raise err("sigma_rotation needs pose data (qx, qy, qz, qw columns)")
     return cols
+
+
+def _unknown(h: str, base: str, model: RobotModel, mode: Mode) -> str:
+    names, n = list(model.joint_names), model.n_joints
+    m = _qnumber(base)
+    if m is not None and m > n and _JOINT in _ALLOWED[mode]:
+        return (f"unknown column {h!r}: the model {model.name!r} has {n} joints "
+                f"({', '.join(names)})")
+    others = {"joints": "", "joint_log": ", a time stamp (time, timestamp, t, stamp) or a "
+                                         "sequence number (seq, sequence, index, n)",
+              "targets": ", x, y, z, qx, qy, qz, qw",
+              "measurements": ", x, y, z, qx, qy, qz, qw, marker, sigma_position, "
+                              "sigma_rotation, station"}
+    if mode == "tracker":
+        return (f"unknown column {h!r}; expected x, y, z, a point name (marker, point, name, "
+                "target), station, sigma_position, a time stamp (time, timestamp, t, stamp) or "
+                "a sequence number (seq, sequence, index, n)")
+    expected = (f"joint columns {', '.join(names)} or q1..q{n}{others[mode]} (optionally ending "
+                "in _mm/_deg)")
+    return f"unknown column {h!r}; expected {expected}"
 
 
 def _qnumber(base: str) -> int | None:
@@ -170,8 +287,8 @@ def _qnumber(base: str) -> int | None:
 
 
 def to_si(x: np.ndarray, unit: str | None) -> np.ndarray:
-    """Values of a ``_mm``/``_deg``/SI column in SI (``/ 1000`` is correctly rounded)."""
-    if unit == "mm":
+    """Values of a ``mm``/``deg``/``ms``/SI column in SI (``/ 1000`` is correctly rounded)."""
+    if unit in ("mm", "ms"):
         return x / 1000.0
     if unit == "deg":
         return np.deg2rad(x)
@@ -191,18 +308,16 @@ def joint_matrix(t: Table, model: RobotModel, cols: Columns) -> np.ndarray:
     if flagged:
         line = t.lines[min(f[0] for f in flagged)]
         what = ", ".join(f"column {h!r} has {v:g} rad" for _, h, v in flagged)
-        fix = ", ".join(f"{h}_deg" for _, h, _ in flagged)
+        fix = ", ".join(f"{split_unit(h)[0]}_deg" for _, h, _ in flagged)
         warnings.warn(UnitsWarning(
             f"{t.source}: line {line}: {what}, which looks like degrees (more than "
             f"{_RAD_WARN:.3g}); rename the column(s) {fix}"), stacklevel=4)
     return q
 
 
-
-
 def from_si(x: np.ndarray, unit: str | None) -> np.ndarray:
-    """SI values in the unit of a ``_mm``/``_deg``/SI column (inverse of :func:`to_si`)."""
-    if unit == "mm":
+    """SI values in the unit of a ``mm``/``deg``/``ms``/SI column (inverse of :func:`to_si`)."""
+    if unit in ("mm", "ms"):
         return x * 1000.0
     if unit == "deg":
         return np.rad2deg(x)

@@ -12,24 +12,40 @@ for line numbers; the header is the first other line).
   position ``x, y, z`` with an optional ``marker`` column naming one of the
   model's markers (an empty cell = the tool-frame origin).  Several rows with the
   same joints and different markers are several points of one configuration.
+  A tracker export's point-name column is the marker column: ``marker``,
+  ``marker_name``, ``point``, ``point_name`` (``Point Name``), ``pointname``,
+  ``name``, ``target``, ``target_name`` or ``smr``.
 * Optional ``sigma_position`` (m) and, for poses, ``sigma_rotation`` (rad)
   per-row standard deviations.
+* Optional ``station`` (also ``station_name``, ``Station Name``): the instrument
+  station (tracker placement) each row was measured from, any label text; the cell
+  is stripped and must not be empty.  Each row's pose or position is in its own
+  station's frame.  The stations are numbered in order of first appearance in the
+  file (:attr:`Measurements.station`, :attr:`Measurements.station_names`): the
+  station of the first data row is the reference station, the frame the model's
+  ``base`` refers to.  Without the column all rows are from one station.
 
 Column names ignore case (``Q1``, ``X_mm``, ``Marker``; joint names too, where
-that is unambiguous).  Units are SI (m, rad) unless a column name ends in ``_mm`` or ``_deg``
-(``q1_deg``, ``x_mm``, ``sigma_position_mm``, ``sigma_rotation_deg``); prismatic
-joints take ``_mm``, revolute joints ``_deg``.  Poses and positions are in the
-measurement (instrument) frame.
+that is unambiguous), and spaces or ``-`` inside a name count as ``_``.  Units are
+SI (m, rad) unless the name gives one, written as tracker and spreadsheet software
+write it: ``x_mm``, ``x [mm]``, ``x (mm)`` or ``x mm`` (likewise ``q1_deg``,
+``q1 [deg]``, ``q1 (°)``, ``sigma_position [mm]``, ``sigma_rotation_deg``); the SI
+unit may be spelled out too (``x [m]``, ``q1 (rad)``, ``x_m``).  Lengths take mm or
+m, angles deg or rad; prismatic joints are lengths, revolute joints angles.  Poses
+and positions are in the measurement (instrument) frame.  (The full list of names
+is in :mod:`poecal.io.csv_columns`.)
 
 Checks
 ------
 Each problem is a one-line :class:`poecal.errors.DataError`
 ``"<file>: line <k>: <problem>"``: missing or empty file, no header, duplicated or
-unknown column, missing joint columns (wrong joint count), a row with the wrong
-number of cells, an empty or non-numeric cell, NaN or infinity, a quaternion
-whose norm is off by more than 1e-3 (within that it is normalized), a marker the
-model does not have, rows of mixed kinds (a pose file with rows lacking the
-quaternion).  A radians joint column with values beyond ``1.5 * 2 pi`` warns with
+unknown column, two columns for one quantity (``x`` and ``X [mm]``, ``marker`` and
+``point``), a unit the quantity does not take (``q1 [mm]`` on a revolute joint),
+missing joint columns (wrong joint count), a row with the wrong number of cells, an
+empty or non-numeric cell, NaN or infinity, a quaternion whose norm is off by more
+than 1e-3 (within that it is normalized), a marker the model does not have, an empty
+station cell, rows of mixed kinds (a pose file with rows lacking the quaternion).  A
+radians joint column with values beyond ``1.5 * 2 pi`` warns with
 :class:`poecal.io.UnitsWarning` ("looks like degrees"), and a metres position
 column beyond 20 m warns that it looks like millimetres.
 """
@@ -55,7 +71,7 @@ from poecal.io.csv_columns import (
     rotations,
     to_si,
 )
-from poecal.io.csv_table import cell_float, check_widths, csv_text, read_table
+from poecal.io.csv_table import Table, cell_float, check_widths, csv_text, read_table
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.lie import so3
@@ -92,39 +108,61 @@ def load_measurements(path: str | os.PathLike, model: RobotModel) -> Measurement
     q = joint_matrix(t, model, cols)
     m = len(t.rows)
     pos = positions(t, cols)
-    def sigma(c: int | None, unit: str | None, name: str) -> np.ndarray | None:
-        if c is None:
-            return None
-        s = to_si(np.array([cell_float(t, r, c) for r in range(m)]), unit)
-        bad = np.flatnonzero(s <= 0)
-        if bad.size:
-            raise DataError(f"{name} must be positive, got {t.rows[bad[0]][c]}",
-                            source=t.source, where=f"line {t.lines[bad[0]]}")
-        return s
-
-    sp = sigma(cols.sigma_p, cols.sigma_p_unit, t.header[cols.sigma_p or 0])
-    sr = sigma(cols.sigma_r, cols.sigma_r_unit, t.header[cols.sigma_r or 0])
+    sp = sigma_column(t, cols.sigma_p, cols.sigma_p_unit)
+    sr = sigma_column(t, cols.sigma_r, cols.sigma_r_unit)
+    station, names = station_labels(t, cols.station)
     common = dict(sigma_position=sp, sigma_rotation=sr, source=t.source,
-                  rows=np.array(t.lines))
+                  rows=np.array(t.lines), station=station, station_names=names)
     if cols.quat is None:
-        marker = np.full(m, -1)
-        if cols.marker is not None:
-            mnames = list(model.marker_names)
-            for r in range(m):
-                s = t.rows[r][cols.marker]
-                if s == "":
-                    continue
-                if s not in mnames:
-                    raise DataError(f"marker {s!r} is not in the model (it has "
-                                    f"{', '.join(mnames) or 'no markers'})", source=t.source,
-                                    where=f"line {t.lines[r]}")
-                marker[r] = mnames.index(s)
-        return Measurements.from_positions(q, pos, marker, **common)
+        return Measurements.from_positions(q, pos, marker_index(t, cols.marker, model),
+                                           **common)
 
     poses = np.tile(np.eye(4), (m, 1, 1))
     poses[:, :3, :3] = rotations(t, cols)
     poses[:, :3, 3] = pos
     return Measurements.from_poses(q, poses, **common)
+
+
+def sigma_column(t: Table, c: int | None, unit: str | None) -> np.ndarray | None:
+    """The standard deviations of column ``c`` in SI, each checked positive (None: no column)."""
+    if c is None:
+        return None
+    s = to_si(np.array([cell_float(t, r, c) for r in range(len(t.rows))]), unit)
+    bad = np.flatnonzero(s <= 0)
+    if bad.size:
+        raise DataError(f"{t.header[c]} must be positive, got {t.rows[bad[0]][c]}",
+                        source=t.source, where=f"line {t.lines[bad[0]]}")
+    return s
+
+
+def marker_index(t: Table, c: int | None, model: RobotModel) -> np.ndarray:
+    """Index into ``model.markers`` of the marker cell of every row (-1: empty or no column)."""
+    marker = np.full(len(t.rows), -1)
+    if c is None:
+        return marker
+    mnames = list(model.marker_names)
+    for r in range(len(t.rows)):
+        s = t.rows[r][c]
+        if s == "":
+            continue
+        if s not in mnames:
+            raise DataError(f"marker {s!r} is not in the model (it has "
+                            f"{', '.join(mnames) or 'no markers'})", source=t.source,
+                            where=f"line {t.lines[r]}")
+        marker[r] = mnames.index(s)
+    return marker
+
+
+def station_labels(t: Table, c: int | None) -> tuple[np.ndarray | None, tuple[str, ...]]:
+    """``(station, station_names)`` of the station column ``c`` (``(None, ())`` without one)."""
+    if c is None:
+        return None, ()
+    for r, cells in enumerate(t.rows):
+        if cells[c] == "":
+            raise DataError(f"empty cell in column {t.header[c]!r}: every row needs the label "
+                            "of the station it was measured from", source=t.source,
+                            where=f"line {t.lines[r]}")
+    return Measurements.station_index([cells[c] for cells in t.rows])
 
 
 # -- writers ----------------------------------------------------------------------------
@@ -142,7 +180,13 @@ def dump_measurements(meas: Measurements, model: RobotModel, path: str | os.Path
     """Write ``meas`` as a CSV that :func:`load_measurements` reads back (SI units).
 
     Joint columns are named after ``model``'s joints; floats are written with
-    ``repr`` (exact), poses as ``x, y, z, qx, qy, qz, qw``.
+    ``repr`` (exact), poses as ``x, y, z, qx, qy, qz, qw``; a ``station`` column when
+    ``meas.station`` is set.
+
+    Raises
+    ------
+    DataError
+        Joint count differs from the model's; a station label with spaces at its ends.
     """
     if meas.q.shape[1] != model.n_joints:
         raise DataError(f"measurements have {meas.q.shape[1]} joints, the model "
@@ -168,7 +212,23 @@ def dump_measurements(meas: Measurements, model: RobotModel, path: str | os.Path
             header.append(name)
             for i in range(len(meas)):
                 data[i].append(float(val[i]))
+    if meas.station is not None:
+        header.append("station")
+        for i, label in enumerate(_station_cells(meas)):
+            data[i].append(label)
     return _write_csv(path, header, data, inputs)
+
+
+def _station_cells(meas: Measurements) -> list[str]:
+    """The station label of every row; refuses labels the file would not read back as they
+    are.  (The file numbers the stations by first appearance, which keeps the reference:
+    the first row's station.)"""
+    labels = [meas.station_names[k] for k in meas.station]
+    for label in meas.station_names:
+        if label != label.strip() or not label:
+            raise DataError(f"station label {label!r} would not read back (empty, or spaces "
+                            "at its ends)", source=meas.source)
+    return labels
 
 
 def dump_poses(model: RobotModel, q: ArrayLike, path: str | os.PathLike, *,

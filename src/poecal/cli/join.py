@@ -1,0 +1,65 @@
+"""``poecal join``: a tracker point export and a controller joint log -> a measurement file."""
+
+from __future__ import annotations
+
+import argparse
+
+import poecal
+from poecal.cli import arguments
+from poecal.cli.context import Console, session, warn
+from poecal.cli.options import ModelSource, positive
+
+HELP = "join a tracker point export with a controller joint log into a measurement file"
+
+
+def register(sub, common) -> None:
+    p = sub.add_parser("join", parents=[common], help=HELP, description=(
+        HELP + ". TRACKER.csv has x, y, z (units as 'X [mm]', 'X (mm)', 'X_mm', 'X mm' or SI), "
+        "optionally the point name (marker, point, 'Point Name', name, target, smr), station "
+        "and sigma_position, and a time stamp (time, timestamp, t, stamp; seconds or ISO 8601 "
+        "date-times) and/or a sequence number (seq, sequence, index, n). JOINTS.csv has "
+        "MODEL's joint columns and a time stamp and/or sequence number. DATA.csv is a "
+        "measurement file for 'poecal calibrate', in time (or sequence) order. Tracker rows "
+        "without a match are errors naming their lines, unless --drop-unmatched; so are two "
+        "joint-log rows equally near one reading, and a marker read twice at one "
+        "configuration (several markers per configuration are fine)."))
+    arguments.add_model(p)
+    p.add_argument("tracker", metavar="TRACKER.csv", help="tracker point export")
+    p.add_argument("joints", metavar="JOINTS.csv", help="controller joint log")
+    p.add_argument("-o", "--output", required=True, metavar="DATA.csv",
+                   help="measurement CSV to write")
+    p.add_argument("--by", required=True, choices=("time", "order"),
+                   help="time: each tracker row takes the joint-log row nearest in time; "
+                        "order: equal sequence numbers when both files have them, else the "
+                        "rows in order (as many in both files)")
+    p.add_argument("--tolerance-s", type=float, default=0.05, metavar="T",
+                   help="--by time: the largest time between a reading and its joint-log row, "
+                        "seconds (default 0.05)")
+    p.add_argument("--drop-unmatched", action="store_true",
+                   help="leave out tracker rows without a match (with a warning naming their "
+                        "lines) instead of failing")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    tol = positive(args.tolerance_s, "--tolerance-s")
+    files = [args.tracker, args.joints]
+    poecal.io.check_output_path(args.output, files)
+    with session(ModelSource.from_args(args), outputs=[args.output]) as (inputs, out):
+        model = inputs.model
+        joined = poecal.io.join_tracker(args.tracker, args.joints, model, by=args.by,
+                                        tolerance_s=tol, drop_unmatched=args.drop_unmatched)
+        meas = joined.measurements
+        out.write(args.output, lambda p, inputs: poecal.dump_measurements(
+            meas, model, p, inputs=[*inputs, *files]))
+    if joined.dropped.size:
+        lines = ", ".join(str(n) for n in joined.dropped[:5])
+        more = f" and {joined.dropped.size - 5} more" if joined.dropped.size > 5 else ""
+        warn(f"{args.tracker}: left out {joined.dropped.size} tracker rows without a match "
+             f"(lines {lines}{more})")
+    gap = "" if joined.largest_gap_s is None else \
+        f" (largest time gap {joined.largest_gap_s * 1e3:.3g} ms)"
+    Console.from_args(args).echo(
+        f"joined {len(meas)} tracker readings with {joined.configurations} joint-log rows by "
+        f"{joined.matched_by}{gap}; wrote {args.output}")
+    return 0
