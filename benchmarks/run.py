@@ -138,6 +138,7 @@ def main() -> int:
     import bench_efficiency
     import bench_kinematics
     import bench_peers_kinematics
+    import bench_planning
     import bench_puma
     import bench_pybotics
     import bench_scale
@@ -146,7 +147,7 @@ def main() -> int:
         os.environ["POECAL_BENCH_PYBOTICS_PYTHON"] = args.pybotics_python
     for study in (bench_kinematics, bench_peers_kinematics, bench_pybotics, bench_dh_vs_poe,
                   bench_efficiency, bench_convergence, bench_puma, bench_scale,
-                  bench_compensation, bench_beyond_geometry):
+                  bench_compensation, bench_beyond_geometry, bench_planning):
         part(study.NAME, lambda study=study: study.run(args.quick))
     results["total_s"] = time.perf_counter() - t_start
     os.makedirs(args.out, exist_ok=True)

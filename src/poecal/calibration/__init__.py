@@ -6,7 +6,8 @@ and ``spec`` (what is estimated), ``residuals`` (errors and their Jacobian), ``s
 ``results`` (what a calibration returns, and its JSON form, keys in ``schema``),
 ``calibrate`` (the API verbs), ``selection`` (which non-geometric terms, by
 cross-validation); beside them ``registration``, ``simulate`` and ``nongeometric``
-(the compliance and transmission-error blocks).
+(the compliance and transmission-error blocks); ``workspace`` and ``planning``
+(which configurations to measure).
 """
 
 from poecal.calibration.analysis import Identifiability, analyze, expected_rank
@@ -29,6 +30,7 @@ from poecal.calibration.parameters import (
     RawScrews,
     ToolFrame,
 )
+from poecal.calibration.planning import CRITERIA, Plan, plan_configurations
 from poecal.calibration.registration import kabsch, register_base
 from poecal.calibration.residuals import (
     MeasurementErrors,
@@ -51,6 +53,7 @@ from poecal.calibration.simulate import (
 )
 from poecal.calibration.solvers import LOSSES, METHODS
 from poecal.calibration.spec import SUBSETS, ParameterSpec
+from poecal.calibration.workspace import Tracker, planned_measurements
 
 __all__ = [
     "calibrate", "validate", "cross_validate", "analyze", "expected_rank",
@@ -64,4 +67,5 @@ __all__ = [
     "simulate_measurements", "simulate_calibration", "Simulation",
     "Compliance", "Harmonics", "TERMS", "with_payload", "with_gravity", "with_unit_load",
     "select_terms", "Selection", "Candidate", "CANDIDATES",
+    "plan_configurations", "Plan", "Tracker", "CRITERIA", "planned_measurements",
 ]

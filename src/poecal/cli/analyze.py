@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 
 import poecal
-from poecal.cli import arguments
-from poecal.cli.context import Console, session
+from poecal.cli import arguments, plans
+from poecal.cli.context import Console
 from poecal.cli.options import ModelSource, positive, split_names
 from poecal.report import json_text
 
@@ -20,7 +20,10 @@ def register(sub, common) -> None:
         "calibration on these configurations. Only the joint readings (and which markers "
         "are read) matter, so this checks a measurement plan before the campaign."))
     arguments.add_model(p)
-    p.add_argument("data", metavar="DATA", help="measurement CSV (or a planned one)")
+    p.add_argument("data", metavar="DATA",
+                   help="measurement CSV, or a joints-only CSV (a plan: each row a "
+                        "configuration, measured as --kind and --markers say)")
+    plans.add_measured(p)
     p.add_argument("--parameters", default="full", choices=poecal.SUBSETS,
                    help="parameter set (default full)")
     p.add_argument("--terms", metavar="T1,T2",
@@ -58,17 +61,19 @@ def run(args: argparse.Namespace) -> int:
     sigmas = poecal.Sigmas(positive(args.sigma_position_um, "--sigma-position-um") * 1e-6,
                            positive(args.sigma_rotation_urad, "--sigma-rotation-urad") * 1e-6)
     to_file = args.json not in (None, "-")
-    with session(ModelSource.from_args(args), data=args.data,
-                 outputs=[args.json if to_file else None]) as (inputs, out):
+    with plans.measured_or_planned(ModelSource.from_args(args), args.data,
+                                   outputs=[args.json if to_file else None], kind=args.kind,
+                                   markers=split_names(args.markers)) as (inputs, out, meas,
+                                                                          planned):
         terms = split_names(args.terms)
-        ident = poecal.analyze(inputs.model, inputs.data, args.parameters, sigmas=sigmas,
-                               terms=terms)
+        ident = poecal.analyze(inputs.model, meas, args.parameters, sigmas=sigmas, terms=terms)
         d = {**ident.as_dict(), "inputs": inputs.records(), "parameter_set": args.parameters,
-             "terms": list(terms)}
+             "terms": list(terms), "joints_only": planned}
         if args.json == "-":
             print(json_text(d), end="")
             return 0
         if to_file:
             out.write_text(args.json, json_text(d))
-    Console.from_args(args).echo(*describe(d, args.parameters))
+    head = [plans.reading(args.data, inputs.model, meas)] if planned else []
+    Console.from_args(args).echo(*head, *describe(d, args.parameters))
     return 0

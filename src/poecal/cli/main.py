@@ -14,13 +14,24 @@ import sys
 import traceback
 
 import poecal
-from poecal.cli import analyze, calibrate, compensate, convert, demo, fk, simulate, validate
+from poecal.cli import (
+    analyze,
+    calibrate,
+    compensate,
+    convert,
+    demo,
+    fk,
+    join,
+    plan,
+    simulate,
+    validate,
+)
 from poecal.cli.arguments import add_common
 from poecal.errors import PoecalError
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
-COMMANDS = (demo, simulate, calibrate, validate, analyze, compensate, convert, fk)
+COMMANDS = (demo, simulate, calibrate, validate, analyze, plan, compensate, convert, fk, join)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,76 @@
+"""``poecal plan``: the configurations to measure, chosen for the accuracy after calibration."""
+
+from __future__ import annotations
+
+import argparse
+
+import poecal
+from poecal.cli import arguments, plans
+from poecal.cli.context import Console, session
+from poecal.cli.options import ModelSource
+from poecal.report import json_text
+
+HELP = "choose the configurations to measure (optimal experimental design)"
+
+
+def register(sub, common) -> None:
+    p = sub.add_parser("plan", parents=[common], help=HELP, description=(
+        HELP + ": N configurations within the joint limits (or from --candidates) that "
+        "minimize the predicted position error after calibration over the workspace "
+        "(I-optimal; or D, O1, O3), chosen by a DETMAX exchange, with the tracker's "
+        "constraints. Prints the predicted accuracy of the plan and of as many random "
+        "configurations, and how many random ones would do as well."))
+    arguments.add_model(p)
+    p.add_argument("-n", "--configurations", type=int, required=True, metavar="N",
+                   help="number of configurations to plan")
+    p.add_argument("-o", "--output", required=True, metavar="PLAN.csv",
+                   help="joints-only CSV to write, one row per configuration")
+    plans.add_measured(p)
+    p.add_argument("--parameters", default="full", choices=poecal.SUBSETS,
+                   help="parameter set to identify (default full)")
+    p.add_argument("--criterion", default="I", choices=poecal.CRITERIA,
+                   help="I: mean predicted position variance over random configurations "
+                        "(default); D: log det of the information; O1, O3: observability "
+                        "indices (geometric mean, smallest singular value)")
+    p.add_argument("--candidates", metavar="JOINTS.csv",
+                   help="choose among these configurations (joint columns only) instead of "
+                        "random ones")
+    p.add_argument("--pool", type=int, default=2000, metavar="C",
+                   help="random candidate configurations to choose from (default 2000)")
+    p.add_argument("--limits-margin", type=float, default=0.05, metavar="F",
+                   help="stay F of each joint's range away from each limit, 0 <= F < 0.5 "
+                        "(default 0.05; joints without limits: revolute ±180 deg)")
+    p.add_argument("--tracker", metavar="X,Y,Z",
+                   help="tracker position in the measurement frame, m (default: its origin; "
+                        "write --tracker=-1,0,0 when X is negative)")
+    p.add_argument("--range", metavar="MIN,MAX",
+                   help="keep every measured point MIN to MAX m from the tracker")
+    p.add_argument("--cone", metavar="DX,DY,DZ,DEG",
+                   help="keep every measured point within DEG degrees of the tracker's "
+                        "viewing direction D (--cone=-1,0,0,40 when DX is negative)")
+    p.add_argument("--min-distance-deg", type=float, default=0.0, metavar="DEG",
+                   help="least joint-space distance between planned configurations (degrees, "
+                        "Euclidean over the revolute joints; default 0)")
+    arguments.add_sigmas(p)
+    p.add_argument("--degrees", action="store_true",
+                   help="write revolute joints in degrees (_deg columns)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--json", metavar="PATH", help="write the plan and its figures as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    opts = plans.PlanOptions.from_args(args)
+    with session(ModelSource.from_args(args), joints=args.candidates,
+                 outputs=[args.output, args.json]) as (inputs, out):
+        with plans.option_errors():
+            plan = poecal.plan_configurations(inputs.model, opts.n, candidates=inputs.joints,
+                                              **opts.kwargs())
+        d = plan.as_dict()
+        out.write_text(args.output, plans.joints_csv(inputs.model, plan.q, opts.degrees))
+        if args.json:
+            out.write_text(args.json, json_text({**d, "parameter_set": opts.parameters,
+                                                 "inputs": inputs.records(),
+                                                 "options": opts.record()}))
+    Console.from_args(args).echo(*plans.describe(d, args.output))
+    return 0

@@ -1,0 +1,198 @@
+"""What ``poecal plan`` and ``poecal analyze`` share about measurement plans.
+
+The plan's options as one frozen object (:class:`PlanOptions`), the library's
+argument names translated to option names in errors (:func:`option_errors`), the
+plan's joints-only CSV (:func:`joints_csv`), and reading a DATA file that is either
+a measurement file or a joints-only plan (:func:`measured_or_planned`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+from collections.abc import Iterable, Iterator
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+import poecal
+from poecal.cli.context import Inputs, Outputs, session
+from poecal.cli.options import ModelSource, numbers, positive, split_names
+from poecal.errors import DataError
+from poecal.io.csv_table import csv_text
+
+__all__ = ["OPTIONS", "option_errors", "add_measured", "PlanOptions", "joints_csv",
+           "measured_or_planned", "reading", "describe"]
+
+#: The library's argument names (``PoecalError.where``) -> the options that set them.
+OPTIONS = {"n": "-n", "n_candidates": "--pool", "candidates": "--candidates",
+           "margin": "--limits-margin", "range": "--range", "cone": "--cone",
+           "min_distance": "--min-distance-deg", "markers": "--markers", "kind": "--kind",
+           "criterion": "--criterion"}
+
+
+@contextlib.contextmanager
+def option_errors() -> Iterator[None]:
+    """Re-raise a library DataError that names an argument as naming its option."""
+    try:
+        yield
+    except DataError as e:
+        if e.where not in OPTIONS:
+            raise
+        raise DataError(e.message, source=e.source, where=OPTIONS[e.where]) from None
+
+
+def add_measured(p: argparse.ArgumentParser) -> None:
+    """``--kind`` and ``--markers``: what each planned configuration will measure."""
+    p.add_argument("--kind", choices=("position", "pose"), default=None,
+                   help="what each planned configuration measures: marker positions (laser "
+                        "tracker; default when the model has markers) or full tool poses")
+    p.add_argument("--markers", metavar="A,B,C",
+                   help="markers measured at each configuration (default: all of the "
+                        "model's)")
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """The options of ``poecal plan`` (SI where the library takes SI)."""
+
+    n: int
+    criterion: str = "I"
+    parameters: str = "full"
+    kind: str | None = None
+    markers: tuple[str, ...] = ()
+    margin: float = 0.05
+    tracker: tuple[float, ...] | None = None
+    range_m: tuple[float, ...] | None = None
+    cone: tuple[float, ...] | None = None
+    min_distance_deg: float = 0.0
+    pool: int = 2000
+    seed: int = 0
+    degrees: bool = False
+    sigma_position_um: float = 10.0
+    sigma_rotation_urad: float = 100.0
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> PlanOptions:
+        def vector(text: str | None, option: str, count: int) -> tuple[float, ...] | None:
+            return None if text is None else numbers(text, option, count)
+
+        if args.pool < 1:
+            raise DataError(f"must be at least 1, got {args.pool}", where="--pool")
+        if not 0 <= args.limits_margin < 0.5:
+            raise DataError(f"must be at least 0 and below 0.5, got {args.limits_margin:g}",
+                            where="--limits-margin")
+        opts = cls(args.configurations, args.criterion, args.parameters, args.kind,
+                   split_names(args.markers), args.limits_margin,
+                   vector(args.tracker, "--tracker", 3), vector(args.range, "--range", 2),
+                   vector(args.cone, "--cone", 4),
+                   positive(args.min_distance_deg, "--min-distance-deg", zero=True),
+                   args.pool, args.seed, args.degrees,
+                   positive(args.sigma_position_um, "--sigma-position-um"),
+                   positive(args.sigma_rotation_urad, "--sigma-rotation-urad"))
+        opts.instrument()  # a bad --range or --cone fails here, before any work
+        return opts
+
+    def instrument(self) -> poecal.Tracker | None:
+        """The tracker constraints (at the measurement-frame origin unless --tracker)."""
+        if self.range_m is None and self.cone is None:
+            return None
+        with option_errors():
+            return poecal.Tracker(
+                position=self.tracker or (0.0, 0.0, 0.0),
+                range_m=self.range_m or (0.0, float("inf")),
+                cone_axis=None if self.cone is None else self.cone[:3],
+                cone_half_angle=np.pi if self.cone is None else np.deg2rad(self.cone[3]))
+
+    def kwargs(self) -> dict:
+        """Keyword arguments of :func:`poecal.plan_configurations` (but the candidates)."""
+        return {"kind": self.kind, "markers": self.markers or None,
+                "parameters": self.parameters, "criterion": self.criterion,
+                "n_candidates": self.pool, "margin": self.margin, "tracker": self.instrument(),
+                "min_distance": np.deg2rad(self.min_distance_deg),
+                "sigmas": poecal.Sigmas(self.sigma_position_um * 1e-6,
+                                        self.sigma_rotation_urad * 1e-6),
+                "rng": np.random.default_rng(self.seed)}
+
+    def record(self) -> dict:
+        """The options as given, for the JSON's ``options``."""
+        return asdict(self)
+
+
+def joints_csv(model: poecal.RobotModel, q: np.ndarray, degrees: bool = False) -> str:
+    """A joints-only CSV of ``q`` ``(N, n)``: the model's joint names (radians / metres, or
+    ``_deg`` columns for the revolute joints with ``degrees``); ``load_joints`` reads it."""
+    rev = np.array([j.type != "prismatic" for j in model.joints]) & degrees
+    header = [f"{name}_deg" if r else name for name, r in zip(model.joint_names, rev)]
+    return csv_text(header, np.where(rev, np.rad2deg(q), q).tolist())
+
+
+@contextlib.contextmanager
+def measured_or_planned(source: ModelSource, path: str, *, outputs: Iterable[str | None],
+                        kind: str | None, markers: tuple[str, ...]
+                        ) -> Iterator[tuple[Inputs, Outputs, poecal.Measurements, bool]]:
+    """:func:`session` over DATA: a measurement file, or else a joints-only file (a plan)
+    whose every row is a configuration measured as ``kind`` and ``markers`` say (default:
+    the model's markers, or poses without markers).  Yields the session, the
+    measurements and whether DATA was a plan; the measurement file's own error if DATA
+    is neither."""
+    outputs = list(outputs)
+    with contextlib.ExitStack() as stack:
+        try:
+            inputs, out = stack.enter_context(session(source, data=path, outputs=outputs))
+            planned = False
+        except DataError as first:
+            try:
+                inputs, out = stack.enter_context(session(source, joints=path,
+                                                          outputs=outputs))
+            except DataError:
+                raise first from None
+            planned = True
+        if planned:
+            with option_errors():
+                meas = poecal.planned_measurements(inputs.model, inputs.joints, kind,
+                                                   markers or None)
+        elif kind or markers:
+            raise DataError("is a measurement file: its rows say what was measured; "
+                            "--kind and --markers go with a joints-only plan", source=path)
+        else:
+            meas = inputs.data
+        yield inputs, out, meas, planned
+
+
+def _points(model: poecal.RobotModel, index: Iterable[int]) -> str:
+    return ", ".join(model.marker_names[k] if k >= 0 else "tool origin" for k in index)
+
+
+def reading(path: str, model: poecal.RobotModel, meas: poecal.Measurements) -> str:
+    """How a joints-only DATA file was read, in words."""
+    if meas.kind == "pose":
+        return f"{path}: joints only, read as a plan of {len(meas)} poses"
+    per = dict.fromkeys(meas.marker.tolist())
+    return (f"{path}: joints only, read as a plan of {len(meas) // len(per)} configurations "
+            f"measuring {_points(model, per)}")
+
+
+def describe(d: dict, output: str) -> list[str]:
+    """The plan in words, from its JSON form."""
+    um = 1e6
+    what = (", ".join(m or "tool origin" for m in d["markers"]) if d["kind"] == "position"
+            else "the tool pose")
+    lines = [f"planned {d['configurations']} configurations ({d['criterion']}-optimal, "
+             f"measuring {what} at each) from {d['candidates']} candidates for "
+             f"{d['rank']} identifiable parameters; wrote {output}"]
+    if len(d["constraints"]) > 2:
+        lines.append("candidates: " + ", ".join(f"{c['remaining']} {c['description']}"
+                                                for c in d["constraints"]))
+    rnd = d["random_position_std_rms"]
+    lines.append(f"predicted accuracy (1 sigma, RMS over {d['evaluation_configurations']} "
+                 f"random configurations): {d['position_std_rms'] * um:.3g} µm planned, "
+                 f"{rnd * um:.3g} µm for {d['configurations']} random ones (median of "
+                 f"{d['random_draws']} draws)")
+    eq = d["random_equivalent"]
+    lines.append("random configurations for the same predicted accuracy: "
+                 + (str(eq) if eq is not None else f"more than all {d['candidates']} candidates"))
+    if d["criterion"] != "I":
+        lines.append(f"criterion {d['criterion']}: {d['value']:.4g} planned, "
+                     f"{d['random_value']:.4g} random (median)")
+    return lines
