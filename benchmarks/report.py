@@ -164,6 +164,37 @@ def _beyond_geometry_targets(bg: dict) -> list[tuple[str, str, str]]:
     return rows
 
 
+def _planning(pl: dict) -> list[str]:
+    L = ["", "## 10. Measurement planning: planned vs random configurations", ""]
+    if "rows" not in pl:
+        return L + [f"Not run: {pl}"]
+    L.append(f"Simulated {pl['robot']} ({pl['kind']}, parameter set '{pl['parameters']}'), "
+             f"{pl['seeds']} true robots with {pl['errors']} errors, tracker noise "
+             f"{_um(pl['noise_m'])} per axis. `poecal.plan_configurations` (criterion "
+             f"{pl['criterion']}) chooses N of {pl['candidates']} random candidates; the random "
+             f"designs are {pl['random_draws_per_seed']} draws of N of the same candidates per "
+             "true robot. Each design is measured, calibrated and checked on "
+             f"{pl['validation_configurations']} validation configurations against the true "
+             "robot (noise-free): medians over the true robots (and draws).")
+    L += [""]
+    L += _table(["N", "Planned: held-out RMS", "Random: held-out RMS (median, IQR)",
+                 "Predicted: plan / random", "Random N for the plan's predicted accuracy"],
+                [[str(r["n"]),
+                  _um(r["planned_heldout_rms_m"]) if "planned_heldout_rms_m" in r else "-",
+                  f"{_um(r['random_heldout_rms_m'])} ({_um(r['random_heldout_rms_q25_m'])}-"
+                  f"{_um(r['random_heldout_rms_q75_m'])})",
+                  (f"{r['predicted_plan_um']:.3g} µm / {r['predicted_random_um']:.3g} µm"
+                   if "predicted_plan_um" in r else "-"),
+                  (f"{r['predicted_random_equivalent']:.0f}"
+                   if r.get("predicted_random_equivalent") is not None else "-")]
+                 for r in pl["rows"]])
+    L += ["", f"To reach the planned held-out error at N = {pl['target_n']} "
+              f"({_um(pl['target_heldout_rms_m'])}): {pl['planned_n_needed']:.0f} planned "
+              f"configurations, about {pl['random_n_needed']:.1f} random ones (interpolated "
+              f"over N). A plan takes {pl['plan_s_median']:.2f} s (median)."]
+    return L
+
+
 def _beyond_geometry(bg: dict) -> list[str]:
     L = ["", "## 9. Beyond geometry: joint errors, term selection, errors in variables", ""]
     if "select" not in bg:
@@ -628,6 +659,7 @@ def write(res: dict, out: str) -> str:
             L += ["", f"![scale]({files['scale']})"]
     L += _compensation(P.get("compensation", {}))
     L += _beyond_geometry(P.get("beyond_geometry", {}))
+    L += _planning(P.get("planning", {}))
     L += ["", "## Run time per part", ""]
     L += _table(["Part", "Seconds"], [[k, f"{v:.1f}"] for k, v in res["timings_s"].items()])
     L.append("")

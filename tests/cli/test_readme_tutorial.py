@@ -2,21 +2,29 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import re
+import runpy
 import shlex
+import sys
 
 import numpy as np
 
 import poecal
+from poecal.calibration.registration import register_base
 from poecal.cli.main import main
 
 
-def _tutorial_commands(root, marker: str = "tutorial-commands") -> list[list[str]]:
+def _block(root, marker: str) -> list[list[str]]:
     text = (root / "README.md").read_text()
     block = re.search(rf"<!-- {marker}[^>]*-->\s*```sh\n(.*?)```", text, re.S).group(1)
-    cmds = [shlex.split(ln) for ln in block.splitlines() if ln.strip() and not
+    return [shlex.split(ln) for ln in block.splitlines() if ln.strip() and not
             ln.lstrip().startswith("#")]
+
+
+def _tutorial_commands(root, marker: str = "tutorial-commands") -> list[list[str]]:
+    cmds = _block(root, marker)
     assert all(c[0] == "poecal" for c in cmds)
     return [c[1:] for c in cmds]
 
@@ -93,3 +101,51 @@ def test_readme_beyond_geometry_commands(tmp_path, monkeypatch, capsys, root):
     assert bent.joint_errors.loads[0].mass_kg == 2.5
     eiv = poecal.load_model(tmp_path / "eiv.yaml")
     assert eiv.is_geometric
+
+
+def test_readme_measurement_campaign(tmp_path, monkeypatch, capsys, root):
+    """plan -> analyze the plan -> (rehearsed) measuring -> join -> analyze -> calibrate,
+    and the stations example, exactly as the README writes them."""
+    monkeypatch.chdir(tmp_path)
+    for argv in _tutorial_commands(root)[:2]:  # ur10.urdf and the hidden true robot
+        assert main(argv + ["-q"]) == 0
+    out = {}
+    for cmd in _block(root, "campaign-commands"):
+        if cmd[0] == "python":  # the rehearsal of step 3, the only other program
+            assert cmd[1] == "examples/rehearse_campaign.py"
+            monkeypatch.setattr(sys, "argv", [str(root / cmd[1]), *cmd[2:]])
+            runpy.run_path(str(root / cmd[1]), run_name="__main__")
+            capsys.readouterr()
+            continue
+        assert cmd[0] == "poecal"
+        assert main(cmd[1:]) == 0, (cmd, capsys.readouterr().err)
+        out[(cmd[1], cmd[3] if cmd[1] != "calibrate" else cmd[cmd.index("-o") + 1])] = \
+            capsys.readouterr().out
+    plan = out[("plan", "-n")]
+    assert "random configurations for the same predicted accuracy" in plan
+    assert "rank 33 (expected 33" in out[("analyze", "plan.csv")]
+    assert "rank 33 (expected 33" in out[("analyze", "campaign.csv")]
+    assert "joined 45 tracker readings" in out[("join", "tracker-export.csv")]
+    with open(tmp_path / "plan.csv") as f:
+        assert len(list(csv.reader(f))) == 16
+    campaign = json.loads((tmp_path / "campaign.json").read_text())
+    assert campaign["after"]["position_rms"] < 1e-4 and campaign["outliers"] == []
+    assert campaign["stations"] == []
+    # the campaign's calibrated URDF predicts the hidden true robot's reflectors
+    true = poecal.load_model(tmp_path / "hidden-true.yaml")
+    cal = poecal.load_urdf(tmp_path / "ur10-campaign.urdf", "base_link", "tool0",
+                           marker_links=["smr1", "smr2", "smr3"])
+    q = poecal.random_configurations(true, 200, np.random.default_rng(0), margin=0.05)
+    meas = poecal.simulate_measurements(true, q, np.random.default_rng(1), noise=None,
+                                        kind="position")
+    # the base frame is a gauge (absorbed by the screws): compare after a rigid fit alone
+    err = poecal.validate(register_base(cal, meas), meas).position_rms
+    nominal = poecal.load_urdf(tmp_path / "ur10.urdf", "base_link", "tool0",
+                               marker_links=["smr1", "smr2", "smr3"])
+    before = poecal.validate(register_base(nominal, meas), meas).position_rms
+    assert err < 0.1e-3 and 20 * err < before, (err, before)
+    stations = json.loads((tmp_path / "stations.json").read_text())
+    assert len(stations["stations"]) == 3
+    assert all(st["after"]["position_rms"] < 1e-4 for st in stations["stations"])
+    assert poecal.load_model(tmp_path / "ur10-stations.yaml").station_names == tuple(
+        st["name"] for st in stations["stations"])

@@ -1,0 +1,94 @@
+"""Rehearse a measurement campaign: the files a tracker and a controller would write.
+
+Stands in for step 3 of the README's "Measurement campaign" (driving the robot
+through the plan and measuring it): the "true" robot (a model file, e.g. the
+hidden truth of ``poecal simulate --truth``) is moved through the configurations
+of PLAN.csv and its reflectors are measured by a tracker standing at
+``--tracker X,Y,Z`` (robot base frame, metres) and looking at the robot.  It writes
+
+* ``tracker-export.csv`` as tracker software exports points: ``Point Name``,
+  ``X [mm]``, ``Y [mm]``, ``Z [mm]`` in the tracker's own frame, ``Time`` (ISO 8601);
+* ``joint-log.csv`` as a controller logs its joints at 2 Hz, also while moving:
+  ``<joint> [deg]`` columns and ``timestamp`` (ISO 8601).
+
+The robot stops 4 s at each configuration; the reflectors are read 1 s apart
+while it stands (time stamps jittered by up to 10 ms against the log's clock).
+Run from the project root::
+
+    python examples/rehearse_campaign.py TRUE.yaml PLAN.csv [--tracker 2.5,0,0.8] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from datetime import datetime, timedelta
+
+import numpy as np
+
+import poecal
+from poecal.calibration.simulate import simulate_measurements
+from poecal.kinematics.stations import Station
+from poecal.lie import se3
+
+STOP_S = 4.0
+LOG_HZ = 2.0
+START = datetime(2026, 12, 16, 9, 0, 0)
+
+
+def tracker_station(position: np.ndarray, target: np.ndarray) -> Station:
+    """A tracker at ``position`` with its x axis towards ``target`` and z up."""
+    x = target - position
+    x[2] = 0.0
+    x /= np.linalg.norm(x)
+    z = np.array([0.0, 0.0, 1.0])
+    return Station("tracker", se3.from_rotation_translation(np.column_stack([x, np.cross(z, x), z]),
+                                                           position))
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("true_model")
+    p.add_argument("plan")
+    p.add_argument("--tracker", default="2.5,0,0.8")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    rng = np.random.default_rng(args.seed)
+    true = poecal.load_any_model(args.true_model)
+    q = poecal.io.load_joints(args.plan, true)
+    station = tracker_station(np.array([float(v) for v in args.tracker.split(",")]),
+                              true.base[:3, 3].copy())
+    true = true.replace(stations=(station,))
+    meas = simulate_measurements(true, q, rng, kind="position",
+                                 station=np.zeros(len(q), dtype=int))
+    k = len(true.markers) or 1
+    points = []
+    for i in range(len(meas)):
+        conf, mk = divmod(i, k)
+        t = conf * 2 * STOP_S + 0.5 + mk + rng.uniform(-0.01, 0.01)
+        name = true.markers[meas.marker[i]].name if meas.marker[i] >= 0 else "tool"
+        points.append([name, *(meas.positions[i] * 1e3), (START + timedelta(seconds=t))])
+    with open("tracker-export.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["Point Name", "X [mm]", "Y [mm]", "Z [mm]", "Time"])
+        w.writerows([n, f"{x:.4f}", f"{y:.4f}", f"{z:.4f}", t.isoformat(timespec="milliseconds")]
+                    for n, x, y, z, t in points)
+    # The log runs through the stops and the moves between them (linear in joint space).
+    times = np.arange(0.0, len(q) * 2 * STOP_S, 1.0 / LOG_HZ)
+    conf = np.minimum((times // (2 * STOP_S)).astype(int), len(q) - 1)
+    phase = times - conf * 2 * STOP_S
+    nxt = np.minimum(conf + 1, len(q) - 1)
+    s = np.clip((phase - STOP_S) / STOP_S, 0.0, 1.0)[:, None]
+    joints = (1 - s) * q[conf] + s * q[nxt]
+    with open("joint-log.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow([f"{n} [deg]" for n in true.joint_names] + ["timestamp"])
+        for t, row in zip(times, joints):
+            w.writerow([repr(float(v)) for v in np.rad2deg(row)]
+                       + [(START + timedelta(seconds=float(t))).isoformat(timespec="milliseconds")])
+    print(f"wrote tracker-export.csv ({len(points)} points) and joint-log.csv "
+          f"({len(times)} rows at {LOG_HZ:g} Hz)")
+
+
+if __name__ == "__main__":
+    main()
