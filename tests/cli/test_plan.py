@@ -128,6 +128,7 @@ def test_tracker_constraints_hold_for_the_plan(cli, tmp_path):
     (("-n", "8", "--cone", "0,0,0,30"), "--cone"),
     (("-n", "8", "--markers", "smr9"), "--markers"),
     (("-n", "8", "--min-distance-deg", "-1"), "--min-distance-deg"),
+    (("-n", "8", "--seed", "-1"), "--seed"),
 ])
 def test_bad_input_exits_2_naming_the_option(cli, tmp_path, args, option):
     out = tmp_path / "plan.csv"

@@ -79,6 +79,8 @@ class PlanOptions:
 
         if args.pool < 1:
             raise DataError(f"must be at least 1, got {args.pool}", where="--pool")
+        if args.seed < 0:
+            raise DataError(f"must be 0 or more, got {args.seed}", where="--seed")
         if not 0 <= args.limits_margin < 0.5:
             raise DataError(f"must be at least 0 and below 0.5, got {args.limits_margin:g}",
                             where="--limits-margin")
