@@ -87,6 +87,13 @@ def targets(res: dict) -> list[tuple[str, str, str]]:
                      f"({sp['peer_over_poecal']:.1f}x roboticstoolbox's C++ ik_LM per target)",
                      _ok(t10k <= 1.0 and sp["targets"] >= 10_000)))
     rows += _beyond_geometry_targets(P.get("beyond_geometry", {}))
+    pl = P.get("planning", {})
+    if pl.get("random_n_needed") is not None:
+        rows.append(("Planned configurations reach a held-out error with fewer than random "
+                     "ones (PUMA 560, 3 reflectors; no number set)",
+                     f"{pl['planned_n_needed']:.0f} planned vs {pl['random_n_needed']:.1f} random "
+                     f"for {_um(pl['target_heldout_rms_m'])}",
+                     _ok(pl["planned_n_needed"] < pl["random_n_needed"])))
     cv = P.get("convergence", {})
     if "rows" in cv:
         sel = [r for r in cv["rows"] if r["position_m"] <= 10e-3 + 1e-12]
