@@ -209,3 +209,15 @@ def test_bad_requests_name_the_argument(puma):
     with pytest.raises(DataError) as e:
         poecal.plan_configurations(puma, 8, min_distance=np.deg2rad(500), **kw)
     assert e.value.where == "min_distance"
+
+
+def test_wrong_python_types_are_clear_errors(puma):
+    with pytest.raises(TypeError, match="model must be a RobotModel .* got str"):
+        poecal.plan_configurations("ur5", 5)
+    for n in ("5", 2.5, True, 0):
+        with pytest.raises(DataError, match="positive integer") as e:
+            poecal.plan_configurations(puma, n)
+        assert e.value.where == "n"
+    with pytest.raises(DataError, match=r"\(m, 6\) array .* shape \(1, 2\)") as e:
+        poecal.plan_configurations(puma, 8, candidates=[[1.0, 2.0]])
+    assert e.value.where == "candidates"

@@ -120,7 +120,8 @@ class Measurements:
         st = np.asarray(self.station)
         if st.shape != (m,) or (m and not np.issubdtype(st.dtype, np.integer)):
             raise DataError(f"station must be one integer index per row, shape ({m},), got "
-                            f"shape {st.shape}", source=self.source)
+                            f"{st.dtype} of shape {st.shape} (labels: use "
+                            "Measurements.station_index)", source=self.source)
         st = st.astype(int)
         bad = np.flatnonzero((st < 0) | (st >= len(names)))
         if bad.size:

@@ -392,6 +392,17 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     and ``markers`` as in :func:`planned_measurements`; ``rng`` defaults to seed 0.
     Errors name the argument at fault in ``where``.
     """
+    if not isinstance(model, RobotModel):
+        raise TypeError(f"model must be a RobotModel (poecal.load_any_model, "
+                        f"poecal.robots.load), got {type(model).__name__}")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise DataError(f"the number of configurations must be a positive integer, got {n!r}",
+                        where="n")
+    if candidates is not None:
+        candidates = np.asarray(candidates, dtype=float)
+        if candidates.ndim != 2 or candidates.shape[1] != model.n_joints:
+            raise DataError(f"candidates must be an (m, {model.n_joints}) array of joint "
+                            f"values, got shape {candidates.shape}", where="candidates")
     rng = np.random.default_rng(0) if rng is None else rng
     if n_evaluation < 1 or random_draws < 1:
         raise DataError("n_evaluation and random_draws must be at least 1")
