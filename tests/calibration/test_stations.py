@@ -101,6 +101,20 @@ def test_without_the_station_column_the_fit_is_refused(three_stations):
     assert bad.after.position_rms > 0.05
 
 
+def test_a_few_gross_outliers_do_not_trip_the_fit_check(three_stations):
+    """The check looks at the median error: gross outliers are the robust loss's business."""
+    nominal, sim, _ = three_stations
+    m = sim.measurements
+    x = np.array(m.positions)
+    x[::40] += 0.5  # 5 readings half a metre off
+    bad = poecal.Measurements.from_positions(m.q, x, m.marker, sigma_position=m.sigma_position,
+                                             station=m.station, station_names=m.station_names)
+    res = poecal.calibrate(nominal, bad, loss="cauchy")
+    assert res.after.position_rms > 0.05  # the RMS is the outliers'
+    assert np.median(res.data.after.position) < 1e-4  # the rest fit to the noise
+    assert len(res.outliers) >= 5
+
+
 def test_pose_data_from_two_stations():
     nominal = poecal.robots.load("ur5")
     sim = simulate_calibration(nominal, 40, np.random.default_rng(2), perturbation=PERTURB,

@@ -66,7 +66,7 @@ def _registration(model: RobotModel, meas: Measurements, register: bool | str,
     return register_setup(model, meas) if register else None
 
 
-#: The largest RMS position error a calibrated model may leave, as a fraction of
+#: The largest median position error a calibrated model may leave, as a fraction of
 #: the robot's reach (a calibration brings a robot to well under 0.1 %).
 MAX_FIT_ERROR = 0.01
 
@@ -81,17 +81,21 @@ def reach_m(model: RobotModel) -> float:
 
 
 def _check_fit(model: RobotModel, meas: Measurements, after: MeasurementErrors) -> None:
+    """Refuse ``after`` (the fit's errors) if beyond :data:`MAX_FIT_ERROR` of ``model``'s reach."""
+    # The median, so that a few gross outliers (a robust loss's business) do not trip it.
+    median = float(np.median(after.position))
     rms = float(np.sqrt(np.mean(after.position ** 2)))
     reach = reach_m(model)
-    if rms <= MAX_FIT_ERROR * reach:
+    if median <= MAX_FIT_ERROR * reach:
         return
     seen = ("from one place" if meas.station is None
             else f"from these {meas.n_stations} stations")
     fix = ("if the tracker was moved during the campaign, give each reading its station in "
            "a 'station' column; else " if meas.station is None else "")
     raise DataError(
-        f"the calibrated model still misses the data by {rms * 1e3:.3g} mm RMS, more than "
-        f"{MAX_FIT_ERROR:.0%} of the robot's reach ({reach:.3g} m): these data cannot come "
+        f"the calibrated model still misses the data by {rms * 1e3:.3g} mm RMS (median "
+        f"{median * 1e3:.3g} mm), more than {MAX_FIT_ERROR:.0%} of the robot's reach "
+        f"({reach:.3g} m): these data cannot come "
         f"from the robot {model.name!r} measured {seen}; {fix}check the units, the joint "
         "order and the model", source=meas.source)
 
@@ -141,8 +145,8 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         model uses a unit load at the wrist centre.
     check_fit : bool
         Refuse (:class:`~poecal.errors.DataError`) a fit that still misses the
-        data by more than :data:`MAX_FIT_ERROR` of the robot's reach (RMS
-        position): such data cannot come from this robot measured from the
+        data by more than :data:`MAX_FIT_ERROR` of the robot's reach (median
+        position error): such data cannot come from this robot measured from the
         given stations (a moved tracker without a ``station`` column, wrong
         units, joint order or robot).
     callback : callable, optional
@@ -189,7 +193,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     ident = dataclasses.replace(ident, unidentifiable=~out.free)
     # Deficient data have a reason of their own to fit badly, said by their hints.
     if check_fit and not ident.data_deficient:
-        _check_fit(out.model, meas, after)
+        _check_fit(start, meas, after)
     hints = data_hints(out.model, meas) if svd.rank < exp_rank else ()
     ident = dataclasses.replace(ident, hints=hints + term_hints(
         start, meas, spec, ident.unidentifiable_labels))
