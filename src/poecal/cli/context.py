@@ -24,7 +24,7 @@ import numpy as np
 import poecal
 from poecal import report
 from poecal.cli.options import ModelSource
-from poecal.errors import OutputError
+from poecal.errors import DataError, OutputError
 from poecal.models import is_builtin, output_format
 from poecal.report import InputRecord
 
@@ -195,17 +195,33 @@ class Inputs:
         return [input_record(role, spec) for role, spec in self.files.items()]
 
 
+def _data_or_joints(path: str, model: poecal.RobotModel
+                    ) -> tuple[poecal.Measurements | None, np.ndarray | None]:
+    """``path`` read as measurements, or else as joint readings only (a plan)."""
+    try:
+        return poecal.load_measurements(path, model), None
+    except DataError as first:
+        try:
+            return None, poecal.load_joints(path, model)
+        except DataError:
+            raise first from None
+
+
 @contextlib.contextmanager
 def session(source: ModelSource, *, data: str | None = None, holdout: str | None = None,
             joints: str | None = None, targets: str | None = None,
             nominal: ModelSource | None = None, outputs: Iterable[str | None] = (),
-            model_outputs: Iterable[str | None] = ()) -> Iterator[tuple[Inputs, Outputs]]:
+            model_outputs: Iterable[str | None] = (), data_or_joints: str | None = None
+            ) -> Iterator[tuple[Inputs, Outputs]]:
     """Check the outputs, read the inputs, yield both; clean up the outputs on failure.
 
-    Warnings raised inside (while reading or working) are printed as
-    ``poecal: warning: ...`` when the block ends.
+    ``data_or_joints``: a measurement file (into ``data``) or else a joints-only file
+    (into ``joints``); if it is neither, the measurement file's error.  Warnings
+    raised inside (while reading or working) are printed as ``poecal: warning:
+    ...`` when the block ends.
     """
-    files = {"model": source.spec, "nominal": nominal.spec if nominal else None, "data": data,
+    files = {"model": source.spec, "nominal": nominal.spec if nominal else None,
+             "data": data if data_or_joints is None else data_or_joints,
              "holdout": holdout, "joints": joints, "targets": targets}
     files = {k: v for k, v in files.items() if v is not None}
     with Outputs(files.values()) as out, collect_warnings():
@@ -214,11 +230,17 @@ def session(source: ModelSource, *, data: str | None = None, holdout: str | None
         for path in outputs:
             out.add(path)
         model = source.load()
+        read_data = None if data is None else poecal.load_measurements(data, model)
+        read_joints = None if joints is None else poecal.load_joints(joints, model)
+        if data_or_joints is not None:
+            read_data, read_joints = _data_or_joints(data_or_joints, model)
+            if read_data is None:  # recorded as what it turned out to be
+                files = {("joints" if k == "data" else k): v for k, v in files.items()}
         inputs = Inputs(
             model=model,
-            data=None if data is None else poecal.load_measurements(data, model),
+            data=read_data,
             holdout=None if holdout is None else poecal.load_measurements(holdout, model),
-            joints=None if joints is None else poecal.load_joints(joints, model),
+            joints=read_joints,
             targets=None if targets is None else poecal.load_targets(targets, model),
             nominal=None if nominal is None else nominal.load(),
             files=files)

@@ -138,18 +138,8 @@ def measured_or_planned(source: ModelSource, path: str, *, outputs: Iterable[str
     the model's markers, or poses without markers).  Yields the session, the
     measurements and whether DATA was a plan; the measurement file's own error if DATA
     is neither."""
-    outputs = list(outputs)
-    with contextlib.ExitStack() as stack:
-        try:
-            inputs, out = stack.enter_context(session(source, data=path, outputs=outputs))
-            planned = False
-        except DataError as first:
-            try:
-                inputs, out = stack.enter_context(session(source, joints=path,
-                                                          outputs=outputs))
-            except DataError:
-                raise first from None
-            planned = True
+    with session(source, data_or_joints=path, outputs=outputs) as (inputs, out):
+        planned = inputs.data is None
         if planned:
             with option_errors():
                 meas = poecal.planned_measurements(inputs.model, inputs.joints, kind,
