@@ -195,6 +195,19 @@ def test_registration_places_new_stations_in_closed_form():
     assert poecal.validate(setup, meas).position_max < 1e-9
 
 
+def test_a_subset_without_one_station_calibrates(three_stations):
+    """A subset keeps every station name; a station without readings is neither located
+    nor estimated, and registration must not ask for its pose."""
+    nominal, sim, _ = three_stations
+    m = sim.measurements
+    part = m.subset(np.flatnonzero(m.station != 2))
+    assert part.station_names == m.station_names
+    res = poecal.calibrate(nominal, part, register=True)
+    assert [s["name"] for s in res.station_table()] == [n for n in m.station_names[:2]]
+    assert m.station_names[2] not in res.model.station_names
+    assert res.after.position_rms < 80e-6
+
+
 def test_cross_validation_folds_keep_the_stations(three_stations):
     nominal, sim, _ = three_stations
     cv = poecal.cross_validate(nominal, sim.measurements, k=3)

@@ -13,6 +13,7 @@ import numpy as np
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.residuals import marker_points
 from poecal.errors import IdentifiabilityError
+from poecal.kinematics.data import station_poses
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
@@ -73,7 +74,7 @@ def register_base(model: RobotModel, meas: Measurements, *, arm_m: float = 0.1) 
     x, y = corresponding_points(model, meas, arm_m)
     if meas.station is not None:
         per = 4 if meas.kind == "pose" else 1
-        pose = np.array([model.station_pose(n) for n in meas.station_names])[
+        pose = station_poses(model, meas.station, meas.station_names)[
             np.repeat(meas.station, per)]
         y = np.einsum("kij,kj->ki", pose[:, :3, :3], y) + pose[:, :3, 3]
     return model.replace(base=kabsch(x, y))

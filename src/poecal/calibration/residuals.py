@@ -21,7 +21,7 @@ import numpy as np
 
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block, JointOffsets, RawScrews
-from poecal.errors import DataError
+from poecal.errors import DataError, ModelError
 from poecal.kinematics.data import ChainState, chain_state
 from poecal.kinematics.fk import check_joints
 from poecal.kinematics.model import RobotModel
@@ -191,15 +191,11 @@ def measurement_state(model: RobotModel, meas: Measurements) -> ChainState:
     """
     if meas.station is None:
         return chain_state(model, meas.q)
-    used = np.unique(meas.station)
-    missing = [meas.station_names[i] for i in used
-               if model.station_pose(meas.station_names[i]) is None]
-    if missing:
-        known = ", ".join(model.station_names) or "none"
-        raise DataError(f"the model {model.name!r} has no pose for station(s) "
-                        f"{', '.join(map(repr, missing))} (it has {known}): calibrate on "
-                        "these data to register the stations", source=meas.source)
-    return chain_state(model, meas.q, station=meas.station, station_names=meas.station_names)
+    try:
+        return chain_state(model, meas.q, station=meas.station,
+                           station_names=meas.station_names)
+    except ModelError as e:
+        raise DataError(e.message, source=meas.source) from None
 
 
 def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] = (),

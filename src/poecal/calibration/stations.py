@@ -145,7 +145,6 @@ def register_setup(model: RobotModel, meas: Measurements, *, arm_m: float = 0.1)
     return register_stations(model, meas, only_missing=False, arm_m=arm_m)
 
 
-
 def station_errors(blocks: tuple[Block, ...], std_errors: np.ndarray
                    ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """``(rotation_std, position_std)`` of each estimated station, from the standard

@@ -21,7 +21,7 @@ from poecal.kinematics.joints import joint_variables
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
 
-__all__ = ["ChainState", "chain_state", "station_bases"]
+__all__ = ["ChainState", "chain_state", "station_poses"]
 
 _IDENTITY_TWISTS = np.eye(6)
 
@@ -91,17 +91,21 @@ class ChainState:
         return batch.as_poses(self.T if k is None else self.prefix[k])
 
 
-def station_bases(model: RobotModel, names: tuple[str, ...]) -> np.ndarray:
-    """``inverse(pose_s) @ base`` of each named station, ``(S, 4, 4)``: the robot base in
-    each station's frame.  A station the model does not have is a :class:`ModelError`."""
-    out = np.empty((len(names), 4, 4))
-    for k, name in enumerate(names):
-        pose = model.station_pose(name)
-        if pose is None:
-            known = ", ".join(model.station_names) or "none"
-            raise ModelError(f"the model has no pose for station {name!r} (it has {known}); "
-                             "calibrate on these data to register it", source=model.name)
-        out[k] = se3.inverse(pose) @ model.base
+def station_poses(model: RobotModel, station: np.ndarray,
+                  station_names: tuple[str, ...]) -> np.ndarray:
+    """The pose of every named station, ``(S, 4, 4)``, for the stations ``station`` (an
+    index per configuration) uses; names nobody uses are the identity.  A used station
+    the model has no pose for is a :class:`ModelError` naming them all."""
+    used = np.unique(station)
+    missing = [station_names[i] for i in used if model.station_pose(station_names[i]) is None]
+    if missing:
+        known = ", ".join(model.station_names) or "none"
+        raise ModelError(f"the model {model.name!r} has no pose for station(s) "
+                         f"{', '.join(map(repr, missing))} (it has {known}): calibrate on "
+                         "these data to register the stations")
+    out = np.tile(np.eye(4), (len(station_names), 1, 1))
+    for i in used:
+        out[i] = model.station_pose(station_names[i])
     return out
 
 
@@ -119,9 +123,8 @@ def chain_state(model: RobotModel, q: np.ndarray, *, station: np.ndarray | None 
         base = np.ascontiguousarray(np.broadcast_to(model.base[:3, :, None], (3, 4, N)))
     else:
         station = np.asarray(station, dtype=int)
-        used = np.unique(station)
-        bases = np.zeros((len(station_names), 4, 4))
-        bases[used] = station_bases(model, tuple(station_names[i] for i in used))
+        # The robot base in each station's frame, one inverse per station.
+        bases = se3.inverse(station_poses(model, station, station_names)) @ model.base
         base = np.ascontiguousarray(np.moveaxis(bases[station, :3], 0, -1))
     prefixes = np.empty((model.n_joints, 3, 4, N))
     T = batch.chain(batch.exponentials(model, t), model.home, start=base, prefixes=prefixes)
