@@ -27,23 +27,11 @@ from datetime import datetime, timedelta
 import numpy as np
 
 import poecal
-from poecal.calibration.simulate import simulate_measurements
-from poecal.kinematics.stations import Station
-from poecal.lie import se3
+from poecal.calibration.simulate import facing_station, simulate_measurements
 
 STOP_S = 4.0
 LOG_HZ = 2.0
 START = datetime(2026, 12, 16, 9, 0, 0)
-
-
-def tracker_station(position: np.ndarray, target: np.ndarray) -> Station:
-    """A tracker at ``position`` with its x axis towards ``target`` and z up."""
-    x = target - position
-    x[2] = 0.0
-    x /= np.linalg.norm(x)
-    z = np.array([0.0, 0.0, 1.0])
-    return Station("tracker", se3.from_rotation_translation(np.column_stack([x, np.cross(z, x), z]),
-                                                           position))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -56,8 +44,8 @@ def main(argv: list[str] | None = None) -> None:
     rng = np.random.default_rng(args.seed)
     true = poecal.load_any_model(args.true_model)
     q = poecal.io.load_joints(args.plan, true)
-    station = tracker_station(np.array([float(v) for v in args.tracker.split(",")]),
-                              true.base[:3, 3].copy())
+    station = facing_station("tracker", np.array([float(v) for v in args.tracker.split(",")]),
+                             true.base[:3, 3])
     true = true.replace(stations=(station,))
     meas = simulate_measurements(true, q, rng, kind="position",
                                  station=np.zeros(len(q), dtype=int))

@@ -19,7 +19,7 @@ from poecal.lie import se3, so3
 
 __all__ = ["Perturbation", "perturb_model", "random_configurations", "simulate_measurements",
            "simulate_calibration", "Simulation", "TrackerNoise", "ring_of_stations",
-           "nearest_station"]
+           "nearest_station", "facing_station"]
 
 
 @dataclass(frozen=True)
@@ -88,19 +88,25 @@ class TrackerNoise:
     rotation_rad: float = 5e-5
 
 
+def facing_station(name: str, position: np.ndarray, target: np.ndarray) -> Station:
+    """A tracker station at ``position`` (m) with its x axis towards ``target`` (seen
+    from above) and z up, as a tracker stands on the floor facing the robot."""
+    x = np.asarray(target, float) - np.asarray(position, float)
+    x[2] = 0.0
+    x /= np.linalg.norm(x)
+    z = np.array([0.0, 0.0, 1.0])
+    return Station(name, se3.from_rotation_translation(np.column_stack([x, np.cross(z, x), z]),
+                                                       np.asarray(position, float)))
+
+
 def ring_of_stations(model: RobotModel, k: int, *, radius_m: float = 3.0,
                      height_m: float = 0.5) -> tuple[Station, ...]:
     """``k`` tracker stations on a circle of ``radius_m`` around the robot base, ``height_m``
-    above it, ``360/k`` degrees apart, each with its x axis towards the base and z up."""
+    above it, ``360/k`` degrees apart, each facing the base (:func:`facing_station`)."""
     c = model.base[:3, 3]
-    out = []
-    for i in range(k):
-        a = 2 * np.pi * i / k
-        radial = np.array([np.cos(a), np.sin(a), 0.0])
-        R = np.column_stack([-radial, np.cross([0.0, 0.0, 1.0], -radial), [0.0, 0.0, 1.0]])
-        out.append(Station(f"S{i + 1}", se3.from_rotation_translation(
-            R, c + radius_m * radial + [0.0, 0.0, height_m])))
-    return tuple(out)
+    return tuple(facing_station(f"S{i + 1}", c + radius_m * np.array(
+        [np.cos(2 * np.pi * i / k), np.sin(2 * np.pi * i / k), 0.0]) + [0.0, 0.0, height_m], c)
+        for i in range(k))
 
 
 def nearest_station(model: RobotModel, q: np.ndarray) -> np.ndarray:
