@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from poecal.calibration.measurements import Measurements
+from poecal.calibration.residuals import marker_points
 from poecal.errors import DataError, ModelError
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
@@ -87,9 +88,7 @@ def measured_points(model: RobotModel, kind: str | None, markers) -> tuple[str, 
 
 def _tool_points(model: RobotModel, idx: np.ndarray) -> np.ndarray:
     """Tool-frame points ``(k, 3)`` of point indices (``-1``, or none: the tool origin)."""
-    pts = np.zeros((max(idx.size, 1), 3))
-    pts[: idx.size][idx >= 0] = model.marker_positions[idx[idx >= 0]] if model.markers else 0
-    return pts
+    return marker_points(model, idx if idx.size else np.array([-1])).T
 
 
 def planned_measurements(model: RobotModel, q: np.ndarray, kind: str | None = None,
