@@ -13,6 +13,17 @@ Run from the project root (see benchmarks/README.md)::
     env -u OPENBLAS_CORETYPE -u OPENBLAS_L2_SIZE PYTHONPATH=src \\
         python benchmarks/bench_kinematics.py
 
+One configuration per call (``single``): the public ``forward_kinematics(model, q)``
+and ``jacobian_space(model, q)`` with ``q`` of shape ``(n,)`` (the lean path of
+``poecal.kinematics.single``), the batched path on the same configuration as a
+``(1, n)`` batch (what a single call cost before), pinocchio's per-call times, and
+the floor of a numpy implementation: ``sin`` and ``cos`` of the joint angles and
+the balanced product tree of the ``n + 1`` 4x4 factors (``log2`` batched
+``np.matmul`` calls, no exponentials, no validation, no output), and the cost of
+one numpy call (``np.add`` on the ``n`` joint values), all timed over the same
+2,000 configurations in the same run.  Target (issue 12): within 5x of pinocchio
+per call for FK and the space Jacobian.
+
 ``run()`` returns the results as a dict for ``benchmarks/run.py``.
 """
 
@@ -31,7 +42,12 @@ import numpy as np
 
 import poecal
 from poecal import robots
-from poecal.kinematics import RobotModel, forward_kinematics, space_jacobian_and_pose
+from poecal.kinematics import (
+    RobotModel,
+    forward_kinematics,
+    jacobian_space,
+    space_jacobian_and_pose,
+)
 
 NAME = "kinematics"
 BATCHES = (1, 100, 100_000)
@@ -113,6 +129,12 @@ def _bench_robot(label: str, model: RobotModel, urdf: str, repeats: int,
     p_fk = _per_item_us(pin_fk, PIN_CONFIGS, repeats)
     p_jac = _per_item_us(pin_jac, PIN_CONFIGS, repeats)
 
+    single = _single(model, q[:2_000], repeats)
+    single.update({"robot": label, "dof": n, "pinocchio_fk_us": p_fk[0],
+                   "pinocchio_jacobian_us": p_jac[0]})
+    single["fk_over_pinocchio"] = single["fk_us"] / p_fk[0]
+    single["jacobian_over_pinocchio"] = single["jacobian_us"] / p_jac[0]
+    single["floor_over_pinocchio_fk"] = single["numpy_floor_us"] / p_fk[0]
     for op, f, peer_mr, peer_pin in [("fk", forward_kinematics, mr_fk, p_fk),
                                      ("space_jacobian", space_jacobian_and_pose, mr_jac, p_jac)]:
         for batch in BATCHES:
@@ -126,17 +148,61 @@ def _bench_robot(label: str, model: RobotModel, urdf: str, repeats: int,
                 "mr_over_poecal": peer_mr[0] / med, "pinocchio_over_poecal": peer_pin[0] / med,
                 "pinocchio_urdf": urdf, "max_abs_diff_vs_mr_fk": float(check),
             })
-    return rows
+    return rows, single
+
+
+def _single(model: RobotModel, q: np.ndarray, repeats: int) -> dict:
+    """Per-call µs of one configuration: lean path, batched path, numpy floor."""
+    qs = [np.ascontiguousarray(x) for x in q]
+    qb = [x[None] for x in qs]
+
+    def loop(f, args):
+        def go():
+            for x in args:
+                f(model, x)
+        return go
+
+    size = 1 << int(np.ceil(np.log2(model.n_joints + 1)))
+    stack = np.tile(np.eye(4), (size, 1, 1)) + 1e-3
+
+    def floor():  # trig of the joints and the product tree: no numpy FK needs less
+        for x in qs:
+            np.sin(x)
+            np.cos(x)
+            X = stack
+            while X.shape[0] > 1:
+                X = X[0::2] @ X[1::2]
+
+    def one_call():
+        for x in qs:
+            np.add(x, x)
+
+    N = len(qs)
+    out = {
+        "fk_us": _per_item_us(loop(forward_kinematics, qs), N, repeats)[0],
+        "jacobian_us": _per_item_us(loop(jacobian_space, qs), N, repeats)[0],
+        "fk_batched_path_us": _per_item_us(loop(forward_kinematics, qb), N, repeats)[0],
+        "jacobian_batched_path_us": _per_item_us(loop(jacobian_space, qb), N, repeats)[0],
+        "numpy_floor_us": _per_item_us(floor, N, repeats)[0],
+        "numpy_call_us": _per_item_us(one_call, N, repeats)[0],
+        "configurations": N,
+    }
+    out["max_abs_diff_single_vs_batched"] = float(max(
+        max(np.abs(forward_kinematics(model, x) - forward_kinematics(model, y)[0]).max(),
+            np.abs(jacobian_space(model, x) - jacobian_space(model, y)[0]).max())
+        for x, y in zip(qs[:200], qb[:200])))
+    return out
 
 
 def run(quick: bool = False, repeats: int | None = None, seed: int = 0) -> dict:
     """Time everything once; returns ``{"meta": ..., "rows": [...]}`` (times in µs/config)."""
     repeats = (3 if quick else 7) if repeats is None else repeats
     rng = np.random.default_rng(seed)
-    rows = _bench_robot("UR5", robots.load("ur5"), "ur_description/urdf/ur5_robot.urdf",
-                        repeats, rng)
-    rows += _bench_robot("Panda", robots.load("panda"), "panda_description/urdf/panda.urdf",
-                         repeats, rng)
+    rows, s_ur5 = _bench_robot("UR5", robots.load("ur5"), "ur_description/urdf/ur5_robot.urdf",
+                               repeats, rng)
+    more, s_panda = _bench_robot("Panda", robots.load("panda"),
+                                 "panda_description/urdf/panda.urdf", repeats, rng)
+    rows += more
     meta = {
         "poecal": poecal.__version__, "numpy": np.__version__,
         "modern_robotics": metadata.version("modern_robotics"),
@@ -146,7 +212,7 @@ def run(quick: bool = False, repeats: int | None = None, seed: int = 0) -> dict:
         "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
         "OPENBLAS_L2_SIZE": os.environ.get("OPENBLAS_L2_SIZE"),
     }
-    return {"meta": meta, "rows": rows}
+    return {"meta": meta, "rows": rows, "single": [s_ur5, s_panda]}
 
 
 def format_table(result: dict) -> str:
@@ -166,6 +232,15 @@ def format_table(result: dict) -> str:
     lines.append("max |poecal FK - MR FKinSpace| over the MR configurations: "
                  + ", ".join(f"{r['robot']} {r['max_abs_diff_vs_mr_fk']:.1e}"
                              for r in result["rows"] if r["op"] == "fk" and r["batch"] == 1))
+    lines.append("one configuration per call, µs (median): poecal (lean path) / batched path "
+                 "on (1, n) / pinocchio / numpy floor (trig + product tree)")
+    for s in result.get("single", []):
+        lines.append(
+            f"{s['robot']:6s} FK {s['fk_us']:.2f} / {s['fk_batched_path_us']:.2f} / "
+            f"{s['pinocchio_fk_us']:.3f} / {s['numpy_floor_us']:.2f} "
+            f"({s['fk_over_pinocchio']:.1f}x pinocchio); Jacobian {s['jacobian_us']:.2f} / "
+            f"{s['jacobian_batched_path_us']:.2f} / {s['pinocchio_jacobian_us']:.3f} "
+            f"({s['jacobian_over_pinocchio']:.1f}x pinocchio)")
     return "\n".join(lines)
 
 

@@ -52,8 +52,10 @@ def targets(res: dict) -> list[tuple[str, str, str]]:
         rows.append(("Within 3x of pinocchio per configuration (FK, Jacobian)",
                      f"poecal/pinocchio = {pin_fk:.2f}, {pin_j:.2f}",
                      _ok(max(pin_fk, pin_j) <= 3.0)))
+    rows += _single_targets(P.get("kinematics", {}))
     sc = P.get("scale", {})
     by_n = {r["n"]: r for r in sc.get("rows", []) if "time_s" in r}
+    rows += _scale_targets(sc, by_n)
     if 1000 in by_n:
         t = by_n[1000]["time_s"]
         dt = [r for r in sc.get("default_threads", []) if "time_s" in r]
@@ -65,6 +67,7 @@ def targets(res: dict) -> list[tuple[str, str, str]]:
         rows.append(("Calibration of 100,000 poses ≤ 5 s and ≤ 1.5 GB peak",
                      f"{r['time_s']:.1f} s, {r['peak_rss_bytes'] / 2**30:.2f} GiB peak RSS",
                      _ok(r["time_s"] <= 5 and r["peak_rss_bytes"] <= 1.5 * 2**30)))
+    rows += _csv_targets(P.get("csv", {}))
     pb = P.get("pybotics", {})
     if "speedup" in pb:
         ratio = pb["heldout_rms_ratio_poecal_over_pybotics"]
@@ -102,6 +105,129 @@ def targets(res: dict) -> list[tuple[str, str, str]]:
                      f"{worst * 100:.0f}% (worst of sizes ≤ 10 mm / 2°, "
                      f"{cv['trials']} trials each)", _ok(worst >= 1.0)))
     return rows
+
+
+def _single_targets(kin) -> list[tuple[str, str, str]]:
+    """Issue 12: one configuration per call within 5x of pinocchio's per-call time."""
+    rows = []
+    for s in (kin.get("single", []) if isinstance(kin, dict) else []):
+        worst = max(s["fk_over_pinocchio"], s["jacobian_over_pinocchio"])
+        rows.append((
+            f"One configuration per call within 5x of pinocchio (FK, space Jacobian; "
+            f"{s['robot']}, {s['dof']}-DOF)",
+            f"FK {s['fk_us']:.2f} µs vs {s['pinocchio_fk_us']:.2f} µs "
+            f"(**{s['fk_over_pinocchio']:.1f}x**), Jacobian {s['jacobian_us']:.2f} µs vs "
+            f"{s['pinocchio_jacobian_us']:.2f} µs (**{s['jacobian_over_pinocchio']:.1f}x**); "
+            f"was {s['fk_batched_path_us']:.1f} / {s['jacobian_batched_path_us']:.1f} µs "
+            f"(batched path); numpy floor (sin, cos, product tree of the {s['dof'] + 1} "
+            f"factors) {s['numpy_floor_us']:.2f} µs = {s['floor_over_pinocchio_fk']:.1f}x "
+            f"pinocchio's FK",
+            _ok(worst <= 5.0)))
+    return rows
+
+
+def _scale_targets(sc: dict, by_n: dict) -> list[tuple[str, str, str]]:
+    """Issue 12: 1,000 poses ≤ 20 ms; 1,000,000 ≤ 1.5 GB and linear in time from 100,000."""
+    rows = []
+    if 1000 in by_n:
+        t = by_n[1000]["time_s"]
+        rows.append(("Calibration of 1,000 full poses ≤ 20 ms (one Gram matrix per "
+                     "evaluation, one chain pass per measurement)", fmt_time(t),
+                     _ok(t <= 0.02)))
+    if 1_000_000 in by_n and 100_000 in by_n:
+        big, ref = by_n[1_000_000], by_n[100_000]
+        ratio = big["time_s"] / ref["time_s"]
+        rows.append(("Calibration of 1,000,000 poses ≤ 1.5 GB peak, time linear from "
+                     "100,000 (t(1M) / t(100k) ≤ 11)",
+                     f"{big['time_s']:.1f} s ({ratio:.1f}x the 100,000 case's "
+                     f"{ref['time_s']:.2f} s), {big['peak_rss_bytes'] / 1e9:.2f} GB peak RSS "
+                     f"(process, incl. the simulated data)",
+                     _ok(big["peak_rss_bytes"] <= 1.5e9 and ratio <= 11.0)))
+    for e in sc.get("end_to_end", []):
+        c, rd = e["calibrate"], e["read_csv"]
+        if e["n"] != 1_000_000 or "peak_rss_bytes" not in c or c.get("returncode"):
+            continue
+        rows.append(("`poecal calibrate` process on 1,000,000 poses ≤ 1.5 GB peak",
+                     f"{c['peak_rss_bytes'] / 1e9:.2f} GB, {c['wall_s']:.1f} s; reading the "
+                     f"CSV alone {rd.get('peak_rss_bytes', 0) / 1e9:.2f} GB, "
+                     f"{rd.get('wall_s', float('nan')):.1f} s "
+                     f"({rd.get('wall_s', float('nan')) / c['wall_s']:.0%} of the time)",
+                     _ok(c["peak_rss_bytes"] <= 1.5e9)))
+    return rows
+
+
+def _single_section(kin) -> list[str]:
+    single = kin.get("single", []) if isinstance(kin, dict) else []
+    if not single:
+        return []
+    L = ["", "### One configuration per call", "",
+         "`forward_kinematics(model, q)` and `jacobian_space(model, q)` with `q` of shape "
+         "`(n,)` take the lean path of `poecal.kinematics.single` (constants compiled once "
+         "per model, a product tree of 4x4 matrices); 'batched path' is the same call with "
+         "`q[None]`, what one configuration cost before. pinocchio: `forwardKinematics` + "
+         "`updateFramePlacement`, `computeJointJacobians`. The numpy floor is the "
+         "arithmetic skeleton of a numpy FK with nothing else: `sin` and `cos` of the "
+         "joint angles and the balanced product tree of the n + 1 4x4 factors "
+         "(log2 batched `np.matmul` calls); 'one numpy call' is `np.add` on the n joint "
+         "values. Median µs per call over 2,000 configurations.", ""]
+    L += _table(["Robot", "poecal FK", "batched path FK", "pinocchio FK", "poecal Jacobian",
+                 "batched path Jacobian", "pinocchio Jacobian", "numpy floor",
+                 "one numpy call", "max diff vs batched"],
+                [[s["robot"], f"{s['fk_us']:.2f}", f"{s['fk_batched_path_us']:.2f}",
+                  f"{s['pinocchio_fk_us']:.3f}", f"{s['jacobian_us']:.2f}",
+                  f"{s['jacobian_batched_path_us']:.2f}", f"{s['pinocchio_jacobian_us']:.3f}",
+                  f"{s['numpy_floor_us']:.2f}", f"{s.get('numpy_call_us', float('nan')):.2f}",
+                  f"{s['max_abs_diff_single_vs_batched']:.1e}"]
+                 for s in single])
+    return L
+
+
+def _csv_targets(cs: dict) -> list[tuple[str, str, str]]:
+    if "process_s" not in cs:
+        return []
+    return [(f"{cs['poses']:,} poses: whole process within {cs['target_ratio']:g}x "
+             "np.loadtxt",
+             f"{cs['process_over_loadtxt']:.1f}x ({fmt_time(cs['process_s'])} vs "
+             f"{fmt_time(cs['loadtxt_s'])}); reading alone {cs['load_over_loadtxt']:.2f}x",
+             _ok(cs["process_over_loadtxt"] <= cs["target_ratio"]))]
+
+
+def _csv_reading(cs: dict) -> list[str]:
+    L = ["", "## 11. Reading measurement files", ""]
+    if "process_s" not in cs:
+        return L + [f"Not run: {cs}"]
+    L.append(f"{cs['poses']:,} simulated full poses of a PUMA 560 in one CSV "
+             f"({cs['file_bytes'] / 2**20:.1f} MiB, {len(cs['columns'])} columns: "
+             f"{', '.join(cs['columns'])}), medians in one run. The whole process is "
+             "`poecal -q calibrate builtin:puma560 FILE -o OUT.yaml` (start-up, reading, "
+             "fit, writing) as a child process, wall time; the cell-by-cell reading is the "
+             "same file with a `#` comment line at its end, which the bulk reader leaves to "
+             "the cell-by-cell one (same arrays, bit for bit: "
+             f"{'yes' if cs['bulk_equals_cell_by_cell'] else '**NO**'}).")
+    L += [""]
+    L += _table(["What", "Time", "vs np.loadtxt"],
+                [["`numpy.loadtxt(path, delimiter=',', skiprows=1)`", fmt_time(cs["loadtxt_s"]),
+                  "1"],
+                 ["`poecal.load_measurements` (bulk)", fmt_time(cs["load_s"]),
+                  f"{cs['load_over_loadtxt']:.2f}x"],
+                 ["`poecal.load_measurements` (cell by cell)",
+                  fmt_time(cs["load_cell_by_cell_s"]),
+                  f"{cs['load_cell_by_cell_s'] / cs['loadtxt_s']:.2f}x"],
+                 ["`poecal.calibrate` in process (fit only)", fmt_time(cs["fit_s"]),
+                  f"{cs['fit_s'] / cs['loadtxt_s']:.2f}x"],
+                 ["`python -c 'import poecal'` (start-up)", fmt_time(cs["import_s"]),
+                  f"{cs['import_s'] / cs['loadtxt_s']:.2f}x"],
+                 ["whole `poecal calibrate` process", fmt_time(cs["process_s"]),
+                  f"{cs['process_over_loadtxt']:.2f}x"]])
+    mi = cs.get("million", {})
+    if "peak_rss_bytes" in mi:
+        L += ["", f"Reading {mi['rows']:,} position readings ({mi['file_bytes'] / 2**20:.0f} MiB) "
+                  f"in a fresh process: {fmt_time(mi['time_s'])}, peak RSS "
+                  f"{mi['peak_rss_bytes'] / 2**20:.0f} MiB "
+                  f"({(mi['peak_rss_bytes'] - mi['peak_before_bytes']) / 2**20:.0f} MiB added by "
+                  "the reading; the file's bytes and its decoded text are each about the "
+                  "file's size)."]
+    return L
 
 
 def _terms(t) -> str:
@@ -512,6 +638,7 @@ def write(res: dict, out: str) -> str:
     else:
         L.append(f"Not run: {kp}")
     kin = P.get("kinematics")
+    L += _single_section(kin)
     L += ["", "### bench_kinematics.py (FK/Jacobian vs modern_robotics and pinocchio)", ""]
     if isinstance(kin, dict) and "skipped" not in kin and "error" not in kin:
         L += ["```json", json.dumps(kin, indent=1, default=str)[:6000], "```"]
@@ -657,6 +784,18 @@ def write(res: dict, out: str) -> str:
                          " MiB", r["iterations"]])
         L += _table(["Measurements", "Wall time", "Peak RSS", "Added by calibrate",
                      "Iterations"], rows)
+        for e in sc.get("end_to_end", []):
+            c, rd = e["calibrate"], e["read_csv"]
+            if "wall_s" in c and "wall_s" in rd:
+                L += ["", f"End to end, `poecal calibrate builtin:puma560 DATA.csv -o OUT.yaml "
+                          f"--no-register` on {e['n']:,} poses ({e['csv_bytes'] / 1e6:.0f} MB "
+                          f"of CSV), one process under `/usr/bin/time -v`: {c['wall_s']:.1f} s, "
+                          f"{c['peak_rss_bytes'] / 1e9:.2f} GB peak RSS; a process that only "
+                          f"reads the CSV: {rd['wall_s']:.1f} s, "
+                          f"{rd['peak_rss_bytes'] / 1e9:.2f} GB."]
+            else:
+                L += ["", f"End to end on {e['n']:,} poses failed: "
+                          f"{c.get('error') or rd.get('error')}"]
         for r in sc.get("default_threads", []):
             if "time_s" in r:
                 L += ["", f"With the default BLAS threads (2), {r['n']:,} poses take "
@@ -667,6 +806,7 @@ def write(res: dict, out: str) -> str:
     L += _compensation(P.get("compensation", {}))
     L += _beyond_geometry(P.get("beyond_geometry", {}))
     L += _planning(P.get("planning", {}))
+    L += _csv_reading(P.get("csv", {}))
     L += ["", "## Run time per part", ""]
     L += _table(["Part", "Seconds"], [[k, f"{v:.1f}"] for k, v in res["timings_s"].items()])
     L.append("")

@@ -134,6 +134,7 @@ def main() -> int:
     import bench_beyond_geometry
     import bench_compensation
     import bench_convergence
+    import bench_csv
     import bench_dh_vs_poe
     import bench_efficiency
     import bench_kinematics
@@ -147,7 +148,7 @@ def main() -> int:
         os.environ["POECAL_BENCH_PYBOTICS_PYTHON"] = args.pybotics_python
     for study in (bench_kinematics, bench_peers_kinematics, bench_pybotics, bench_dh_vs_poe,
                   bench_efficiency, bench_convergence, bench_puma, bench_scale,
-                  bench_compensation, bench_beyond_geometry, bench_planning):
+                  bench_compensation, bench_beyond_geometry, bench_planning, bench_csv):
         part(study.NAME, lambda study=study: study.run(args.quick))
     results["total_s"] = time.perf_counter() - t_start
     os.makedirs(args.out, exist_ok=True)

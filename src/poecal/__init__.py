@@ -10,7 +10,15 @@ layers, bottom up: :mod:`poecal.lie` -> :mod:`poecal.kinematics` ->
 (docs/architecture.md).
 """
 
-from poecal import io, robots
+import sys as _sys
+
+if _sys.argv[:1] == ["-m"]:  # perhaps `python -m poecal`: handle Ctrl-C before the imports
+    import poecal_cli as _launcher
+
+    if _launcher.started_as_module():
+        _launcher.install()
+
+from poecal import io, robots  # noqa: E402
 from poecal.calibration import (
     CRITERIA,
     LOSSES,
@@ -39,6 +47,7 @@ from poecal.calibration import (
     plan_configurations,
     planned_measurements,
     random_configurations,
+    refit_base,
     select_terms,
     simulate_calibration,
     simulate_measurements,
@@ -103,6 +112,7 @@ __all__ = [
     "cross_validate",
     "CrossValidation",
     "validate",
+    "refit_base",
     "analyze",
     "plan_configurations",
     "Plan",

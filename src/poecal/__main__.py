@@ -1,7 +1,8 @@
-"""``python -m poecal ...`` runs the command-line interface."""
+"""``python -m poecal ...`` runs the command-line interface (through :mod:`poecal_cli`,
+which handles Ctrl-C and SIGTERM from the first import on)."""
 
 import sys
 
-from poecal.cli.main import main
+import poecal_cli
 
-sys.exit(main())
+sys.exit(poecal_cli.main())

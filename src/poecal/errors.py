@@ -2,7 +2,12 @@
 
 Every error that bad input can cause is a :class:`PoecalError`; its message is
 one line naming the file, the row or field, and the problem, so the CLI can print
-it as is and exit with status 2.
+it as is and exit with status 2.  File names and fields are written with their
+control characters escaped (:func:`one_line`: a newline in a file name is ``\\n``),
+so a message never spans two lines.
+
+:class:`Terminated` is what the command line raises on SIGTERM: a
+``KeyboardInterrupt``, so every cleanup that runs on Ctrl-C runs on SIGTERM too.
 """
 
 from __future__ import annotations
@@ -13,7 +18,18 @@ __all__ = [
     "DataError",
     "IdentifiabilityError",
     "OutputError",
+    "Terminated",
+    "one_line",
 ]
+
+
+def one_line(text: object) -> str:
+    """``text`` with every control character (newline, tab, escape, ...) written as its
+    Python escape (``\\n``, ``\\t``, ``\\x1b``), so it prints as one line."""
+    s = str(text)
+    if s.isprintable():
+        return s
+    return "".join(c if c.isprintable() or c == " " else repr(c)[1:-1] for c in s)
 
 
 class PoecalError(ValueError):
@@ -36,7 +52,7 @@ class PoecalError(ValueError):
         super().__init__(self._format())
 
     def _format(self) -> str:
-        parts = [p for p in (self.source, self.where) if p]
+        parts = [one_line(p) for p in (self.source, self.where) if p]
         prefix = ": ".join(parts)
         return f"{prefix}: {self.message}" if prefix else self.message
 
@@ -55,3 +71,12 @@ class IdentifiabilityError(PoecalError):
 
 class OutputError(PoecalError):
     """An output cannot be written safely (same path as an input, read-only folder, ...)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """The process was asked to stop (SIGTERM: ``timeout``, a cancelled CI job).
+
+    Raised by the command line's signal handler; a ``KeyboardInterrupt`` so that
+    everything that cleans up after Ctrl-C cleans up after SIGTERM as well.  The
+    command line then exits with status 143 (128 + 15).
+    """

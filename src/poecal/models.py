@@ -80,17 +80,22 @@ def load_any_model(source: str | os.PathLike, *, base_link: str | None = None,
     if is_builtin(source):
         return robots.load(str(source)[len(BUILTIN_PREFIX):])
     path = Path(source)
-    if not path.exists():
+    read = isinstance(source, io.Source)  # already read (a pipe, stdin): do not reopen
+    if not read and not path.exists() and not path.is_symlink():  # a loop: say so, below
         raise ModelError("file not found (for a built-in robot write builtin:NAME, one of "
                          f"{', '.join(robots.names())})", source=os.fspath(source))
     ext = path.suffix.lower()
-    if ext == ".urdf":
-        return io.load_urdf(path, base_link, tip_link, marker_links=marker_links)
+    if read and not ext:  # stdin: a URDF if it is XML, else a YAML/JSON document
+        xml = source.data.lstrip(b"\xef\xbb\xbf \t\r\n").startswith(b"<")
+        ext = ".urdf" if xml else ".yaml"
+    if ext in (".urdf", ".xacro"):  # a .xacro is expanded, or refused saying how
+        return io.load_urdf(source if read else path, base_link, tip_link,
+                            marker_links=marker_links)
     if ext not in MODEL_EXTENSIONS:
         raise ModelError(f"unknown model file type {path.suffix!r}; expected "
                          f"{', '.join(MODEL_EXTENSIONS)} or builtin:NAME",
                          source=os.fspath(source))
-    doc = io.read_document(path)
+    doc = io.read_document(source if read else path)
     if io.is_dh_document(doc):
         return io.table_from_dict(doc, source=os.fspath(path),
                                   default_name=path.stem).to_model()
@@ -104,16 +109,22 @@ def output_format(path: str | os.PathLike, to: str = "auto") -> OutputFormat:
     ``.hayati.yaml``, ``.offsets.yaml`` (or ``.yml``/``.json``) those tables; any other
     ``.yaml``/``.yml``/``.json`` a poecal model file.  Otherwise one of :data:`FORMATS`
     (``model`` writes a URDF to a ``.urdf`` name; the others are YAML or JSON files,
-    ``ur-kinematics`` YAML only).
+    ``ur-kinematics`` YAML only).  A ``to`` that contradicts the name (``dh`` to a
+    ``.urdf``, ``model`` to ``NAME.mdh.yaml``) is an OutputError, raised before any work.
     """
     name = os.fspath(path)
     ext = Path(name).suffix.lower()
     if ext not in MODEL_EXTENSIONS:
         raise OutputError(f"unknown model file type {ext!r}; expected .yaml, .yml, .json or "
                           ".urdf", source=name)
+    inner = Path(Path(name).stem).suffix.lower()
     if to == "auto":
-        inner = Path(Path(name).stem).suffix.lower()
         return "urdf" if ext == ".urdf" else _SUFFIXES.get(inner, "model")  # type: ignore
+    if inner in _SUFFIXES and to != _SUFFIXES[inner]:
+        raise OutputError(f"output kind {to!r} (--to) contradicts the name, which says "
+                          f"{_SUFFIXES[inner]} "
+                          f"({FORMATS[_SUFFIXES[inner]]}); drop --to or rename the output",
+                          source=name)
     if to == "model":
         return "urdf" if ext == ".urdf" else "model"
     if to not in FORMATS or to == "urdf":

@@ -58,7 +58,9 @@ def test_every_command_has_help_text():
 
 def test_usage_error_exits_2(cli):
     r = cli("calibrate", "builtin:ur5")
-    assert r.code == 2 and "usage:" in r.err
+    assert r.code == 2 and r.err_lines == [  # one line, not argparse's usage block
+        "poecal: error: calibrate: the following arguments are required: DATA, -o/--output "
+        "(see 'poecal calibrate --help')"]
 
 
 def test_demo_headline_and_outputs(tmp_path, cli_process):

@@ -95,3 +95,22 @@ def test_failure_mid_write_keeps_old_file_and_removes_temp(tmp_path, monkeypatch
         atomic_write_text(target, "new content")
     assert target.read_text() == "old"
     assert _listing(tmp_path) == ["out.yaml"]
+
+
+def test_journal_hears_of_the_file_before_its_rename(tmp_path, monkeypatch):
+    """An interrupt right after the rename still finds the file in the journal."""
+    from poecal.io import atomic
+
+    heard, renamed = [], []
+    real = os.replace
+
+    def replace(src, dst):
+        renamed.append(list(heard))  # what the journal knew when the rename began
+        real(src, dst)
+
+    monkeypatch.setattr(atomic.os, "replace", replace)
+    with atomic.recording(lambda path, ident: heard.append((path, ident))):
+        out = atomic_write_text(tmp_path / "m.yaml", "x")
+    assert renamed == [[(out, atomic.file_id(out))]]
+    atomic_write_text(tmp_path / "n.yaml", "y")  # outside the block: no journal
+    assert len(heard) == 1

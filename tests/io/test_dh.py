@@ -150,7 +150,7 @@ units: {length: mm, angle: deg}
 rows:
   - {name: j1, a: 0, alpha: 0, d: 333, limits: [-166, 166]}
   - {name: j2, a: 0, alpha: -90, d: 0, theta_offset: 90}
-  - {name: z, type: prismatic, a: 100, alpha: 0, d: 50, theta_offset: 45, limits: [0, 200]}
+  - {name: slide, type: prismatic, a: 100, alpha: 0, d: 50, theta_offset: 45, limits: [0, 200]}
 tool: {position: [0, 0, 107], rpy: [0, 0, -45]}
 """
     p = tmp_path / "t.yaml"

@@ -111,8 +111,8 @@ def test_degrees_in_radian_column_warn(tmp_path, puma):
         load_measurements(p, puma)
     ok = _write(tmp_path, "q1,q2,q3,q4,q5,q6,x,y,z\n-3,9.4,0,0,0,0,0,0,0\n", "ok.csv")
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        load_measurements(ok, puma)  # 9.4 < 3 pi: no warning
+        warnings.simplefilter("error", UnitsWarning)
+        load_measurements(ok, puma)  # 9.4 < 3 pi: no units warning (q2 is past its limit)
 
 
 def test_millimetres_in_metre_columns_warn(tmp_path, puma):
@@ -208,6 +208,12 @@ BAD = {
                           "line 1", "marker column goes with position data"),
     "sigma not positive": (HEAD[:-1] + ",sigma_position\n" + ROW[:-1] + ",0\n", "line 2",
                            "sigma_position must be positive"),
+    "digit separator": (HEAD + ROW + "0,0,0,0,0,0,1_0.5,2,3,0,0,0,1\n", "line 3",
+                        "column 'x': '1_0.5' is not a number (write plain decimal numbers"),
+    "full-width digits": (HEAD + "0,0,0,0,0,0,1,\uff12,3,0,0,0,1\n", "line 2",
+                          "column 'y': '\uff12' is not a number"),
+    "unclosed quote": (HEAD + ROW + '0,0,0,0,0,0,"1,2,3,0,0,0,1\n' + ROW, "line 3",
+                       "column 7 ('x'): the quote (\") that opens this cell is not closed"),
 }
 
 

@@ -108,7 +108,7 @@ def test_mm_prismatic_offset_and_limits_are_lengths(tmp_path):
     text = """poecal: 1
 units: {length: mm, angle: deg}
 joints:
-  - {name: z, type: prismatic, axis: [0, 0, 1], offset: 5, limits: [0, 150]}
+  - {name: slide, type: prismatic, axis: [0, 0, 1], offset: 5, limits: [0, 150]}
   - {name: r, type: revolute, axis: [0, 0, 1], offset: 90, limits: [-90, 90]}
 tool: {position: [0, 0, 0]}
 """

@@ -192,8 +192,10 @@ def test_no_path_names_both_links_and_lists_links(erd_robots):
 
 
 def test_tree_without_base_tip_asks_for_them(erd_robots):
-    with pytest.raises(ModelError, match="not a single chain.*--base-link and --tip-link"):
+    with pytest.raises(ModelError, match="not a single chain.*--tip-link NAME.*--base-link NAME"
+                       ) as e:
         load_urdf(erd_robots / CHAINS["panda"][0])
+    assert "(base_link=, tip_link=)" not in str(e.value)
 
 
 def test_bad_xml_and_bad_numbers(tmp_path):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import re
 from html.parser import HTMLParser
 
@@ -58,12 +57,29 @@ def _check_numbers(html_text: str, summary: dict) -> int:
             continue
         if isinstance(v, bool):
             assert it["data-value"] == str(v).lower()
+            assert it["text"] == ("yes" if v else "no")
             continue
         assert float(it["data-value"]) == v, it  # the exact value of the JSON
-        shown = float(re.match(r"\s*([-+0-9.eE]+)", it["text"]).group(1))
         scale = UNIT_SCALE[it.get("data-unit", "")]
-        assert math.isclose(shown, v * scale, rel_tol=5.1e-3, abs_tol=1e-12), it
+        check_shown(it["text"], v * scale)
     return len(p.items)
+
+
+_SUPERSCRIPT = str.maketrans("⁻⁰¹²³⁴⁵⁶⁷⁸⁹", "-0123456789")
+
+
+def check_shown(text: str, value: float) -> None:
+    """``text`` (as the page shows it) is ``value`` rounded to the digits it shows."""
+    m = re.match(r"\s*(< 1|-?[0-9]+(?:\.([0-9]+))?)(?:×10([⁻⁰¹²³⁴⁵⁶⁷⁸⁹]+))?", text)
+    assert m, text
+    if m.group(1) == "< 1":  # below the round-off floor, in nm / nrad
+        assert 0 < abs(value) < 1, (text, value)
+        return
+    exp = int(m.group(3).translate(_SUPERSCRIPT)) if m.group(3) else 0
+    places = len(m.group(2) or "")
+    shown = float(m.group(1)) * 10.0**exp
+    half_digit = 0.5 * 10.0 ** (exp - places)
+    assert abs(shown - value) <= half_digit * (1 + 1e-9) + 1e-300, (text, value)
 
 
 def test_demo_report_numbers_match_json(demo):

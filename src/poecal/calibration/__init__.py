@@ -11,7 +11,7 @@ cross-validation); beside them ``registration``, ``simulate`` and ``nongeometric
 """
 
 from poecal.calibration.analysis import Identifiability, analyze, expected_rank
-from poecal.calibration.calibrate import calibrate, cross_validate, validate
+from poecal.calibration.calibrate import calibrate, cross_validate, refit_base, validate
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.nongeometric import (
     TERMS,
@@ -56,7 +56,7 @@ from poecal.calibration.spec import SUBSETS, ParameterSpec
 from poecal.calibration.workspace import Tracker, planned_measurements
 
 __all__ = [
-    "calibrate", "validate", "cross_validate", "analyze", "expected_rank",
+    "calibrate", "validate", "refit_base", "cross_validate", "analyze", "expected_rank",
     "CalibrationResult", "CrossValidation", "DataErrors", "ErrorStats", "Identifiability",
     "Measurements", "MeasurementErrors", "measurement_errors",
     "Block", "JointOffsets", "JointAxes", "RawScrews", "ToolFrame", "BaseFrame", "Markers",

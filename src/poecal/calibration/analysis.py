@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.measurements import Measurements
+from poecal.calibration.measurements import Measurements, takes_measurements
 from poecal.calibration.nongeometric import compliance_joints, torque_spans
 from poecal.calibration.parameters import Block, hold_priorities
 from poecal.calibration.residuals import Sigmas, residuals
@@ -294,6 +294,7 @@ def term_hints(model: RobotModel, meas: Measurements, spec: ParameterSpec,
     return tuple(hints)
 
 
+@takes_measurements
 def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSpec = "full", *,
             sigmas: Sigmas = Sigmas(), rtol: float = DEFAULT_RTOL,
             terms: str | tuple[str, ...] = ()) -> Identifiability:

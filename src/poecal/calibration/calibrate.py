@@ -23,34 +23,69 @@ from poecal.calibration.analysis import (
     identifiability_from_svd,
     term_hints,
 )
-from poecal.calibration.measurements import Measurements
+from poecal.calibration.measurements import (
+    Measurements,
+    finite_errors,
+    require_folds,
+    takes_measurements,
+)
 from poecal.calibration.residuals import (
     MeasurementErrors,
     Sigmas,
     errors_from_residuals,
     measurement_errors,
 )
-from poecal.calibration.results import CalibrationResult, CrossValidation, DataErrors, ErrorStats
+from poecal.calibration.results import (
+    VARIANCE_FACTOR_RANGE,
+    CalibrationResult,
+    CrossValidation,
+    DataErrors,
+    ErrorStats,
+)
 from poecal.calibration.simulate import random_configurations
 from poecal.calibration.solvers import Iteration, solve
 from poecal.calibration.spec import ParameterSpec
 from poecal.calibration.stations import register_setup, register_stations
 from poecal.calibration.svd import DEFAULT_RTOL, free_covariance, svd_from_gram
-from poecal.errors import DataError, IdentifiabilityError
+from poecal.errors import DataError, IdentifiabilityError, PoecalError
 from poecal.kinematics.fk import marker_positions
 from poecal.kinematics.model import RobotModel
 
-__all__ = ["calibrate", "validate", "cross_validate", "configuration_folds", "reach_m",
-           "MAX_FIT_ERROR"]
+__all__ = ["calibrate", "validate", "refit_base", "cross_validate", "configuration_folds",
+           "reach_m", "outlier_scale", "MAX_FIT_ERROR", "VARIANCE_FACTOR_RANGE"]
 
 
-def validate(model: RobotModel, meas: Measurements) -> ErrorStats:
+@takes_measurements
+def validate(model: RobotModel, meas: Measurements, *, register: bool = False) -> ErrorStats:
     """Error statistics of ``model`` on ``meas``, without fitting anything.
 
     Position (m) and, for pose data, rotation (rad) errors of the model's
-    prediction ``base @ f(q) [@ marker]`` against each measurement.
+    prediction ``base @ f(q) [@ marker]`` against each measurement.  With
+    ``register``, of the model with its base frame (and its station poses)
+    fitted to ``meas`` first (:func:`refit_base`): the instrument may have moved
+    since the calibration, the robot did not.
     """
+    if register:
+        model = refit_base(model, meas)
     return ErrorStats.of(measurement_errors(model, meas))
+
+
+def refit_base(model: RobotModel, meas: Measurements, *, sigmas: Sigmas = Sigmas(),
+               max_iterations: int = 20) -> RobotModel:
+    """``model`` with its base frame -- and the pose of every station of ``meas`` but the
+    reference -- fitted to ``meas``; nothing else changes.
+
+    In closed form first (Kabsch/Horn, :func:`~poecal.calibration.stations.register_setup`),
+    then by least squares of the sigma-scaled errors over those 6 (+ 6 per other
+    station) parameters alone.  What ``poecal validate --register`` checks a
+    calibrated model with when the tracker was moved.
+    """
+    start = register_setup(model, meas)
+    spec = ParameterSpec(axes=False, tool=False, base=True, markers=False)
+    try:
+        return solve(start, meas, spec, sigmas=sigmas, max_iterations=max_iterations).model
+    except PoecalError as e:
+        raise type(e)(e.message, source=e.source or meas.source, where=e.where) from None
 
 
 def _registration(model: RobotModel, meas: Measurements, register: bool | str,
@@ -58,9 +93,13 @@ def _registration(model: RobotModel, meas: Measurements, register: bool | str,
     """The registered model if registration is asked for (or, for "auto", pays), else None.
 
     Registration fits the base (and every station but the reference) in closed form.
+    For "auto", data that cannot be registered (points on one line) are not.
     """
     if register == "auto":
-        registered = register_setup(model, meas)
+        try:
+            registered = register_setup(model, meas)
+        except IdentifiabilityError:
+            return None
         rms = ErrorStats.of(before).position_rms
         return registered if validate(registered, meas).position_rms < 0.5 * rms else None
     return register_setup(model, meas) if register else None
@@ -69,6 +108,41 @@ def _registration(model: RobotModel, meas: Measurements, register: bool | str,
 #: The largest median position error a calibrated model may leave, as a fraction of
 #: the robot's reach (a calibration brings a robot to well under 0.1 %).
 MAX_FIT_ERROR = 0.01
+
+
+def outlier_scale(scaled: np.ndarray, rows: int, n_free: int, threshold: float = 3.0,
+                  max_rounds: int = 20) -> float:
+    """The a posteriori sigma unit ``s0`` outliers are judged against (1 = the a priori).
+
+    ``s0^2`` is the variance factor ``r'Wr / (m - rank)`` of the measurements that
+    are not outliers: starting from all of them, the ones beyond ``threshold * s0``
+    are set aside and ``s0`` recomputed until the set stops changing (so a few
+    gross errors do not inflate the scale that should expose them).
+
+    Parameters
+    ----------
+    scaled : ndarray, shape (N,)
+        RMS scaled residual per row of each measurement (a priori sigmas).
+    rows : int
+        Residual rows per measurement (6 for poses, 3 for positions).
+    n_free : int
+        Parameters solved for (the rank).
+    """
+    e2 = rows * np.asarray(scaled, float) ** 2  # each measurement's r'Wr
+    keep = np.ones(e2.size, dtype=bool)
+    s0 = 1.0
+    for _ in range(max_rounds):
+        dof = rows * int(keep.sum()) - n_free
+        if dof <= 0:
+            break
+        s0 = float(np.sqrt(e2[keep].sum() / dof))
+        if s0 <= 0:
+            return 1.0
+        new = scaled <= threshold * s0
+        if np.array_equal(new, keep):
+            break
+        keep = new
+    return s0 if s0 > 0 and np.isfinite(s0) else 1.0
 
 
 def reach_m(model: RobotModel) -> float:
@@ -100,6 +174,7 @@ def _check_fit(model: RobotModel, meas: Measurements, after: MeasurementErrors) 
         "order and the model", source=meas.source)
 
 
+@takes_measurements
 def calibrate(model: RobotModel, meas: Measurements, *,
               parameters: str | ParameterSpec = "full", method: str = "ils",
               loss: str = "linear", f_scale: float = 3.0, sigmas: Sigmas = Sigmas(),
@@ -129,12 +204,15 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         Default measurement standard deviations (overridden by per-row sigmas in ``meas``).
     register : bool or "auto"
         First fit the base frame in closed form (Kabsch/Horn).  ``"auto"`` does
-        so when it at least halves the initial position error.
+        so when it at least halves the initial position error.  The result's
+        ``before`` errors are those of the model the fit starts from (registered
+        if it was; the raw ones are ``data.unregistered``).
     rtol : float
         Relative singular-value threshold of the identifiable subspace.
     outlier_threshold : float
-        A measurement whose RMS scaled residual per row exceeds this (in sigmas)
-        is reported as an outlier.
+        A measurement whose RMS scaled residual per row exceeds this many a
+        posteriori sigmas (:func:`outlier_scale` times the a priori ones) is
+        reported as an outlier.
     holdout : Measurements, optional
         Held-out measurements, never fitted: the errors of ``model`` and of the
         calibrated model on them are part of the result.
@@ -176,15 +254,23 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         )
     # Stations the model has no pose for are located in closed form in any case.
     model = register_stations(model, meas)
-    before = measurement_errors(model, meas)
-    reg = _registration(model, meas, register, before)
+    raw = measurement_errors(model, meas)
+    reg = _registration(model, meas, register, raw)
     start = model if reg is None else reg
-    out = solve(start, meas, spec, method=method, sigmas=sigmas, loss=loss, f_scale=f_scale,
-                rtol=rtol, max_iterations=max_iterations, ftol=ftol, xtol=xtol,
-                callback=callback)
+    # "before" is the model the fit starts from: the nominal with its base registered
+    # when it was (the raw figure of an instrument frame metres away says nothing).
+    before = raw if reg is None else measurement_errors(start, meas)
+    try:
+        out = solve(start, meas, spec, method=method, sigmas=sigmas, loss=loss,
+                    f_scale=f_scale, rtol=rtol, max_iterations=max_iterations, ftol=ftol,
+                    xtol=xtol, callback=callback)
+    except PoecalError as e:  # e.g. "no parameter is identifiable": name the data
+        if e.source is not None or meas.source is None:
+            raise
+        raise type(e)(e.message, source=meas.source, where=e.where) from None
     # The residuals give the errors without a new FK, unless they are whitened.
-    after = (errors_from_residuals(out.r, meas, sigmas) if sigmas.joint is None
-             else measurement_errors(out.model, meas))
+    after = finite_errors(errors_from_residuals(out.r, meas, sigmas) if sigmas.joint is None
+                          else measurement_errors(out.model, meas), meas, out.model)
     svd = svd_from_gram(out.gram, rtol)
     if svd.rank == 0:
         raise IdentifiabilityError("no parameter is identifiable from these data",
@@ -201,16 +287,24 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     dof = max(r.size - int(out.free.sum()), 1)
     k = out.rows_per_measurement
     scaled = np.sqrt(np.sum(r.reshape(-1, k) ** 2, axis=1) / k)
+    scale = outlier_scale(scaled, k, int(out.free.sum()), outlier_threshold)
+    # Position rows (the last 3 of a measurement) and rotation rows apart.
+    rr = r.reshape(-1, k) ** 2 * (r.size / dof)
+    components = {"position": float(np.mean(rr[:, -3:])),
+                  "rotation": float(np.mean(rr[:, :3])) if k == 6 else None}
     held = None
     if holdout is not None:
         held = DataErrors(holdout, after=measurement_errors(out.model, holdout),
-                          before=measurement_errors(model, holdout))
+                          before=measurement_errors(start, holdout),
+                          unregistered=None if reg is None
+                          else measurement_errors(model, holdout))
     return CalibrationResult(
         model=out.model,
         nominal=nominal,
         start=start,
         registered=reg is not None,
-        data=DataErrors(meas, after=after, before=before),
+        data=DataErrors(meas, after=after, before=before,
+                        unregistered=None if reg is None else raw),
         holdout=held,
         identifiability=ident,
         blocks=out.blocks,
@@ -222,16 +316,19 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         history=out.history,
         converged=out.converged,
         message=out.message,
-        outliers=np.flatnonzero(scaled > outlier_threshold),
+        outliers=np.flatnonzero(scaled > outlier_threshold * scale),
         scaled_errors=scaled,
         measurement_weights=out.measurement_weights,
+        outlier_scale=scale,
+        sigmas=sigmas,
+        variance_components=components,
         options={"parameters": parameters if isinstance(parameters, str) else "custom",
                  "method": method, "loss": loss, "f_scale": f_scale,
                  "sigma_position_m": sigmas.position_m,
                  "sigma_rotation_rad": sigmas.rotation_rad,
                  "sigma_joint": (None if sigmas.joint is None
                                  else sigmas.joint_sigmas(model.n_joints).tolist()),
-                 "rtol": rtol,
+                 "rtol": rtol, "outlier_threshold": outlier_threshold,
                  "register": register, "estimate_markers": estimate_markers,
                  "terms": list(spec.terms)},
     )
@@ -252,6 +349,7 @@ def configuration_folds(meas: Measurements, k: int, rng: np.random.Generator | N
     return (np.argsort(perm) % k)[config], config
 
 
+@takes_measurements
 def cross_validate(model: RobotModel, meas: Measurements, k: int = 5,
                    rng: np.random.Generator | None = None, **options) -> CrossValidation:
     """k-fold cross-validation of :func:`calibrate` with ``options``.
@@ -260,8 +358,7 @@ def cross_validate(model: RobotModel, meas: Measurements, k: int = 5,
     ``k`` folds; each fold is predicted by the calibration on the other ``k - 1``.
     Rows that share a configuration (several markers) stay in the same fold.
     """
-    if k < 2:
-        raise IdentifiabilityError("cross-validation needs k >= 2 folds")
+    k = require_folds(meas, k)
     fold_of, _ = configuration_folds(meas, k, rng)
     position, rotation, folds = [], [], []
     for f in range(k):

@@ -3,21 +3,49 @@
 All values SI (metres, radians) and in the instrument's (world) frame; the
 model's ``base`` maps the robot base frame into that frame.  Readers for files
 live in :mod:`poecal.io.measurements_csv`.
+
+Checks
+------
+A :class:`Measurements` refuses, with a :class:`~poecal.errors.DataError` naming the
+row (``line <k>`` of its ``source`` file, else ``row <i>``, the index into the
+arrays) and the column: NaN or infinite values, and joint readings, positions or
+pose entries beyond :data:`MAX_MAGNITUDE` (1e6: a thousand kilometres, or a
+million radians, is no robot's and no instrument's, even in the wrong unit, while
+sums of squares of such numbers stay far from floating-point overflow); sigmas
+outside ``[MIN_SIGMA, MAX_MAGNITUDE]``; marker indices below -1.  The public
+functions taking a model and measurements check their argument types
+(:func:`require_model`, :func:`require_measurements`: a :class:`TypeError` that
+says what was expected and how to get it) and that the data fit the model (joint
+count, marker indices: a DataError naming the row); :func:`finite_errors`
+refuses a model whose predictions are not finite numbers.
 """
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from poecal.errors import DataError
+from poecal.errors import DataError, IdentifiabilityError, PoecalError
+from poecal.kinematics.model import RobotModel
 
-__all__ = ["Measurements"]
+__all__ = ["Measurements", "MAX_MAGNITUDE", "MIN_SIGMA", "NONFINITE", "require_model",
+           "require_measurements", "require_folds", "takes_measurements", "finite_errors"]
 
 Kind = Literal["pose", "position"]
+
+#: The largest magnitude of a joint reading (rad or m), a measured coordinate (m), a
+#: pose entry or a sigma: 1e6 (module docstring).
+MAX_MAGNITUDE = 1e6
+#: The smallest sigma (m or rad): 1e-12, a picometre, finer than any instrument.
+MIN_SIGMA = 1e-12
+#: What a computation that met a NaN or an infinity says (after the row, if known).
+NONFINITE = ("the data or the model hold values too large to compute with; check both for "
+             "huge or mistyped numbers")
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,7 +96,7 @@ class Measurements:
     station_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        q = np.array(self.q, dtype=float)
+        q = _numbers(self.q, "q")
         if q.ndim != 2:
             raise DataError(f"joint readings must be an (m, n) table, got shape {q.shape}",
                             source=self.source)
@@ -76,27 +104,46 @@ class Measurements:
         rows = np.arange(2, m + 2) if self.rows is None else np.array(self.rows, dtype=int)
         object.__setattr__(self, "rows", rows)
         object.__setattr__(self, "q", q)
+        self._check_magnitude(q, "joint reading", "joint")
         if self.kind == "pose":
             if self.poses is None or np.shape(self.poses) != (m, 4, 4):
                 raise DataError("pose data need poses of shape (m, 4, 4)", source=self.source)
-            object.__setattr__(self, "poses", np.array(self.poses, dtype=float))
+            poses = _numbers(self.poses, "poses")
+            self._check_magnitude(poses.reshape(m, 16), "pose entry", "entry")
+            object.__setattr__(self, "poses", poses)
         elif self.kind == "position":
             if self.positions is None or np.shape(self.positions) != (m, 3):
                 raise DataError("position data need positions of shape (m, 3)",
                                 source=self.source)
-            object.__setattr__(self, "positions", np.array(self.positions, dtype=float))
-            marker = np.full(m, -1) if self.marker is None else np.array(self.marker, int)
+            positions = _numbers(self.positions, "positions")
+            self._check_magnitude(positions, "position", "xyz")
+            object.__setattr__(self, "positions", positions)
+            marker = np.full(m, -1) if self.marker is None else _numbers(self.marker, "marker")
+            if np.any(marker != np.round(marker)):
+                raise TypeError("Measurements.marker: expected integer indices into "
+                                "model.markers (-1: the tool-frame origin)")
+            marker = marker.astype(int)
+            if marker.shape != (m,):
+                raise DataError(f"marker must be one index per row, shape ({m},), got shape "
+                                f"{marker.shape}", source=self.source)
+            below = np.flatnonzero(marker < -1)
+            if below.size:
+                raise DataError(f"marker index {marker[below[0]]} is not an index into the "
+                                "model's markers (-1: the tool-frame origin)",
+                                source=self.source, where=self.where(int(below[0])))
             object.__setattr__(self, "marker", marker)
         else:
             raise DataError(f"unknown measurement kind {self.kind!r}", source=self.source)
         for name in ("sigma_position", "sigma_rotation"):
             val = getattr(self, name)
             if val is not None:
-                val = np.broadcast_to(np.asarray(val, dtype=float), (m,)).copy()
-                if np.any(~np.isfinite(val)) or np.any(val <= 0):
-                    bad = int(np.flatnonzero(~(np.isfinite(val) & (val > 0)))[0])
-                    raise DataError(f"{name} must be positive", source=self.source,
-                                    where=f"row {rows[bad]}")
+                val = np.broadcast_to(_numbers(val, name), (m,)).copy()
+                ok = (val >= MIN_SIGMA) & (val <= MAX_MAGNITUDE)
+                if not np.all(ok):
+                    bad = int(np.flatnonzero(~ok)[0])
+                    raise DataError(f"{name} must be positive, from {MIN_SIGMA:g} to "
+                                    f"{MAX_MAGNITUDE:g}, got {val[bad]:g}", source=self.source,
+                                    where=self.where(bad))
                 object.__setattr__(self, name, val)
         self._check_stations(m)
         # Immutable like the model: the arrays are this object's own copies, read-only.
@@ -105,6 +152,41 @@ class Measurements:
             val = getattr(self, name)
             if val is not None:
                 val.setflags(write=False)
+
+    def where(self, i: int) -> str:
+        """Where row ``i`` (an index into the arrays) is: ``line <k>`` of the ``source``
+        file, else ``row <i>``."""
+        return f"line {self.rows[i]}" if self.source is not None else f"row {i}"
+
+    def _check_magnitude(self, a: np.ndarray, what: str, column: str) -> None:
+        """Refuse NaN, infinity and magnitudes beyond :data:`MAX_MAGNITUDE` in ``a`` (m, k)."""
+        ok = np.abs(a) <= MAX_MAGNITUDE  # False for NaN too
+        if ok.all():
+            return
+        i, j = (int(x[0]) for x in np.nonzero(~ok))
+        v = a[i, j]
+        problem = "NaN or infinite" if not np.isfinite(v) else f"{v:g}, beyond ±{MAX_MAGNITUDE:g}"
+        label = "xyz"[j] if column == "xyz" else f"{column} {j + 1}"
+        raise DataError(f"{what} ({label}) is {problem}", source=self.source,
+                        where=self.where(i))
+
+    def check_model(self, model: RobotModel) -> None:
+        """Refuse (DataError) data that do not fit ``model``: a joint count other than
+        ``model.n_joints``, a marker index beyond ``model.markers``."""
+        n = self.q.shape[1]
+        if n != model.n_joints:
+            raise DataError(f"the data have {n} joint values per row, the model "
+                            f"{model.name!r} has {model.n_joints} joints", source=self.source)
+        if self.kind == "position" and len(self):
+            beyond = np.flatnonzero(self.marker >= len(model.markers))
+            if beyond.size:
+                i = int(beyond[0])
+                raise DataError(f"marker index {self.marker[i]} is beyond the "
+                                f"{len(model.markers)} markers of the model {model.name!r} "
+                                f"(indices 0 to {len(model.markers) - 1}; -1: the tool-frame "
+                                f"origin; {beyond.size} of the {len(self)} rows)",
+                                source=self.source,
+                                where=self.where(i))
 
     def _check_stations(self, m: int) -> None:
         names = self.station_names
@@ -169,11 +251,108 @@ class Measurements:
 
     @classmethod
     def from_poses(cls, q: ArrayLike, poses: ArrayLike, **kw) -> Measurements:
-        return cls(q=np.asarray(q, float), kind="pose", poses=np.asarray(poses, float), **kw)
+        return cls(q=q, kind="pose", poses=poses, **kw)
 
     @classmethod
     def from_positions(cls, q: ArrayLike, positions: ArrayLike, marker: ArrayLike | None = None,
                        **kw) -> Measurements:
-        return cls(q=np.asarray(q, float), kind="position",
-                   positions=np.asarray(positions, float),
-                   marker=None if marker is None else np.asarray(marker, int), **kw)
+        return cls(q=q, kind="position", positions=positions, marker=marker, **kw)
+
+
+def _numbers(a: ArrayLike, name: str) -> np.ndarray:
+    """``a`` as a float array (a copy), or a TypeError naming ``name``."""
+    try:
+        return np.array(a, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"Measurements.{name}: expected an array of numbers, got "
+                        f"{type(a).__name__}") from None
+
+
+def require_model(obj: object, arg: str = "model") -> RobotModel:
+    """``obj`` if it is a :class:`RobotModel`, else a TypeError saying how to get one."""
+    if not isinstance(obj, RobotModel):
+        raise TypeError(f"{arg}: expected a RobotModel, got {type(obj).__name__}; load one "
+                        "with poecal.robots.load(...) or poecal.load_any_model(...)")
+    return obj
+
+
+def require_measurements(obj: object, arg: str = "meas",
+                         model: RobotModel | None = None) -> Measurements:
+    """``obj`` if it is :class:`Measurements` (fitting ``model``, if given:
+    :meth:`Measurements.check_model`), else a TypeError saying how to get them."""
+    if not isinstance(obj, Measurements):
+        raise TypeError(f"{arg}: expected Measurements, got {type(obj).__name__}; read a file "
+                        "with poecal.load_measurements(path, model) or build them with "
+                        "poecal.Measurements.from_poses(q, poses) or "
+                        ".from_positions(q, positions, marker)")
+    if model is not None:
+        obj.check_model(model)
+    return obj
+
+
+def require_folds(meas: Measurements, k: object) -> int:
+    """``k`` if it is an integer from 2 to the number of distinct configurations of
+    ``meas`` (folds of a cross-validation grouped by configuration), else an
+    IdentifiabilityError."""
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 2:
+        raise IdentifiabilityError(f"cross-validation needs an integer k >= 2 folds, got {k!r}")
+    n = len(np.unique(meas.q, axis=0)) if len(meas) else 0
+    if n < k:
+        raise IdentifiabilityError(f"{n} distinct configurations cannot make {k} folds; "
+                                   f"choose k from 2 to {n}", source=meas.source)
+    return int(k)
+
+
+F = TypeVar("F", bound=Callable)
+
+
+def takes_measurements(f: F) -> F:
+    """Decorate a public function ``f(model, meas, ...)``: its ``model``, ``meas`` and
+    ``holdout`` (if given) are checked (:func:`require_model`,
+    :func:`require_measurements`), numpy's floating-point warnings are off inside it
+    (a non-finite result is refused where it arises, :func:`finite_errors`), and
+    numpy's "did not converge" and scipy's "must not contain infs or NaNs", which NaN or
+    infinite values cause, become a DataError (:data:`NONFINITE`)."""
+
+    @functools.wraps(f)
+    def checked(*args, **kwargs):
+        model = require_model(args[0] if args else kwargs.get("model"))
+        meas = require_measurements(args[1] if len(args) > 1 else kwargs.get("meas"),
+                                    "meas", model)
+        if kwargs.get("holdout") is not None:
+            require_measurements(kwargs["holdout"], "holdout", model)
+        with np.errstate(all="ignore"):
+            try:
+                return f(*args, **kwargs)
+            except PoecalError:
+                raise
+            except (np.linalg.LinAlgError, ValueError) as e:
+                if not any(s in str(e) for s in ("did not converge", "infs or NaNs")):
+                    raise
+                raise DataError(f"the model {model.name!r} gives NaN or infinite results on "
+                                f"these data: {NONFINITE}",
+                                source=meas.source) from None
+
+    return checked  # type: ignore[return-value]
+
+
+class _Errors(Protocol):
+    position: np.ndarray
+    rotation: np.ndarray | None
+
+
+E = TypeVar("E", bound=_Errors)
+
+
+def finite_errors(errors: E, meas: Measurements, model: RobotModel) -> E:
+    """``errors`` (per-row position and rotation errors of ``model`` on ``meas``) if all
+    are finite, else a DataError naming the first row that is not (:data:`NONFINITE`)."""
+    bad = ~np.isfinite(errors.position)
+    if errors.rotation is not None:
+        bad |= ~np.isfinite(errors.rotation)
+    if not bad.any():
+        return errors
+    rows = np.flatnonzero(bad)
+    raise DataError(f"the model {model.name!r} gives NaN or infinite errors at {rows.size} of "
+                    f"the {len(meas)} rows: {NONFINITE}", source=meas.source,
+                    where=meas.where(int(rows[0])))

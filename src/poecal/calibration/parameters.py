@@ -135,6 +135,16 @@ class Block:
         """Direct derivative of measured marker positions ``(3, size, N)``, or None."""
         return None
 
+    def prefix_terms(self, model: RobotModel) -> tuple | None:
+        """The columns as ``sum_c coef_c Ad_{P_c} G`` of constant generators, or None.
+
+        ``(start, G, ((coef, key), ...))`` per group of columns from ``start``
+        (within the block), ``G`` ``(6, g)`` and ``key`` a pose of the chain: a
+        prefix index, ``"tool"`` or ``"world"`` (:mod:`poecal.calibration.rows`).
+        Must equal :meth:`twist_columns` at ``model``; None: use that instead.
+        """
+        return None
+
     def values(self, model: RobotModel) -> np.ndarray:
         """The parameters' values in ``model``, shape ``(size,)``.
 
@@ -164,6 +174,10 @@ class JointOffsets(Block):
 
     def twist_columns(self, st: ChainState) -> np.ndarray:
         return st.joint_twists(self.joints)
+
+    def prefix_terms(self, model: RobotModel) -> tuple:
+        S = model.screws
+        return tuple((k, S[i][:, None], ((1.0, i),)) for k, i in enumerate(self.joints))
 
     def values(self, model: RobotModel) -> np.ndarray:
         return model.offsets[list(self.joints)]
@@ -216,6 +230,13 @@ class JointAxes(Block):
             if after is not None:
                 out[k - 1] = out[k - 1] - A[:, A.shape[1] - after.shape[1]:]
         return np.concatenate([out[i] for i in self.joints], axis=1)
+
+    def prefix_terms(self, model: RobotModel) -> tuple:
+        out, start = [], 0
+        for i, G in zip(self.joints, self.generators):
+            out.append((start, G, ((1.0, i), (-1.0, i + 1))))
+            start += G.shape[1]
+        return tuple(out)
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
         xi = np.zeros((len(self.joints), 6))
@@ -301,6 +322,8 @@ class RawScrews(Block):
 
 _TWIST_LABELS = tuple(f"rotation about {a}" for a in _AXES) + tuple(f"position {a}" for a in _AXES)
 _TWIST_UNITS = ("rad", "rad", "rad", "m", "m", "m")
+_EYE6 = np.eye(6)
+_EYE6.setflags(write=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -314,6 +337,9 @@ class ToolFrame(Block):
 
     def twist_columns(self, st: ChainState) -> np.ndarray:
         return st.adjoint_tool()
+
+    def prefix_terms(self, model: RobotModel) -> tuple:
+        return ((0, _EYE6, ((1.0, "tool"),)),)
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
         return model.replace(home=model.home @ se3.exp(delta))
@@ -332,6 +358,9 @@ class BaseFrame(Block):
 
     def twist_columns(self, st: ChainState) -> np.ndarray:
         return np.broadcast_to(np.eye(6)[:, :, None], (6, 6, st.n_configurations))
+
+    def prefix_terms(self, model: RobotModel) -> tuple:
+        return ((0, _EYE6, ((1.0, "world"),)),)
 
     def apply(self, model: RobotModel, delta: np.ndarray) -> RobotModel:
         return model.replace(base=se3.exp(delta) @ model.base)

@@ -77,4 +77,26 @@ def register_base(model: RobotModel, meas: Measurements, *, arm_m: float = 0.1) 
         pose = station_poses(model, meas.station, meas.station_names)[
             np.repeat(meas.station, per)]
         y = np.einsum("kij,kj->ki", pose[:, :3, :3], y) + pose[:, :3, 3]
-    return model.replace(base=kabsch(x, y))
+    try:
+        return model.replace(base=kabsch(x, y))
+    except IdentifiabilityError as e:
+        raise IdentifiabilityError(
+            f"{e.message} (all {len(meas)} readings{_station_words(meas)}); the base "
+            "frame needs points that are not on one line: measure more varied "
+            "configurations, or do not register the base first (--no-register)",
+            source=meas.source, where=_line_range(meas)) from None
+
+
+def _station_words(meas: Measurements) -> str:
+    if meas.station is None:
+        return ""
+    names = sorted({meas.station_names[i] for i in np.unique(meas.station)})
+    return f" of station{'s' if len(names) > 1 else ''} {', '.join(map(repr, names))}"
+
+
+def _line_range(meas: Measurements) -> str | None:
+    """``"lines 2-41"``: the rows of ``meas`` in their file (None without a file)."""
+    if not len(meas) or meas.source is None:
+        return None
+    lo, hi = int(np.min(meas.rows)), int(np.max(meas.rows))
+    return f"line {lo}" if lo == hi else f"lines {lo}-{hi}"

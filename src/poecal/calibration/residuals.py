@@ -19,14 +19,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.measurements import Measurements
+from poecal.calibration.measurements import Measurements, finite_errors, takes_measurements
 from poecal.calibration.parameters import Block, JointOffsets, RawScrews
+from poecal.calibration.rows import RowMap, fill_prefix_columns, row_maps
 from poecal.errors import DataError, ModelError
-from poecal.kinematics.data import ChainState, chain_state
+from poecal.kinematics.data import ChainState, chain_state, scratch
 from poecal.kinematics.fk import check_joints
 from poecal.kinematics.model import RobotModel
-from poecal.lie import numerics, se3, so3
-from poecal.lie.vectors import cross
+from poecal.lie import se3, so3
 
 __all__ = [
     "Sigmas",
@@ -36,9 +36,11 @@ __all__ = [
     "Residuals",
     "residuals",
     "residual_blocks",
+    "residual_system",
     "rows_per_measurement",
     "row_sigmas",
     "measurement_errors",
+    "ERROR_CHUNK",
     "errors_from_residuals",
     "marker_points",
     "measurement_state",
@@ -183,19 +185,87 @@ def marker_points(model: RobotModel, marker: np.ndarray) -> np.ndarray:
     return pts
 
 
-def measurement_state(model: RobotModel, meas: Measurements) -> ChainState:
+def measurement_state(model: RobotModel, meas: Measurements,
+                      work: dict | None = None) -> ChainState:
     """The chain at ``meas``' configurations, each in the frame of its own station.
 
     A station of ``meas`` that ``model`` has no pose for is a :class:`DataError`
-    naming the data file.
+    naming the data file.  ``work``: see :func:`~poecal.kinematics.data.chain_state`.
     """
     if meas.station is None:
-        return chain_state(model, meas.q)
+        return chain_state(model, meas.q, work=work)
     try:
         return chain_state(model, meas.q, station=meas.station,
-                           station_names=meas.station_names)
+                           station_names=meas.station_names, work=work)
     except ModelError as e:
         raise DataError(e.message, source=meas.source) from None
+
+
+def residual_system(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] = (),
+                    sigmas: Sigmas | None = Sigmas(), *, state: ChainState | None = None,
+                    work: dict | None = None) -> np.ndarray:
+    """``[J | r]`` of :func:`residual_blocks` as one array ``A`` ``(p + 1, k, N)``.
+
+    ``A[:p]`` is the Jacobian parameter-first (``A[c, i, n]`` the derivative of row
+    ``i`` of measurement ``n`` by parameter ``c``), ``A[p]`` the scaled residual:
+    contiguous, so the Gram matrix of all rows is one product of
+    ``A.reshape(p + 1, -1)`` with its transpose
+    (:func:`~poecal.calibration.svd.gram_system`).  Blocks with
+    :meth:`~poecal.calibration.parameters.Block.prefix_terms` get their columns
+    as one BLAS product each from the row maps of the chain's poses
+    (:mod:`poecal.calibration.rows`); others through their twist columns.  With
+    ``work`` (a dict kept between calls) the large arrays, ``A`` included, are
+    reused from the previous call (:func:`~poecal.kinematics.data.scratch`).
+    """
+    st = measurement_state(model, meas, work) if state is None else state
+    sp, sr = row_sigmas(meas, sigmas)
+    N = len(meas)
+    k = rows_per_measurement(meas)
+    p = sum(b.size for b in blocks)
+    A = scratch(work, "system", (p + 1, k, N))
+    T = st.T
+    R = T[:, :3]
+    if meas.kind == "pose":
+        Rm = meas.poses[:, :3, :3]
+        err = np.einsum("ikn,njk->nij", R, Rm)  # R_model R_meas^T, (N, 3, 3)
+        rot = so3.log(err).T  # (3, N)
+        x = T[:, 3]
+        np.divide(rot, sr, out=A[p, :3])
+        np.divide(x - meas.poses[:, :3, 3].T, sp, out=A[p, 3:])
+    else:
+        rot = None
+        pts = marker_points(st.model, meas.marker)
+        x = np.einsum("ikn,kn->in", R, pts) + T[:, 3]
+        np.divide(x - meas.positions.T, sp, out=A[p])
+    joint_sigma = None if sigmas is None else sigmas.joint_sigmas(st.model.n_joints)
+    rows = RowMap(meas.kind, x, rot, 1.0 / sp, 1.0 / sr)
+    terms = [b.prefix_terms(st.model) for b in blocks]
+    keys = sorted({key for t in terms if t is not None for _, _, combo in t
+                   for _, key in combo}, key=str)
+    maps = row_maps(st, rows, keys, work) if keys else None
+    index = {key: i for i, key in enumerate(keys)}
+    col = 0
+    for b, t in zip(blocks, terms):
+        out = A[col:col + b.size]
+        col += b.size
+        if t is not None:
+            fill_prefix_columns(out, maps, index, t, work)
+            continue
+        tw = b.twist_columns(st)
+        if tw is not None:
+            out[...] = rows.map(tw).transpose(1, 0, 2)
+            continue
+        direct = b.marker_columns(st, meas.marker) * rows.inv_sp
+        if meas.kind == "pose":
+            out[:, :3] = 0.0
+            out[:, 3:] = direct.transpose(1, 0, 2)
+        else:
+            out[...] = direct.transpose(1, 0, 2)
+    if joint_sigma is not None:
+        r, J = _whiten(st, rows, joint_sigma, A[p], A[:p].transpose(1, 0, 2))
+        A[p] = r
+        A[:p] = J.transpose(1, 0, 2)
+    return A
 
 
 def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] = (),
@@ -204,84 +274,15 @@ def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
     """Batch-last form of :func:`residuals`: ``r`` ``(k, N)`` and ``J`` ``(k, p, N)``.
 
     ``k`` is :func:`rows_per_measurement` (6 for poses: rotation x3, position x3;
-    3 for positions).  The solvers fold ``J`` straight into ``J^T J`` without
-    reordering it.
+    3 for positions).  ``J`` is a view of :func:`residual_system`'s array, which
+    the solvers fold straight into ``J^T J``.
     """
-    st = measurement_state(model, meas) if state is None else state
-    sp, sr = row_sigmas(meas, sigmas)
-    N = len(meas)
-    k = rows_per_measurement(meas)
-    T = st.T
-    R = T[:, :3]
-    if meas.kind == "pose":
-        Rm = meas.poses[:, :3, :3]
-        err = np.einsum("ikn,njk->nij", R, Rm)  # R_model R_meas^T, (N, 3, 3)
-        rot = so3.log(err).T  # (3, N)
-        x = T[:, 3]
-        r = np.concatenate([rot / sr, (x - meas.poses[:, :3, 3].T) / sp])
-    else:
-        pts = marker_points(st.model, meas.marker)
-        x = np.einsum("ikn,kn->in", R, pts) + T[:, 3]
-        r = (x - meas.positions.T) / sp
-    joint_sigma = None if sigmas is None else sigmas.joint_sigmas(st.model.n_joints)
-    if not jacobian and joint_sigma is None:
-        return r, None
-    rows = _RowMap(meas.kind, x, rot if meas.kind == "pose" else None, 1.0 / sp, 1.0 / sr)
-    J = np.empty((k, sum(b.size for b in blocks), N))
-    # Twist columns of all blocks first, then one pass maps them to rows.
-    twists, twist_index, col = [], [], 0
-    for b in blocks:
-        tw = b.twist_columns(st)
-        sl = slice(col, col + b.size)
-        col += b.size
-        if tw is None:
-            direct = b.marker_columns(st, meas.marker) * rows.inv_sp
-            if meas.kind == "pose":
-                J[:3, sl] = 0.0
-                J[3:, sl] = direct
-            else:
-                J[:, sl] = direct
-            continue
-        twists.append(tw)
-        twist_index.append(np.arange(sl.start, sl.stop))
-    if twists:
-        tw = twists[0] if len(twists) == 1 else np.concatenate(twists, axis=1)
-        idx = np.concatenate(twist_index)
-        contiguous = idx[0] == 0 and idx[-1] == idx.size - 1
-        J[:, slice(0, idx.size) if contiguous else idx] = rows.map(tw)
-    if joint_sigma is not None:
-        r, J = _whiten(st, rows, joint_sigma, r, J)
-    return r, (J if jacobian else None)
+    A = residual_system(model, meas, blocks if jacobian else (), sigmas, state=state)
+    p = A.shape[0] - 1
+    return A[p], (A[:p].transpose(1, 0, 2) if jacobian else None)
 
 
-@dataclass(frozen=True, eq=False)
-class _RowMap:
-    """Maps world tool twists to scaled residual rows (pose: rotation, position)."""
-
-    kind: str
-    x: np.ndarray  # (3, N) measured point, world
-    rot: np.ndarray | None  # (3, N) rotation error, pose data
-    inv_sp: np.ndarray
-    inv_sr: np.ndarray
-
-    def map(self, tw: np.ndarray) -> np.ndarray:
-        """Rows ``(k, g, N)`` of twist columns ``(6, g, N)``."""
-        w, v = tw[:3], tw[3:]
-        # A world twist (w, v) of the tool moves a point x by w x x + v ...
-        dpos = v + cross(w, self.x[:, None])
-        if self.kind == "pose":
-            # ... and the rotation error by J_l^{-1}(phi) w = w - (phi x w)/2
-            # + D(|phi|) phi x (phi x w)  (eq 6), per column.
-            rot = self.rot
-            D = numerics.left_jacobian_inverse_w2(np.einsum("in,in->n", rot, rot))
-            c1 = cross(rot[:, None], w)
-            c2 = cross(rot[:, None], c1)
-            return np.concatenate([(w - 0.5 * c1 + D * c2) * self.inv_sr,
-                                   dpos * self.inv_sp])
-        return dpos * self.inv_sp
-
-
-def _whiten(st: ChainState, rows: _RowMap, joint_sigma: np.ndarray, r: np.ndarray,
+def _whiten(st: ChainState, rows: RowMap, joint_sigma: np.ndarray, r: np.ndarray,
             J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``L^-1 r`` and ``L^-1 J`` per measurement, ``L L^T = I + B B^T`` (see :class:`Sigmas`)."""
     k = J.shape[0]
@@ -327,6 +328,26 @@ def errors_from_residuals(r: np.ndarray, meas: Measurements,
     return MeasurementErrors(position=np.linalg.norm(e, axis=1) * sp)
 
 
+@takes_measurements
 def measurement_errors(model: RobotModel, meas: Measurements) -> MeasurementErrors:
-    """Unscaled per-measurement errors: position (m) and, for poses, rotation (rad)."""
-    return errors_from_residuals(residuals(model, meas, (), None, jacobian=False).r, meas)
+    """Unscaled per-measurement errors: position (m) and, for poses, rotation (rad).
+
+    Evaluated in chunks of :data:`ERROR_CHUNK` measurements, so the chain of a large
+    data set is never held whole.
+    """
+    return finite_errors(_chunked_errors(model, meas), meas, model)
+
+
+#: Measurements per chain evaluation of :func:`measurement_errors`: bounds its memory
+#: (the chain's prefixes take ~100 bytes per joint and measurement) and keeps it in cache.
+ERROR_CHUNK = 1 << 14
+
+
+def _chunked_errors(model: RobotModel, meas: Measurements) -> MeasurementErrors:
+    if len(meas) <= ERROR_CHUNK:
+        return errors_from_residuals(residuals(model, meas, (), None, jacobian=False).r, meas)
+    parts = [_chunked_errors(model, meas.subset(np.arange(i, min(i + ERROR_CHUNK, len(meas)))))
+             for i in range(0, len(meas), ERROR_CHUNK)]
+    return MeasurementErrors(np.concatenate([e.position for e in parts]),
+                             None if parts[0].rotation is None
+                             else np.concatenate([e.rotation for e in parts]))

@@ -7,37 +7,41 @@ it, the CLI prints from the same objects.
 
 from __future__ import annotations
 
-import math
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from poecal.calibration.advice import VARIANCE_FACTOR_RANGE, fit_warnings
 from poecal.calibration.analysis import (
     Identifiability,
     accuracy_summary,
     predicted_position_std,
 )
+from poecal.calibration.changes import frame_change, geometry
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
-from poecal.calibration.residuals import MeasurementErrors
+from poecal.calibration.residuals import MeasurementErrors, Sigmas, measurement_errors
 from poecal.calibration.schema import (
     CalibrationDict,
     CrossValidationDict,
     DataBlockDict,
     ErrorsDict,
     ErrorStatsDict,
-    GeometryDict,
+    KeptFixedDict,
     ParameterRowDict,
+    RegistrationDict,
     StationDict,
     ValidationDict,
 )
 from poecal.calibration.solvers import Iteration
-from poecal.calibration.stations import reference_station, station_errors
+from poecal.calibration.stations import reference_station, register_stations, station_errors
+from poecal.calibration.undetermined import kept_fixed
 from poecal.kinematics.model import RobotModel
-from poecal.lie import so3
 
 __all__ = ["ErrorStats", "DataErrors", "CalibrationResult", "CrossValidation", "geometry",
-           "validation_as_dict"]
+           "validation_as_dict", "registration_dict", "VARIANCE_FACTOR_RANGE"]
+
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,10 @@ class ErrorStats:
                 "rotation_max": self.rotation_max}
 
 
+def _stats_dict(stats: ErrorStats | None) -> ErrorStatsDict | None:
+    return None if stats is None else stats.as_dict()
+
+
 def _rows(e: MeasurementErrors | None, rows: np.ndarray) -> MeasurementErrors:
     assert e is not None
     return MeasurementErrors(e.position[rows], None if e.rotation is None else e.rotation[rows])
@@ -91,12 +99,16 @@ class DataErrors:
     after : MeasurementErrors
         Of the calibrated (or validated) model.
     before : MeasurementErrors or None
-        Of the starting model; None for a validation.
+        Of the starting model (the nominal, its base registered if it was); None
+        for a validation.
+    unregistered : MeasurementErrors or None
+        Of the nominal model as given, when the start is its registration.
     """
 
     measurements: Measurements
     after: MeasurementErrors
     before: MeasurementErrors | None = None
+    unregistered: MeasurementErrors | None = None
 
     @property
     def after_stats(self) -> ErrorStats:
@@ -105,6 +117,10 @@ class DataErrors:
     @property
     def before_stats(self) -> ErrorStats | None:
         return None if self.before is None else ErrorStats.of(self.before)
+
+    @property
+    def unregistered_stats(self) -> ErrorStats | None:
+        return None if self.unregistered is None else ErrorStats.of(self.unregistered)
 
     def as_dict(self, marker_names: tuple[str, ...]) -> DataBlockDict:
         meas = self.measurements
@@ -124,46 +140,31 @@ class DataErrors:
         return d
 
 
-def validation_as_dict(model: RobotModel, data: DataErrors) -> ValidationDict:
-    """The JSON summary of ``poecal validate --json`` (without the run header)."""
-    return {"kind": data.measurements.kind, "model_name": model.name,
-            "poses": len(data.measurements), "errors": data.after_stats.as_dict(),
-            "data": {"calibration": data.as_dict(model.marker_names)}}
+def validation_as_dict(model: RobotModel, data: DataErrors,
+                       registration: RegistrationDict | None = None) -> ValidationDict:
+    """The JSON summary of ``poecal validate --json`` (without the run header);
+    ``registration`` (:func:`registration_dict`) with ``--register``."""
+    d: ValidationDict = {"kind": data.measurements.kind, "model_name": model.name,
+                         "poses": len(data.measurements), "errors": data.after_stats.as_dict(),
+                         "data": {"calibration": data.as_dict(model.marker_names)}}
+    if registration is not None:
+        d["registration"] = registration
+    return d
 
 
-def _angle(R: np.ndarray) -> float:
-    return float(np.linalg.norm(so3.log(R)))
-
-
-def _frame_change(T0: np.ndarray, T1: np.ndarray) -> dict:
-    return {"position_nominal": T0[:3, 3].tolist(), "position_calibrated": T1[:3, 3].tolist(),
-            "position_change_m": float(np.linalg.norm(T1[:3, 3] - T0[:3, 3])),
-            "rotation_change_rad": _angle(T0[:3, :3].T @ T1[:3, :3])}
-
-
-def geometry(nominal: RobotModel, calibrated: RobotModel) -> GeometryDict:
-    """Per joint axis direction and point, tool, markers and base: nominal vs calibrated."""
-    joints = []
-    for jn, jc in zip(nominal.joints, calibrated.joints):
-        row = {"name": jn.name, "type": jn.type,
-               "axis_nominal": jn.axis.tolist(), "axis_calibrated": jc.axis.tolist(),
-               "axis_change_rad": math.acos(float(np.clip(jn.axis @ jc.axis, -1.0, 1.0))),
-               "offset_nominal": jn.offset, "offset_calibrated": jc.offset}
-        if jn.type != "prismatic":
-            # Distance of the nominal axis point from the calibrated axis line.
-            d = jn.point - jc.point
-            row.update(point_nominal=jn.point.tolist(), point_calibrated=jc.point.tolist(),
-                       point_change_m=float(np.linalg.norm(d - (d @ jc.axis) * jc.axis)))
-        joints.append(row)
-    markers = []
-    for mn in nominal.markers:
-        mc = calibrated.marker(mn.name)
-        markers.append({"name": mn.name, "fixed": mn.fixed,
-                        "position_nominal": mn.position.tolist(),
-                        "position_calibrated": mc.position.tolist(),
-                        "change_m": float(np.linalg.norm(mc.position - mn.position))})
-    return {"joints": joints, "tool": _frame_change(nominal.home, calibrated.home),
-            "markers": markers, "base": _frame_change(nominal.base, calibrated.base)}
+def registration_dict(given: RobotModel, registered: RobotModel,
+                      meas: Measurements) -> RegistrationDict:
+    """How :func:`~poecal.calibration.calibrate.refit_base` moved ``given`` onto ``meas``:
+    the base frame's shift and turn, the stations refitted, the errors before."""
+    ref = reference_station(meas)
+    names = [] if meas.station is None else [
+        meas.station_names[i] for i in np.unique(meas.station)
+        if meas.station_names[i] != ref]
+    change = frame_change(given.base, registered.base)
+    return {"base_shift_m": change["position_change_m"],
+            "base_rotation_rad": change["rotation_change_rad"], "stations": names,
+            "before": ErrorStats.of(measurement_errors(register_stations(given, meas),
+                                                       meas)).as_dict()}
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,19 +192,29 @@ class CalibrationResult:
     covariance : ndarray, shape (p, p)
         ``(J^T J)^+`` of the sigma-scaled problem (a priori sigmas).
     variance_factor : float
-        ``chi^2 / (rows - rank)``: about 1 when the sigmas are right.
+        ``chi^2 / (rows - rank)``: about 1 when the sigmas are right; outside
+        :data:`VARIANCE_FACTOR_RANGE` it is one of the :attr:`warnings`.
     change : ndarray, shape (p,)
         Total parameter change from ``start`` (sum of the steps).
     history : tuple of Iteration
     converged : bool
     message : str
     outliers : ndarray of int
-        Indices of measurements whose scaled residual exceeds ``outlier_threshold``.
+        Indices of measurements whose scaled residual exceeds ``outlier_threshold``
+        a posteriori sigmas (``outlier_threshold * outlier_scale`` a priori ones).
     scaled_errors : ndarray
-        RMS scaled residual per row of each measurement, in sigmas.
+        RMS scaled residual per row of each measurement, in a priori sigmas.
     measurement_weights : ndarray
         Final robust-loss weights (all 1 for the linear loss).
     options : dict
+    outlier_scale : float
+        The a posteriori sigma unit (1 = the a priori sigmas):
+        :func:`~poecal.calibration.calibrate.outlier_scale`.
+    sigmas : Sigmas
+        The a priori sigmas of the fit.
+    variance_components : dict
+        The variance factor of the position rows and of the rotation rows alone
+        (``"position"``, ``"rotation"``; None for position data).
     """
 
     model: RobotModel
@@ -224,6 +235,9 @@ class CalibrationResult:
     scaled_errors: np.ndarray
     measurement_weights: np.ndarray
     options: dict = field(default_factory=dict)
+    outlier_scale: float = 1.0
+    sigmas: Sigmas = Sigmas()
+    variance_components: dict = field(default_factory=dict)
 
     @property
     def before(self) -> ErrorStats:
@@ -238,6 +252,30 @@ class CalibrationResult:
     @property
     def iterations(self) -> int:
         return max(len(self.history) - 1, 0)
+
+    @property
+    def variance_factor_ok(self) -> bool:
+        """The variance factor is within :data:`VARIANCE_FACTOR_RANGE`."""
+        lo, hi = VARIANCE_FACTOR_RANGE
+        return bool(lo <= self.variance_factor <= hi)
+
+    @property
+    def warnings(self) -> list[str]:
+        """What the user of this fit must know, in words
+        (:func:`~poecal.calibration.advice.fit_warnings`)."""
+        return fit_warnings(self)
+
+    @functools.cached_property
+    def kept_fixed(self) -> list[KeptFixedDict]:
+        """The frames and markers the fit left where they started, and why
+        (:func:`~poecal.calibration.undetermined.kept_fixed`)."""
+        ident = self.identifiability
+        return kept_fixed(self.model, self.data.measurements, self.blocks,
+                          ~np.asarray(ident.unidentifiable, bool), sigmas=self.sigmas,
+                          weights=self.measurement_weights,
+                          parameter_set=str(self.options.get("parameters", "custom")),
+                          registered=self.registered,
+                          rtol=float(self.options.get("rtol", 1e-6)))
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -321,11 +359,20 @@ class CalibrationResult:
             "message": self.message,
             "registered": self.registered,
             "before": self.before.as_dict(),
+            "before_unregistered": _stats_dict(self.data.unregistered_stats),
             "after": self.after.as_dict(),
             "variance_factor": self.variance_factor,
+            "variance_factor_position": self.variance_components.get("position"),
+            "variance_factor_rotation": self.variance_components.get("rotation"),
+            "variance_factor_ok": self.variance_factor_ok,
+            "outlier_scale": self.outlier_scale,
+            "warnings": self.warnings,
+            "kept_fixed": self.kept_fixed,
             "identifiability": ident.as_dict(),
             "outliers": [{"index": int(i), "row": int(meas.rows[i]),
-                          "scaled_error": float(self.scaled_errors[i])} for i in self.outliers],
+                          "scaled_error": float(self.scaled_errors[i]),
+                          "normalized_error": float(self.scaled_errors[i] / self.outlier_scale)}
+                         for i in self.outliers],
             "parameter_table": self.parameter_table(),
             "history": [{"iteration": h.iteration, "cost": h.cost, "step": h.step_norm,
                          "damping": h.damping} for h in self.history],
@@ -340,6 +387,7 @@ class CalibrationResult:
         if self.holdout is not None:
             d["holdout"] = {"poses": len(self.holdout.measurements),
                             "before": self.holdout.before_stats.as_dict(),  # type: ignore[union-attr]
+                            "before_unregistered": _stats_dict(self.holdout.unregistered_stats),
                             "after": self.holdout.after_stats.as_dict()}
         return d
 

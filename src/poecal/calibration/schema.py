@@ -21,6 +21,8 @@ __all__ = [
     "ParameterRowDict",
     "IterationDict",
     "OutlierDict",
+    "KeptFixedDict",
+    "RegistrationDict",
     "AccuracyDict",
     "HoldoutDict",
     "JointGeometryDict",
@@ -142,14 +144,30 @@ class OutlierDict(TypedDict):
 
     index: int  #: 0-based index into the measurements
     row: int  #: 1-based line number in the data file
-    scaled_error: float  #: RMS scaled residual per row, in sigmas
+    scaled_error: float  #: RMS scaled residual per row, in a priori sigmas
+    normalized_error: float  #: the same in a posteriori sigmas (``scaled_error / outlier_scale``)
+
+
+class KeptFixedDict(TypedDict):
+    """A frame or marker the calibration left where it started
+    (:func:`poecal.calibration.undetermined.kept_fixed`)."""
+
+    frame: str  #: "tool", "base" or "marker NAME"
+    estimated: bool  #: in the parameter set (kept only where its parameters were held)
+    rotation_undetermined: int  #: orientation directions (0-3) the data cannot determine
+    position_undetermined: int  #: position directions (0-3) the data cannot determine;
+    #: both 0 for a frame the data could determine but the parameter set leaves out
+    kept_at: str  #: "nominal" or "its registered start" (the base after registration)
+    matched_by: list[str]  #: the estimated blocks a change of the frame is matched by
+    text: str  #: the statement the command prints and the report shows
 
 
 class HoldoutDict(TypedDict):
     """The held-out measurement set, never fitted."""
 
     poses: int  #: measurements
-    before: ErrorStatsDict  #: the starting (nominal) model
+    before: ErrorStatsDict  #: the starting model (the nominal, base registered if it was)
+    before_unregistered: ErrorStatsDict | None  #: the nominal as given; null: not registered
     after: ErrorStatsDict  #: the calibrated model
 
 
@@ -222,11 +240,24 @@ class _Calibration(TypedDict):
     converged: bool
     message: str  #: why the solver stopped
     registered: bool  #: the base frame was registered in closed form first
-    before: ErrorStatsDict  #: the nominal model on the calibration data
+    before: ErrorStatsDict  #: the model the fit started from on the calibration data: the
+    #: nominal, with its base (and stations) registered when ``registered`` (the "nominal
+    #: (base registered)" row)
+    before_unregistered: ErrorStatsDict | None  #: the nominal as given (its own base frame),
+    #: before registration; null when not registered (then equal to ``before``)
     after: ErrorStatsDict  #: the calibrated model on the calibration data
-    variance_factor: float  #: chi^2 / (rows - rank), about 1 when the sigmas are right
+    variance_factor: float  #: chi^2 / (rows - rank) = r'Wr / (m - rank) of the a priori
+    #: scaled residuals, about 1 when the sigmas are right
+    variance_factor_position: float | None  #: the same over the position rows alone
+    variance_factor_rotation: float | None  #: over the rotation rows alone; null: positions
+    variance_factor_ok: bool  #: within ``VARIANCE_FACTOR_RANGE`` (0.25 to 4); else warned
+    outlier_scale: float  #: the a posteriori sigma unit outliers are judged against (1 = the
+    #: a priori sigmas): sqrt of the variance factor of the measurements that are not outliers
+    warnings: list[str]  #: what the fit's user must know (the command prints each as
+    #: ``poecal: warning: ...``): not converged, variance factor far from 1
+    kept_fixed: list[KeptFixedDict]  #: frames and markers left where they started
     identifiability: IdentifiabilityDict
-    outliers: list[OutlierDict]
+    outliers: list[OutlierDict]  #: beyond ``options.outlier_threshold`` a posteriori sigmas
     parameter_table: list[ParameterRowDict]
     history: list[IterationDict]
     options: dict  #: the options of :func:`poecal.calibrate` (parameters, method, ...)
@@ -284,14 +315,27 @@ class CrossValidationDict(TypedDict):
     folds: list[ErrorStatsDict]
 
 
-class ValidationDict(TypedDict):
-    """A model's errors on data, without a fit."""
+class RegistrationDict(TypedDict):
+    """``validate --register``: the base frame (and station poses) refitted to the data."""
 
+    base_shift_m: float  #: how far the base frame's origin moved
+    base_rotation_rad: float  #: the angle it turned
+    stations: list[str]  #: stations whose pose was refitted as well ([] without)
+    before: ErrorStatsDict  #: the model as given, before the refit
+
+
+class _Validation(TypedDict):
     kind: str
     model_name: str
     poses: int
-    errors: ErrorStatsDict
+    errors: ErrorStatsDict  #: of the model (after the refit with ``registration``)
     data: dict[str, DataBlockDict]  #: "calibration": the data validated on
+
+
+class ValidationDict(_Validation, total=False):
+    """A model's errors on data, without a fit."""
+
+    registration: RegistrationDict  #: with ``--register`` only
 
 
 class PlanConstraintDict(TypedDict):

@@ -42,7 +42,7 @@ import numpy as np
 
 from poecal.calibration.analysis import expected_rank
 from poecal.calibration.calibrate import calibrate, configuration_folds
-from poecal.calibration.measurements import Measurements
+from poecal.calibration.measurements import Measurements, require_folds, takes_measurements
 from poecal.calibration.nongeometric import (
     Compliance,
     Harmonics,
@@ -62,7 +62,6 @@ from poecal.calibration.svd import (
     svd_from_gram,
     svd_from_gram_columns,
 )
-from poecal.errors import IdentifiabilityError
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["CANDIDATES", "Candidate", "Selection", "select_terms"]
@@ -324,6 +323,7 @@ def _extension_fit(model: RobotModel, meas: Measurements, spec: ParameterSpec,
                                data=dataclasses.replace(res.data, before=geometric.data.before))
 
 
+@takes_measurements
 def select_terms(model: RobotModel, meas: Measurements, *,
                  candidates: tuple[tuple[str, ...], ...] = CANDIDATES, k: int = 5,
                  parameters: str = "full", refit: bool = False,
@@ -347,12 +347,8 @@ def select_terms(model: RobotModel, meas: Measurements, *,
     options :
         Passed to :func:`~poecal.calibration.calibrate.calibrate`.
     """
-    if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 2:
-        raise IdentifiabilityError(f"cross-validation needs an integer k >= 2 folds, got {k!r}")
+    k = require_folds(meas, k)
     fold_of, config = configuration_folds(meas, k, rng)
-    if config.max() + 1 < k:
-        raise IdentifiabilityError(f"{config.max() + 1} distinct configurations cannot make "
-                                   f"{k} folds", source=meas.source)
     options = {key: v for key, v in options.items()
                if key not in ("terms", "holdout", "parameters", "callback")}
     ctx = _Context(meas, fold_of, config, k, options)

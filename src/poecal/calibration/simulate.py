@@ -1,6 +1,9 @@
 """Simulated robots and measurements, for planning, demos and tests.
 
-Randomness comes only from the ``numpy.random.Generator`` passed in.
+Randomness comes only from the ``numpy.random.Generator`` passed in.  Arguments of the
+wrong type are a TypeError (:func:`~poecal.calibration.measurements.require_model`,
+:func:`require_rng`); counts below their least value, an unknown ``kind`` or marker a
+:class:`~poecal.errors.DataError` naming the argument.
 """
 
 from __future__ import annotations
@@ -9,9 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.measurements import Measurements
+from poecal.calibration.measurements import Measurements, require_model
 from poecal.calibration.parameters import JointAxes
 from poecal.calibration.residuals import marker_points
+from poecal.errors import DataError
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.stations import Station
@@ -19,7 +23,38 @@ from poecal.lie import se3, so3
 
 __all__ = ["Perturbation", "perturb_model", "random_configurations", "simulate_measurements",
            "simulate_calibration", "Simulation", "TrackerNoise", "ring_of_stations",
-           "nearest_station", "facing_station"]
+           "nearest_station", "facing_station", "require_rng", "require_count"]
+
+
+def require_rng(rng: object) -> np.random.Generator:
+    """``rng`` if it is a ``numpy.random.Generator``, else a TypeError saying how to make one."""
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}; "
+                        "make one with numpy.random.default_rng(seed)")
+    return rng
+
+
+def require_count(n: object, name: str, minimum: int = 1) -> int:
+    """``n`` if it is an integer >= ``minimum``: else a TypeError (not an integer) or a
+    DataError naming ``name``."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+        raise TypeError(f"{name}: expected an integer, got {type(n).__name__} {n!r}")
+    if n < minimum:
+        raise DataError(f"must be at least {minimum}, got {n}", where=name)
+    return int(n)
+
+
+def _measured(model: RobotModel, kind: str, markers: list[str] | None) -> list[str]:
+    """The marker names a simulation of ``kind`` measures (checked against ``model``)."""
+    if kind not in ("pose", "position"):
+        raise DataError(f"unknown measurement kind {kind!r}; expected 'pose' or 'position'",
+                        where="kind")
+    names = list(model.marker_names) if markers is None else list(markers)
+    unknown = [n for n in names if n not in model.marker_names]
+    if kind == "position" and unknown:
+        raise DataError(f"the model {model.name!r} has no marker {unknown[0]!r} (it has "
+                        f"{', '.join(model.marker_names) or 'none'})", where="markers")
+    return names
 
 
 @dataclass(frozen=True)
@@ -43,6 +78,8 @@ class Perturbation:
 def perturb_model(model: RobotModel, rng: np.random.Generator,
                   size: Perturbation = Perturbation()) -> RobotModel:
     """A "true" robot: ``model`` with random errors of ``size`` on every parameter."""
+    require_model(model)
+    require_rng(rng)
     axes = JointAxes.build(model)
     units = np.array(axes.units)
     delta = rng.normal(size=axes.size) * np.where(units == "rad", size.angle_rad, size.position_m)
@@ -66,6 +103,9 @@ def perturb_model(model: RobotModel, rng: np.random.Generator,
 def random_configurations(model: RobotModel, n: int, rng: np.random.Generator,
                           margin: float = 0.0) -> np.ndarray:
     """``n`` joint configurations uniform within the limits (±pi, ±0.5 m without limits)."""
+    require_model(model)
+    n = require_count(n, "n", 0)
+    require_rng(rng)
     lo, hi = [], []
     for j in model.joints:
         if j.limits is not None:
@@ -131,7 +171,10 @@ def simulate_measurements(true_model: RobotModel, q: np.ndarray, rng: np.random.
     measures each configuration from that station, in its frame; the noise
     grows with the distance from the station.
     """
-    q = np.asarray(q, dtype=float)
+    require_model(true_model, "true_model")
+    require_rng(rng)
+    names = _measured(true_model, kind, markers)
+    q = np.asarray(q, dtype=float)  # NaN or absurd readings: refused by Measurements below
     T = forward_kinematics(true_model, q, frame="world")
     labels: dict = {}
     if station is not None:
@@ -151,7 +194,6 @@ def simulate_measurements(true_model: RobotModel, q: np.ndarray, rng: np.random.
             poses[:, :3, 3] += rng.normal(size=(len(q), 3)) * sp[:, None]
             poses[:, :3, :3] = so3.exp(rng.normal(size=(len(q), 3)) * sr[:, None]) @ T[:, :3, :3]
         return Measurements.from_poses(q, poses, sigma_position=sp, sigma_rotation=sr, **labels)
-    names = list(true_model.marker_names) if markers is None else list(markers)
     idx = [true_model.marker_names.index(n) for n in names] if names else [-1]
     mk = np.tile(np.array(idx), len(q))
     qq = np.repeat(q, len(idx), axis=0)
@@ -214,6 +256,11 @@ def simulate_calibration(nominal: RobotModel, n_configurations: int, rng: np.ran
     (:func:`ring_of_stations`; the true model carries their poses) and each
     configuration is measured from the nearest one (:func:`nearest_station`).
     """
+    require_model(nominal, "nominal")
+    n_configurations = require_count(n_configurations, "n_configurations")
+    n_holdout = require_count(n_holdout, "n_holdout", 0)
+    stations = require_count(stations, "stations", 0)
+    _measured(nominal, kind, markers)
     true = perturb_model(nominal, rng, perturbation)
     if stations >= 2:
         true = true.replace(stations=ring_of_stations(true, stations))

@@ -24,13 +24,14 @@ import numpy as np
 
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block, apply_step, hold_priorities
-from poecal.calibration.residuals import Sigmas, residual_blocks, rows_per_measurement
+from poecal.calibration.residuals import Sigmas, residual_system, rows_per_measurement
 from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.svd import DEFAULT_RTOL, ScaledSVD, full_rank_columns, gram_batch_last
+from poecal.calibration.svd import DEFAULT_RTOL, ScaledSVD, full_rank_columns, gram_system
 from poecal.errors import PoecalError
 from poecal.kinematics.model import RobotModel
 
-__all__ = ["Iteration", "SolveOutput", "solve", "LOSSES", "METHODS", "robust_weights"]
+__all__ = ["Iteration", "SolveOutput", "solve", "LOSSES", "METHODS", "robust_weights",
+           "chunk_size", "CHUNK_BYTES"]
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
 METHODS = ("ils", "lm")
@@ -110,34 +111,57 @@ class _Evaluation:
 Evaluate = Callable[[RobotModel, np.ndarray], _Evaluation]
 
 
-def _chunks(meas: Measurements, size: int) -> list[tuple[slice, Measurements]]:
+#: Working memory of one chunk of measurements (row maps, Jacobian and residual rows).
+CHUNK_BYTES = 4 << 20
+
+
+def chunk_size(meas: Measurements, blocks: tuple[Block, ...]) -> int:
+    """Measurements per chunk so that one chunk's arrays stay within :data:`CHUNK_BYTES`:
+    the row maps of the chain's ``n + 3`` poses (``6 k`` each) and the ``p + 1``
+    columns of ``[J | r]``, ``k`` rows per measurement, 8 bytes a number."""
+    k = rows_per_measurement(meas)
+    p = sum(b.size for b in blocks)
+    per_measurement = 8 * k * (6 * (meas.q.shape[1] + 3) + p + 1)
+    return max(64, CHUNK_BYTES // per_measurement)
+
+
+def _chunks(meas: Measurements, size: int):
+    """``(slice, subset)`` per chunk of ``size`` measurements; subsets made on demand, so
+    that the data are never held twice."""
     if len(meas) <= size:
-        return [(slice(0, len(meas)), meas)]
-    out = []
+        yield slice(0, len(meas)), meas
+        return
     for i in range(0, len(meas), size):
         sl = slice(i, min(i + size, len(meas)))
-        out.append((sl, meas.subset(np.arange(sl.start, sl.stop))))
-    return out
+        yield sl, meas.subset(np.arange(sl.start, sl.stop))
 
 
 def _evaluator(meas: Measurements, spec: ParameterSpec, start: RobotModel, sigmas: Sigmas,
-               loss: str, f_scale: float, chunk: int) -> Evaluate:
-    """The residual evaluation of :func:`solve`: chunks folded into ``[J | r]^T [J | r]``."""
+               loss: str, f_scale: float, chunk: int | None) -> Evaluate:
+    """The residual evaluation of :func:`solve`: chunks folded into ``[J | r]^T [J | r]``.
+
+    ``[J | r]`` of a chunk is one contiguous array
+    (:func:`~poecal.calibration.residuals.residual_system`) and its Gram matrix one
+    symmetric BLAS product, so each evaluation runs the chain once per measurement
+    and never holds the whole Jacobian.
+    """
     k = rows_per_measurement(meas)
-    chunks = _chunks(meas, chunk)
+    work: dict = {}  # arrays reused from one chunk and evaluation to the next
 
     def evaluate(m: RobotModel, w_given: np.ndarray) -> _Evaluation:
         blocks = spec.build(m, meas, start)
+        size = chunk_size(meas, blocks) if chunk is None else chunk
         G = 0.0
         rs, ws = [], []
         cost = 0.0
-        for sl, part in chunks:
-            r, J = residual_blocks(m, part, blocks, sigmas)
+        for sl, part in _chunks(meas, size):
+            A = residual_system(m, part, blocks, sigmas, work=work)
+            r = A[-1]
             e2 = np.sum(r * r, axis=0)
             cost += 0.5 * float(w_given[sl] @ e2)
             w = robust_weights(e2 / k / f_scale**2, loss)
-            G = G + gram_batch_last(J, r, np.sqrt(w))
-            rs.append(r.T.reshape(-1))
+            rs.append(r.T.reshape(-1))  # a copy, before the weights scale A
+            G = G + gram_system(A, None if loss == "linear" else np.sqrt(w))
             ws.append(w)
         return _Evaluation(m, blocks, G, np.concatenate(rs), np.concatenate(ws), cost)
 
@@ -184,7 +208,7 @@ def _lm_step(evaluate: Evaluate, cur: _Evaluation, svd: ScaledSVD, free: np.ndar
 def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
           method: str = "ils", sigmas: Sigmas = Sigmas(), loss: str = "linear",
           f_scale: float = 3.0, rtol: float = DEFAULT_RTOL, max_iterations: int = 50,
-          ftol: float = 1e-12, xtol: float = 1e-12, chunk: int = 2048,
+          ftol: float = 1e-12, xtol: float = 1e-12, chunk: int | None = None,
           callback: Callable[[Iteration], None] | None = None) -> SolveOutput:
     """Minimize the scaled residuals of ``meas`` over the blocks of ``spec``.
 
@@ -202,10 +226,13 @@ def solve(model: RobotModel, meas: Measurements, spec: ParameterSpec, *,
     ftol, xtol : float
         Stop when the relative cost decrease is below ``ftol`` or the scaled
         step below ``xtol`` times the scaled parameter size.
-    chunk : int
-        Measurements per block of Jacobian rows.  The Jacobian is never held
+    chunk : int, optional
+        Measurements per block of Jacobian rows (default: :func:`chunk_size`,
+        bounded in bytes by :data:`CHUNK_BYTES`).  The Jacobian is never held
         whole: each chunk is folded into the ``(p+1) x (p+1)`` Gram matrix of
-        ``[J | r]``, so memory does not grow with the number of measurements.
+        ``[J | r]``, so memory does not grow with the number of measurements
+        (beyond the residual vector and the weights, ``k + 1`` numbers per
+        measurement).
     """
     if method not in METHODS:
         raise PoecalError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")

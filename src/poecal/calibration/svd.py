@@ -29,6 +29,7 @@ __all__ = [
     "full_rank_columns",
     "gram",
     "gram_batch_last",
+    "gram_system",
     "DEFAULT_RTOL",
     "observability_indices",
     "describe_null_space",
@@ -183,6 +184,18 @@ def gram_batch_last(J: np.ndarray, r: np.ndarray, sqrt_w: np.ndarray) -> np.ndar
         A = np.vstack([J[row], r[row][None]]) * sqrt_w
         G += A @ A.T
     return G
+
+
+def gram_system(A: np.ndarray, sqrt_w: np.ndarray | None = None) -> np.ndarray:
+    """:func:`gram` of a residual system ``A`` ``(p + 1, k, N)`` (``[J | r]`` parameter-first,
+    :func:`~poecal.calibration.residuals.residual_system`), each measurement weighted by
+    ``sqrt_w`` ``(N,)`` (None: 1): one symmetric BLAS product over all rows.
+
+    ``A`` is scaled in place by the weights."""
+    if sqrt_w is not None:
+        A *= sqrt_w
+    B = A.reshape(A.shape[0], -1)
+    return B @ B.T
 
 
 def scaled_svd(J: np.ndarray, rtol: float = DEFAULT_RTOL,

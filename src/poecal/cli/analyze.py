@@ -12,13 +12,17 @@ from poecal.report import json_text
 
 HELP = "identifiability of the parameters from the data's configurations (no fit)"
 
+#: Exit status when the data determine fewer parameters than generic data would.
+DEFICIENT = 3
+
 
 def register(sub, common) -> None:
     p = sub.add_parser("analyze", parents=[common], help=HELP, description=(
         HELP + ": rank against the expected count, condition number, observability indices "
         "O1-O5, the unidentifiable directions in words and the predicted accuracy of a "
         "calibration on these configurations. Only the joint readings (and which markers "
-        "are read) matter, so this checks a measurement plan before the campaign."))
+        "are read) matter, so this checks a measurement plan before the campaign. Exit status 3 "
+        "when the data are deficient (rank below the expected rank)."))
     arguments.add_model(p)
     p.add_argument("data", metavar="DATA",
                    help="measurement CSV, or a joints-only CSV (a plan: each row a "
@@ -71,9 +75,9 @@ def run(args: argparse.Namespace) -> int:
              "terms": list(terms), "joints_only": planned}
         if args.json == "-":
             print(json_text(d), end="")
-            return 0
+            return DEFICIENT if d["data_deficient"] else 0
         if to_file:
             out.write_text(args.json, json_text(d))
     head = [plans.reading(args.data, inputs.model, meas)] if planned else []
     Console.from_args(args).echo(*head, *describe(d, args.parameters))
-    return 0
+    return DEFICIENT if d["data_deficient"] else 0

@@ -6,7 +6,7 @@ import argparse
 
 import poecal
 from poecal.cli import arguments
-from poecal.cli.context import Console, session
+from poecal.cli.context import Console, model_path, session, warn
 from poecal.cli.options import FitOptions, ModelSource, TermOptions
 from poecal.cli.text import calibration_table, selection_table
 from poecal.errors import OutputError
@@ -27,6 +27,8 @@ def register(sub, common) -> None:
     arguments.add_fit(p)
     arguments.add_terms(p)
     arguments.add_reports(p)
+    arguments.add_trust(p, strict="a fit that does not converge is an error (exit 2, nothing "
+                                   "written) instead of a warning")
     p.add_argument("--holdout", metavar="DATA2",
                    help="held-out measurement CSV, only validated (before and after)")
     p.set_defaults(func=run)
@@ -39,7 +41,8 @@ def run(args: argparse.Namespace) -> int:
     source = ModelSource.from_args(args)
     with session(source, data=args.data, holdout=args.holdout, model_outputs=[args.output],
                  outputs=[args.json, args.report]) as (inputs, out):
-        if output_format(args.output) == "urdf" and poecal.io.dropin_problem(inputs.model):
+        urdf = output_format(model_path(args.output)) == "urdf"
+        if urdf and poecal.io.dropin_problem(inputs.model):
             raise OutputError(poecal.io.dropin_problem(inputs.model), source=args.output)
         model = terms.prepare(inputs.model)
         kwargs = terms.calibrate_kwargs(fit)
@@ -53,12 +56,16 @@ def run(args: argparse.Namespace) -> int:
                 result = poecal.calibrate(model, inputs.data, holdout=inputs.holdout,
                                           callback=callback, **kwargs)
         fit.check_identifiable(result, inputs.data)
+        if args.strict and not result.converged:
+            raise poecal.PoecalError(result.warnings[0], source=args.data, where="--strict")
         out.write_model(result.model, args.output, note=f"calibrated on {args.data}")
         options = {"argv_command": args.command, **fit.record(), **terms.record(),
                    "base_link": source.base_link, "tip_link": source.tip_link}
         out.write_reports(lambda: calibration_summary(result, inputs=inputs.records(),
                                                       options=options, selection=selection),
                           json_path=args.json, html_path=args.report)
+    for text in result.warnings:
+        warn(text)
     console.echo(*([selection_table(selection)] if selection is not None else []),
                  calibration_table(result), f"wrote {args.output}")
     return 0

@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import poecal
 from poecal.cli import arguments
-from poecal.cli.context import Console, session
+from poecal.cli.context import Console, model_path, session
 from poecal.cli.options import ModelSource
 from poecal.cli.text import angle, length
 from poecal.errors import DataError
@@ -38,7 +38,7 @@ def register(sub, common) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    fmt = output_format(args.output, args.to)
+    fmt = output_format(model_path(args.output), args.to)
     source = ModelSource.from_args(args, "input")
     if fmt == "offsets" and not args.nominal:
         raise DataError("needs --nominal, the controller's model", where="--to offsets")

@@ -5,14 +5,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
-from pathlib import Path
 
 import numpy as np
 
 import poecal
-from poecal.cli.context import Console, Outputs
+from poecal.cli import arguments
+from poecal.cli.context import Console, Outputs, warn
 from poecal.cli.text import demo_lines
-from poecal.errors import OutputError
 from poecal.report import calibration_summary
 
 HELP = "calibrate a built-in PUMA 560 on simulated laser-tracker data and write a report"
@@ -35,12 +34,12 @@ def register(sub, common) -> None:
         "on one set and validates on held-out configurations. Offline, a few seconds."))
     p.add_argument("-o", "--output-dir", default="demo-output", metavar="DIR",
                    help="folder for the outputs (default demo-output)")
-    p.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    arguments.add_seed(p, 1)
     p.add_argument("--robot", default="puma560",
                    help=f"built-in robot ({', '.join(poecal.robots.names())}; default puma560)")
     for flag, n, what in (("--poses", 60, "calibration"), ("--holdout-poses", 40, "held-out")):
-        p.add_argument(flag, type=int, default=n, metavar="N",
-                       help=f"{what} configurations (default {n})")
+        p.add_argument(flag, type=arguments.positive_int, default=n, metavar="N",
+                       help=f"{what} configurations, at least 1 (default {n})")
     p.set_defaults(func=run)
 
 
@@ -54,12 +53,10 @@ def demo_robot(name: str) -> poecal.RobotModel:
 def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     console = Console.from_args(args)
-    outdir = Path(args.output_dir)
-    if outdir.exists() and not outdir.is_dir():
-        raise OutputError("exists and is not a folder", source=str(outdir))
-    outdir.mkdir(parents=True, exist_ok=True)
-    paths = {k: outdir / v for k, v in FILES.items()}
-    with Outputs([]) as out:
+    arguments.memory_check(args.poses + args.holdout_poses, demo_robot(args.robot), "--poses")
+    with Outputs([]) as out:  # the folder, if it creates it, goes again on failure
+        outdir = out.make_folder(args.output_dir)
+        paths = {k: outdir / v for k, v in FILES.items()}
         for p in paths.values():
             out.add(p)
         nominal = demo_robot(args.robot)
@@ -82,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
         out.write_reports(lambda: calibration_summary(result, command="demo", inputs=[record],
                                                       options=options), json_path=paths["json"],
                           html_path=paths["report"])
+    for text in result.warnings:
+        warn(text)
     console.echo(*demo_lines(result, sim), f"report: {paths['report']}  (also "
                  f"{', '.join(FILES[k] for k in FILES if k != 'report')} in {outdir}; "
                  f"{time.perf_counter() - t0:.1f} s)")

@@ -19,7 +19,8 @@ def register(sub, common) -> None:
         "qx, qy, qz, qw or a marker column), in the measurement frame (model base applied)."))
     arguments.add_model(p)
     p.add_argument("joints", metavar="JOINTS.csv", help="CSV with one column per joint")
-    p.add_argument("-o", "--output", metavar="POSES.csv", help="CSV to write (default: stdout)")
+    p.add_argument("-o", "--output", metavar="POSES.csv",
+                   help="CSV to write (default, or '-': stdout)")
     p.add_argument("--kind", choices=("pose", "position"), default="pose",
                    help="tool poses (default) or the model's marker positions")
     p.add_argument("--frame", choices=("world", "base"), default="world",
@@ -32,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
                  outputs=[args.output]) as (inputs, out):
         text = poecal.io.poses_csv(inputs.model, inputs.joints, kind=args.kind,
                                    frame=args.frame)
-        if args.output is None:
+        if args.output in (None, "-"):
             sys.stdout.write(text)
             return 0
         out.write_text(args.output, text)

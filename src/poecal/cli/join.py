@@ -43,15 +43,13 @@ def register(sub, common) -> None:
 
 def run(args: argparse.Namespace) -> int:
     tol = positive(args.tolerance_s, "--tolerance-s")
-    files = [args.tracker, args.joints]
-    poecal.io.check_output_path(args.output, files)
-    with session(ModelSource.from_args(args), outputs=[args.output]) as (inputs, out):
-        model = inputs.model
-        joined = poecal.io.join_tracker(args.tracker, args.joints, model, by=args.by,
+    with session(ModelSource.from_args(args), outputs=[args.output],
+                 others={"tracker": args.tracker, "joint log": args.joints}) as (inputs, out):
+        model, src = inputs.model, inputs.sources  # each file read once (a pipe, '-')
+        joined = poecal.io.join_tracker(src["tracker"], src["joint log"], model, by=args.by,
                                         tolerance_s=tol, drop_unmatched=args.drop_unmatched)
         meas = joined.measurements
-        out.write(args.output, lambda p, inputs: poecal.dump_measurements(
-            meas, model, p, inputs=[*inputs, *files]))
+        out.write_measurements(meas, model, args.output)
     if joined.dropped.size:
         lines = ", ".join(str(n) for n in joined.dropped[:5])
         more = f" and {joined.dropped.size - 5} more" if joined.dropped.size > 5 else ""

@@ -12,7 +12,6 @@ from poecal.errors import DataError, IdentifiabilityError
 
 __all__ = ["ModelSource", "FitOptions", "TermOptions", "positive", "split_names", "numbers"]
 
-
 def positive(value: float, option: str, *, zero: bool = False) -> float:
     """``value`` if it is a finite number > 0 (>= 0 with ``zero``), else a DataError."""
     if not ((value >= 0 if zero else value > 0) and value < float("inf")):

@@ -35,8 +35,9 @@ def register(sub, common) -> None:
     p.add_argument("--candidates", metavar="JOINTS.csv",
                    help="choose among these configurations (joint columns only) instead of "
                         "random ones")
-    p.add_argument("--pool", type=int, default=2000, metavar="C",
-                   help="random candidate configurations to choose from (default 2000)")
+    p.add_argument("--pool", type=arguments.integer(1, plans.MAX_POOL), default=2000,
+                   metavar="C", help="random candidate configurations to choose from, 1 to "
+                   f"{plans.MAX_POOL:,} (default 2000; each costs about 2 ms and 12 kB)")
     p.add_argument("--limits-margin", type=float, default=0.05, metavar="F",
                    help="stay F of each joint's range away from each limit, 0 <= F < 0.5 "
                         "(default 0.05; joints without limits: revolute ±180 deg)")

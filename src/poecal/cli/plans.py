@@ -22,7 +22,10 @@ from poecal.errors import DataError
 from poecal.io.csv_table import csv_text
 
 __all__ = ["OPTIONS", "option_errors", "add_measured", "PlanOptions", "joints_csv",
-           "measured_or_planned", "reading", "describe"]
+           "measured_or_planned", "reading", "describe", "MAX_POOL"]
+
+#: The largest ``--pool``: about 7 minutes and 2.4 GB of candidates (12 kB and 2 ms each).
+MAX_POOL = 200_000
 
 #: The library's argument names (``PoecalError.where``) -> the options that set them.
 OPTIONS = {"n": "-n", "n_candidates": "--pool", "candidates": "--candidates",

@@ -9,8 +9,8 @@ import numpy as np
 import poecal
 from poecal.cli import arguments
 from poecal.cli.context import Console, session
-from poecal.cli.options import ModelSource, positive, split_names
-from poecal.errors import DataError, ModelError
+from poecal.cli.options import ModelSource, split_names
+from poecal.errors import ModelError
 
 HELP = "simulate tracker measurements of a perturbed copy of a model"
 
@@ -24,42 +24,38 @@ def register(sub, common) -> None:
     arguments.add_model(p)
     p.add_argument("-o", "--output", required=True, metavar="DATA.csv",
                    help="measurement CSV to write")
-    p.add_argument("--poses", type=int, default=50, metavar="N",
-                   help="number of configurations (default 50)")
+    p.add_argument("--poses", type=arguments.positive_int, default=50, metavar="N",
+                   help="number of configurations (default 50; refused if the rows would "
+                        "not fit in the available memory)")
     p.add_argument("--kind", choices=("position", "pose"), default=None,
                    help="marker positions (laser tracker; default when the model has markers) "
                         "or full tool poses")
     p.add_argument("--markers", metavar="A,B,C",
                    help="markers measured at each configuration (default: all of the model's)")
-    for flag, default, text in (
-            ("--noise-um", 15.0, "position noise, constant part, µm"),
-            ("--noise-um-per-m", 6.0, "position noise per metre from the instrument, µm/m"),
-            ("--noise-urad", 50.0, "rotation noise of pose data, µrad"),
-            ("--perturb-mm", 1.0, "standard deviation of axis, tool and marker shifts, mm"),
-            ("--perturb-deg", 0.1, "standard deviation of axis and tool tilts and joint "
-                                   "offsets, degrees")):
-        p.add_argument(flag, type=float, default=default, metavar="X",
-                       help=f"{text} (default {default:g})")
-    p.add_argument("--stations", type=int, default=1, metavar="K",
+    for flag, default, most, text in (
+            ("--noise-um", 15.0, 1e6, "position noise, constant part, µm"),
+            ("--noise-um-per-m", 6.0, 1e6, "position noise per metre from the instrument, µm/m"),
+            ("--noise-urad", 50.0, 1e6, "rotation noise of pose data, µrad"),
+            ("--perturb-mm", 1.0, 1e3, "standard deviation of axis, tool and marker shifts, mm"),
+            ("--perturb-deg", 0.1, 180, "standard deviation of axis and tool tilts and joint "
+                                        "offsets, degrees")):
+        p.add_argument(flag, type=arguments.number(0.0, most), default=default, metavar="X",
+                       help=f"{text}, 0 to {most:g} (default {default:g})")
+    p.add_argument("--stations", type=arguments.integer(1, 1000), default=1, metavar="K",
                    help="tracker stations around the robot, 3 m out (default 1: the data's "
-                        "frame); with K >= 2 each reading is taken from the nearest one, in its "
-                        "frame, and labelled in a station column")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+                        "frame; at most 1000); with K >= 2 each reading is taken from the nearest "
+                        "one, in its frame, and labelled in a station column")
+    arguments.add_seed(p, 0)
     p.add_argument("--truth", metavar="TRUE.yaml",
                    help="also write the hidden true model (.yaml/.json/.urdf)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    for flag, v in (("--poses", args.poses), ("--stations", args.stations)):
-        if v < 1:
-            raise DataError(f"must be at least 1, got {v}", where=flag)
-    mm = positive(args.perturb_mm, "--perturb-mm", zero=True) * 1e-3
-    rad = np.deg2rad(positive(args.perturb_deg, "--perturb-deg", zero=True))
-    noise = poecal.TrackerNoise(
-        position_m=positive(args.noise_um, "--noise-um", zero=True) * 1e-6,
-        position_per_m=positive(args.noise_um_per_m, "--noise-um-per-m", zero=True) * 1e-6,
-        rotation_rad=positive(args.noise_urad, "--noise-urad", zero=True) * 1e-6)
+    mm, rad = args.perturb_mm * 1e-3, np.deg2rad(args.perturb_deg)
+    noise = poecal.TrackerNoise(position_m=args.noise_um * 1e-6,
+                                position_per_m=args.noise_um_per_m * 1e-6,
+                                rotation_rad=args.noise_urad * 1e-6)
     with session(ModelSource.from_args(args), outputs=[args.output],
                  model_outputs=[args.truth]) as (inputs, out):
         model = inputs.model
@@ -70,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
                                  f"{', '.join(model.marker_names) or 'none'})",
                                  source=args.model, where="--markers")
         kind = args.kind or ("position" if model.markers else "pose")
+        arguments.memory_check(args.poses, model, "--poses", kind=kind, markers=markers)
         sim = poecal.simulate_calibration(
             model, args.poses, np.random.default_rng(args.seed),
             perturbation=poecal.Perturbation(position_m=mm, angle_rad=rad, offset_rad=rad,

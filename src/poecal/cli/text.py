@@ -5,27 +5,29 @@ from __future__ import annotations
 import numpy as np
 
 import poecal
+from poecal.report import numbers
 
 __all__ = ["mm", "length", "angle", "stats_table", "calibration_table", "selection_table",
-           "demo_lines", "station_lines"]
+           "demo_lines", "station_lines", "registration_line"]
 
 
 def mm(x: float | None) -> str:
-    return "-" if x is None else f"{x * 1e3:.3g} mm"
+    """A length in metres in mm, 3 significant digits (:mod:`poecal.report.numbers`)."""
+    return numbers.in_unit(x, "mm")
 
 
 def length(x: float) -> str:
-    """A length in metres for a reader: µm below 1 mm, else mm."""
-    return f"{x * 1e6:.3g} µm" if abs(x) < 1e-3 else f"{x * 1e3:.3g} mm"
+    """A length in metres for a reader: µm below 1 mm, else mm; ``< 1 nm`` below 1 nm."""
+    return numbers.length(x)
 
 
 def angle(x: float) -> str:
-    """An angle in radians for a reader: µrad below 1 mrad, else mrad."""
-    return f"{x * 1e6:.3g} µrad" if abs(x) < 1e-3 else f"{x * 1e3:.3g} mrad"
+    """An angle in radians for a reader: µrad below 1 mrad, else mrad; ``< 1 nrad``."""
+    return numbers.angle(x)
 
 
 def _mrad(x: float | None) -> str:
-    return "-" if x is None else f"{x * 1e3:.3g} mrad"
+    return numbers.in_unit(x, "mrad")
 
 
 def stats_table(rows: list[tuple[str, poecal.ErrorStats]]) -> str:
@@ -40,18 +42,33 @@ def stats_table(rows: list[tuple[str, poecal.ErrorStats]]) -> str:
 
 
 def calibration_table(result: poecal.CalibrationResult) -> str:
-    """Before/after on the calibration (and held-out) data, then rank and convergence."""
-    rows = [("nominal", result.before), ("calibrated", result.after)]
+    """Before/after on the calibration (and held-out) data, then rank, convergence, the
+    variance factor and outliers, and what the fit kept fixed."""
+    nominal = "nominal (base registered)" if result.registered else "nominal"
+    rows = [(nominal, result.before), ("calibrated", result.after)]
     if result.holdout is not None:
-        rows += [("held-out nominal", result.holdout.before_stats),
+        rows += [(f"held-out {nominal}", result.holdout.before_stats),
                  ("held-out calibrated", result.holdout.after_stats)]
     ident = result.identifiability
+    threshold = result.options.get("outlier_threshold", 3.0)
+    kept = [f"  {k['text']}" for k in result.kept_fixed]
     return "\n".join([
         stats_table(rows),
         f"{ident.rank} of {ident.n_parameters} parameters identifiable "
         f"(expected {ident.expected_rank}), {result.iterations} iterations, "
         f"{'converged' if result.converged else 'NOT converged'}; "
-        f"{len(result.outliers)} outliers"] + station_lines(result.station_table()))
+        f"variance factor {result.variance_factor:.3g}; {len(result.outliers)} outliers "
+        f"(beyond {threshold:g} a posteriori sigmas)"]
+        + (["kept fixed (not fitted):"] + kept if kept else [])
+        + station_lines(result.station_table()))
+
+
+def registration_line(reg: dict) -> str:
+    """What ``validate --register`` did: the base refit and how far it moved."""
+    st = reg["stations"]
+    also = f" and the poses of station{'s' if len(st) > 1 else ''} {', '.join(st)}" if st else ""
+    return (f"registered: refitted the base frame{also} to the data (nothing else); the base "
+            f"moved {length(reg['base_shift_m'])} and turned {angle(reg['base_rotation_rad'])}")
 
 
 def station_lines(stations: list) -> list[str]:
@@ -60,7 +77,7 @@ def station_lines(stations: list) -> list[str]:
         return []
     body = []
     for s in stations:
-        pos = ", ".join(f"{x:.4f}" for x in s["position"])
+        pos = ", ".join(numbers.decimals(x, 4, strip=False) for x in s["position"])
         if s["reference"]:
             sig = "reference (held)"
         else:
@@ -86,9 +103,10 @@ def selection_table(sel: poecal.Selection) -> str:
     body = []
     for i, c in enumerate(sel.candidates):
         g, se = sel.gain[i] * 1e12, sel.gain_se[i] * 1e12
+        gain = f"{numbers.signed(g, 1, False)} ± {numbers.decimals(se, 1, False)}"
         body.append([c.name, str(c.n_parameters), f"{c.rank}/{c.n_parameters}",
                      mm(c.cv_position_rms), mm(c.cv_position_max),
-                     "" if i == 0 else f"{g:+.1f} ± {se:.1f}" + (" *" if sel.supported[i] else ""),
+                     "" if i == 0 else gain + (" *" if sel.supported[i] else ""),
                      "yes" if i == sel.chosen else ""])
     return "\n".join([
         f"term selection: {sel.k}-fold cross-validation grouped by configuration "
@@ -101,7 +119,8 @@ def selection_table(sel: poecal.Selection) -> str:
 
 
 def demo_lines(result: poecal.CalibrationResult, sim: poecal.Simulation) -> list[str]:
-    """What ``poecal demo`` found: the four error rows, the headline, and the noise floor."""
+    """What ``poecal demo`` found: the four error rows, the headline, the noise floor and
+    what the fit kept fixed."""
     hb, ha = result.holdout.before_stats, result.holdout.after_stats  # type: ignore[union-attr]
     noise_rms = float(np.sqrt(3 * np.mean(sim.holdout.sigma_position**2)))  # type: ignore
     truth_rms = float(np.sqrt(np.mean(sim.truth_error(result.model) ** 2)))
@@ -110,10 +129,12 @@ def demo_lines(result: poecal.CalibrationResult, sim: poecal.Simulation) -> list
         f"{nominal.name}: {len(np.unique(result.data.measurements.q, axis=0))} configurations"
         f" x {len(nominal.markers)} tracker reflectors, calibrated "
         f"{result.identifiability.rank} parameters in {result.iterations} iterations",
-        stats_table([("calibration set, nominal", result.before),
+        stats_table([("calibration set, nominal" + (" (base registered)" if result.registered
+                                                     else ""), result.before),
                      ("calibration set, calibrated", result.after),
                      ("held-out, nominal", hb), ("held-out, calibrated", ha)]),
-        f"held-out position error: {hb.position_rms * 1e3:.3g} mm RMS -> "
-        f"{ha.position_rms * 1e3:.3g} mm RMS",
-        f"(the tracker noise alone gives {noise_rms * 1e3:.3g} mm RMS on these points; the "
-        f"calibrated model is {truth_rms * 1e3:.3g} mm RMS from the hidden true robot)"]
+        f"held-out position error: {mm(hb.position_rms)} RMS -> {mm(ha.position_rms)} RMS",
+        f"(the tracker noise alone gives {mm(noise_rms)} RMS on these points; the "
+        f"calibrated model is {mm(truth_rms)} RMS from the hidden true robot)"] + (
+        ["kept fixed (not fitted):"] + [f"  {k['text']}" for k in result.kept_fixed]
+        if result.kept_fixed else [])

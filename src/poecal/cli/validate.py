@@ -8,7 +8,7 @@ import poecal
 from poecal.cli import arguments
 from poecal.cli.context import Console, session
 from poecal.cli.options import ModelSource
-from poecal.cli.text import stats_table
+from poecal.cli.text import registration_line, stats_table
 from poecal.report import validation_summary
 
 HELP = "error statistics of a model on measurements (no fit)"
@@ -19,17 +19,29 @@ def register(sub, common) -> None:
     arguments.add_model(p)
     p.add_argument("data", metavar="DATA", help="measurement CSV")
     arguments.add_reports(p)
+    arguments.add_trust(p, register="first refit the model's base frame (and the poses of the "
+                                    "data's stations) to the data, nothing else: for data "
+                                    "taken after the tracker was moved")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     source = ModelSource.from_args(args)
     with session(source, data=args.data, outputs=[args.json, args.report]) as (inputs, out):
-        stats = poecal.validate(inputs.model, inputs.data)
+        model = inputs.model
+        if args.register:
+            model = poecal.refit_base(inputs.model, inputs.data)
+        stats = poecal.validate(model, inputs.data)
         options = {"argv_command": "validate", "base_link": source.base_link,
-                   "tip_link": source.tip_link}
-        out.write_reports(lambda: validation_summary(inputs.model, inputs.data,
-                                                     inputs=inputs.records(), options=options),
-                          json_path=args.json, html_path=args.report)
-    Console.from_args(args).echo(stats_table([(inputs.model.name, stats)]))
+                   "tip_link": source.tip_link, "register": args.register}
+        given = inputs.model if args.register else None
+        summary = None
+        if args.register or args.json or args.report:
+            summary = validation_summary(model, inputs.data, given=given,
+                                         inputs=inputs.records(), options=options)
+        out.write_reports(lambda: summary, json_path=args.json, html_path=args.report)
+    lines = [stats_table([(inputs.model.name, stats)])]
+    if summary is not None and "registration" in summary:
+        lines.append(registration_line(summary["registration"]))
+    Console.from_args(args).echo(*lines)
     return 0

@@ -9,6 +9,7 @@ the format of a file (``builtin:NAME``, ``.urdf``, ``poecal: 1``, ``dh: 1``) is
 from poecal.io._schema import read_document, write_document
 from poecal.io._warnings import ExportWarning, UnitsWarning, warn_joint_errors_dropped
 from poecal.io.atomic import atomic_write_bytes, atomic_write_text, check_output_path
+from poecal.io.csv_values import JointLimitWarning
 from poecal.io.dh import (
     DHRow,
     DHTable,
@@ -34,6 +35,7 @@ from poecal.io.model_file import (
     model_from_dict,
     model_to_dict,
 )
+from poecal.io.source import Source
 from poecal.io.targets_csv import Targets, compensation_csv, dump_compensation, load_targets
 from poecal.io.tracker_join import TrackerJoin, join_tracker
 from poecal.io.urdf import load_urdf, model_to_urdf_string, urdf_links
@@ -43,8 +45,10 @@ __all__ = [
     "read_document",
     "write_document",
     "UnitsWarning",
+    "JointLimitWarning",
     "ExportWarning",
     "warn_joint_errors_dropped",
+    "Source",
     "atomic_write_bytes",
     "atomic_write_text",
     "check_output_path",

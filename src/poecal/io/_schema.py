@@ -18,14 +18,22 @@ from typing import Any
 
 import numpy as np
 
+from poecal.calibration.measurements import MAX_MAGNITUDE as MAX_MEASURED
 from poecal.errors import ModelError, PoecalError
+from poecal.io._parse import parse_json, parse_yaml, yaml_dumper
 from poecal.io.atomic import atomic_write_text
+from poecal.io.source import read_bytes
 from poecal.kinematics.model import Marker
 from poecal.lie import so3
 
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 UNIT_TOL = 1e-6
+#: The largest magnitude of any number in a model document (in its own unit): larger
+#: values cannot describe a robot, and squaring them in the kinematics would overflow.
+MAX_MAGNITUDE = 1e9
+#: The largest joint limit (SI): the largest joint reading measurements may hold.
+MAX_READING = MAX_MEASURED
 
 
 @dataclass(frozen=True)
@@ -89,8 +97,8 @@ class Reader:
 
     def keys(self, d: Mapping[str, Any], where: str | None, *, required: Iterable[str] = (),
              optional: Iterable[str] = ()) -> None:
-        required, optional = list(required), list(optional)
-        allowed = required + optional
+        required = list(required)
+        allowed = list(dict.fromkeys(required + list(optional)))  # each key once, in order
         for k in d:
             if k not in allowed:
                 hint = _closest(str(k), allowed)
@@ -110,9 +118,15 @@ class Reader:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(f"expected a number, got {_kind(value)}{_number_hint(value)}",
                              where)
-        x = float(value)
+        try:
+            x = float(value)
+        except OverflowError:  # an integer of hundreds of digits
+            x = MAX_MAGNITUDE * (2 if value > 0 else -2)
         if not math.isfinite(x):
-            raise self.error(f"must be finite, got {x}", where)
+            raise self.error(f"must be finite, got {_short(value)}", where)
+        if abs(x) > MAX_MAGNITUDE:
+            raise self.error(f"{_short(value)} is too large to be a physical value (a model "
+                             f"takes numbers up to {MAX_MAGNITUDE:g} in magnitude)", where)
         return x
 
     def vector(self, value: Any, n: int, where: str) -> np.ndarray:
@@ -142,7 +156,11 @@ class Reader:
         lo, hi = self.vector(value, 2, where)
         if lo > hi:
             raise self.error(f"lower limit {lo:g} is above upper limit {hi:g}", where)
-        return scale(lo), scale(hi)
+        lo, hi = scale(lo), scale(hi)
+        if max(abs(lo), abs(hi)) > MAX_READING:
+            raise self.error(f"a joint limit beyond {MAX_READING:g} (rad or m) is no robot's; "
+                             "leave the limits out for an unlimited joint", where)
+        return lo, hi
 
     # -- units and poses -----------------------------------------------------------
     def units(self, value: Any, where: str = "units") -> Units:
@@ -202,6 +220,9 @@ def markers_from_spec(r: Reader, spec: Any, units: Units) -> tuple[Marker, ...]:
     out = []
     for name, val in d.items():
         where = f"markers.{name}"
+        problem = marker_name_problem(str(name))
+        if problem:
+            raise r.error(problem, where)
         if isinstance(val, Mapping):
             r.keys(val, where, required=("position",), optional=("fixed",))
             pos = r.vector(val["position"], 3, f"{where}.position")
@@ -212,6 +233,16 @@ def markers_from_spec(r: Reader, spec: Any, units: Units) -> tuple[Marker, ...]:
             pos, fixed = r.vector(val, 3, where), False
         out.append(Marker(str(name), units.to_length(pos), fixed))
     return tuple(out)
+
+
+def marker_name_problem(name: str) -> str | None:
+    """What is wrong with a marker ``name`` (spaces at its ends, which the stripped marker
+    cells of a measurement file never match), or None."""
+    if name != name.strip() or not name:
+        return (f"marker name {name!r} has leading or trailing spaces, which a measurement "
+                f"file's marker cells never have (they are read stripped); name it "
+                f"{name.strip()!r}" if name.strip() else "a marker name must not be empty")
+    return None
 
 
 def markers_to_spec(markers: Iterable[Marker], units: Units) -> dict[str, Any]:
@@ -249,16 +280,22 @@ def _kind(value: Any) -> str:
     return f"{value!r}"
 
 
+def _short(value: Any) -> str:
+    """A number for a message: a huge integer by its digit count, not its digits."""
+    if isinstance(value, int) and abs(value).bit_length() > 64:
+        return f"an integer of {len(str(abs(value)))} digits"
+    return repr(float(value)) if isinstance(value, float) else repr(value)
+
+
 def _number_hint(value: Any) -> str:
-    """For text YAML did not take as a number: ``4e-5`` (YAML 1.1 wants ``4.0e-5``)."""
+    """For a number written as text (in quotes): say so."""
     try:
-        x = float(value) if isinstance(value, str) else None
+        x = float(value) if isinstance(value, str) and "_" not in value else None
     except ValueError:
         return ""
-    if x is None or not math.isfinite(x) or "e" not in value.lower():
+    if x is None or not math.isfinite(x):
         return ""
-    text = repr(x) if "." in repr(x) or "e" not in repr(x) else repr(x).replace("e", ".0e", 1)
-    return f" (YAML 1.1 reads this way of writing an exponent as text; write {text})"
+    return " (a number in quotes is text; remove the quotes)"
 
 
 def _join(where: str | None, key: str) -> str:
@@ -279,39 +316,44 @@ def is_json(path: str | os.PathLike) -> bool:
 
 def read_text(path: str | os.PathLike, error: type[PoecalError], *, what: str = "a file",
               encoding: str = "utf-8") -> str:
-    """The text of ``path``; a missing, unreadable or undecodable file is ``error`` naming it."""
-    source = os.fspath(path)
+    """The text of ``path`` (or of a :class:`poecal.io.source.Source`, read once, not
+    reopened), newlines as ``\\n``; a missing, looping, unreadable or undecodable file is
+    ``error`` naming it (undecodable: the line and column of the first bad byte)."""
+    data = read_bytes(path, error, what=what)
     try:
-        return Path(path).read_text(encoding=encoding)
-    except FileNotFoundError:
-        raise error("file not found", source=source) from None
-    except IsADirectoryError:
-        raise error(f"is a folder, expected {what}", source=source) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise error(f"cannot read: {e}", source=source) from None
+        text = data.decode(encoding)
+    except UnicodeDecodeError as e:
+        start = e.start
+        if encoding.lower().replace("_", "-") == "utf-8-sig":  # positions of the raw bytes
+            try:
+                data.decode("utf-8")
+            except UnicodeDecodeError as raw:
+                start = raw.start
+        line = data.count(b"\n", 0, start) + 1
+        column = start - (data.rfind(b"\n", 0, start) + 1) + 1
+        raise error(f"not valid {encoding.upper().replace('-SIG', '')} text: byte "
+                    f"0x{data[start]:02x} cannot be decoded (column {column}, byte "
+                    f"{start + 1} of the file); save the file as UTF-8",
+                    source=os.fspath(path), where=f"line {line}") from None
+    return text.replace("\r\n", "\n").replace("\r", "\n")  # universal newlines
 
 
 def read_document(path: str | os.PathLike) -> Any:
-    """Parse a YAML (or ``.json``) file; every failure is a one-line ModelError."""
-    import yaml
+    """Parse a YAML (or ``.json``) file; every failure is a one-line ModelError.
 
+    A UTF-8 byte order mark is ignored.  A key given twice in one mapping is an error
+    (naming the key and its second line), so are integers too long to convert and
+    nesting too deep to parse.  YAML reads exponents without a decimal point or sign
+    (``89e-3``, ``1E5``, ``1.0e3``) as numbers, not text.
+    """
     source = os.fspath(path)
     text = read_text(path, ModelError, what="a YAML or JSON file")
+    text = text[1:] if text.startswith("\ufeff") else text
     if not text.strip():
         raise ModelError("file is empty", source=source)
     if is_json(path):
-        try:
-            return json.loads(text)
-        except json.JSONDecodeError as e:
-            raise ModelError(f"invalid JSON: {e.msg}", source=source,
-                             where=f"line {e.lineno}") from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else None
-        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
-        raise ModelError(f"invalid YAML: {problem}", source=source, where=where) from None
+        return parse_json(text, source)
+    return parse_yaml(text, source)
 
 
 def write_document(data: Mapping[str, Any], path: str | os.PathLike, *,
@@ -326,5 +368,6 @@ def write_document(data: Mapping[str, Any], path: str | os.PathLike, *,
     if is_json(path):
         text = json.dumps(data, indent=2) + "\n"
     else:
-        text = yaml.safe_dump(dict(data), sort_keys=False, default_flow_style=None, width=100)
+        text = yaml.dump(dict(data), Dumper=yaml_dumper(), sort_keys=False,
+                         default_flow_style=None, width=100, allow_unicode=False)
     return atomic_write_text(path, text, inputs=inputs)

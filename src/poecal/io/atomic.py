@@ -1,23 +1,119 @@
-"""Atomic file output: a temp file in the same folder, fsync, then ``os.replace``.
+"""Safe file output: atomic for regular files, streamed for FIFOs and terminals.
 
-A reader never sees a half-written file, and a failed write leaves whatever was
-at the path before untouched (and no temp file behind).  An output that resolves
-to one of the command's inputs is refused before anything is opened, so
-``poecal calibrate model.yaml -o model.yaml`` cannot destroy its own input.
+**Regular files** are written to a temp file in the same folder
+(``.NAME.XXXXXXXX.tmp``), fsynced, then renamed over the path with ``os.replace``:
+a reader never sees a half-written file, and a failed write leaves whatever was
+at the path before untouched (and no temp file behind).
+
+**Special files** are never replaced, renamed over or unlinked.  A FIFO (named
+pipe) or a character device (``/dev/null``, ``/dev/stdout``, a terminal) that
+already exists at the path is opened for writing and written as a stream (a FIFO
+waits for its reader, as a shell redirection does); the magic descriptor paths
+``/dev/stdout``, ``/dev/stderr``, ``/dev/fd/N`` and ``/proc/self/fd/N`` are
+always streams (appended to), whatever they point at.  Any other kind (a socket,
+a block device) is refused with an :class:`OutputError`.
+
+**Inputs**: an output that resolves to one of the command's inputs is refused
+before anything is opened, so ``poecal calibrate model.yaml -o model.yaml`` cannot
+destroy its own input.
+
+**Journal** (:func:`recording`): just before a rename, the writer reports the
+``(st_dev, st_ino)`` of the file about to appear at the path to the active
+journal, so a caller interrupted at any moment (even between the rename and the
+return) knows the file may be in place, and can later remove it only if the path
+still holds *that* file -- never a file another process wrote there since.
+
+**Folder locks** (:func:`lock_folders`): an exclusive advisory ``flock`` on each
+output folder, so two processes that write the same outputs write them one set
+after the other instead of interleaved (where ``flock`` is unavailable, no lock).
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import os
+import re
+import signal
+import stat
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 from poecal.errors import OutputError
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "check_output_path"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "check_output_path", "is_stream",
+           "check_writable", "recording", "file_id", "lock_folders"]
 
 PathLike = str | os.PathLike
+
+#: Paths that name a file descriptor of this process, whatever it points at.
+_FD_PATH = re.compile(r"^/(dev/(stdout|stderr|fd/\d+)|proc/(self|\d+)/fd/\d+)$")
+
+_JOURNAL: contextvars.ContextVar[Callable[[Path, tuple[int, int]], None] | None] = \
+    contextvars.ContextVar("poecal_atomic_journal", default=None)
+
+
+def file_id(path: PathLike) -> tuple[int, int] | None:
+    """``(st_dev, st_ino)`` of the file at ``path`` (not following a final symlink),
+    or None if there is none."""
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino
+
+
+@contextlib.contextmanager
+def recording(journal: Callable[[Path, tuple[int, int]], None]) -> Iterator[None]:
+    """Inside the block, every atomic write calls ``journal(path, (st_dev, st_ino))``
+    just before its rename puts that file at ``path``."""
+    token = _JOURNAL.set(journal)
+    try:
+        yield
+    finally:
+        _JOURNAL.reset(token)
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    if stat.S_ISBLK(mode):
+        return "a block device"
+    return "a special file"
+
+
+def is_stream(path: PathLike) -> bool:
+    """Whether ``path`` is written as a stream: an existing FIFO or character device, or
+    a descriptor path such as ``/dev/stdout``.  Raises :class:`OutputError` for an
+    existing special file of another kind (socket, block device)."""
+    p = os.path.expanduser(os.fspath(path))
+    if _FD_PATH.match(os.path.abspath(p)):
+        return True
+    try:
+        mode = os.stat(p).st_mode
+    except OSError:
+        return False
+    if stat.S_ISFIFO(mode) or stat.S_ISCHR(mode):
+        return True
+    if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
+        return False
+    raise OutputError(f"is {_kind(mode)}; poecal writes regular files, FIFOs and character "
+                      "devices", source=os.fspath(path))
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held back (delivered at the end of the block) where possible."""
+    mask = getattr(signal, "pthread_sigmask", None)
+    if mask is None:  # pragma: no cover - not POSIX
+        yield
+        return
+    old = mask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        mask(signal.SIG_SETMASK, old)
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -29,12 +125,16 @@ def _same_file(a: Path, b: Path) -> bool:
         return False
 
 
-def check_output_path(path: PathLike, inputs: Iterable[PathLike] = ()) -> Path:
+def check_output_path(path: PathLike, inputs: Iterable[PathLike | None] = ()) -> Path:
     """The resolved output path, or an :class:`OutputError` if it cannot be written safely.
 
     Refuses a path that resolves (symlinks followed, hard links detected) to any of
-    ``inputs``, a path that is a folder, and a path whose folder does not exist.
+    ``inputs``, a path that is a folder, a socket or a block device, and a path whose
+    folder does not exist.  A stream (:func:`is_stream`) is returned as given, not
+    resolved (``/dev/stdout`` must stay that, not become where it points now).
     """
+    if is_stream(path):
+        return Path(os.path.expanduser(os.fspath(path)))
     out = Path(path).expanduser().resolve()
     for inp in inputs:
         if inp is None:
@@ -50,8 +150,40 @@ def check_output_path(path: PathLike, inputs: Iterable[PathLike] = ()) -> Path:
     return out
 
 
+def check_writable(out: Path, source: str) -> None:
+    """Create and remove a probe file beside ``out``: an :class:`OutputError` now if the
+    folder cannot be written, not after the work (an interrupt leaves no probe)."""
+    try:
+        with _signals_held():
+            fd, probe = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.",
+                                         suffix=".probe")
+            os.close(fd)
+            os.unlink(probe)
+    except OSError as e:
+        raise OutputError(f"cannot write in folder {os.fspath(out.parent)!r}: "
+                          f"{e.strerror or e}", source=source) from None
+
+
+def _write_stream(out: Path, data: bytes, source: str) -> Path:
+    """Open the existing special file (or descriptor path) and write ``data`` to it."""
+    try:
+        fd = os.open(out, os.O_WRONLY | os.O_APPEND | getattr(os, "O_CLOEXEC", 0))
+    except OSError as e:
+        raise OutputError(f"cannot write: {e.strerror or e}", source=source) from None
+    try:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view):]
+    except OSError as e:
+        raise OutputError(f"cannot write: {e.strerror or e}", source=source) from None
+    finally:
+        os.close(fd)
+    return out
+
+
 def atomic_write_bytes(path: PathLike, data: bytes, *, inputs: Iterable[PathLike] = ()) -> Path:
-    """Write ``data`` to ``path`` atomically; returns the resolved path.
+    """Write ``data`` to ``path`` atomically (a stream for a FIFO or device); returns
+    the resolved path.
 
     Parameters
     ----------
@@ -64,20 +196,26 @@ def atomic_write_bytes(path: PathLike, data: bytes, *, inputs: Iterable[PathLike
     Raises
     ------
     OutputError
-        Output is an input, folder missing or not writable, disk full, ...  The
-        previous content of ``path`` (if any) is unchanged and no temp file is left.
+        Output is an input, a socket, folder missing or not writable, disk full, ...
+        The previous content of ``path`` (if any) is unchanged and no temp file is left.
     """
     out = check_output_path(path, inputs)
+    if is_stream(out):
+        return _write_stream(out, data, os.fspath(path))
+    tmp = None
     try:
-        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
-    except OSError as e:
-        raise OutputError(f"cannot write in folder {os.fspath(out.parent)!r}: "
-                          f"{e.strerror or e}", source=os.fspath(path)) from None
-    try:
+        with _signals_held():  # an interrupt comes once tmp is known, so it is removed
+            try:
+                fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.",
+                                           suffix=".tmp")
+            except OSError as e:
+                raise OutputError(f"cannot write in folder {os.fspath(out.parent)!r}: "
+                                  f"{e.strerror or e}", source=os.fspath(path)) from None
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
+            ident = os.fstat(f.fileno())
         # mkstemp creates 0600; give the file the mode a plain open() would.
         try:
             mode = os.stat(out).st_mode & 0o777
@@ -86,12 +224,14 @@ def atomic_write_bytes(path: PathLike, data: bytes, *, inputs: Iterable[PathLike
             os.umask(umask)
             mode = 0o666 & ~umask
         os.chmod(tmp, mode)
+        journal = _JOURNAL.get()
+        if journal is not None:  # before the rename: an interrupt may come right after it
+            journal(out, (ident.st_dev, ident.st_ino))
         os.replace(tmp, out)
     except BaseException as e:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
         if isinstance(e, OSError):
             raise OutputError(f"cannot write: {e.strerror or e}", source=os.fspath(path)) from None
         raise
@@ -110,3 +250,31 @@ def atomic_write_text(path: PathLike, text: str, *, inputs: Iterable[PathLike] =
                       encoding: str = "utf-8") -> Path:
     """Write ``text`` to ``path`` atomically (see :func:`atomic_write_bytes`)."""
     return atomic_write_bytes(path, text.encode(encoding), inputs=inputs)
+
+
+@contextlib.contextmanager
+def lock_folders(folders: Iterable[PathLike]) -> Iterator[None]:
+    """Hold an exclusive advisory lock (``flock``) on each folder, taken in sorted
+    order (no deadlock between two holders), waiting for another holder to finish.
+    Without ``fcntl`` (Windows) or on a folder that cannot be opened: no lock."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    fds: list[int] = []
+    try:
+        for folder in sorted({os.fspath(f) for f in folders}):
+            try:
+                fd = os.open(folder, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
+            except OSError:
+                continue
+            fds.append(fd)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX)
+            except OSError:
+                pass
+        yield
+    finally:
+        for fd in fds:
+            os.close(fd)  # releases the lock

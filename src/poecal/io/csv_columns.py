@@ -37,26 +37,19 @@ the file (:data:`Mode`); any other column is an error.
 
 from __future__ import annotations
 
-import math
 import re
-import warnings
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
 from poecal.errors import DataError
-from poecal.io._warnings import UnitsWarning
-from poecal.io.csv_table import Table, cell_float
+from poecal.io.csv_table import Table
 from poecal.kinematics.model import RobotModel
-from poecal.lie import so3
 
-__all__ = ["QUAT_TOL", "POSITION", "QUATERNION", "ALIASES", "Columns", "Mode", "classify",
-           "split_unit", "to_si", "from_si", "joint_matrix", "positions", "rotations"]
+__all__ = ["POSITION", "QUATERNION", "ALIASES", "Columns", "Mode", "classify", "split_unit",
+           "to_si", "from_si", "RESERVED_NAMES", "normalize_name"]
 
-QUAT_TOL = 1e-3
-_RAD_WARN = 1.5 * 2 * math.pi
-_M_WARN = 20.0
 POSITION = ("x", "y", "z")
 QUATERNION = ("qx", "qy", "qz", "qw")
 #: The names of the quantities that have more than one (normalized: lower case, ``_``).
@@ -69,6 +62,9 @@ ALIASES: dict[str, tuple[str, ...]] = {
 }
 _QUANTITY = {name: q for q, names in ALIASES.items() for name in names}
 _QUANTITY.update({p: p for p in POSITION + QUATERNION + ("sigma_position", "sigma_rotation")})
+#: Every column name with a meaning of its own (normalized: lower case, ``_``); a joint
+#: may not be named so (:mod:`poecal.io.names`).
+RESERVED_NAMES: frozenset[str] = frozenset(_QUANTITY)
 # kind of quantity -> (SI unit, the other unit); units as written -> as stored (None = SI)
 _KINDS = {"length": ("m", "mm"), "angle": ("rad", "deg"), "time": ("s", "ms")}
 _UNIT_OK = {kind: {None: None, si: None, other: other} for kind, (si, other) in _KINDS.items()}
@@ -118,6 +114,11 @@ def _norm(name: str) -> str:
     return _SEPARATORS.sub("_", name.strip().lower())
 
 
+def normalize_name(header: str) -> str:
+    """A header's name as the reader compares it: unit removed, lower case, ``_``."""
+    return _norm(split_unit(header)[0])
+
+
 @dataclass
 class Columns:
     """Column indices (and units: \"mm\", \"deg\", \"ms\" or None for SI) of each quantity."""
@@ -136,6 +137,11 @@ class Columns:
     time: int | None = None
     time_unit: str | None = None   # "ms" or None (s)
     seq: int | None = None
+
+    @property
+    def text_columns(self) -> list[int]:
+        """The columns that hold labels or date-times, not numbers."""
+        return [c for c in (self.marker, self.station, self.time) if c is not None]
 
 
 def _joint(h: str, base: str, names: list[str], by_lower: dict[str, int],
@@ -295,26 +301,6 @@ def to_si(x: np.ndarray, unit: str | None) -> np.ndarray:
     return x
 
 
-def joint_matrix(t: Table, model: RobotModel, cols: Columns) -> np.ndarray:
-    """The joint readings of every row in SI, shape ``(m, n)``; warns on degrees in radians."""
-    q = np.array([[cell_float(t, r, c) for c in cols.joints] for r in range(len(t.rows))])
-    flagged = []
-    for k, (c, unit) in enumerate(zip(cols.joints, cols.joint_unit)):
-        if model.joints[k].type != "prismatic" and unit is None:
-            big = np.flatnonzero(np.abs(q[:, k]) > _RAD_WARN)
-            if big.size:
-                flagged.append((int(big[0]), t.header[c], q[big[0], k]))
-        q[:, k] = to_si(q[:, k], unit)
-    if flagged:
-        line = t.lines[min(f[0] for f in flagged)]
-        what = ", ".join(f"column {h!r} has {v:g} rad" for _, h, v in flagged)
-        fix = ", ".join(f"{split_unit(h)[0]}_deg" for _, h, _ in flagged)
-        warnings.warn(UnitsWarning(
-            f"{t.source}: line {line}: {what}, which looks like degrees (more than "
-            f"{_RAD_WARN:.3g}); rename the column(s) {fix}"), stacklevel=4)
-    return q
-
-
 def from_si(x: np.ndarray, unit: str | None) -> np.ndarray:
     """SI values in the unit of a ``mm``/``deg``/``ms``/SI column (inverse of :func:`to_si`)."""
     if unit in ("mm", "ms"):
@@ -322,38 +308,3 @@ def from_si(x: np.ndarray, unit: str | None) -> np.ndarray:
     if unit == "deg":
         return np.rad2deg(x)
     return x
-
-
-def positions(t: Table, cols: Columns) -> np.ndarray:
-    """The ``x, y, z`` of every row in metres, shape ``(m, 3)``; warns on millimetres."""
-    m = len(t.rows)
-    pos = to_si(np.array([[cell_float(t, r, c) for c in cols.pos] for r in range(m)]),
-                 cols.pos_unit)
-    if cols.pos_unit is None and np.any(np.abs(pos) > _M_WARN):
-        r = int(np.flatnonzero(np.any(np.abs(pos) > _M_WARN, axis=1))[0])
-        warnings.warn(UnitsWarning(
-            f"{t.source}: line {t.lines[r]}: positions up to {np.abs(pos).max():g} m look like "
-            "millimetres; rename the columns x_mm, y_mm, z_mm"), stacklevel=3)
-    return pos
-
-
-def rotations(t: Table, cols: Columns) -> np.ndarray:
-    """The ``qx, qy, qz, qw`` of every row as rotation matrices, ``(m, 3, 3)``.
-
-    A quaternion whose norm is off by more than :data:`QUAT_TOL` is an error; within it
-    is normalized.
-    """
-    m = len(t.rows)
-    quats = np.zeros((m, 4))
-    for r in range(m):
-        cells = [t.rows[r][c] for c in cols.quat]
-        if all(s == "" for s in cells):
-            raise DataError("rows of mixed kinds: this row has no quaternion but the file holds "
-                            "poses (qx, qy, qz, qw); put position-only rows in a separate file",
-                            source=t.source, where=f"line {t.lines[r]}")
-        quats[r] = [cell_float(t, r, c) for c in cols.quat]
-        nq = float(np.linalg.norm(quats[r]))
-        if abs(nq - 1.0) > QUAT_TOL:
-            raise DataError(f"quaternion (qx, qy, qz, qw) has norm {nq:.6g}, expected 1 within "
-                            f"{QUAT_TOL:g}", source=t.source, where=f"line {t.lines[r]}")
-    return so3.from_quaternion_xyzw(quats)  # normalizes

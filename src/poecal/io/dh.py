@@ -54,8 +54,11 @@ Row keys: ``a``, ``alpha``, ``d`` required; ``name`` (default ``j<i>``), ``type`
 ``a``, ``d``, positions in the length unit; ``alpha``, ``theta_offset``, ``beta``,
 ``rpy`` and revolute limits in the angle unit.  Poses take ``position`` plus one of
 ``quaternion`` (x, y, z, w), ``rpy`` or ``matrix`` exactly as in the poecal model
-file.  Unknown keys are errors.  :func:`poecal.load_any_model` also reads these
-files (it recognizes the ``dh: 1`` key).
+file.  Unknown keys are errors, and so are the checks of the poecal model file
+(duplicate keys, numbers beyond 1e9, joint names a measurement file would misread:
+:mod:`poecal.io.model_file`).  Joint names (``name``, default ``j<i>``) must be unique:
+``rows[1].name: duplicate joint name 'j1' (also rows[0], which is unnamed: j1)``.
+:func:`poecal.load_any_model` also reads these files (it recognizes the ``dh: 1`` key).
 """
 
 from __future__ import annotations
@@ -80,6 +83,7 @@ from poecal.io._schema import (
     read_document,
     write_document,
 )
+from poecal.io.names import joint_name_problem
 from poecal.kinematics.model import Joint, Marker, RobotModel
 from poecal.lie import se3
 
@@ -323,10 +327,16 @@ def table_from_dict(doc: Any, *, source: str = "<dh>", default_name: str = "robo
                                                  f"{w}.theta_offset")),
             type=jtype, name=name, limits=lim,
             beta=units.to_angle(r.number(s["beta"], f"{w}.beta")) if "beta" in s else None))
-    names = [n for n in (rw.name for rw in rows) if n]
-    for n in names:
-        if names.count(n) > 1:
-            raise r.error(f"duplicate row name {n!r}", "rows")
+    names = [rw.name or f"j{i + 1}" for i, rw in enumerate(rows)]  # DHTable.joint_names
+    for i, n in enumerate(names):
+        w = f"rows[{i}].name"
+        if names.index(n) != i:
+            k = names.index(n)
+            also = f"rows[{k}]" + ("" if rows[k].name else f", which is unnamed: j{k + 1}")
+            raise r.error(f"duplicate joint name {n!r} (also {also})", w)
+        problem = joint_name_problem(n, i)
+        if problem:
+            raise r.error(problem, w)
     base = r.pose(d["base"], "base", units) if "base" in d else np.eye(4)
     tool = r.pose(d["tool"], "tool", units) if "tool" in d else np.eye(4)
     markers = markers_from_spec(r, d.get("markers"), units)

@@ -4,8 +4,16 @@ Format
 ------
 A header row, then one row per measurement, separated by commas (or by ``;``
 or tabs, as spreadsheet exports use, when the header has no comma; decimal
-points stay ``.``).  Lines starting with ``#`` are comments (they still count
-for line numbers; the header is the first other line).
+points stay ``.``).  Lines starting with ``#`` are comments and blank lines are
+skipped (both still count for line numbers; the header is the first other line).
+A cell may be quoted (``"smr 1"``, ``""`` for a quote inside), but must end on
+its own line; cells are stripped of surrounding white space.
+
+Numbers are plain ASCII decimals: an optional sign, digits ``0-9`` with an
+optional ``.`` (``1``, ``-2.5``, ``3.``, ``.5``) and an optional exponent
+(``1.5e-3``, ``2E+05``); no ``_`` separators, no other digits (Arabic-Indic,
+full-width), no decimal commas.  ``nan``, ``inf`` and values beyond the range of
+a double (``1e999``) are refused (the rules in full: :mod:`poecal.io.csv_table`).
 
 * Joint columns: the model's joint names (``shoulder_pan, ...``) or ``q1..qn``.
 * Then either a tool pose ``x, y, z, qx, qy, qz, qw`` (quaternion x, y, z, w) or a
@@ -39,15 +47,25 @@ Checks
 ------
 Each problem is a one-line :class:`poecal.errors.DataError`
 ``"<file>: line <k>: <problem>"``: missing or empty file, no header, duplicated or
-unknown column, two columns for one quantity (``x`` and ``X [mm]``, ``marker`` and
-``point``), a unit the quantity does not take (``q1 [mm]`` on a revolute joint),
-missing joint columns (wrong joint count), a row with the wrong number of cells, an
-empty or non-numeric cell, NaN or infinity, a quaternion whose norm is off by more
+unknown column, two columns for one quantity (``x`` and ``X [mm]``, ``x`` and ``X``,
+``marker`` and ``Marker`` or ``point``, ``sigma_position`` and ``sigma_position_mm``),
+a unit the quantity does not take (``q1 [mm]`` on a revolute joint), missing joint
+columns (wrong joint count), a quote that opens a cell and is not closed on its line
+(named where it opens), a cell over 131,072 characters, a row with the wrong number
+of cells, an empty or non-numeric cell (``1_0.5`` and ``١٢`` are not numbers), NaN or
+infinity, a quaternion whose norm is off by more
 than 1e-3 (within that it is normalized), a marker the model does not have, an empty
 station cell, rows of mixed kinds (a pose file with rows lacking the quaternion).  A
 radians joint column with values beyond ``1.5 * 2 pi`` warns with
 :class:`poecal.io.UnitsWarning` ("looks like degrees"), and a metres position
-column beyond 20 m warns that it looks like millimetres.
+column beyond 20 m warns that it looks like millimetres.  Joint readings outside
+the model's joint limits (``limits`` of a joint, more than 1e-9 rad or m past
+them) warn with :class:`poecal.io.JointLimitWarning`: how many rows,
+and the worst reading (the largest excess for its joint's range), in the file's
+units: ``"<file>: 12 of 300 rows have joint values outside the model's limits;
+worst: line 57, joint 'j3' (column 'q3') = 3.5 rad, 0.36 rad beyond its upper limit
+3.14 rad"`` (:func:`load_measurements` and :func:`load_joints`; not when the
+degrees warning explains it).
 """
 
 from __future__ import annotations
@@ -59,19 +77,19 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from poecal.calibration.measurements import Measurements
+from poecal.calibration.measurements import Measurements, require_model
 from poecal.errors import DataError
 from poecal.io.atomic import atomic_write_text
-from poecal.io.csv_columns import (
-    POSITION,
-    QUATERNION,
-    classify,
+from poecal.io.csv_columns import POSITION, QUATERNION, classify
+from poecal.io.csv_table import csv_text, read_table
+from poecal.io.csv_values import (
     joint_matrix,
+    marker_index,
     positions,
     rotations,
-    to_si,
+    sigma_column,
+    station_labels,
 )
-from poecal.io.csv_table import Table, cell_float, check_widths, csv_text, read_table
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.lie import so3
@@ -83,10 +101,11 @@ def load_joints(path: str | os.PathLike, model: RobotModel) -> np.ndarray:
 
     Column names and units as in :func:`load_measurements`.
     """
+    require_model(model)
     t = read_table(path)
     cols = classify(t, model, mode="joints")
-    check_widths(t)
-    return joint_matrix(t, model, cols)
+    t.load(cols.text_columns)
+    return joint_matrix(t, model, cols, limits=True)
 
 
 def load_measurements(path: str | os.PathLike, model: RobotModel) -> Measurements:
@@ -102,11 +121,11 @@ def load_measurements(path: str | os.PathLike, model: RobotModel) -> Measurement
     DataError
         One line naming the file, the line and the problem.
     """
+    require_model(model)
     t = read_table(path)
     cols = classify(t, model, mode="measurements")
-    check_widths(t)
-    q = joint_matrix(t, model, cols)
-    m = len(t.rows)
+    t.load(cols.text_columns)
+    q = joint_matrix(t, model, cols, limits=True)
     pos = positions(t, cols)
     sp = sigma_column(t, cols.sigma_p, cols.sigma_p_unit)
     sr = sigma_column(t, cols.sigma_r, cols.sigma_r_unit)
@@ -114,55 +133,14 @@ def load_measurements(path: str | os.PathLike, model: RobotModel) -> Measurement
     common = dict(sigma_position=sp, sigma_rotation=sr, source=t.source,
                   rows=np.array(t.lines), station=station, station_names=names)
     if cols.quat is None:
-        return Measurements.from_positions(q, pos, marker_index(t, cols.marker, model),
-                                           **common)
-
-    poses = np.tile(np.eye(4), (m, 1, 1))
+        marker = marker_index(t, cols.marker, model)
+        del t  # the text and the bulk block: not kept while the measurements are built
+        return Measurements.from_positions(q, pos, marker, **common)
+    poses = np.tile(np.eye(4), (len(q), 1, 1))
     poses[:, :3, :3] = rotations(t, cols)
+    del t
     poses[:, :3, 3] = pos
     return Measurements.from_poses(q, poses, **common)
-
-
-def sigma_column(t: Table, c: int | None, unit: str | None) -> np.ndarray | None:
-    """The standard deviations of column ``c`` in SI, each checked positive (None: no column)."""
-    if c is None:
-        return None
-    s = to_si(np.array([cell_float(t, r, c) for r in range(len(t.rows))]), unit)
-    bad = np.flatnonzero(s <= 0)
-    if bad.size:
-        raise DataError(f"{t.header[c]} must be positive, got {t.rows[bad[0]][c]}",
-                        source=t.source, where=f"line {t.lines[bad[0]]}")
-    return s
-
-
-def marker_index(t: Table, c: int | None, model: RobotModel) -> np.ndarray:
-    """Index into ``model.markers`` of the marker cell of every row (-1: empty or no column)."""
-    marker = np.full(len(t.rows), -1)
-    if c is None:
-        return marker
-    mnames = list(model.marker_names)
-    for r in range(len(t.rows)):
-        s = t.rows[r][c]
-        if s == "":
-            continue
-        if s not in mnames:
-            raise DataError(f"marker {s!r} is not in the model (it has "
-                            f"{', '.join(mnames) or 'no markers'})", source=t.source,
-                            where=f"line {t.lines[r]}")
-        marker[r] = mnames.index(s)
-    return marker
-
-
-def station_labels(t: Table, c: int | None) -> tuple[np.ndarray | None, tuple[str, ...]]:
-    """``(station, station_names)`` of the station column ``c`` (``(None, ())`` without one)."""
-    if c is None:
-        return None, ()
-    for r, cells in enumerate(t.rows):
-        if cells[c] == "":
-            raise DataError(f"empty cell in column {t.header[c]!r}: every row needs the label "
-                            "of the station it was measured from", source=t.source,
-                            where=f"line {t.lines[r]}")
-    return Measurements.station_index([cells[c] for cells in t.rows])
 
 
 # -- writers ----------------------------------------------------------------------------

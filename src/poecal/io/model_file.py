@@ -87,9 +87,7 @@ joint) of the ``loads``.
 :func:`dump_model` writes the section for a model whose ``joint_errors`` is not None
 (none without): ``gravity`` and ``load_source`` always, every load, and the joints
 with a non-zero compliance or harmonic (two harmonics when ``a2 = b2 = 0``), so an
-SI file reads back bit for bit.  YAML 1.1 reads an exponent without both a decimal
-point and a sign (``4e-5``, ``1.0e3``) as text, which is an error here: write
-``4.0e-5``, ``1.0e+3``.
+SI file reads back bit for bit.
 
 Stations
 --------
@@ -107,9 +105,27 @@ Checks
 ------
 ``axis`` must be unit within 1e-6 (the message suggests the normalized vector;
 it is then normalized exactly), quaternions must have norm 1 within 1e-6,
-matrices must be orthonormal within 1e-6 with determinant +1, all numbers finite.
-Unknown keys are errors (a typo must not be ignored silently).  Every problem is
-a :class:`poecal.errors.ModelError` ``"<file>: <field>: <problem>"``.
+matrices must be orthonormal within 1e-6 with determinant +1, all numbers finite
+and at most 1e9 in magnitude in the file's unit (larger values describe no robot
+and would overflow the kinematics; an integer of hundreds of digits is refused
+the same way), joint limits at most 1e6 (rad or m, the largest joint reading a
+measurement may hold; leave ``limits`` out for an unlimited joint).
+Unknown keys are errors (a typo must not be ignored silently), and so is a key
+given twice in one mapping (``smr1`` twice under ``markers``, at any level; YAML
+merge keys ``<<`` are overrides, not duplicates).  Joint names must be unique and
+must not be read by a measurement file as another column (``x``, ``qx``,
+``marker``, ``time``, ... or ``q2`` for the first joint: :mod:`poecal.io.names`);
+joint and marker names must not begin or end with spaces (a measurement file's
+cells are read stripped, so ``" smr2"`` could never match; it is refused, not
+stripped).  Every problem is a :class:`poecal.errors.ModelError` ``"<file>:
+<field>: <problem>"`` (``"<file>: line <k>: <problem>"`` for the YAML or JSON
+syntax, a duplicate key, an integer too long to read; nesting too deep to parse
+names the file).
+
+Reading: the file is UTF-8, a byte order mark is ignored (JSON too).  YAML floats
+follow YAML 1.2 as well as 1.1: an exponent needs neither a decimal point nor a
+sign (``89e-3``, ``1E5``, ``+1e-3``, ``4.0e-5``); ``.nan`` and ``.inf`` are read,
+then refused as not finite.  A number in quotes is text, and an error.
 
 ``urdf`` records where a model read from a URDF came from, so that writing the model
 (say, after calibration) as a ``.urdf`` gives that URDF with only the chain's joint
@@ -142,6 +158,7 @@ from poecal.io._schema import (
     read_document,
     write_document,
 )
+from poecal.io.names import joint_name_problem
 from poecal.kinematics.model import Joint, RobotModel, Station, UrdfSource
 
 __all__ = ["load_model", "dump_model", "model_from_dict", "model_to_dict", "FORMAT_VERSION"]
@@ -224,6 +241,9 @@ def model_from_dict(doc: Any, *, source: str = "<model>", default_name: str = "r
         if names.index(n) != i:
             raise r.error(f"duplicate joint name {n!r} (also joints[{names.index(n)}])",
                           f"joints[{i}].name")
+        problem = joint_name_problem(n, i)
+        if problem:
+            raise r.error(problem, f"joints[{i}].name")
     home = r.pose(d["tool"], "tool", units)
     base = r.pose(d["base"], "base", units) if "base" in d else np.eye(4)
     markers = markers_from_spec(r, d.get("markers"), units)

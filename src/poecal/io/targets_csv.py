@@ -33,9 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
+from poecal.calibration.measurements import require_model
 from poecal.io.atomic import atomic_write_text
-from poecal.io.csv_columns import classify, from_si, joint_matrix, positions, rotations
-from poecal.io.csv_table import check_widths, csv_text, read_table
+from poecal.io.csv_columns import classify, from_si
+from poecal.io.csv_table import csv_text, read_table
+from poecal.io.csv_values import joint_matrix, positions, rotations
 from poecal.kinematics.ik import IKResult
 from poecal.kinematics.model import RobotModel
 
@@ -71,9 +73,10 @@ class Targets:
 
 def load_targets(path: str | os.PathLike, model: RobotModel) -> Targets:
     """Read a TARGETS file (format in the module docstring) for ``model``."""
+    require_model(model)
     t = read_table(path)
     cols = classify(t, model, mode="targets")
-    check_widths(t)
+    t.load(cols.text_columns)
     q = joint_matrix(t, model, cols)
     poses = None
     if cols.pos is not None:

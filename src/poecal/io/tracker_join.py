@@ -66,9 +66,17 @@ import numpy as np
 
 from poecal.calibration.measurements import Measurements
 from poecal.errors import DataError
-from poecal.io.csv_columns import Columns, classify, joint_matrix, positions, to_si
-from poecal.io.csv_table import Table, cell_float, check_widths, is_number, read_table
-from poecal.io.measurements_csv import marker_index, sigma_column, station_labels
+from poecal.io.csv_columns import Columns, classify, to_si
+from poecal.io.csv_table import NUMBER, Table, cell_float, is_number, read_table
+from poecal.io.csv_values import (
+    column_numbers,
+    column_text,
+    joint_matrix,
+    marker_index,
+    positions,
+    sigma_column,
+    station_labels,
+)
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["TrackerJoin", "join_tracker", "TIE_S"]
@@ -142,8 +150,8 @@ def join_tracker(tracker: str | os.PathLike, joints: str | os.PathLike, model: R
                         f"{tolerance_s}")
     tr, jl = read_table(tracker), read_table(joints)
     tc, jc = classify(tr, model, mode="tracker"), classify(jl, model, mode="joint_log")
-    check_widths(tr)
-    check_widths(jl)
+    tr.load(tc.text_columns)
+    jl.load(jc.text_columns)
     pos, marker = positions(tr, tc), marker_index(tr, tc.marker, model)
     sp = sigma_column(tr, tc.sigma_p, tc.sigma_p_unit)
     station, names = station_labels(tr, tc.station)
@@ -152,12 +160,12 @@ def join_tracker(tracker: str | os.PathLike, joints: str | os.PathLike, model: R
         mt = _by_time(tr, tc, jl, jc, q, tolerance_s)
     elif tc.seq is not None and jc.seq is not None:
         mt = _by_sequence(tr, tc, jl, jc)
-    elif len(tr.rows) != len(jl.rows):
-        raise DataError(f"{tr.source} has {len(tr.rows)} rows and {jl.source} has "
-                        f"{len(jl.rows)}: matched by row order, the rows pair one to one; "
+    elif len(tr) != len(jl):
+        raise DataError(f"{tr.source} has {len(tr)} rows and {jl.source} has "
+                        f"{len(jl)}: matched by row order, the rows pair one to one; "
                         "give both files a sequence column, or match them by time")
     else:
-        mt = _Match("row order", np.arange(len(tr.rows)), np.arange(len(tr.rows)))
+        mt = _Match("row order", np.arange(len(tr)), np.arange(len(tr)))
     match = mt.match
     bad = np.flatnonzero(match < 0)
     if bad.size and (not drop_unmatched or bad.size == len(match)):
@@ -202,10 +210,10 @@ def _stamps(t: Table, c: int | None, unit: str | None) -> tuple[np.ndarray, str]
                         "matching by time needs one in both files (or match them by order)",
                         source=t.source, where=f"line {t.header_line}")
     h, values, kinds = t.header[c], [], []
-    for r, cells in enumerate(t.rows):
-        s = cells[c]
+    for r, s in enumerate(column_text(t, c)):
         if s == "" or is_number(s):
-            values.append(cell_float(t, r, c))
+            x = float(s) if NUMBER.fullmatch(s) else math.nan
+            values.append(x if math.isfinite(x) else cell_float(t, r, c))  # or names it
             kinds.append("seconds")
         else:
             try:
@@ -263,18 +271,18 @@ def _by_time(tr: Table, tc: Columns, jl: Table, jc: Columns, q: np.ndarray,
 
 
 def _span(t: Table, c: int, values: np.ndarray) -> str:
-    return f"{t.rows[int(np.argmin(values))][c]} to {t.rows[int(np.argmax(values))][c]}"
+    cells = column_text(t, c)
+    return f"{cells[int(np.argmin(values))]} to {cells[int(np.argmax(values))]}"
 
 
 def _sequence(t: Table, c: int) -> np.ndarray:
-    out = np.zeros(len(t.rows), dtype=int)
-    for r in range(len(t.rows)):
-        x = cell_float(t, r, c)
-        if x != int(x):
-            raise DataError(f"column {t.header[c]!r}: {t.rows[r][c]!r} is not a sequence "
-                            "number (an integer)", source=t.source, where=f"line {t.lines[r]}")
-        out[r] = int(x)
-    return out
+    x = column_numbers(t, c)
+    bad = np.flatnonzero((x != np.trunc(x)) | (np.abs(x) >= 2.0**53))
+    if bad.size:
+        r = int(bad[0])
+        raise DataError(f"column {t.header[c]!r}: {t.rows[r][c]!r} is not a sequence number "
+                        "(an integer)", source=t.source, where=f"line {t.lines[r]}")
+    return x.astype(int)
 
 
 def _by_sequence(tr: Table, tc: Columns, jl: Table, jc: Columns) -> _Match:

@@ -10,7 +10,8 @@ joint on the path the child frame is ``T_parent @ origin(xyz, rpy) @ motion(q)``
 continuous joints and ``Ad_J (0, axis)`` for prismatic joints.  Fixed joints are
 folded into the frames, ``M`` is the ``tip_link`` frame at ``q = 0``.  Axes are
 normalized (URDF axes are often not exactly unit).  Joint names and ``<limit>``
-lower/upper come from the URDF (continuous joints have no limits).  Mimic,
+lower/upper come from the URDF (continuous joints have no limits, and neither have
+joints whose limits exceed 1e6, the ``+-1e16`` some URDFs write for none).  Mimic,
 floating and planar joints on the chain are refused.  Links fixed to the tip link
 can be named as tracker markers (``marker_links``): each becomes a marker at its
 origin in the tool frame.  The links' ``<inertial>`` masses and centres of mass
@@ -20,6 +21,16 @@ position included), in ``JointErrors.zeros(n, loads=..., load_source="urdf")``
 with the default gravity ``(0, 0, -9.80665)`` m/s^2 in the ``base_link`` frame;
 without any mass the model has no joint errors.  Inertia tensors, meshes and
 everything else are ignored.
+
+The chain's ends: ``base_link`` and ``tip_link`` if given; the tip alone gives the
+chain from the root of the tree above it; the marker links alone give the tip (the
+deepest link above all of them); the base alone needs one leaf below it; neither
+needs a single chain.  Otherwise the error says which options to give, in the
+command line's words (``--tip-link NAME``).  The tree is checked first
+(:func:`poecal.io.urdf_tree.read_tree`: names, types, links, loops, each message
+with the line); joint names a measurement file would misread are refused
+(:mod:`poecal.io.names`).  A ``.xacro`` file is expanded when the ``xacro`` package
+is installed, else refused saying how to expand it.
 
 Export
 ------
@@ -31,7 +42,9 @@ puts the tool link at ``M``; markers become fixed child links ``<marker name>``
 of the tool link; a non-identity measurement-frame ``base`` becomes a ``world``
 link above the base link.  Helical joints have no URDF counterpart and are
 refused.  Revolute joints without limits are written as ``continuous``.  The links
-written carry no ``<inertial>`` (a model's loads are not written), and a URDF cannot
+written carry no ``<inertial>``: a model's loads and gravity are not written (an
+:class:`~poecal.io.ExportWarning` names them, except the masses of the links of a URDF
+the model was read from), and a URDF cannot
 hold non-geometric joint errors: a model with non-zero compliance or transmission
 harmonics is written without them, with a :class:`~poecal.io.ExportWarning`.  A model
 keeps no effort or velocity limits, but URDF requires both attributes in every
@@ -44,13 +57,17 @@ from __future__ import annotations
 
 import hashlib
 import os
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
 
 import numpy as np
 
 from poecal.errors import ModelError
-from poecal.io._warnings import warn_joint_errors_dropped
+from poecal.io._schema import marker_name_problem
+from poecal.io._warnings import ExportWarning, warn_joint_errors_dropped
+from poecal.io.names import joint_name_problem
+from poecal.io.urdf_chain import chain_ends, marker_link_names, unknown_link
 from poecal.io.urdf_tree import (
     UrdfJoint,
     chain_between,
@@ -59,12 +76,13 @@ from poecal.io.urdf_tree import (
     read_tree,
     read_urdf_bytes,
 )
-from poecal.kinematics.joint_errors import JointErrors
+from poecal.kinematics.joint_errors import STANDARD_GRAVITY, JointErrors
 from poecal.kinematics.model import Joint, Marker, RobotModel, UrdfSource
 from poecal.lie import se3, so3
 
 __all__ = ["load_urdf", "model_to_urdf_string", "urdf_links", "read_urdf_bytes", "parse_urdf",
-           "UrdfJoint", "origin_attrs", "read_tree", "chain_between"]
+           "UrdfJoint", "origin_attrs", "read_tree", "chain_between", "marker_link_names",
+           "warn_loads_dropped"]
 
 _MOVABLE = ("revolute", "continuous", "prismatic")
 _REFUSED = ("floating", "planar")
@@ -81,33 +99,8 @@ def urdf_links(path_or_string: str | os.PathLike) -> list[str]:
     return read_tree(root, source)[0]
 
 
-def _descendant_leaves(base: str, links: list[str], by_child: dict[str, UrdfJoint]) -> list[str]:
-    parents = {j.parent for j in by_child.values()}
-    out = []
-    for lk in links:
-        if lk in parents:
-            continue
-        a = lk
-        while a in by_child and a != base:
-            a = by_child[a].parent
-        if a == base and lk != base:
-            out.append(lk)
-    return out
-
-
-def _pick_ends(links: list[str], by_child: dict[str, UrdfJoint], source: str) -> tuple[str, str]:
-    parents = {j.parent for j in by_child.values()}
-    roots = [lk for lk in links if lk not in by_child]
-    leaves = [lk for lk in links if lk not in parents]
-    if len(roots) == 1 and len(leaves) == 1:
-        return roots[0], leaves[0]
-    raise ModelError(f"the URDF is not a single chain (roots: {', '.join(roots) or 'none'}; "
-                     f"leaves: {', '.join(leaves) or 'none'}); choose the chain with "
-                     "--base-link and --tip-link (base_link=, tip_link=)", source=source)
-
-
 def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
-              tip_link: str | None = None, *, marker_links: Sequence[str] = (),
+              tip_link: str | None = None, *, marker_links: Sequence[str] | str = (),
               name: str | None = None) -> RobotModel:
     """The POE model of the serial chain from ``base_link`` to ``tip_link`` of a URDF.
 
@@ -116,12 +109,15 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
     path_or_string : path-like or str
         A URDF file, or the XML text itself (a string starting with ``<``).
     base_link, tip_link : str, optional
-        Ends of the chain.  If omitted the URDF must be a single chain and its
-        unique root and leaf are used.
-    marker_links : sequence of str
+        Ends of the chain.  Without ``base_link`` it is the root of the tree above the
+        tip; without ``tip_link`` it is the one leaf below ``base_link``, or the link
+        the marker links hang from; with neither the URDF must be a single chain.
+    marker_links : sequence of str, or str
         Links rigidly attached to ``tip_link`` (by fixed joints only) that are
         tracker markers: each becomes a :class:`~poecal.kinematics.model.Marker`
-        of the same name at its origin in the tool frame.
+        of the same name at its origin in the tool frame.  One string is read as
+        ``--marker-links`` reads it: comma-separated names (``"smr1,smr2,smr3"``).
+        Without ``tip_link`` the tip is the deepest link above all marker links.
     name : str, optional
         Model name (default: the URDF's robot name).
 
@@ -134,60 +130,55 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
 
     Raises
     ------
+    TypeError
+        ``base_link``, ``tip_link``, ``name`` or ``marker_links`` of a wrong type.
     ModelError
-        Unknown links, no path between them (the message lists the links), mimic,
+        Unknown links (the message lists the close names), a marker link given twice,
+        no path between the links (the message lists the links), mimic,
         floating or planar joints on the chain, a marker link that moves relative
         to the tip, malformed numbers (of the chain and of the inertials of the
-        links it moves), a negative mass.
+        links it moves), a negative mass, joint names a measurement file would
+        misread (:mod:`poecal.io.names`), and every malformed tree
+        (:func:`poecal.io.urdf_tree.read_tree`: loops, a link with two parents, ...).
     """
+    for what, v in (("base_link", base_link), ("tip_link", tip_link), ("name", name)):
+        if v is not None and not isinstance(v, str):
+            raise TypeError(f"{what} must be a link name (str) or None, got "
+                            f"{type(v).__name__}")
     data, source, path = read_urdf_bytes(path_or_string)
+    try:
+        markers_given = marker_link_names(marker_links)
+    except ModelError as e:
+        raise ModelError(e.message, source=source, where=e.where) from None
     root, _ = parse_urdf(data, source)
     links, by_child = read_tree(root, source)
-    base_link, tip_link = _chain_ends(links, by_child, base_link, tip_link, source)
+    base_link, tip_link = chain_ends(links, by_child, base_link, tip_link, markers_given,
+                                      source)
     chain = chain_between(links, by_child, base_link, tip_link, source)
     joints, home = _chain_model(chain, source)
     if not joints:
         raise ModelError(f"no movable joints between {base_link!r} and {tip_link!r}",
                          source=source)
     markers = []
-    for mk in marker_links:
+    for mk in markers_given:
         if mk not in links:
-            raise ModelError(f"no link named {mk!r}; available links: {', '.join(links)}",
-                             source=source, where="marker links")
+            raise ModelError(unknown_link(mk, links, "link"), source=source,
+                             where="marker links")
+        problem = marker_name_problem(mk)
+        if problem:
+            raise ModelError(problem, source=source, where="marker links")
         via, T = _chain_model(chain_between(links, by_child, base_link, mk, source), source)
         if [j.name for j in via] != [j.name for j in joints]:
-            raise ModelError(f"link {mk!r} is not rigidly attached to the tip link "
+            raise ModelError(f"link {mk!r} is not rigidly attached to the tip link {tip_link!r} "
                              "(its chain has other joints)", source=source, where="marker links")
         markers.append(Marker(mk, (se3.inverse(home) @ T)[:3, 3]))
     origin = UrdfSource(path=path, sha256=hashlib.sha256(data).hexdigest(),
                         base_link=base_link, tip_link=tip_link,
-                        marker_links=tuple(marker_links), text=data)
+                        marker_links=markers_given, text=data)
     loads = chain_loads(root, by_child, base_link, chain, source)
     errors = JointErrors.zeros(len(joints), loads=loads, load_source="urdf") if loads else None
     return RobotModel(tuple(joints), home, name=name or root.get("name") or "robot",
                       markers=tuple(markers), urdf=origin, joint_errors=errors)
-
-
-def _chain_ends(links: list[str], by_child: dict[str, UrdfJoint], base_link: str | None,
-                tip_link: str | None, source: str) -> tuple[str, str]:
-    if tip_link is not None and base_link is None and tip_link in links:
-        # Only the tip given: the chain runs down from the root of its ancestry.
-        base_link = tip_link
-        while base_link in by_child:
-            base_link = by_child[base_link].parent
-    elif base_link is not None and tip_link is None and base_link in links:
-        below = _descendant_leaves(base_link, links, by_child)
-        if len(below) != 1:
-            raise ModelError(f"several leaf links below {base_link!r} ({', '.join(below)}); "
-                             "choose one with --tip-link (tip_link=)", source=source)
-        tip_link = below[0]
-    elif base_link is None or tip_link is None:
-        base_link, tip_link = _pick_ends(links, by_child, source)
-    for lk, what in ((base_link, "base"), (tip_link, "tip")):
-        if lk not in links:
-            raise ModelError(f"no {what} link named {lk!r}; available links: {', '.join(links)}",
-                             source=source)
-    return base_link, tip_link
 
 
 def _chain_model(chain: list[UrdfJoint], source: str) -> tuple[list[Joint], np.ndarray]:
@@ -195,18 +186,19 @@ def _chain_model(chain: list[UrdfJoint], source: str) -> tuple[list[Joint], np.n
     T = np.eye(4)
     joints: list[Joint] = []
     for j in chain:
-        where = f"joint {j.name!r}"
+        where = j.where
         if j.mimic:
             raise ModelError("mimic joints are not supported in a calibrated chain; choose "
                              "another tip link", source=source, where=where)
         if j.type in _REFUSED:
             raise ModelError(f"{j.type} joints are not supported (only revolute, continuous, "
                              "prismatic and fixed)", source=source, where=where)
-        if j.type not in _MOVABLE + ("fixed",):
-            raise ModelError(f"unknown joint type {j.type!r}", source=source, where=where)
         T = T @ j.origin
         if j.type == "fixed":
             continue
+        problem = joint_name_problem(j.name, len(joints))
+        if problem:
+            raise ModelError(problem, source=source, where=where)
         n = float(np.linalg.norm(j.axis))
         if n < 1e-12:
             raise ModelError("axis has zero length", source=source, where=where)
@@ -250,19 +242,59 @@ def _fixed(robot: ET.Element, name: str, parent: str, child: str, T: np.ndarray,
     _origin_el(j, T)
 
 
+def warn_loads_dropped(model: RobotModel, kept: Iterable[str] = (), *,
+                       target: str | None = None, stacklevel: int = 3) -> None:
+    """Warn (:class:`~poecal.io.ExportWarning`) that a URDF loses the model's gravity loads
+    other than the links named in ``kept`` (those whose ``<inertial>`` the URDF keeps),
+    and a gravity other than the standard one; nothing if nothing is lost."""
+    je = model.joint_errors
+    if je is None:
+        return
+    kept = set(kept)
+    lost = [ld.name for ld in je.loads if ld.name not in kept]
+    g = np.asarray(je.gravity, float)
+    what = []
+    if lost:
+        what.append(f"the loads {', '.join(repr(n) for n in lost)} "
+                    f"({sum(ld.mass_kg for ld in je.loads if ld.name in lost):.6g} kg)")
+    if not np.array_equal(g, [0.0, 0.0, -STANDARD_GRAVITY]):
+        what.append(f"the gravity {_fmt(g)} m/s^2")
+    if what:
+        warnings.warn(ExportWarning(
+            f"{target or model.name}: a URDF carries masses only as its links' <inertial>; "
+            f"{' and '.join(what)} of the model are not written (a poecal .yaml keeps "
+            "them)"), stacklevel=stacklevel)
+
+
+def _source_links(model: RobotModel) -> list[str]:
+    """The links of the URDF a model came from (their masses are the URDF's, not the
+    user's: dropping them loses nothing the user gave); none without one."""
+    u = model.urdf
+    if u is None:
+        return []
+    try:
+        data = u.text if u.text is not None else read_urdf_bytes(u.path)[0]
+        return read_tree(parse_urdf(data, "<urdf>")[0], "<urdf>")[0]
+    except ModelError:  # the source is gone or broken: its loads are what we know of it
+        return [ld.name for ld in model.joint_errors.loads] if model.joint_errors else []
+
+
 def model_to_urdf_string(model: RobotModel, *, base_link: str = "base_link",
                          tool_link: str = "tool0", robot_name: str | None = None) -> str:
     """The model's chain as URDF text (see the module docstring for the frames chosen).
 
     Loading it back with ``load_urdf(text, base_link, tool_link)`` gives the same
-    forward kinematics (to round-off) as the model's geometry: non-zero joint errors
-    are dropped with an :class:`~poecal.io.ExportWarning`.
+    forward kinematics (to round-off) as the model's geometry: non-zero joint errors,
+    the model's loads (payloads; not the masses of the links of the URDF the model came
+    from) and a non-standard gravity are dropped, each with an
+    :class:`~poecal.io.ExportWarning` naming them.
     """
     if any(j.type == "helical" for j in model.joints):
         bad = next(j.name for j in model.joints if j.type == "helical")
         raise ModelError("URDF has no helical joints; cannot export", source=model.name,
                          where=f"joint {bad!r}")
     warn_joint_errors_dropped(model, "a URDF")
+    warn_loads_dropped(model, _source_links(model))  # this writer writes no <inertial>
     m = model.with_offsets_folded()
     robot = ET.Element("robot", name=robot_name or model.name)
     ET.SubElement(robot, "link", name=base_link)

@@ -19,25 +19,32 @@ moves (``base_link`` and what is fixed to it, links above it), are skipped.
 
 from __future__ import annotations
 
+import difflib
 import os
+import weakref
 import xml.etree.ElementTree as ET
+import xml.parsers.expat
 from pathlib import Path
 
 import numpy as np
 
 from poecal.errors import ModelError
+from poecal.io._schema import MAX_MAGNITUDE, MAX_READING
+from poecal.io.source import Source, read_bytes
 from poecal.kinematics.joint_errors import Load
 from poecal.lie import so3
 
 __all__ = ["UrdfJoint", "read_urdf_bytes", "parse_urdf", "read_tree", "chain_between",
-           "chain_loads"]
+           "chain_loads", "line_of", "XACRO_HINT"]
 
 
 class UrdfJoint:
     """One ``<joint>`` of a URDF: name, type, parent and child links, origin (4x4),
-    axis (as written), limits, mimic flag."""
+    axis (as written), limits, mimic flag, and ``where`` (``"line N: joint 'NAME'"``, for
+    messages)."""
 
-    __slots__ = ("name", "type", "parent", "child", "origin", "axis", "limits", "mimic")
+    __slots__ = ("name", "type", "parent", "child", "origin", "axis", "limits", "mimic",
+                 "where")
 
     def __init__(self, **kw):
         for k, v in kw.items():
@@ -51,41 +58,107 @@ def read_urdf_bytes(path_or_string: str | os.PathLike | bytes) -> tuple[bytes, s
     if isinstance(path_or_string, str) and path_or_string.lstrip().startswith("<"):
         return path_or_string.encode("utf-8"), "<urdf string>", None
     source = os.fspath(path_or_string)
-    try:
-        data = Path(path_or_string).read_bytes()
-    except FileNotFoundError:
-        raise ModelError("file not found", source=source) from None
-    except OSError as e:
-        raise ModelError(f"cannot read: {e}", source=source) from None
+    data = read_bytes(path_or_string, ModelError, what="a URDF file")  # a Source: not reopened
+    if Path(source).suffix.lower() == ".xacro":
+        return _expand_xacro(source, data), source, None
+    if isinstance(path_or_string, Source):
+        return data, source, path_or_string.resolved
     return data, source, os.fspath(Path(source).resolve())
 
 
+def _expand_xacro(source: str, data: bytes) -> bytes:
+    """The URDF a ``.xacro`` file expands to, when the ``xacro`` package is installed (the
+    model then keeps the expanded text, not the file); without it a ModelError says how."""
+    try:
+        import xacro
+    except ImportError:
+        raise ModelError(f"a xacro file, not a URDF: {XACRO_HINT}", source=source) from None
+    try:
+        return xacro.process_file(source).toxml().encode("utf-8")
+    except Exception as e:  # xacro's own errors (a missing include, a bad macro, ...)
+        first = (str(e).strip().splitlines() or [type(e).__name__])[0]
+        raise ModelError(f"xacro could not expand it: {first}", source=source) from None
+
+
 def parse_urdf(data: bytes, source: str) -> tuple[ET.Element, str]:
-    """The ``<robot>`` element of URDF bytes; every failure a one-line ModelError."""
+    """The ``<robot>`` element of URDF bytes; every failure a one-line ModelError.
+
+    A xacro file (``<xacro:...>`` elements) is refused with how to expand it.  The line
+    of each ``<link>`` and ``<joint>`` is kept for messages (:func:`line_of`).
+    """
     try:
         root = ET.fromstring(data)
     except ET.ParseError as e:
         line = e.position[0] if getattr(e, "position", None) else None
+        if b"xacro" in data:
+            raise ModelError(f"invalid XML: {e}; {XACRO_HINT}", source=source,
+                             where=f"line {line}" if line else None) from None
         raise ModelError(f"invalid XML: {e}", source=source,
                          where=f"line {line}" if line else None) from None
     if root.tag != "robot":
         raise ModelError(f"not a URDF: the root element is <{root.tag}>, expected <robot>",
                          source=source)
+    if any(isinstance(el.tag, str) and "xacro" in el.tag for el in root.iter()):
+        raise ModelError(f"this is a xacro file, not a URDF: {XACRO_HINT}", source=source)
+    for el, line in zip(list(root), _top_level_lines(data)):
+        _LINES[el] = line
     return root, source
 
 
-def _floats(text: str | None, n: int, default: list[float], source: str, where: str
-            ) -> np.ndarray:
+XACRO_HINT = ("expand it first: pip install xacro, then xacro robot.urdf.xacro > robot.urdf "
+              "(poecal expands .xacro files itself when the xacro package is installed)")
+_LINES: weakref.WeakKeyDictionary[ET.Element, int] = weakref.WeakKeyDictionary()
+
+
+def _top_level_lines(data: bytes) -> list[int]:
+    """The line of each child element of the root, in order (``ET`` keeps no lines)."""
+    lines: list[int] = []
+    depth = [0]
+    p = xml.parsers.expat.ParserCreate()
+
+    def start(name, attrs):
+        if depth[0] == 1:
+            lines.append(p.CurrentLineNumber)
+        depth[0] += 1
+
+    def end(name):
+        depth[0] -= 1
+
+    p.StartElementHandler, p.EndElementHandler = start, end
+    try:
+        p.Parse(data, True)
+    except xml.parsers.expat.ExpatError:  # ET read it; nothing to add then
+        return []
+    return lines
+
+
+def line_of(el: ET.Element, what: str) -> str:
+    """``"line N: WHAT"`` for an element :func:`parse_urdf` read (``WHAT`` without a line)."""
+    line = _LINES.get(el)
+    return f"line {line}: {what}" if line else what
+
+
+def _floats(text: str | None, n: int, default: list[float], source: str, where: str, *,
+            limit: float = MAX_MAGNITUDE) -> np.ndarray:
     if text is None:
         return np.array(default, float)
     try:
         vals = [float(x) for x in text.split()]
     except ValueError:
-        raise ModelError(f"expected {n} numbers, got {text!r}", source=source,
+        raise ModelError(f"expected {n} numbers, got {_short(text)}", source=source,
                          where=where) from None
     if len(vals) != n or not np.all(np.isfinite(vals)):
-        raise ModelError(f"expected {n} finite numbers, got {text!r}", source=source, where=where)
+        raise ModelError(f"expected {n} finite numbers, got {_short(text)}", source=source,
+                         where=where)
+    if max(abs(v) for v in vals) > limit:
+        raise ModelError(f"{_short(text)} is too large to be a physical value (a URDF number "
+                         f"may be up to {limit:g} in magnitude)", source=source,
+                         where=where)
     return np.array(vals)
+
+
+def _short(text: str) -> str:
+    return repr(text if len(text) <= 80 else text[:60] + "...")
 
 
 def _origin(el: ET.Element | None, source: str, where: str) -> np.ndarray:
@@ -100,35 +173,102 @@ def _origin(el: ET.Element | None, source: str, where: str) -> np.ndarray:
 
 
 def read_tree(root: ET.Element, source: str) -> tuple[list[str], dict[str, UrdfJoint]]:
-    """The link names (file order) and each link's parent joint, by child link name."""
-    links = [el.get("name") for el in root.findall("link")]
+    """The link names (file order) and each link's parent joint, by child link name.
+
+    Raises a ModelError naming the line and the link or joint for: a link or joint
+    without a name, a name used twice, a joint without a known ``type`` or without
+    ``<parent link>``/``<child link>`` naming links of the file, a link with two parent
+    joints, joints that form a loop.
+    """
+    links: list[str] = []
+    for el in root.findall("link"):
+        name = el.get("name")
+        if not name:
+            raise ModelError("a <link> needs a name=\"...\" attribute", source=source,
+                             where=line_of(el, "link"))
+        if name in links:
+            raise ModelError(f"duplicate link name {name!r}", source=source,
+                             where=line_of(el, f"link {name!r}"))
+        links.append(name)
+    known = set(links)
     by_child: dict[str, UrdfJoint] = {}
+    by_name: dict[str, UrdfJoint] = {}
     for el in root.findall("joint"):
-        name = el.get("name") or "?"
-        where = f"joint {name!r}"
-        parent, child = el.find("parent"), el.find("child")
-        if parent is None or child is None or not parent.get("link") or not child.get("link"):
-            raise ModelError("joint needs <parent link=...> and <child link=...>",
-                             source=source, where=where)
-        jtype = el.get("type") or ""
-        lim = el.find("limit")
-        limits = None
-        if jtype in ("revolute", "prismatic") and lim is not None \
-                and lim.get("lower") is not None and lim.get("upper") is not None:
-            lo = _floats(lim.get("lower"), 1, [0], source, f"{where} limit lower")[0]
-            hi = _floats(lim.get("upper"), 1, [0], source, f"{where} limit upper")[0]
-            limits = (float(lo), float(hi)) if lo <= hi else None
-        axis_el = el.find("axis")
-        j = UrdfJoint(name=name, type=jtype, parent=parent.get("link"), child=child.get("link"),
-                    origin=_origin(el.find("origin"), source, where),
-                    axis=_floats(None if axis_el is None else axis_el.get("xyz"), 3, [1, 0, 0],
-                                 source, f"{where} axis"),
-                    limits=limits, mimic=el.find("mimic") is not None)
+        j = _joint(el, known, links, source)
+        if j.name in by_name:
+            raise ModelError(f"duplicate joint name {j.name!r} (also {by_name[j.name].where})",
+                             source=source, where=j.where)
         if j.child in by_child:
             raise ModelError(f"link {j.child!r} has two parent joints ({by_child[j.child].name!r}"
-                             f" and {name!r})", source=source, where=where)
-        by_child[j.child] = j
+                             f" and {j.name!r}); a URDF is a tree", source=source, where=j.where)
+        by_name[j.name] = by_child[j.child] = j
+    _refuse_loops(by_child, source)
     return links, by_child
+
+
+_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+
+
+def _joint(el: ET.Element, known: set[str], links: list[str], source: str) -> UrdfJoint:
+    name = el.get("name")
+    if not name:
+        raise ModelError("a <joint> needs a name=\"...\" attribute", source=source,
+                         where=line_of(el, "joint"))
+    where = line_of(el, f"joint {name!r}")
+    jtype = el.get("type")
+    if jtype not in _TYPES:
+        what = "needs a type=\"...\" attribute" if not jtype else f"unknown type {jtype!r}"
+        raise ModelError(f"{what}; expected one of {', '.join(_TYPES)}", source=source,
+                         where=where)
+    ends = {}
+    for tag in ("parent", "child"):
+        e = el.find(tag)
+        link = None if e is None else e.get("link")
+        if not link:
+            raise ModelError(f"joint needs <parent link=...> and <child link=...>; <{tag}> is "
+                             "missing or has no link", source=source, where=where)
+        if link not in known:
+            close = difflib.get_close_matches(link, links, n=3)
+            hint = f"; did you mean {', '.join(close)}?" if close else ""
+            raise ModelError(f"the {tag} link {link!r} is not a <link> of the file{hint}",
+                             source=source, where=where)
+        ends[tag] = link
+    if ends["parent"] == ends["child"]:
+        raise ModelError(f"the joint's parent and child are the same link {ends['parent']!r}",
+                         source=source, where=where)
+    lim = el.find("limit")
+    limits = None
+    if jtype in ("revolute", "prismatic") and lim is not None \
+            and lim.get("lower") is not None and lim.get("upper") is not None:
+        lo = _floats(lim.get("lower"), 1, [0], source, f"{where} limit lower", limit=np.inf)[0]
+        hi = _floats(lim.get("upper"), 1, [0], source, f"{where} limit upper", limit=np.inf)[0]
+        # beyond MAX_READING (URDFs write +-1e16 for "unlimited"): no limits
+        big = max(abs(lo), abs(hi)) > MAX_READING
+        limits = (float(lo), float(hi)) if lo <= hi and not big else None
+    axis_el = el.find("axis")
+    return UrdfJoint(name=name, type=jtype, parent=ends["parent"], child=ends["child"],
+                     origin=_origin(el.find("origin"), source, where),
+                     axis=_floats(None if axis_el is None else axis_el.get("xyz"), 3,
+                                  [1, 0, 0], source, f"{where} axis"),
+                     limits=limits, mimic=el.find("mimic") is not None, where=where)
+
+
+def _refuse_loops(by_child: dict[str, UrdfJoint], source: str) -> None:
+    """Every link's chain of parents must end at a root (a link without a parent joint)."""
+    done: set[str] = set()
+    for start in by_child:
+        path: list[str] = []
+        link = start
+        while link in by_child and link not in done:
+            if link in path:
+                loop = path[path.index(link):]
+                names = [by_child[lk].name for lk in loop]
+                raise ModelError(f"the joints {' -> '.join(repr(n) for n in names)} form a loop "
+                                 f"({' -> '.join(loop + [link])}); a URDF is a tree",
+                                 source=source, where=by_child[loop[0]].where)
+            path.append(link)
+            link = by_child[link].parent
+        done.update(path)
 
 
 def chain_between(links: list[str], by_child: dict[str, UrdfJoint], base_link: str,

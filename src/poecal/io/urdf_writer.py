@@ -34,7 +34,8 @@ is not written.
 The ``<inertial>`` elements stay as they are, so the file read back has the same
 link masses (as loads at the calibrated link frames).  A URDF cannot carry the
 model's non-geometric joint errors (compliance, transmission harmonics): non-zero
-ones are dropped with an :class:`~poecal.io.ExportWarning`.
+ones are dropped with an :class:`~poecal.io.ExportWarning`, and so are loads that are
+not links of the URDF (a payload) and a non-standard gravity.
 
 The written text is checked: read back with :func:`poecal.io.load_urdf`, its FK
 must equal the model's geometric FK to 1e-9 (relative to the reach) at random
@@ -58,7 +59,7 @@ import numpy as np
 from poecal.errors import ModelError, OutputError
 from poecal.io._warnings import warn_joint_errors_dropped
 from poecal.io.atomic import atomic_write_bytes, atomic_write_text
-from poecal.io.urdf import load_urdf, model_to_urdf_string, origin_attrs
+from poecal.io.urdf import load_urdf, model_to_urdf_string, origin_attrs, warn_loads_dropped
 from poecal.io.urdf_tree import UrdfJoint, chain_between, parse_urdf, read_tree, read_urdf_bytes
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.frames import onto_axis
@@ -203,6 +204,7 @@ def calibrated_urdf(model: RobotModel, data: bytes, *, note: str = "") -> bytes:
     warn_joint_errors_dropped(model, "a URDF")
     u = model.urdf
     links, by_child, chain, source = _source_chain(model, data)
+    warn_loads_dropped(model, links)  # the URDF's own links keep their <inertial>
     frames = _link_frames(model, chain, source)
     M = model.with_offsets_folded().home
     new = {j.name: frames[k] for k, j in enumerate(chain)}

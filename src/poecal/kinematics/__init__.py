@@ -12,6 +12,7 @@ from poecal.kinematics.jacobian import jacobian_body, jacobian_space, space_jaco
 from poecal.kinematics.joint_errors import JointErrors, Load
 from poecal.kinematics.joints import gravity_torques
 from poecal.kinematics.model import Joint, Marker, RobotModel
+from poecal.kinematics.single import CompiledChain, compiled_chain
 
 __all__ = [
     "Joint",
@@ -31,4 +32,6 @@ __all__ = [
     "IKResult",
     "inverse_kinematics",
     "compensate",
+    "CompiledChain",
+    "compiled_chain",
 ]

@@ -92,8 +92,9 @@ def exp_constants(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:
     return K, r
 
 
-def exponentials(model: RobotModel, t: np.ndarray) -> np.ndarray:
-    """Affine blocks of ``exp([S_i] t_i)`` (Lemma 1): ``t`` ``(n, N)`` -> ``(n, 3, 4, N)``."""
+def exponentials(model: RobotModel, t: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Affine blocks of ``exp([S_i] t_i)`` (Lemma 1): ``t`` ``(n, N)`` -> ``(n, 3, 4, N)``
+    (into ``out`` if given)."""
     K, r = exp_constants(model)
     n, N = t.shape
     C = np.empty((n, 5, N))
@@ -108,7 +109,10 @@ def exponentials(model: RobotModel, t: np.ndarray) -> np.ndarray:
     np.multiply(u, C[:, 1], out=C[:, 2])
     np.subtract(theta, C[:, 1], out=C[:, 3])
     C[:, 4] = 1.0
-    return np.matmul(K, C).reshape(n, 3, 4, N)
+    if out is None:
+        return np.matmul(K, C).reshape(n, 3, 4, N)
+    np.matmul(K, C, out=out.reshape(n, 12, N))
+    return out
 
 
 def compose(A: np.ndarray, B: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:

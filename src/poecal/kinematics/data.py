@@ -21,7 +21,7 @@ from poecal.kinematics.joints import joint_variables
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
 
-__all__ = ["ChainState", "chain_state", "station_poses"]
+__all__ = ["ChainState", "chain_state", "station_poses", "scratch"]
 
 _IDENTITY_TWISTS = np.eye(6)
 
@@ -91,6 +91,22 @@ class ChainState:
         return batch.as_poses(self.T if k is None else self.prefix[k])
 
 
+def scratch(work: dict | None, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """An uninitialized array of ``shape``, kept in ``work`` under ``(name, shape)``
+    and returned again on the next call (a new array when ``work`` is None).
+
+    Repeated evaluations (a solver's) reuse their large arrays instead of allocating
+    them anew: fresh multi-megabyte arrays are fresh pages, whose page faults cost
+    more than the arithmetic at a thousand configurations.
+    """
+    if work is None:
+        return np.empty(shape)
+    a = work.get((name, shape))
+    if a is None:
+        a = work[(name, shape)] = np.empty(shape)
+    return a
+
+
 def station_poses(model: RobotModel, station: np.ndarray,
                   station_names: tuple[str, ...]) -> np.ndarray:
     """The pose of every named station, ``(S, 4, 4)``, for the stations ``station`` (an
@@ -110,11 +126,14 @@ def station_poses(model: RobotModel, station: np.ndarray,
 
 
 def chain_state(model: RobotModel, q: np.ndarray, *, station: np.ndarray | None = None,
-                station_names: tuple[str, ...] = ()) -> ChainState:
+                station_names: tuple[str, ...] = (), work: dict | None = None) -> ChainState:
     """Evaluate the chain once at configurations ``q`` of shape ``(N, n)``.
 
     With ``station`` (an index into ``station_names`` per configuration) each
     configuration is evaluated in its station's frame (see :class:`ChainState`).
+    With ``work`` (a dict kept between calls) the exponentials and prefixes are
+    written into arrays of the previous call (:func:`scratch`): the state is then
+    valid only until the next call with the same ``work``.
     """
     q = check_joints(model, q)
     t, torques = joint_variables(model, q)
@@ -126,7 +145,9 @@ def chain_state(model: RobotModel, q: np.ndarray, *, station: np.ndarray | None 
         # The robot base in each station's frame, one inverse per station.
         bases = se3.inverse(station_poses(model, station, station_names)) @ model.base
         base = np.ascontiguousarray(np.moveaxis(bases[station, :3], 0, -1))
-    prefixes = np.empty((model.n_joints, 3, 4, N))
-    T = batch.chain(batch.exponentials(model, t), model.home, start=base, prefixes=prefixes)
+    shape = (model.n_joints, 3, 4, N)
+    prefixes = scratch(work, "prefixes", shape)
+    E = batch.exponentials(model, t, out=None if work is None else scratch(work, "exp", shape))
+    T = batch.chain(E, model.home, start=base, prefixes=prefixes)
     return ChainState(model=model, q=q, t=t, prefix=(base, *prefixes), T=T, torques=torques,
                       station=station, station_names=tuple(station_names))

@@ -2,7 +2,9 @@
 
 ``q`` has shape ``(..., n)``; results have the same leading dimensions.  The only
 Python loops are over joints and over blocks of configurations; the arithmetic is
-the batch-last kernels of :mod:`poecal.kinematics.batch`.
+the batch-last kernels of :mod:`poecal.kinematics.batch`.  A single configuration
+``(n,)`` of a geometric model takes the lean path of
+:mod:`poecal.kinematics.single` instead (same result to round-off).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from poecal.errors import DataError
 from poecal.kinematics import batch
 from poecal.kinematics.joints import configuration_blocks, joint_variables
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.single import compiled_chain
 from poecal.lie import se3
 
 __all__ = [
@@ -107,6 +110,10 @@ def forward_kinematics(model: RobotModel, q: ArrayLike, *, frame: Frame = "base"
     array([2., 0., 0.])
     """
     q = check_joints(model, q)
+    if q.ndim == 1:  # one configuration: the lean path (same result to round-off)
+        chain = compiled_chain(model)
+        if chain is not None:
+            return chain.pose(q, world=frame == "world")
     qf = q.reshape(-1, model.n_joints)
     T = np.empty((qf.shape[0], 4, 4))
     for sl, t in configuration_blocks(model, qf):

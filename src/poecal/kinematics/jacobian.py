@@ -2,7 +2,8 @@
 
 ``J_s(q)`` maps joint rates to the spatial twist ``f' f^{-1}`` (eq 12): its
 column ``i`` is ``Ad_{E_1 ... E_{i-1}} A_i``.  ``J_b = Ad_{f^{-1}} J_s`` is the
-body Jacobian.  Twists are ``(omega, v)``.
+body Jacobian.  Twists are ``(omega, v)``.  A single configuration ``(n,)`` of a
+geometric model takes the lean path of :mod:`poecal.kinematics.single`.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from poecal.kinematics import batch
 from poecal.kinematics.fk import check_joints
 from poecal.kinematics.joints import configuration_blocks
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.single import compiled_chain
 from poecal.lie import se3
 
 __all__ = ["jacobian_space", "jacobian_body", "space_jacobian_and_pose"]
@@ -38,6 +40,10 @@ def space_jacobian_and_pose(model: RobotModel, q: ArrayLike) -> tuple[np.ndarray
         As :func:`poecal.kinematics.fk.forward_kinematics` (eq 10).
     """
     q = check_joints(model, q)
+    if q.ndim == 1:  # one configuration: the lean path (same result to round-off)
+        chain = compiled_chain(model)
+        if chain is not None:
+            return chain.jacobian_and_pose(q)
     n = model.n_joints
     S = model.screws
     qf = q.reshape(-1, n)

@@ -1,41 +1,96 @@
 """The self-contained HTML report, rendered from the summary dict only.
 
-Every number in the page is produced by :func:`_num` from a dotted key into the
+Every number in the page is produced by ``_Page.num`` from a dotted key into the
 summary, and carries that key (``data-key``), the exact value (``data-value``)
-and the display unit (``data-unit``), so a test -- or a reader -- can check the
-page against the JSON.  Figures are embedded PNGs; no script, no network.
+and the unit it is shown in (``data-unit``, a code of :data:`UNIT_SCALE`), so a
+test -- or a reader -- can check the page against the JSON.  The shown text is
+for a reader (:mod:`poecal.report.numbers`): 3 significant digits, µm/mm and
+µrad/mrad by size, coordinates to 1 µm, round-off as 0 or ``< 1 nm``, never ``-0``;
+the JSON keeps full precision.  Figures are embedded PNGs; no script, no network.
 """
 
 from __future__ import annotations
 
 import html
-import math
+import re
 
-from poecal.report import plots
+from poecal.report import numbers, plots
 from poecal.report.summary import lookup
 
 __all__ = ["render_html", "UNIT_SCALE"]
 
 #: Display unit -> factor from the SI value in the summary.
-UNIT_SCALE = {"": 1.0, "m": 1.0, "mm": 1e3, "um": 1e6, "rad": 1.0, "mrad": 1e3, "urad": 1e6,
-              "deg": 180.0 / math.pi}
-_UNIT_TEXT = {"um": "µm", "urad": "µrad", "deg": "°"}
+UNIT_SCALE = numbers.SCALE
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:2em auto;
 max-width:1100px;color:#222;line-height:1.4}
 h1{font-size:1.6em;margin-bottom:0}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;
 margin-top:2em}table{border-collapse:collapse;margin:.5em 0;font-size:.9em}
-td,th{border:1px solid #ddd;padding:.25em .6em;text-align:right}th{background:#f4f4f4}
+td,th{border:1px solid #ddd;padding:.25em .6em;text-align:right;
+font-variant-numeric:tabular-nums}th{background:#f4f4f4}
 td.l,th.l{text-align:left}tr.bad td{background:#fff3cd}
 tr.good td{background:#d1e7dd}.headline{font-size:1.3em;
 background:#eef5ff;padding:.6em 1em;border-left:4px solid #4f81bd}
-.muted{color:#777}code{background:#f4f4f4;padding:0 .2em}img{max-width:100%}
+.muted{color:#555}code{background:#f4f4f4;padding:0 .2em}img{max-width:100%}
 """
 
 
 def _esc(x) -> str:
     return html.escape(str(x), quote=True)
+
+
+#: Parameter unit (SI, as in the JSON) -> (unit of the value columns, of the std error).
+_PARAMETER_UNITS = {"m": ("mm", "length"), "rad": ("mrad", "angle"), "1": ("", ""),
+                    "m/N": ("um/N", "um/N"), "rad/(N m)": ("urad/(N m)", "urad/(N m)")}
+_SI_IN_LABEL = re.compile(r"\s*\((?:m|rad|m per N|rad per N m)\)$|, (?:m|rad)\)$"
+                          r"|\s*\(rad per \(N m (of the unit load)\)\)$")
+
+
+_NEGATIVE_ZERO = re.compile(r"-0\.00(?![0-9])")
+
+
+def parameter_label(label: str) -> str:
+    """A parameter's label without its SI unit, which the value cells state.
+
+    >>> parameter_label("joint j1: axis tilt about (+0.00, +1.00, +0.00) (rad)")
+    'joint j1: axis tilt about (+0.00, +1.00, +0.00)'
+    >>> parameter_label("joint j2: axis shift along (-0.00, +0.00, +1.00) (m)")
+    'joint j2: axis shift along (+0.00, +0.00, +1.00)'
+    >>> parameter_label("marker smr1: x (tool frame, m)")
+    'marker smr1: x (tool frame)'
+    >>> parameter_label("joint j2: compliance (rad per (N m of the unit load))")
+    'joint j2: compliance (of the unit load)'
+    """
+    def keep(m: re.Match) -> str:
+        if m.group(1):
+            return f" ({m.group(1)})"
+        return ")" if m.group(0).startswith(",") else ""
+
+    return _SI_IN_LABEL.sub(keep, _NEGATIVE_ZERO.sub("+0.00", label))
+
+
+def option_text(key: str, value) -> str:
+    """An option's value for a reader: ``sigma_position_m=1e-05`` -> ``10 µm``.
+
+    >>> option_text("sigma_position_m", 1e-05), option_text("rtol", 1e-06)
+    ('10 µm', '1×10⁻⁶')
+    >>> option_text("sigma_joint", None), option_text("terms", []), option_text("loss", "soft")
+    ('–', 'none', 'soft')
+    """
+    if value is None:
+        return "–"
+    if isinstance(value, list | tuple):
+        return ", ".join(option_text(key, v) for v in value) if value else "none"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if not isinstance(value, int | float):
+        return str(value)
+    if key.endswith("_m"):
+        return numbers.length(value)
+    if key.endswith("_rad"):
+        return numbers.angle(value)
+    return numbers.significant(value) if isinstance(value, float) else str(value)
 
 
 class _Page:
@@ -46,19 +101,30 @@ class _Page:
     def add(self, text: str) -> None:
         self.parts.append(text)
 
-    def num(self, key: str, unit: str = "", digits: int = 4) -> str:
-        """A number from the summary, tagged with its key, exact value and unit."""
+    def num(self, key: str, unit: str = "", digits: int = 3, fixed: bool = False,
+            places: int | None = None, bare: bool = False) -> str:
+        """A number from the summary, tagged with its key, exact value and shown unit.
+
+        ``unit`` is a code of :data:`numbers.SCALE` or ``"length"``/``"angle"`` (µm or
+        mm, µrad or mrad by size); ``fixed`` keeps a stated unit below the round-off
+        floor; ``places`` gives fixed decimals instead of significant digits; ``bare``
+        leaves the unit symbol out (a vector prints it once).
+        """
         v = lookup(self.s, key)
         if v is None:
             return f'<span data-key="{_esc(key)}" data-value="null">–</span>'
         if isinstance(v, bool):
-            return f'<span data-key="{_esc(key)}" data-value="{str(v).lower()}">{v}</span>'
+            shown = "yes" if v else "no"
+            return f'<span data-key="{_esc(key)}" data-value="{str(v).lower()}">{shown}</span>'
         if isinstance(v, int):
             return f'<span data-key="{_esc(key)}" data-value="{v}">{v}</span>'
-        shown = f"{v * UNIT_SCALE[unit]:.{digits}g}"
-        u = _UNIT_TEXT.get(unit, unit)
-        return (f'<span data-key="{_esc(key)}" data-value="{v!r}" data-unit="{unit}">'
-                f'{shown}{" " + u if u else ""}</span>')
+        if places is not None:
+            shown, u = numbers.decimals(v * UNIT_SCALE[unit], places), unit
+        else:
+            shown, u = numbers.reading(v, unit, digits, fixed=fixed)
+        text = shown if bare else numbers.quantity(shown, u)
+        return (f'<span data-key="{_esc(key)}" data-value="{v!r}" data-unit="{u}">'
+                f'{_esc(text)}</span>')
 
     def img(self, b64: str, alt: str) -> None:
         self.add(f'<p><img alt="{_esc(alt)}" src="data:image/png;base64,{b64}"></p>')
@@ -72,10 +138,10 @@ def _stats_table(p: _Page, rows: list[tuple[str, str]]) -> None:
                                         if has_rot else "") + "</tr>"
     p.add("<table>" + head)
     for label, k in rows:
-        cells = [p.num(f"{k}.n"), p.num(f"{k}.position_rms", "mm"),
-                 p.num(f"{k}.position_max", "mm"), p.num(f"{k}.position_mean", "mm")]
+        cells = [p.num(f"{k}.n"), p.num(f"{k}.position_rms", "length"),
+                 p.num(f"{k}.position_max", "length"), p.num(f"{k}.position_mean", "length")]
         if has_rot:
-            cells += [p.num(f"{k}.rotation_rms", "mrad"), p.num(f"{k}.rotation_max", "mrad")]
+            cells += [p.num(f"{k}.rotation_rms", "angle"), p.num(f"{k}.rotation_max", "angle")]
         p.add(f"<tr><td class=l>{_esc(label)}</td>" + "".join(f"<td>{c}</td>" for c in cells)
               + "</tr>")
     p.add("</table>")
@@ -83,11 +149,12 @@ def _stats_table(p: _Page, rows: list[tuple[str, str]]) -> None:
 
 def _data_figures(p: _Page, key: str, title: str) -> None:
     block = p.s["data"][key]
-    names = [j["name"] for j in p.s.get("geometry", {}).get("joints", [])] or [
-        f"q{i + 1}" for i in range(len(block["q"][0]))]
+    joints = p.s.get("geometry", {}).get("joints", [])
+    names = [j["name"] for j in joints] or [f"q{i + 1}" for i in range(len(block["q"][0]))]
     p.img(plots.error_histograms(block, title), f"{title} error histograms")
     p.img(plots.per_pose_errors(block, title), f"{title} per-measurement errors")
-    p.img(plots.errors_vs_joints(block, names, title), f"{title} errors against joints")
+    p.img(plots.errors_vs_joints(block, names, title, [j["type"] for j in joints]),
+          f"{title} errors against joints")
 
 
 def _identifiability(p: _Page) -> None:
@@ -120,8 +187,8 @@ def _identifiability(p: _Page) -> None:
         for k in pa:
             key = f"predicted_accuracy.{k}"
             p.add(f"<tr><td class=l>{_esc(k)}</td><td>{p.num(key + '.configurations')}</td>"
-                  f"<td>{p.num(key + '.position_std_rms', 'um')}</td>"
-                  f"<td>{p.num(key + '.position_std_max', 'um')}</td></tr>")
+                  f"<td>{p.num(key + '.position_std_rms', 'length')}</td>"
+                  f"<td>{p.num(key + '.position_std_max', 'length')}</td></tr>")
         p.add("</table>")
     p.img(plots.singular_values(s["identifiability"]["singular_values"],
                                 s["identifiability"]["rank"]), "singular values")
@@ -129,16 +196,20 @@ def _identifiability(p: _Page) -> None:
 
 def _parameters(p: _Page) -> None:
     p.add("<h2>Parameters</h2><p class=muted>Axis, tool and base parameters are deviations "
-          "from the starting model (nominal 0). Lengths in mm, angles in mrad. Highlighted rows "
+          "from the starting model (nominal 0). Lengths in mm, angles in mrad (to 0.1 µm and "
+          "0.1 µrad); standard errors in µm or µrad below 1 mm or 1 mrad. Highlighted rows "
           "are not separately identifiable.</p><table><tr><th class=l>parameter</th>"
           "<th>nominal</th><th>calibrated</th><th>change</th><th>std. error</th>"
           "<th>identifiable</th></tr>")
     for i, row in enumerate(p.s["parameter_table"]):
-        u = {"m": "mm", "rad": "mrad"}.get(row["unit"], "")
+        u, auto = _PARAMETER_UNITS.get(row["unit"], (row["unit"], row["unit"]))
+        places = 4 if u in ("mm", "mrad") else None  # 0.1 µm, 0.1 µrad: below any std error
         cls = "" if row["identifiable"] else " class=bad"
-        p.add(f"<tr{cls}><td class=l>{_esc(row['parameter'])}</td>"
-              + "".join(f"<td>{p.num(f'parameter_table.{i}.{k}', u)}</td>"
-                        for k in ("nominal", "calibrated", "change", "std_error"))
+        k = f"parameter_table.{i}"
+        p.add(f"<tr{cls}><td class=l>{_esc(parameter_label(row['parameter']))}</td>"
+              + "".join(f"<td>{p.num(f'{k}.{c}', u, 4, places=places)}</td>"
+                        for c in ("nominal", "calibrated", "change"))
+              + f"<td>{p.num(f'{k}.std_error', auto)}</td>"
               + f"<td>{'yes' if row['identifiable'] else 'no'}</td></tr>")
     p.add("</table>")
 
@@ -154,9 +225,10 @@ def _selection(p: _Page) -> None:
         k = f"selection.candidates.{i}"
         cls = " class=good" if row["chosen"] else ""
         p.add(f"<tr{cls}><td class=l>{_esc(row['name'])}</td><td>{p.num(k + '.parameters')}"
-              f"</td><td>{p.num(k + '.rank')}</td><td>{p.num(k + '.cv_position_rms', 'mm')}</td>"
-              f"<td>{p.num(k + '.cv_position_max', 'mm')}</td>"
-              f"<td>{p.num(k + '.fit_position_rms', 'mm')}</td>"
+              f"</td><td>{p.num(k + '.rank')}</td>"
+              f"<td>{p.num(k + '.cv_position_rms', 'length')}</td>"
+              f"<td>{p.num(k + '.cv_position_max', 'length')}</td>"
+              f"<td>{p.num(k + '.fit_position_rms', 'length')}</td>"
               f"<td>{'yes' if row['chosen'] else ''}</td></tr>")
     p.add("</table>")
 
@@ -174,16 +246,28 @@ def _stations(p: _Page) -> None:
         held = "reference (held)" if st["reference"] else None
         p.add(f"<tr><td class=l>{_esc(st['name'])}</td><td>{p.num(k + '.readings')}</td>"
               f"<td>{_vec(p, k + '.position', 'mm')}</td>"
-              f"<td>{held or _vec(p, k + '.position_std', 'mm')}</td>"
-              f"<td>{held or _vec(p, k + '.rotation_std', 'mrad')}</td>"
-              f"<td>{p.num(k + '.before.position_rms', 'mm', 3)}</td>"
-              f"<td>{p.num(k + '.after.position_rms', 'mm', 3)}</td></tr>")
+              f"<td>{held or _vec(p, k + '.position_std', 'length')}</td>"
+              f"<td>{held or _vec(p, k + '.rotation_std', 'angle')}</td>"
+              f"<td>{p.num(k + '.before.position_rms', 'length')}</td>"
+              f"<td>{p.num(k + '.after.position_rms', 'length')}</td></tr>")
     p.add("</table>")
 
 
 def _vec(p: _Page, key: str, unit: str) -> str:
-    n = len(lookup(p.s, key))
-    return "(" + ", ".join(p.num(f"{key}.{i}", unit, 6) for i in range(n)) + ")"
+    """A coordinate vector in one stated unit, fixed decimals: ``(452.1, 0, -5) mm``.
+
+    ``unit="length"``/``"angle"`` picks µm or mm (µrad or mrad) by the largest component.
+    """
+    values = lookup(p.s, key)
+    if unit in ("length", "angle"):
+        big = max((abs(v) for v in values if v is not None), default=0.0)
+        unit = numbers.reading(big, unit)[1] if big >= numbers.LENGTH_FLOOR_M else (
+            "mm" if unit == "length" else "mrad")
+    places = numbers.VECTOR_PLACES.get(unit, 5)
+    body = ", ".join(p.num(f"{key}.{i}", unit, places=places, bare=True)
+                     for i in range(len(values)))
+    u = numbers.unit_text(unit)
+    return f"({body}) {u}" if u else f"({body})"
 
 
 def _geometry(p: _Page) -> None:
@@ -199,22 +283,28 @@ def _geometry(p: _Page) -> None:
         pts = ("<td class=l>–</td><td class=l>–</td><td>–</td>" if "point_nominal" not in j else
                f"<td class=l>{_vec(p, k + '.point_nominal', 'mm')}</td>"
                f"<td class=l>{_vec(p, k + '.point_calibrated', 'mm')}</td>"
-               f"<td>{p.num(k + '.point_change_m', 'mm')}</td>")
-        ou = "mm" if j["type"] == "prismatic" else "mrad"
+               f"<td>{p.num(k + '.point_change_m', 'length')}</td>")
+        ou = "length" if j["type"] == "prismatic" else "angle"
         p.add(f"<tr><td class=l>{_esc(j['name'])} ({_esc(j['type'])})</td>"
               f"<td class=l>{_vec(p, k + '.axis_nominal', '')}</td>"
               f"<td class=l>{_vec(p, k + '.axis_calibrated', '')}</td>"
-              f"<td>{p.num(k + '.axis_change_rad', 'mrad')}</td>{pts}"
+              f"<td>{p.num(k + '.axis_change_rad', 'angle')}</td>{pts}"
               f"<td>{p.num(k + '.offset_calibrated', ou)}</td></tr>")
     p.add("</table><table><tr><th class=l>frame</th><th class=l>position nominal</th>"
           "<th class=l>position calibrated</th><th>moved</th><th>rotated</th></tr>")
+    kept = {e["frame"]: e for e in p.s.get("kept_fixed", [])}
     for name in ("tool", "base"):
         k = f"geometry.{name}"
-        p.add(f"<tr><td class=l>{name}</td><td class=l>{_vec(p, k + '.position_nominal', 'mm')}"
+        label = name + (f" (kept at {kept[name]['kept_at']})" if name in kept else "")
+        p.add(f"<tr><td class=l>{_esc(label)}</td>"
+              f"<td class=l>{_vec(p, k + '.position_nominal', 'mm')}"
               f"</td><td class=l>{_vec(p, k + '.position_calibrated', 'mm')}</td>"
-              f"<td>{p.num(k + '.position_change_m', 'mm')}</td>"
-              f"<td>{p.num(k + '.rotation_change_rad', 'mrad')}</td></tr>")
+              f"<td>{p.num(k + '.position_change_m', 'length')}</td>"
+              f"<td>{p.num(k + '.rotation_change_rad', 'angle')}</td></tr>")
     p.add("</table>")
+    if kept:
+        p.add("<p>Kept fixed (not fitted), so their change above is no check:</p><ul>"
+              + "".join(f"<li>{_esc(e['text'])}</li>" for e in kept.values()) + "</ul>")
     if g["markers"]:
         p.add("<table><tr><th class=l>marker</th><th class=l>nominal (tool frame)</th>"
               "<th class=l>calibrated</th><th>moved</th></tr>")
@@ -223,7 +313,7 @@ def _geometry(p: _Page) -> None:
             p.add(f"<tr><td class=l>{_esc(m['name'])}{' (fixed)' if m['fixed'] else ''}</td>"
                   f"<td class=l>{_vec(p, k + '.position_nominal', 'mm')}</td>"
                   f"<td class=l>{_vec(p, k + '.position_calibrated', 'mm')}</td>"
-                  f"<td>{p.num(k + '.change_m', 'mm')}</td></tr>")
+                  f"<td>{p.num(k + '.change_m', 'length')}</td></tr>")
         p.add("</table>")
 
 
@@ -231,12 +321,15 @@ def _convergence(p: _Page) -> None:
     s = p.s
     p.add(f"<h2>Convergence</h2><p>{p.num('iterations')} iterations, converged: "
           f"{p.num('converged')} ({_esc(s['message'])}); variance factor "
-          f"{p.num('variance_factor')} (about 1 when the a priori sigmas are right).</p>")
+          f"{p.num('variance_factor')} (about 1 when the a priori sigmas are right; outliers "
+          f"are judged against the a posteriori sigma, {p.num('outlier_scale')} times the a "
+          "priori one).</p>")
     p.img(plots.convergence(s["history"]), "convergence")
     p.add("<table><tr><th>iteration</th><th>cost</th><th>step (scaled)</th></tr>")
     for i in range(len(s["history"])):
         p.add(f"<tr><td>{p.num(f'history.{i}.iteration')}</td>"
-              f"<td>{p.num(f'history.{i}.cost')}</td><td>{p.num(f'history.{i}.step')}</td></tr>")
+              f"<td>{p.num(f'history.{i}.cost', digits=4)}</td>"
+              f"<td>{p.num(f'history.{i}.step')}</td></tr>")
     p.add("</table>")
 
 
@@ -246,10 +339,12 @@ def _outliers(p: _Page) -> None:
     if not out:
         p.add("<p>No measurement's scaled residual exceeds the outlier threshold.</p>")
         return
-    p.add("<table><tr><th>file line</th><th>scaled error (σ)</th></tr>")
+    p.add("<table><tr><th>file line</th><th>scaled error (a priori σ)</th>"
+          "<th>a posteriori σ</th></tr>")
     for i in range(len(out)):
         p.add(f"<tr><td>{p.num(f'outliers.{i}.row')}</td>"
-              f"<td>{p.num(f'outliers.{i}.scaled_error')}</td></tr>")
+              f"<td>{p.num(f'outliers.{i}.scaled_error')}</td>"
+              f"<td>{p.num(f'outliers.{i}.normalized_error')}</td></tr>")
     p.add("</table>")
 
 
@@ -265,7 +360,8 @@ def _inputs(p: _Page) -> None:
           f"<tr><td class=l>created</td><td class=l>{_esc(s['created'])}</td></tr>")
     opts = {**s.get("options", {}), **s.get("cli_options", {})}
     for k, v in opts.items():
-        p.add(f"<tr><td class=l>{_esc(k)}</td><td class=l><code>{_esc(v)}</code></td></tr>")
+        p.add(f"<tr><td class=l>{_esc(k)}</td><td class=l><code>{_esc(option_text(k, v))}"
+              "</code></td></tr>")
     p.add("</table>")
 
 
@@ -286,12 +382,16 @@ def render_html(summary: dict) -> str:
         before = f"{k}.before" if held else "before"
         after = f"{k}.after" if held else "after"
         p.add(f"<p class=headline>{'held-out' if held else 'calibration-set'} position error: "
-              f"{p.num(before + '.position_rms', 'mm', 3)} RMS → "
-              f"{p.num(after + '.position_rms', 'mm', 3)} RMS</p>")
+              f"{p.num(before + '.position_rms', 'length')} RMS → "
+              f"{p.num(after + '.position_rms', 'length')} RMS</p>")
+        for w in s.get("warnings", []):
+            p.add(f"<p class=headline>Warning: {_esc(w)}</p>")
         p.add("<h2>Errors</h2>")
-        rows = [("calibration set, nominal", "before"), ("calibration set, calibrated", "after")]
+        nominal = "nominal (base registered)" if s.get("registered") else "nominal"
+        rows = [(f"calibration set, {nominal}", "before"),
+                ("calibration set, calibrated", "after")]
         if held:
-            rows += [("held-out set, nominal", "holdout.before"),
+            rows += [(f"held-out set, {nominal}", "holdout.before"),
                      ("held-out set, calibrated", "holdout.after")]
         _stats_table(p, rows)
         _data_figures(p, "calibration", "calibration set")
@@ -307,8 +407,16 @@ def render_html(summary: dict) -> str:
         _convergence(p)
         _outliers(p)
     else:
-        p.add(f"<p class=headline>position error: {p.num('errors.position_rms', 'mm', 3)} RMS, "
-              f"max {p.num('errors.position_max', 'mm', 3)}</p><h2>Errors</h2>")
+        p.add(f"<p class=headline>position error: {p.num('errors.position_rms', 'length')} "
+              f"RMS, max {p.num('errors.position_max', 'length')}</p>")
+        if "registration" in s:
+            p.add("<p>Registered first: the base frame (and the poses of the stations "
+                  f"{_esc(', '.join(s['registration']['stations']) or 'none')}) refitted to "
+                  f"the data, nothing else; the base moved "
+                  f"{p.num('registration.base_shift_m', 'length')} and turned "
+                  f"{p.num('registration.base_rotation_rad', 'angle')}; before it, "
+                  f"{p.num('registration.before.position_rms', 'length')} RMS.</p>")
+        p.add("<h2>Errors</h2>")
         _stats_table(p, [("data", "errors")])
         _data_figures(p, "calibration", "data")
     _inputs(p)

@@ -12,9 +12,15 @@ import io
 import numpy as np
 
 __all__ = ["error_histograms", "per_pose_errors", "errors_vs_joints", "singular_values",
-           "convergence"]
+           "convergence", "length_unit", "FONT", "DPI"]
 
 _BEFORE, _AFTER = "#c0504d", "#4f81bd"
+
+
+#: Font sizes (points) of every figure: readable at the page's width.
+FONT = {"font.size": 10, "axes.titlesize": 10, "axes.labelsize": 10, "xtick.labelsize": 9,
+        "ytick.labelsize": 9, "legend.fontsize": 9, "figure.titlesize": 11}
+DPI = 90
 
 
 def _figure(w: float, h: float):
@@ -23,17 +29,29 @@ def _figure(w: float, h: float):
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
-    return plt, plt.figure(figsize=(w, h), dpi=80)
+    matplotlib.rcParams.update(FONT)
+    # Constrained layout: every label inside the figure, whatever its length.
+    return plt, plt.figure(figsize=(w, h), dpi=DPI, layout="constrained")
 
 
-def _png(plt, fig, **adjust) -> str:
-    # Fixed margins: tight_layout would cost more time than all the numerics.
-    fig.subplots_adjust(**{"left": 0.08, "right": 0.98, "bottom": 0.17, "top": 0.88,
-                           "wspace": 0.3, "hspace": 0.6, **adjust})
+def _png(plt, fig) -> str:
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     plt.close(fig)
     return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _integer_ticks(axis) -> None:
+    from matplotlib.ticker import MaxNLocator
+
+    axis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
+
+
+def length_unit(e_mm: np.ndarray) -> tuple[str, float]:
+    """``("µm", 1e3)`` for errors (mm) all below 1 mm, else ``("mm", 1.0)``: the unit of
+    an axis and the factor from mm, so that its label says what its numbers are."""
+    big = float(np.nanmax(np.abs(e_mm))) if np.size(e_mm) else 0.0
+    return ("µm", 1e3) if big < 1.0 else ("mm", 1.0)
 
 
 def _pairs(block: dict) -> list[tuple[str, str, np.ndarray]]:
@@ -51,44 +69,54 @@ def error_histograms(block: dict, title: str) -> str:
     plt, fig = _figure(4.2 * len(sets), 2.8)
     for k, (label, colour, e) in enumerate(sets):
         ax = fig.add_subplot(1, len(sets), k + 1)
-        ax.hist(e, bins=min(30, max(5, len(e) // 4)), color=colour)
-        ax.set_xlabel("position error (mm)")
+        unit, f = length_unit(e)
+        ax.hist(e * f, bins=min(30, max(5, len(e) // 4)), color=colour)
+        ax.set_xlabel(f"position error ({unit})")
         ax.set_ylabel("measurements")
+        _integer_ticks(ax.yaxis)
         ax.set_title(f"{title}: {label}")
     return _png(plt, fig)
 
 
 def per_pose_errors(block: dict, title: str) -> str:
     sets = _pairs(block)
-    plt, fig = _figure(9, 1.9 * len(sets) + 0.4)
+    plt, fig = _figure(9, 1.7 * len(sets) + 0.5)
     for k, (label, colour, e) in enumerate(sets):
         ax = fig.add_subplot(len(sets), 1, k + 1)
-        ax.fill_between(np.arange(len(e) + 1) - 0.5, np.append(e, e[-1:]), step="post",
+        unit, f = length_unit(e)
+        ax.fill_between(np.arange(len(e) + 1) - 0.5, np.append(e, e[-1:]) * f, step="post",
                         color=colour, linewidth=0)
-        ax.set_ylabel("error (mm)")
-        ax.set_title(f"{title}: {label}, per measurement", fontsize=10)
+        ax.set_ylabel(f"error ({unit})")
+        ax.set_title(f"{title}: {label}, per measurement")
         ax.set_xlim(-0.5, len(e) - 0.5)
+        _integer_ticks(ax.xaxis)
     fig.axes[-1].set_xlabel("measurement (file order)")
-    return _png(plt, fig, bottom=0.35 / (0.5 * len(sets) + 0.1), top=0.9)
+    return _png(plt, fig)
 
 
-def errors_vs_joints(block: dict, joint_names: list[str], title: str) -> str:
+def errors_vs_joints(block: dict, joint_names: list[str], title: str,
+                     joint_types: list[str] | None = None) -> str:
+    """The calibrated error against each joint reading: revolute joints in degrees,
+    prismatic ones in mm (``joint_types``: ``"revolute"``/``"prismatic"`` per joint)."""
     q = np.asarray(block["q"], float)
     sets = _pairs(block)
     n = q.shape[1]
-    cols = min(n, 4)
+    cols = min(n, 3)
     rows = int(np.ceil(n / cols))
-    plt, fig = _figure(2.6 * cols, 2.2 * rows + 0.3)
+    plt, fig = _figure(3.0 * cols, 2.3 * rows + 0.4)
     label, colour, e = sets[-1]
+    unit, f = length_unit(e)
+    types = list(joint_types or [])
     for i in range(n):
         ax = fig.add_subplot(rows, cols, i + 1)
-        ax.plot(np.degrees(q[:, i]), e, ".", color=colour, ms=3)
-        ax.set_xlabel(f"{joint_names[i] if i < len(joint_names) else i + 1} (deg)", fontsize=8)
+        prismatic = i < len(types) and types[i] == "prismatic"
+        x, xu = (q[:, i] * 1e3, "mm") if prismatic else (np.degrees(q[:, i]), "deg")
+        ax.plot(x, e * f, ".", color=colour, ms=4)
+        ax.set_xlabel(f"{joint_names[i] if i < len(joint_names) else i + 1} ({xu})")
         if i % cols == 0:
-            ax.set_ylabel(f"{label} error (mm)", fontsize=8)
-        ax.tick_params(labelsize=7)
-    fig.suptitle(f"{title}: error against each joint reading", fontsize=10)
-    return _png(plt, fig, bottom=0.25 / rows, top=1 - 0.3 / (2.2 * rows + 0.3), hspace=0.8)
+            ax.set_ylabel(f"{label} error ({unit})")
+    fig.suptitle(f"{title}: error against each joint reading")
+    return _png(plt, fig)
 
 
 def singular_values(s: list[float], rank: int) -> str:
@@ -103,8 +131,9 @@ def singular_values(s: list[float], rank: int) -> str:
                     label="below the rank threshold")
     ax.set_xlabel("index")
     ax.set_ylabel("singular value (scaled)")
-    ax.set_title("singular values of the scaled identification Jacobian", fontsize=10)
-    ax.legend(fontsize=8)
+    _integer_ticks(ax.xaxis)
+    ax.set_title("singular values of the scaled identification Jacobian")
+    ax.legend()
     return _png(plt, fig)
 
 
@@ -115,6 +144,7 @@ def convergence(history: list[dict]) -> str:
     cost = [max(h["cost"] or 0.0, 1e-300) for h in history]
     ax.semilogy(it, cost, "o-", color=_AFTER)
     ax.set_xlabel("iteration")
-    ax.set_ylabel("cost  ½|r|²")
-    ax.set_title("convergence", fontsize=10)
+    _integer_ticks(ax.xaxis)
+    ax.set_ylabel("cost ½‖r‖² (scaled)")
+    ax.set_title("convergence")
     return _png(plt, fig)

@@ -18,7 +18,7 @@ from typing import Any, TypedDict
 import numpy as np
 
 import poecal
-from poecal.calibration.results import DataErrors, validation_as_dict
+from poecal.calibration.results import DataErrors, registration_dict, validation_as_dict
 
 __all__ = ["Header", "InputRecord", "header", "calibration_summary", "validation_summary",
            "to_jsonable", "lookup"]
@@ -87,7 +87,14 @@ def calibration_summary(result: poecal.CalibrationResult, *,
 
 
 def validation_summary(model: poecal.RobotModel, meas: poecal.Measurements, *,
-                       inputs: Sequence[InputRecord] = (), options: dict | None = None) -> dict:
-    """:class:`Header` + the errors of ``model`` on ``meas`` (no fit), JSON-ready."""
+                       inputs: Sequence[InputRecord] = (), options: dict | None = None,
+                       given: poecal.RobotModel | None = None) -> dict:
+    """:class:`Header` + the errors of ``model`` on ``meas`` (no fit), JSON-ready.
+
+    ``given``: the model as read, when ``model`` is its base refitted to ``meas``
+    (``validate --register``; the ``registration`` key).
+    """
     data = DataErrors(meas, after=poecal.measurement_errors(model, meas))
-    return to_jsonable({**header("validate", inputs, options), **validation_as_dict(model, data)})
+    reg = None if given is None else registration_dict(given, model, meas)
+    return to_jsonable({**header("validate", inputs, options),
+                        **validation_as_dict(model, data, reg)})

@@ -114,6 +114,9 @@ def _key(name: str) -> str:
 
 
 def _resolve(name: str) -> str:
+    if not isinstance(name, str):
+        raise TypeError(f"a built-in robot's name must be a str (one of {', '.join(names())}), "
+                        f"got {type(name).__name__}")
     key = _key(name)
     key = _ALIASES.get(key, key)
     for k in _BUILTINS:
@@ -124,7 +127,11 @@ def _resolve(name: str) -> str:
 
 
 def load(name: str) -> RobotModel:
-    """A built-in robot by name (case-insensitive, ``-``/``_`` ignored), e.g. ``load("ur5")``."""
+    """A built-in robot by name (case-insensitive, ``-``/``_`` ignored), e.g. ``load("ur5")``.
+
+    Raises ModelError for an unknown name (listing the names), TypeError for a name
+    that is not a str.
+    """
     return _BUILTINS[_resolve(name)]()
 
 

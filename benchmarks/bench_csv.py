@@ -1,0 +1,137 @@
+"""Part 11: reading measurement files, against a bare ``numpy.loadtxt`` of the same file.
+
+One file of 100,000 simulated full poses of a PUMA 560 (what ``poecal simulate --kind
+pose`` writes: joints, pose, sigma_position, sigma_rotation; 15 columns), timed in one
+run:
+
+* ``numpy.loadtxt(path, delimiter=",", skiprows=1)``: the floor of reading it;
+* ``poecal.load_measurements``: the bulk path (the file as it is) and the
+  cell-by-cell path (the same file with a ``#`` comment line at the end, which the
+  bulk path leaves to the cell-by-cell reader);
+* ``poecal.calibrate`` in process on the loaded measurements (the fit alone);
+* the whole ``poecal -q calibrate builtin:puma560 FILE -o OUT.yaml`` process (start-up,
+  imports, reading, fit, writing), wall time, and ``python -c "import poecal"`` for
+  the start-up part.
+
+Medians over repeats.  The target: the whole process within 6x ``numpy.loadtxt``.
+A full run also reads 1,000,000 position readings (333,334 configurations x 3
+reflectors) in a fresh process and records its peak memory (``VmHWM``) and time.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+NAME = "csv"
+HERE = os.path.dirname(os.path.abspath(__file__))
+TARGET_RATIO = 6.0
+
+
+def _peak() -> int:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+def _simulated(n: int, kind: str, path: str) -> str:
+    import numpy as np
+
+    import poecal
+    from poecal.calibration.simulate import (
+        Perturbation,
+        perturb_model,
+        random_configurations,
+        simulate_measurements,
+    )
+
+    nominal = poecal.robots.load("puma560")
+    rng = np.random.default_rng(n)
+    true = perturb_model(nominal, rng, Perturbation(position_m=1e-3, angle_rad=np.deg2rad(0.1),
+                                                    offset_rad=np.deg2rad(0.1)))
+    meas = simulate_measurements(true, random_configurations(nominal, n, rng), rng, kind=kind)
+    poecal.dump_measurements(meas, nominal, path)
+    return path
+
+
+def _wall(argv: list[str], repeats: int) -> tuple[float, list[float]]:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        proc = subprocess.run(argv, capture_output=True, text=True)
+        times.append(time.perf_counter() - t0)
+        if proc.returncode != 0:
+            raise RuntimeError(f"{argv}: exit {proc.returncode}: {proc.stderr[-1500:]}")
+    return statistics.median(times), times
+
+
+def _reader_memory(path: str) -> dict:
+    """Peak memory of reading ``path`` in a fresh process (``python bench_csv.py PATH``)."""
+    proc = subprocess.run([sys.executable, os.path.abspath(__file__), path],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        return {"error": proc.stderr[-1500:]}
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _child(path: str) -> dict:
+    import poecal
+
+    model = poecal.robots.load("puma560")
+    before = _peak()
+    t0 = time.perf_counter()
+    meas = poecal.load_measurements(path, model)
+    return {"rows": len(meas), "time_s": time.perf_counter() - t0,
+            "file_bytes": os.path.getsize(path), "peak_rss_bytes": _peak(),
+            "peak_before_bytes": before}
+
+
+def run(quick: bool = False) -> dict:
+    import numpy as np
+    from _common import median_time
+
+    import poecal
+
+    n = 20_000 if quick else 100_000
+    model = poecal.robots.load("puma560")
+    out: dict = {"poses": n, "target_ratio": TARGET_RATIO}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = _simulated(n, "pose", os.path.join(tmp, "poses.csv"))
+        slow = os.path.join(tmp, "poses_commented.csv")
+        with open(path) as f, open(slow, "w") as g:
+            g.write(f.read() + "# a comment: read cell by cell\n")
+        out["file_bytes"] = os.path.getsize(path)
+        with open(path) as f:
+            out["columns"] = f.readline().strip().split(",")
+        out["loadtxt_s"] = median_time(
+            lambda: np.loadtxt(path, delimiter=",", skiprows=1), repeats=5)
+        out["load_s"] = median_time(lambda: poecal.load_measurements(path, model), repeats=5)
+        out["load_cell_by_cell_s"] = median_time(lambda: poecal.load_measurements(slow, model),
+                                                 repeats=3)
+        a, b = poecal.load_measurements(path, model), poecal.load_measurements(slow, model)
+        out["bulk_equals_cell_by_cell"] = bool(
+            a.q.tobytes() == b.q.tobytes() and a.poses.tobytes() == b.poses.tobytes())
+        out["fit_s"] = median_time(lambda: poecal.calibrate(model, a), repeats=3)
+        cmd = [sys.executable, "-m", "poecal", "-q", "calibrate", "builtin:puma560", path,
+               "-o", os.path.join(tmp, "out.yaml")]
+        out["process_s"], out["process_runs_s"] = _wall(cmd, 3)
+        out["import_s"], _ = _wall([sys.executable, "-c", "import poecal"], 3)
+        if not quick:
+            big = _simulated(333_334, "position", os.path.join(tmp, "readings.csv"))
+            out["million"] = _reader_memory(big)
+    out["load_over_loadtxt"] = out["load_s"] / out["loadtxt_s"]
+    out["process_over_loadtxt"] = out["process_s"] / out["loadtxt_s"]
+    out["cell_by_cell_over_bulk"] = out["load_cell_by_cell_s"] / out["load_s"]
+    return out
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, HERE)
+    print(json.dumps(_child(sys.argv[1])))

@@ -1,0 +1,130 @@
+"""Parsing YAML and JSON model documents strictly: every failure a one-line ModelError.
+
+Used by :func:`poecal.io._schema.read_document`.  Stricter than ``json.loads`` and
+``yaml.safe_load``: a key given twice in one mapping is an error naming the key (and,
+for YAML, both lines; for JSON the second line), an integer too long for Python
+to convert and nesting too deep to parse are errors, not tracebacks.  YAML
+additionally reads exponents without a decimal point or a sign (``89e-3``, ``1E5``,
+``1.0e3``, YAML 1.2's floats) as numbers; YAML 1.1 (PyYAML) reads them as text.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import re
+import sys
+from typing import Any
+
+from poecal.errors import ModelError
+
+__all__ = ["parse_json", "parse_yaml", "yaml_dumper"]
+
+
+class _DuplicateKey(Exception):
+    def __init__(self, key: str):
+        self.key = key
+
+
+def _json_pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in pairs:
+        if k in out:
+            raise _DuplicateKey(k)
+        out[k] = v
+    return out
+
+
+def parse_json(text: str, source: str) -> Any:
+    """The JSON document ``text`` (read from ``source``); every failure a one-line ModelError."""
+    try:
+        return json.loads(text, object_pairs_hook=_json_pairs)
+    except json.JSONDecodeError as e:
+        raise ModelError(f"invalid JSON: {e.msg}", source=source,
+                         where=f"line {e.lineno}") from None
+    except _DuplicateKey as e:
+        # the second place the key is written as a key (the hook knows no positions)
+        at = [m.start() for m in re.finditer(re.escape(json.dumps(e.key)) + r"\s*:", text)]
+        where = f"line {text.count(chr(10), 0, at[1]) + 1}" if len(at) == 2 else None
+        raise ModelError(f"duplicate key {e.key!r} (a key may appear once in a mapping)",
+                         source=source, where=where) from None
+    except RecursionError:
+        raise ModelError("invalid JSON: lists or mappings nested too deeply", source=source
+                         ) from None
+    except ValueError:  # Python's limit on the digits of an int
+        raise ModelError("invalid JSON: an integer is too long to read (over "
+                         f"{sys.get_int_max_str_digits()} digits)", source=source) from None
+
+
+def _yaml_loader():
+    """A SafeLoader that refuses duplicate keys and too-long integers, and reads floats
+    without a decimal point (``89e-3``) the way YAML 1.2 does."""
+    import yaml
+    from yaml.constructor import ConstructorError
+
+    class Loader(yaml.SafeLoader):
+        def construct_mapping(self, node, deep=False):
+            if isinstance(node, yaml.MappingNode):
+                seen: dict[Any, Any] = {}
+                for key_node, _ in node.value:
+                    if key_node.tag == "tag:yaml.org,2002:merge":
+                        continue
+                    key = self.construct_object(key_node, deep=True)
+                    try:
+                        first = seen.setdefault(key, key_node)
+                    except TypeError:  # unhashable: the base class says so
+                        continue
+                    if first is not key_node:
+                        raise ConstructorError(
+                            None, None, f"duplicate key {key!r} (also line "
+                            f"{first.start_mark.line + 1}; a key may appear once in a mapping)",
+                            key_node.start_mark)
+            return super().construct_mapping(node, deep=deep)
+
+        def construct_yaml_int(self, node):
+            try:
+                return super().construct_yaml_int(node)
+            except ValueError:  # Python's limit on the digits of an int
+                raise ConstructorError(None, None, f"an integer of {len(node.value)} digits "
+                                       "is too long to read", node.start_mark) from None
+
+    Loader.add_constructor("tag:yaml.org,2002:int", Loader.construct_yaml_int)
+    Loader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456789."))
+    return Loader
+
+
+_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+
+
+@functools.cache
+def yaml_dumper():
+    """A SafeDumper that quotes text the loader of :func:`parse_yaml` would read as a float
+    (a name ``"89e3"``), so that what it writes reads back the same."""
+    import yaml
+
+    class Dumper(yaml.SafeDumper):
+        pass
+
+    Dumper.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456789."))
+    return Dumper
+
+
+def parse_yaml(text: str, source: str) -> Any:
+    """The YAML document ``text`` (read from ``source``); every failure a one-line ModelError."""
+    import yaml
+
+    try:
+        return yaml.load(text, Loader=_loader())  # noqa: S506 (a SafeLoader subclass)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else None
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise ModelError(f"invalid YAML: {problem}", source=source, where=where) from None
+    except RecursionError:
+        raise ModelError("invalid YAML: lists or mappings nested too deeply", source=source
+                         ) from None
+
+
+@functools.cache
+def _loader():
+    return _yaml_loader()

@@ -1,0 +1,72 @@
+"""The ``poecal`` console script and ``python -m poecal``: signals handled from the start.
+
+This module imports nothing but ``os``, ``signal`` and ``sys``, so it runs before
+numpy, scipy and poecal are imported (about half a second).  :func:`install` makes
+SIGINT (Ctrl-C) and SIGTERM during that start-up print the usual one line
+(``poecal: error: interrupted; no output was written``) and exit at once with
+status 130 or 143 -- nothing has been opened yet, so there is nothing to clean up.
+:func:`poecal.cli.main.main` then replaces these handlers with ones that raise
+``KeyboardInterrupt`` / :class:`poecal.errors.Terminated`, so an interrupted run
+removes what it had written.  ``python -m poecal`` reaches :func:`install` from the
+first lines of ``poecal/__init__.py``.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+__all__ = ["install", "main", "started_as_module"]
+
+_EXITS = {signal.SIGINT: ("interrupted", 130), signal.SIGTERM: ("terminated (SIGTERM)", 143)}
+
+
+def _at_startup(signum: int, frame: object) -> None:
+    what, status = _EXITS.get(signum, ("stopped", 128 + signum))
+    try:
+        os.write(2, f"poecal: error: {what}; no output was written\n".encode())
+    finally:
+        os._exit(status)
+
+
+def install() -> None:
+    """Handle SIGINT and SIGTERM as "exit now" until the command takes over."""
+    for sig in _EXITS:
+        signal.signal(sig, _at_startup)
+
+
+def started_as_module() -> bool:
+    """Whether this process is ``python -m poecal`` (checked while poecal is imported)."""
+    argv = getattr(sys, "orig_argv", None) or []
+    if sys.argv[:1] != ["-m"]:
+        return False
+    for i, a in enumerate(argv):
+        if a == "-m":
+            return argv[i + 1:i + 2] == ["poecal"]
+        if a.startswith("-m"):
+            return a == "-mpoecal"
+    return False
+
+
+def _stdout_closed() -> bool:
+    try:
+        os.fstat(1)
+    except OSError:
+        return True
+    return False
+
+
+def main() -> int:
+    """The console script: signal handling first, then the command line."""
+    install()
+    if _stdout_closed():  # before any import could open a file as descriptor 1
+        os.write(2, b"poecal: error: standard output is closed; redirect it instead "
+                    b"(e.g. >/dev/null)\n")
+        return 2
+    from poecal.cli.main import main as run
+
+    status = run()
+    for sig in _EXITS:  # done: a late signal must not claim that nothing was written
+        signal.signal(sig, signal.SIG_IGN)
+    return status
