@@ -11,7 +11,9 @@ run:
 * ``poecal.calibrate`` in process on the loaded measurements (the fit alone);
 * the whole ``poecal -q calibrate builtin:puma560 FILE -o OUT.yaml`` process (start-up,
   imports, reading, fit, writing), wall time, and ``python -c "import poecal"`` for
-  the start-up part.
+  the start-up part -- as an installed copy runs, with a bytecode cache (written by
+  one untimed warm-up run into a temporary ``PYTHONPYCACHEPREFIX``; this machine sets
+  ``PYTHONDONTWRITEBYTECODE=1``), and also without one, as a source checkout runs here.
 
 Medians over repeats.  The target: the whole process within 6x ``numpy.loadtxt``.
 A full run also reads 1,000,000 position readings (333,334 configurations x 3
@@ -61,11 +63,23 @@ def _simulated(n: int, kind: str, path: str) -> str:
     return path
 
 
-def _wall(argv: list[str], repeats: int) -> tuple[float, list[float]]:
+def _installed_env(cache: str) -> dict[str, str]:
+    """The environment of an installed copy: with a bytecode cache (pip compiles one at
+    install), which ``PYTHONDONTWRITEBYTECODE=1`` on this machine would otherwise deny,
+    making every start compile all of poecal's modules again."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPYCACHEPREFIX"] = cache
+    return env
+
+
+def _wall(argv: list[str], repeats: int, env: dict[str, str] | None = None,
+          warm_up: bool = False) -> tuple[float, list[float]]:
     times = []
+    if warm_up:  # writes the bytecode cache; not timed
+        subprocess.run(argv, capture_output=True, text=True, env=env)
     for _ in range(repeats):
         t0 = time.perf_counter()
-        proc = subprocess.run(argv, capture_output=True, text=True)
+        proc = subprocess.run(argv, capture_output=True, text=True, env=env)
         times.append(time.perf_counter() - t0)
         if proc.returncode != 0:
             raise RuntimeError(f"{argv}: exit {proc.returncode}: {proc.stderr[-1500:]}")
@@ -121,8 +135,11 @@ def run(quick: bool = False) -> dict:
         out["fit_s"] = median_time(lambda: poecal.calibrate(model, a), repeats=3)
         cmd = [sys.executable, "-m", "poecal", "-q", "calibrate", "builtin:puma560", path,
                "-o", os.path.join(tmp, "out.yaml")]
-        out["process_s"], out["process_runs_s"] = _wall(cmd, 3)
-        out["import_s"], _ = _wall([sys.executable, "-c", "import poecal"], 3)
+        env = _installed_env(os.path.join(tmp, "pycache"))
+        out["process_s"], out["process_runs_s"] = _wall(cmd, 3, env, warm_up=True)
+        out["import_s"], _ = _wall([sys.executable, "-c", "import poecal"], 3, env)
+        # as this machine runs a source checkout: no bytecode cache, every module compiled
+        out["process_no_bytecode_s"], _ = _wall(cmd, 3)
         if not quick:
             big = _simulated(333_334, "position", os.path.join(tmp, "readings.csv"))
             out["million"] = _reader_memory(big)

@@ -22,7 +22,11 @@ the balanced product tree of the ``n + 1`` 4x4 factors (``log2`` batched
 ``np.matmul`` calls, no exponentials, no validation, no output), and the cost of
 one numpy call (``np.add`` on the ``n`` joint values), all timed over the same
 2,000 configurations in the same run.  Target (issue 12): within 5x of pinocchio
-per call for FK and the space Jacobian.
+per call for FK and the space Jacobian.  The opt-in numba backend
+(``compiled_chain(model, backend="numba")``, ``chain.pose(q)`` and
+``chain.jacobian(q)``) is timed in the same run after its build, and the seconds
+from a fresh process to a built chain with an empty and a filled numba cache
+(the one-time JIT compile) are measured in child processes.
 
 ``run()`` returns the results as a dict for ``benchmarks/run.py``.
 """
@@ -44,6 +48,7 @@ import poecal
 from poecal import robots
 from poecal.kinematics import (
     RobotModel,
+    compiled_chain,
     forward_kinematics,
     jacobian_space,
     space_jacobian_and_pose,
@@ -135,6 +140,9 @@ def _bench_robot(label: str, model: RobotModel, urdf: str, repeats: int,
     single["fk_over_pinocchio"] = single["fk_us"] / p_fk[0]
     single["jacobian_over_pinocchio"] = single["jacobian_us"] / p_jac[0]
     single["floor_over_pinocchio_fk"] = single["numpy_floor_us"] / p_fk[0]
+    if single.get("numba"):
+        single["numba_fk_over_pinocchio"] = single["numba_fk_us"] / p_fk[0]
+        single["numba_jacobian_over_pinocchio"] = single["numba_jacobian_us"] / p_jac[0]
     for op, f, peer_mr, peer_pin in [("fk", forward_kinematics, mr_fk, p_fk),
                                      ("space_jacobian", space_jacobian_and_pose, mr_jac, p_jac)]:
         for batch in BATCHES:
@@ -191,6 +199,66 @@ def _single(model: RobotModel, q: np.ndarray, repeats: int) -> dict:
         max(np.abs(forward_kinematics(model, x) - forward_kinematics(model, y)[0]).max(),
             np.abs(jacobian_space(model, x) - jacobian_space(model, y)[0]).max())
         for x, y in zip(qs[:200], qb[:200])))
+    out.update(_numba_single(model, qs, repeats))
+    return out
+
+
+def _numba_single(model: RobotModel, qs: list[np.ndarray], repeats: int) -> dict:
+    """The opt-in backend ``compiled_chain(model, backend="numba")``, timed after its
+    build (numba import and the kernel compiled or loaded from numba's cache)."""
+    try:
+        t0 = time.perf_counter()
+        chain = compiled_chain(model, backend="numba")
+        build_s = time.perf_counter() - t0
+    except ImportError as e:
+        return {"numba": None, "numba_missing": str(e)}
+
+    def loop(f):
+        def go():
+            for x in qs:
+                f(x)
+        return go
+
+    N = len(qs)
+    return {
+        "numba": metadata.version("numba"), "numba_build_s": build_s,
+        "numba_fk_us": _per_item_us(loop(chain.pose), N, repeats)[0],
+        "numba_jacobian_us": _per_item_us(loop(chain.jacobian), N, repeats)[0],
+        "numba_max_abs_diff_vs_numpy": float(max(
+            max(np.abs(chain.pose(x) - forward_kinematics(model, x)).max(),
+                np.abs(chain.jacobian(x) - jacobian_space(model, x)).max()) for x in qs[:200])),
+    }
+
+
+_COMPILE = """
+import time
+t0 = time.perf_counter()
+from poecal import robots
+from poecal.kinematics import compiled_chain
+compiled_chain(robots.load("ur5"), backend="numba")
+print(time.perf_counter() - t0)
+"""
+
+
+def _numba_compile_s() -> dict:
+    """Seconds from a fresh process to a built numba chain (import poecal, import numba,
+    the kernel): with an empty numba cache (the one-time JIT compile) and again with
+    the cache it left."""
+    import subprocess
+    import sys
+    import tempfile
+
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return {}
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        for key in ("cold_s", "cached_s"):
+            r = subprocess.run([sys.executable, "-c", _COMPILE], capture_output=True,
+                               text=True, env=env, check=True)
+            out[key] = float(r.stdout.split()[-1])
     return out
 
 
@@ -212,6 +280,8 @@ def run(quick: bool = False, repeats: int | None = None, seed: int = 0) -> dict:
         "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
         "OPENBLAS_L2_SIZE": os.environ.get("OPENBLAS_L2_SIZE"),
     }
+    meta["numba"] = s_ur5.get("numba")
+    meta["numba_process_to_chain"] = _numba_compile_s()
     return {"meta": meta, "rows": rows, "single": [s_ur5, s_panda]}
 
 
@@ -232,15 +302,24 @@ def format_table(result: dict) -> str:
     lines.append("max |poecal FK - MR FKinSpace| over the MR configurations: "
                  + ", ".join(f"{r['robot']} {r['max_abs_diff_vs_mr_fk']:.1e}"
                              for r in result["rows"] if r["op"] == "fk" and r["batch"] == 1))
-    lines.append("one configuration per call, µs (median): poecal (lean path) / batched path "
-                 "on (1, n) / pinocchio / numpy floor (trig + product tree)")
+    lines.append("one configuration per call, µs (median): poecal (numpy lean path) / batched "
+                 "path on (1, n) / numpy floor (trig + product tree) / poecal numba backend "
+                 "(opt-in) / pinocchio")
     for s in result.get("single", []):
+        nb = {k: s.get("numba_" + k, float("nan")) for k in
+              ("fk_us", "jacobian_us", "fk_over_pinocchio", "jacobian_over_pinocchio")}
         lines.append(
             f"{s['robot']:6s} FK {s['fk_us']:.2f} / {s['fk_batched_path_us']:.2f} / "
-            f"{s['pinocchio_fk_us']:.3f} / {s['numpy_floor_us']:.2f} "
-            f"({s['fk_over_pinocchio']:.1f}x pinocchio); Jacobian {s['jacobian_us']:.2f} / "
-            f"{s['jacobian_batched_path_us']:.2f} / {s['pinocchio_jacobian_us']:.3f} "
-            f"({s['jacobian_over_pinocchio']:.1f}x pinocchio)")
+            f"{s['numpy_floor_us']:.2f} / {nb['fk_us']:.2f} / {s['pinocchio_fk_us']:.3f} "
+            f"({s['fk_over_pinocchio']:.1f}x, numba {nb['fk_over_pinocchio']:.1f}x "
+            f"pinocchio); Jacobian {s['jacobian_us']:.2f} / {s['jacobian_batched_path_us']:.2f} "
+            f"/ {nb['jacobian_us']:.2f} / {s['pinocchio_jacobian_us']:.3f} "
+            f"({s['jacobian_over_pinocchio']:.1f}x, numba "
+            f"{nb['jacobian_over_pinocchio']:.1f}x pinocchio)")
+    c = m.get("numba_process_to_chain") or {}
+    if c:
+        lines.append(f"numba backend, fresh process to a built chain: {c['cold_s']:.2f} s with "
+                     f"an empty numba cache (JIT compile), {c['cached_s']:.2f} s cached")
     return "\n".join(lines)
 
 

@@ -108,21 +108,33 @@ def targets(res: dict) -> list[tuple[str, str, str]]:
 
 
 def _single_targets(kin) -> list[tuple[str, str, str]]:
-    """Issue 12: one configuration per call within 5x of pinocchio's per-call time."""
+    """Issue 12: one configuration per call within 5x of pinocchio's per-call time, for the
+    default numpy path and for the opt-in numba backend, each judged on its own."""
     rows = []
     for s in (kin.get("single", []) if isinstance(kin, dict) else []):
-        worst = max(s["fk_over_pinocchio"], s["jacobian_over_pinocchio"])
-        rows.append((
-            f"One configuration per call within 5x of pinocchio (FK, space Jacobian; "
-            f"{s['robot']}, {s['dof']}-DOF)",
-            f"FK {s['fk_us']:.2f} µs vs {s['pinocchio_fk_us']:.2f} µs "
-            f"(**{s['fk_over_pinocchio']:.1f}x**), Jacobian {s['jacobian_us']:.2f} µs vs "
-            f"{s['pinocchio_jacobian_us']:.2f} µs (**{s['jacobian_over_pinocchio']:.1f}x**); "
-            f"was {s['fk_batched_path_us']:.1f} / {s['jacobian_batched_path_us']:.1f} µs "
-            f"(batched path); numpy floor (sin, cos, product tree of the {s['dof'] + 1} "
-            f"factors) {s['numpy_floor_us']:.2f} µs = {s['floor_over_pinocchio_fk']:.1f}x "
-            f"pinocchio's FK",
-            _ok(worst <= 5.0)))
+        robot = f"{s['robot']}, {s['dof']}-DOF"
+        floor = (f"numpy floor (sin, cos, product tree of the {s['dof'] + 1} factors) "
+                 f"{s['numpy_floor_us']:.2f} µs = {s['floor_over_pinocchio_fk']:.1f}x")
+        for op, key, what in (("FK", "fk", "fk"), ("space Jacobian", "jacobian", "jacobian")):
+            peer = s[f"pinocchio_{what}_us"]
+            rows.append((
+                f"{op} within 5x of pinocchio, one configuration per call: default numpy "
+                f"path ({robot})",
+                f"{s[f'{key}_us']:.2f} µs vs {peer:.2f} µs "
+                f"(**{s[f'{key}_over_pinocchio']:.1f}x**); was "
+                f"{s[f'{key}_batched_path_us']:.1f} µs (batched path)"
+                + (f"; {floor} pinocchio's FK" if key == "fk" else ""),
+                _ok(s[f"{key}_over_pinocchio"] <= 5.0)))
+            if s.get("numba"):
+                ratio = s[f"numba_{key}_over_pinocchio"]
+                measured = (f"{s[f'numba_{key}_us']:.2f} µs vs {peer:.2f} µs "
+                            f"(**{ratio:.1f}x**), numba {s['numba']}")
+                verdict = _ok(ratio <= 5.0)
+            else:
+                measured, verdict = f"not measured: {s.get('numba_missing', 'no numba')}", "—"
+            rows.append((f"{op} within 5x of pinocchio, one configuration per call: opt-in "
+                         f"numba backend, `compiled_chain(model, backend=\"numba\")` ({robot})",
+                         measured, verdict))
     return rows
 
 
@@ -164,21 +176,39 @@ def _single_section(kin) -> list[str]:
          "`forward_kinematics(model, q)` and `jacobian_space(model, q)` with `q` of shape "
          "`(n,)` take the lean path of `poecal.kinematics.single` (constants compiled once "
          "per model, a product tree of 4x4 matrices); 'batched path' is the same call with "
-         "`q[None]`, what one configuration cost before. pinocchio: `forwardKinematics` + "
+         "`q[None]`, what one configuration cost before. 'numba' is the opt-in compiled "
+         "backend, `chain = compiled_chain(model, backend=\"numba\")` (`pip install "
+         "\"poecal[fast]\"`), calling `chain.pose(q)` and `chain.jacobian(q)` after the chain "
+         "is built. pinocchio: `forwardKinematics` + "
          "`updateFramePlacement`, `computeJointJacobians`. The numpy floor is the "
          "arithmetic skeleton of a numpy FK with nothing else: `sin` and `cos` of the "
          "joint angles and the balanced product tree of the n + 1 4x4 factors "
          "(log2 batched `np.matmul` calls); 'one numpy call' is `np.add` on the n joint "
-         "values. Median µs per call over 2,000 configurations.", ""]
-    L += _table(["Robot", "poecal FK", "batched path FK", "pinocchio FK", "poecal Jacobian",
-                 "batched path Jacobian", "pinocchio Jacobian", "numpy floor",
-                 "one numpy call", "max diff vs batched"],
-                [[s["robot"], f"{s['fk_us']:.2f}", f"{s['fk_batched_path_us']:.2f}",
-                  f"{s['pinocchio_fk_us']:.3f}", f"{s['jacobian_us']:.2f}",
-                  f"{s['jacobian_batched_path_us']:.2f}", f"{s['pinocchio_jacobian_us']:.3f}",
-                  f"{s['numpy_floor_us']:.2f}", f"{s.get('numpy_call_us', float('nan')):.2f}",
-                  f"{s['max_abs_diff_single_vs_batched']:.1e}"]
-                 for s in single])
+         "values. Median µs per call over 2,000 configurations, all in one run; ratios are "
+         "poecal / pinocchio (target ≤ 5).", ""]
+
+    def nb(s, key, fmt):
+        v = s.get(key)
+        return "—" if v is None else format(v, fmt)
+
+    L += _table(["Robot", "op", "poecal numpy", "batched path", "poecal numba", "pinocchio",
+                 "numpy / pinocchio", "numba / pinocchio", "numpy floor", "one numpy call",
+                 "max diff: numpy vs batched, numba vs numpy"],
+                [[s["robot"], op, f"{s[f'{k}_us']:.2f}", f"{s[f'{k}_batched_path_us']:.2f}",
+                  nb(s, f"numba_{k}_us", ".2f"), f"{s[f'pinocchio_{k}_us']:.3f}",
+                  f"{s[f'{k}_over_pinocchio']:.1f}x",
+                  nb(s, f"numba_{k}_over_pinocchio", ".1f") + ("x" if s.get("numba") else ""),
+                  f"{s['numpy_floor_us']:.2f}" if k == "fk" else "",
+                  f"{s.get('numpy_call_us', float('nan')):.2f}" if k == "fk" else "",
+                  f"{s['max_abs_diff_single_vs_batched']:.1e}, "
+                  + nb(s, "numba_max_abs_diff_vs_numpy", ".1e")]
+                 for s in single for op, k in (("FK", "fk"), ("space Jacobian", "jacobian"))])
+    c = (kin.get("meta") or {}).get("numba_process_to_chain") or {}
+    if c:
+        L += ["", f"numba backend start-up, from a fresh process to a built chain (import "
+                  f"poecal and numba, the kernel): {c['cold_s']:.1f} s the first time on a "
+                  f"machine (empty numba cache: the JIT compile), {c['cached_s']:.1f} s after "
+                  "(kernel loaded from the cache). The default path never imports numba."]
     return L
 
 
@@ -188,7 +218,10 @@ def _csv_targets(cs: dict) -> list[tuple[str, str, str]]:
     return [(f"{cs['poses']:,} poses: whole process within {cs['target_ratio']:g}x "
              "np.loadtxt",
              f"{cs['process_over_loadtxt']:.1f}x ({fmt_time(cs['process_s'])} vs "
-             f"{fmt_time(cs['loadtxt_s'])}); reading alone {cs['load_over_loadtxt']:.2f}x",
+             f"{fmt_time(cs['loadtxt_s'])}, installed copy with bytecode cache"
+             + (f"; {cs['process_no_bytecode_s'] / cs['loadtxt_s']:.1f}x without one"
+                if "process_no_bytecode_s" in cs else "")
+             + f"); reading alone {cs['load_over_loadtxt']:.2f}x",
              _ok(cs["process_over_loadtxt"] <= cs["target_ratio"]))]
 
 
@@ -200,7 +233,8 @@ def _csv_reading(cs: dict) -> list[str]:
              f"({cs['file_bytes'] / 2**20:.1f} MiB, {len(cs['columns'])} columns: "
              f"{', '.join(cs['columns'])}), medians in one run. The whole process is "
              "`poecal -q calibrate builtin:puma560 FILE -o OUT.yaml` (start-up, reading, "
-             "fit, writing) as a child process, wall time; the cell-by-cell reading is the "
+             "fit, writing) as a child process, wall time, as an installed copy runs (with a "
+             "bytecode cache, written by an untimed warm-up run); the cell-by-cell reading is the "
              "same file with a `#` comment line at its end, which the bulk reader leaves to "
              "the cell-by-cell one (same arrays, bit for bit: "
              f"{'yes' if cs['bulk_equals_cell_by_cell'] else '**NO**'}).")
@@ -218,7 +252,11 @@ def _csv_reading(cs: dict) -> list[str]:
                  ["`python -c 'import poecal'` (start-up)", fmt_time(cs["import_s"]),
                   f"{cs['import_s'] / cs['loadtxt_s']:.2f}x"],
                  ["whole `poecal calibrate` process", fmt_time(cs["process_s"]),
-                  f"{cs['process_over_loadtxt']:.2f}x"]])
+                  f"{cs['process_over_loadtxt']:.2f}x"]]
+                + ([["same, without a bytecode cache (every module compiled at start)",
+                     fmt_time(cs["process_no_bytecode_s"]),
+                     f"{cs['process_no_bytecode_s'] / cs['loadtxt_s']:.2f}x"]]
+                   if "process_no_bytecode_s" in cs else []))
     mi = cs.get("million", {})
     if "peak_rss_bytes" in mi:
         L += ["", f"Reading {mi['rows']:,} position readings ({mi['file_bytes'] / 2**20:.0f} MiB) "

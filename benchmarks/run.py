@@ -5,9 +5,10 @@
     python benchmarks/run.py --no-setup --pybotics-python PATH   # use the current interpreter
 
 Environments (from PyPI only): ``benchmarks/.venv`` holds poecal (this checkout,
-editable) and the peers (modern_robotics, pinocchio, example-robot-data,
-roboticstoolbox-python); ``benchmarks/.venv-pybotics`` holds pybotics, which
-needs numpy < 2, and runs as a subprocess exchanging .npz/JSON files.
+editable), numba (poecal's opt-in compiled backend) and the peers
+(modern_robotics, pinocchio, example-robot-data, roboticstoolbox-python);
+``benchmarks/.venv-pybotics`` holds pybotics, which needs numpy < 2, and runs
+as a subprocess exchanging .npz/JSON files.
 
 The benchmark process runs with OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE unset
 (they slow a current numpy) and with BLAS limited to one thread
@@ -36,6 +37,7 @@ MAIN_REQS = [
     "numpy==2.4.6", "scipy==1.17.1", "threadpoolctl==3.8.0", "matplotlib",
     "modern_robotics==1.1.1", "pin==4.1.0", "example-robot-data==6.0.0",
     "roboticstoolbox-python==1.5.0",
+    "numba==0.68.1",  # poecal's opt-in compiled backend (bench_kinematics, one configuration)
 ]
 PYBOTICS_REQS = ["pybotics==3.1.2", "numpy==1.26.4", "scipy==1.17.1", "threadpoolctl==3.8.0"]
 

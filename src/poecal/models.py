@@ -10,7 +10,8 @@ A model is named by a string, as on the command line:
 
 :func:`load_any_model` reads any of them and :func:`dump_any_model` writes a model
 in any of :data:`FORMATS` -- a poecal file, a URDF, DH tables (standard, modified,
-Hayati), controller offsets, a UR kinematics file -- and checks what it wrote by FK.
+Hayati), controller offsets, a UR kinematics file -- and checks what it writes by FK
+(a poecal file or URDF: its text parsed back in memory before it is written).
 This module sits above :mod:`poecal.io`, :mod:`poecal.robots` (``builtin:`` needs the
 built-ins, which themselves are read by :mod:`poecal.io`) and :mod:`poecal.exports`;
 the CLI and the Python API both use it.
@@ -28,8 +29,10 @@ from typing import Literal
 import numpy as np
 
 from poecal import exports, io, robots
+from poecal.calibration.measurements import require_model
 from poecal.calibration.simulate import random_configurations
-from poecal.errors import ModelError, OutputError
+from poecal.errors import ModelError, OutputError, PoecalError
+from poecal.io import atomic
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
@@ -179,7 +182,10 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
     """Write ``model`` to ``path`` atomically in the format of :func:`output_format`.
 
     Every file is checked by FK on write (:class:`Written` reports the worst
-    deviation).  A model read from a URDF is written as that URDF with the
+    deviation); a poecal file or URDF is parsed back from its text before it is
+    written, never reopened (a FIFO or device output works), and one that would not
+    read back (a value the format refuses) is an :class:`OutputError` with nothing
+    written.  A model read from a URDF is written as that URDF with the
     calibrated chain (:func:`poecal.io.dump_urdf`; ``note`` goes into its header
     comment).  ``offsets`` needs ``nominal`` (the controller's model) and fits on
     ``configurations`` (default: random within the limits).  A DH table whose ``d``
@@ -190,6 +196,7 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
     note) giving how far it is from the full model; ``offsets`` are fitted to the
     full model.
     """
+    require_model(model)
     fmt = output_format(path, to)
     notes: list[str] = []
     if fmt not in ("model", "offsets") and not model.is_geometric:
@@ -227,15 +234,31 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
         notes.append("set the TCP given in the file's header on the controller (the file "
                      "cannot move tool0 off the last axis)")
     else:
-        if fmt == "urdf":
-            out = io.dump_urdf(model, path, inputs=inputs, note=note)
-            u = model.urdf
-            back = io.load_urdf(out, *((u.base_link, u.tip_link) if u else ("base_link",
-                                                                           "tool0")))
-            frame = "base"
-        else:
-            out = io.dump_model(model, path, inputs=inputs)
-            back, frame = load_any_model(out), "world"
-        d = exports.pose_deviation(back, model, _q(model), frame)
-        pos, rot = float(d[0].max()), float(d[1].max())
+        found: list[np.ndarray] = []
+        with atomic.verifying(lambda p, data: found.append(_read_back(model, path, fmt, data))):
+            if fmt == "urdf":
+                out = io.dump_urdf(model, path, inputs=inputs, note=note)
+            else:
+                out = io.dump_model(model, path, inputs=inputs)
+        pos, rot = float(found[-1][0].max()), float(found[-1][1].max())
     return Written(Path(out), fmt, pos, rot, tuple(notes))
+
+
+def _read_back(model: RobotModel, path: str | os.PathLike, fmt: str,
+               data: bytes) -> np.ndarray:
+    """FK deviation (position, rotation per configuration) between the model and the
+    bytes about to be written, parsed in memory: the output is never reopened (a FIFO,
+    a device), and a model that does not read back is not written at all."""
+    u = model.urdf
+    try:
+        if fmt == "urdf":
+            back = io.load_urdf(data, *((u.base_link, u.tip_link) if u else ("base_link",
+                                                                             "tool0")))
+        else:
+            back = load_any_model(io.Source(os.fspath(path), data))
+    except PoecalError as e:  # a value the format refuses (absurdly large, not finite)
+        where = f"{e.where}: " if e.where else ""
+        raise OutputError(f"cannot write this model, it would not read back: {where}"
+                          f"{e.message}; nothing was written (a file already there is "
+                          "unchanged)", source=os.fspath(path)) from None
+    return exports.pose_deviation(back, model, _q(model), "base" if fmt == "urdf" else "world")

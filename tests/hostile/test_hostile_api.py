@@ -126,7 +126,7 @@ def test_sigmas_must_be_finite_and_of_a_physical_size(value, shown, meas):
     sp[2] = value
     with pytest.raises(poecal.DataError) as info:
         poecal.Measurements.from_positions(meas.q, meas.positions, sigma_position=sp)
-    assert str(info.value) == (f"row 2: sigma_position must be positive, from 1e-12 to 1e+06, "
+    assert str(info.value) == (f"row 2: sigma_position must be positive, from 1e-09 to 1e+06, "
                                f"got {shown}")
 
 
@@ -235,3 +235,132 @@ def test_simulation_arguments(robot, call, error, expect):
     with pytest.raises(error) as info:
         call(robot, np.random.default_rng(0))
     assert str(info.value).startswith(expect)
+
+
+# -- issue 12 red-team round: joint arrays at the public boundary ------------------------
+@pytest.mark.parametrize("value, problem", [
+    (np.nan, "NaN or infinite"),  # before: numpy LinAlgError "SVD did not converge"
+    (np.inf, "NaN or infinite"),  # before: RuntimeWarnings and reached=[False, False]
+    (1e300, "1e+300, beyond ±1e+06"),
+])
+def test_compensate_refuses_non_finite_or_huge_joints(robot, value, problem):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(poecal.DataError) as e:
+            poecal.compensate(robot, np.full((2, 6), value), nominal=robot)
+    assert str(e.value) == f"q row 0: joint value 1 is {problem}"
+
+
+def test_inverse_kinematics_refuses_non_finite_targets_and_seeds(robot):
+    with pytest.raises(poecal.DataError, match=r"^T_target row 0: pose entry 1 is NaN"):
+        poecal.inverse_kinematics(robot, np.full((1, 4, 4), np.nan), np.zeros((1, 6)))
+    q = np.zeros((1, 6))
+    q[0, 2] = -2e6
+    with pytest.raises(poecal.DataError, match=r"^q_seed row 0: joint value 3 is -2e\+06"):
+        poecal.inverse_kinematics(robot, np.tile(np.eye(4), (1, 1, 1)), q)
+
+
+def test_the_ik_limit_is_the_measurement_files_limit():
+    from poecal.kinematics import ik
+    assert ik.MAX_MAGNITUDE == MAX_MAGNITUDE
+
+
+def test_compensate_and_dump_any_model_refuse_a_non_model(robot, tmp_path):
+    with pytest.raises(TypeError, match=r"^nominal: expected a RobotModel, got str"):
+        poecal.compensate(robot, np.zeros((1, 6)), nominal="puma560")
+    with pytest.raises(TypeError, match=r"^model: expected a RobotModel, got NoneType"):
+        poecal.dump_any_model(None, tmp_path / "x.yaml")  # before: AttributeError
+    assert not (tmp_path / "x.yaml").exists()
+
+
+@pytest.mark.parametrize("gravity", [(0.0, 0.0, 0.0), (1e-30, 0.0, 0.0), (0.0, 0.0, -200.0)])
+def test_compliance_refuses_an_unphysical_gravity(robot, meas, gravity):
+    model = poecal.with_gravity(robot, gravity)
+    with pytest.raises(poecal.ModelError) as e:
+        poecal.calibrate(model, meas, terms=("compliance",))
+    assert str(e.value).startswith(f"{robot.name}: gravity: compliance terms need a gravity "
+                                   "vector of 0.1 to 100 m/s^2")
+    assert "with_gravity(model, (0, 0, -9.81))" in str(e.value)
+
+
+@pytest.mark.parametrize("kw, shown", [
+    (dict(position_m=-1e-5), "position_m must be from 1e-09 to 1e+06 (m or rad), got -1e-05"),
+    (dict(position_m=0), "position_m must be from 1e-09 to 1e+06 (m or rad), got 0"),
+    (dict(position_m=np.nan), "position_m must be from 1e-09 to 1e+06 (m or rad), got nan"),
+    (dict(rotation_rad=np.inf), "rotation_rad must be from 1e-09 to 1e+06 (m or rad), got inf"),
+    (dict(position_m=1e-12), "position_m must be from 1e-09 to 1e+06 (m or rad), got 1e-12"),
+])
+def test_sigmas_are_checked_when_made(kw, shown):
+    # before: accepted, then "no parameter is identifiable from these data" (a false cause)
+    with pytest.raises(poecal.DataError) as e:
+        poecal.Sigmas(**kw)
+    assert str(e.value) == f"Sigmas.{shown}"
+    with pytest.raises(TypeError, match=r"^Sigmas.position_m: expected a number, got str"):
+        poecal.Sigmas(position_m="1e-5")
+
+
+@pytest.mark.parametrize("kw, error, shown", [
+    (dict(max_iterations=-3), poecal.DataError, "max_iterations must be at least 1, got -3"),
+    (dict(max_iterations=0), poecal.DataError, "max_iterations must be at least 1, got 0"),
+    (dict(max_iterations=2.5), TypeError, "max_iterations: expected a whole number, got float"),
+    (dict(register="yes"), poecal.DataError, "register must be True, False or 'auto', got 'yes'"),
+])
+def test_calibrate_checks_its_options(robot, meas, kw, error, shown):
+    with pytest.raises(error) as e:  # before: -3 was "did not converge in 0 iterations"
+        poecal.calibrate(robot, meas, **kw)
+    assert str(e.value) == shown
+
+
+@pytest.mark.parametrize("kw, shown", [
+    (dict(position=(np.nan, 0, 0)), "position: expected finite numbers within ±1e+06, got "
+                                    "[nan, 0.0, 0.0]"),
+    (dict(position=(2e6, 0, 0)), "position: expected finite numbers within ±1e+06, got "
+                                 "[2000000.0, 0.0, 0.0]"),
+    (dict(range_m=(np.nan, 3.0)), "range: expected finite numbers within ±1e+06, got [nan, 3.0]"),
+    (dict(cone_axis=(np.inf, 0, 0)), "cone: expected finite numbers within ±1e+06, got "
+                                     "[inf, 0.0, 0.0]"),
+    (dict(position=(0, 0)), "position: expected 3 numbers, got shape (2,)"),
+])
+def test_tracker_refuses_non_finite_values(kw, shown):
+    with pytest.raises(poecal.DataError) as e:  # before: "only 0 candidate configurations"
+        poecal.Tracker(**kw)
+    assert str(e.value) == shown
+    assert poecal.Tracker(range_m=(1.0, np.inf)).range_m == (1.0, np.inf)  # open range: fine
+
+
+def test_plan_names_tracker_for_a_bad_tracker_position(cli, tmp_path):
+    r = cli("plan", "builtin:puma560", "-n", 12, "-o", tmp_path / "p.csv", "--tracker",
+            "2e6,0,0", "--range", "1,3")
+    assert r.code == 2 and not (tmp_path / "p.csv").exists()
+    assert r.err_lines[-1].startswith("poecal: error: --tracker: expected finite numbers"), r.err
+
+
+def test_a_duplicate_json_key_names_both_lines_like_yaml(tmp_path):
+    text = ('{"poecal": 1,\n "joints": [{"name": "j1", "type": "revolute", "axis": [0, 0, 1]}],'
+            '\n "tool": {"position": [0, 0, 1]},\n "markers": {"smr1": [0, 0, 0],\n'
+            '   "smr2": [0, 1, 0],\n   "smr1": [1, 1, 1]},\n "other": {"smr1": 1}}\n')
+    path = tmp_path / "dup.json"
+    path.write_text(text)
+    with pytest.raises(poecal.ModelError) as e:
+        poecal.load_any_model(path)
+    # before: "dup.json: line 6: duplicate key 'smr1' (a key may ...)" with no first line
+    assert str(e.value) == (f"{path}: line 6: duplicate key 'smr1' (also line 4; a key may "
+                            "appear once in a mapping)")
+
+
+def test_a_marker_missing_from_a_urdf_model_hints_at_marker_links(tmp_path):
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(
+        '<robot name="arm"><link name="base"/><link name="l1"/><link name="tool0"/>'
+        '<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>'
+        '<axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
+        '<joint name="fix" type="fixed"><parent link="l1"/><child link="tool0"/>'
+        '<origin xyz="0.5 0 0"/></joint></robot>')
+    model = poecal.load_any_model(urdf)
+    data = tmp_path / "d.csv"
+    data.write_text("j1,x,y,z,marker\n0.1,0.5,0,0,smr1\n")
+    with pytest.raises(poecal.DataError) as e:
+        poecal.load_measurements(data, model)
+    assert str(e.value) == (f"{data}: line 2: marker 'smr1' is not in the model (it has no "
+                            "markers); a URDF's markers are the links named with --marker-links "
+                            "A,B,C (Python: marker_links=)")

@@ -131,9 +131,11 @@ def test_plan_pool(cli, tmp_path, pool, problem):
     (("--sigma-position-um", "nan"), "--sigma-position-um",
      "expected a finite decimal number, got 'nan'"),
     (("--sigma-position-um", "0"), "--sigma-position-um",
-     "must be at least 1e-06 and at most 1e+12, got 0"),
+     "must be at least 0.001 and at most 1e+12, got 0"),
+    (("--sigma-position-um", "1e-6"), "--sigma-position-um",  # a picometre: accepted before
+     "must be at least 0.001 and at most 1e+12, got 1e-6"),
     (("--sigma-rotation-urad", "1e300"), "--sigma-rotation-urad",
-     "must be at least 1e-06 and at most 1e+12, got 1e300"),
+     "must be at least 0.001 and at most 1e+12, got 1e300"),
     (("--sigma-rotation-urad=-inf",), "--sigma-rotation-urad",
      "expected a finite decimal number, got '-inf'"),
 ])
@@ -185,3 +187,64 @@ def test_an_absurd_value_in_a_data_file_names_the_file_and_line(cli, tmp_path, d
         assert errors == [f"poecal: error: {bad}: line 4: position (y) is 1e+308, beyond ±1e+06"]
         assert "RuntimeWarning" not in r.err and "overflow" not in r.err
     assert not (tmp_path / "cal.yaml").exists()
+
+
+# -- issue 12 red-team round ---------------------------------------------------------------
+@pytest.mark.parametrize("gravity, size", [("0,0,0", "0"), ("1e-30,0,0", "1e-30"),
+                                           ("0,0,-500", "500")])
+def test_compliance_refuses_an_unphysical_gravity(cli, tmp_path, data, gravity, size):
+    out = tmp_path / "cal.yaml"
+    r = cli("calibrate", "builtin:puma560", data, "-o", out, "--terms", "compliance",
+            "--gravity", gravity)
+    # before: 0,0,0 fitted no compliance silently; 1e-30 gave a compliance of -2e24
+    assert r.code == 2 and not out.exists()
+    assert r.err_lines == ["poecal: error: --gravity: compliance terms need a gravity vector of "
+                           f"0.1 to 100 m/s^2 (e.g. 0,0,-9.81), got {size} m/s^2"]
+
+
+def test_gravity_without_compliance_is_left_alone(cli, tmp_path, data):
+    r = cli("calibrate", "builtin:puma560", data, "-o", tmp_path / "cal.yaml", "-q",
+            "--gravity", "0,0,0")
+    assert r.code == 0, r.err
+
+
+@pytest.mark.parametrize("command", ["simulate", "plan"])
+def test_an_absurd_model_is_named_when_its_points_are_out_of_range(cli, tmp_path, command):
+    import poecal
+    model = poecal.robots.load("ur10")
+    big = model.replace(markers=(poecal.Marker("smr1", (9.9e8, 0.0, 0.0)),) + model.markers[1:])
+    path = tmp_path / "big.yaml"
+    poecal.dump_model(big, path)
+    out = tmp_path / "out.csv"
+    argv = ("-n", "12") if command == "plan" else ()
+    r = cli(command, path, "-o", out, *argv)
+    assert r.code == 2 and not out.exists()
+    # before: "poecal: error: row 0: position (x) is 4.03204e+07, beyond ±1e+06" (no file)
+    assert r.err_lines[-1].startswith(f"poecal: error: {path}: markers.smr1: the model predicts "
+                                      "points no measurement can hold (row 0: position (x) is ")
+    assert r.err_lines[-1].endswith("its largest value is 9.9e+08 m: a huge or mistyped number?")
+
+
+@pytest.mark.parametrize("command, argv", [
+    ("simulate", ("-o", "out.csv", "--markers", "smr1,smr1")),
+    ("plan", ("-o", "out.csv", "-n", "12", "--markers", "smr1,smr2,smr1")),
+])
+def test_a_repeated_marker_name_is_refused(cli, tmp_path, monkeypatch, command, argv):
+    monkeypatch.chdir(tmp_path)
+    r = cli(command, "builtin:ur10", *argv)
+    assert r.code == 2 and not (tmp_path / "out.csv").exists()  # before: every reading twice
+    assert r.err_lines == ["poecal: error: --markers: 'smr1' given twice"]
+
+
+def test_demo_memory_check_blames_the_option_that_is_too_large(cli, tmp_path):
+    out = tmp_path / "demo"
+    r = cli("demo", "-o", out, "--holdout-poses", "100000000")
+    assert r.code == 2 and not out.exists()
+    assert r.err_lines[-1].startswith("poecal: error: --holdout-poses: "), r.err  # was --poses
+
+
+def test_simulate_one_station_is_the_datas_own_frame(cli, tmp_path):
+    out = tmp_path / "one.csv"
+    r = cli("simulate", "builtin:puma560", "-o", out, "--poses", "5", "--stations", "1", "-q")
+    assert r.code == 0, r.err
+    assert "station" not in out.read_text().splitlines()[0].split(",")

@@ -316,3 +316,46 @@ def test_a_sequence_number_too_large_or_fractional_is_named(tmp_path, puma, seq)
         join_tracker(tracker, log, puma, by="order")
     assert str(e.value) == (f"{tracker}: line 3: column 'seq': {seq!r} is not a sequence "
                             "number (an integer)")
+
+
+# -- issue 12 red-team round: joints-only files ------------------------------------------
+JHEAD = "q1,q2,q3,q4,q5,q6\n"
+JROW = "0.1,0.2,0.3,0.4,0.5,0.6\n"
+
+
+@pytest.mark.parametrize("bad, problem", [
+    ("0.1,1e300,0.3,0.4,0.5,0.6\n", "column 'q2' is 1e+300 (SI: rad or m), beyond ±1e+06"),
+    ("0.1,0.2,0.3,0.4,0.5,-2e6\n", "column 'q6' is -2e+06 (SI: rad or m), beyond ±1e+06"),
+])
+def test_load_joints_refuses_a_huge_reading_with_file_and_line(tmp_path, puma, bad, problem):
+    p = _write(tmp_path, JHEAD + JROW * 2 + bad + JROW, "j.csv")
+    assert _error(p, puma, load_joints) == f"{p}: line 4: {problem}"  # before: "row 6", no file
+
+
+@pytest.mark.parametrize("cell, problem", [
+    ("nan", "column 'q2' is nan (NaN or infinity)"),
+    ("1_0", "column 'q2': '1_0' is not a number"),
+    ("١", "column 'q2': '١' is not a number"),
+    ("1e300", "column 'q2' is 1e+300 (SI: rad or m), beyond ±1e+06"),
+    ("0.2,9", "row has 7 cells, the header has 6"),
+])
+def test_analyze_on_a_plan_names_the_bad_cell(cli, tmp_path, cell, problem):
+    p = _write(tmp_path, JHEAD + JROW * 2 + f"0.1,{cell},0.3,0.4,0.5,0.6\n" + JROW * 30, "j.csv")
+    r = cli("analyze", "builtin:puma560", p)
+    assert r.code == 2
+    # before: "line 1: missing position column(s) x, y, z"
+    assert r.err_lines[-1].startswith(f"poecal: error: {p}: line 4: {problem}"), r.err
+
+
+def test_analyze_keeps_the_measurement_error_for_a_measurement_file(cli, tmp_path):
+    p = _write(tmp_path, HEAD + ROW * 2 + "0.1,0.2,0.3,0.4,0.5,0.6,1_0,2,3,0,0,0,1\n")
+    r = cli("analyze", "builtin:puma560", p)
+    assert r.err_lines[-1].startswith(f"poecal: error: {p}: line 4: column 'x': '1_0'"), r.err
+
+
+def test_fk_refuses_a_huge_joint_value(cli, tmp_path):
+    p = _write(tmp_path, JHEAD + JROW + "0.1,0.2,1e300,0.4,0.5,0.6\n", "j.csv")
+    r = cli("fk", "builtin:puma560", p)
+    assert r.code == 2 and r.out == ""  # before: x = 8.6e+281, status 0
+    assert r.err_lines == [f"poecal: error: {p}: line 3: column 'q3' is 1e+300 (SI: rad or m), "
+                           "beyond ±1e+06"]

@@ -362,3 +362,52 @@ def test_validate_register_refits_a_moved_station_too(cli, tmp_path):
     assert s["registration"]["stations"] == sorted(set(held.station_names) - {ref},
                                                    key=held.station_names.index)
     assert f"and the poses of stations {', '.join(s['registration']['stations'])}" in r.out
+
+
+# -- issue 12 red-team round: a picometre sigma ---------------------------------------------
+def test_the_smallest_sigma_keeps_the_rank(tracker):
+    """One row at the smallest accepted sigma (1e-9 m) among rows at 10 µm: the rank
+    stays full.  1e-12 (accepted before) made calibrate see 13 of 33 parameters."""
+    _, nominal, sim, _ = tracker
+    m = sim.measurements
+    sp = np.full(len(m), 1e-5)
+    sp[3] = 1e-9
+    meas = poecal.Measurements.from_positions(m.q, m.positions, m.marker, sigma_position=sp)
+    res = poecal.calibrate(nominal, meas)
+    assert res.identifiability.rank == res.identifiability.expected_rank
+    sp[3] = 1e-12
+    with pytest.raises(poecal.DataError, match=r"^row 3: sigma_position must be positive, from "
+                                                r"1e-09 to 1e\+06, got 1e-12"):
+        poecal.Measurements.from_positions(m.q, m.positions, m.marker, sigma_position=sp)
+
+
+def test_few_configurations_are_explained_from_the_counts(tracker):
+    """3 configurations x 3 markers: not "repeated poses" (what analyze said before)."""
+    _, nominal, sim, _ = tracker
+    m = sim.measurements
+    rows = np.flatnonzero(np.isin(m.q[:, 0], np.unique(m.q[:, 0])[:3]))
+    assert len(rows) == 9
+    few = m.subset(rows)
+    hints = poecal.analyze(nominal, few).hints
+    assert ("only 3 distinct configurations among 9 measurements (3 markers read at each): "
+            "readings at the same configuration add no joint geometry; measure at least 12 "
+            "different configurations") in hints
+    again = m.subset(np.r_[rows, rows[:2]])
+    assert any(h.startswith("only 3 distinct configurations among 11 measurements (3 markers "
+                            "read at each; 2 repeated readings)")
+               for h in poecal.analyze(nominal, again).hints)
+
+
+def test_validate_hints_at_register_for_an_error_beyond_the_reach(cli, tracker, tmp_path):
+    d, nominal, sim, _ = tracker
+    m = sim.holdout
+    moved = poecal.Measurements.from_positions(m.q, m.positions + [1.5, 0.0, 0.0], m.marker)
+    data = _write(moved, nominal, tmp_path / "moved.csv")
+    r = cli("validate", d / "calibrated.yaml", data)
+    assert r.code == 0, r.err
+    hint = [ln for ln in r.out.splitlines() if ln.startswith("hint: ")]
+    assert len(hint) == 1 and hint[0].endswith("if the data were taken from another tracker "
+                                               "placement, check with --register (refits the "
+                                               "base frame alone)"), r.out
+    assert "hint:" not in cli("validate", d / "calibrated.yaml", data, "--register").out
+    assert "hint:" not in cli("validate", d / "calibrated.yaml", d / "check.csv").out

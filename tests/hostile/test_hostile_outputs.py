@@ -392,7 +392,7 @@ def test_dash_model_output_is_yaml_on_stdout_and_lines_go_to_stderr(cli, tmp_pat
     assert r.code == 0, r.err
     doc = yaml.safe_load(r.out)
     assert doc["poecal"] == 1 and len(doc["joints"]) == 6
-    assert "calibrated" in r.err and "wrote -" in r.err
+    assert "calibrated" in r.err and "wrote standard output" in r.err
     assert _listing(tmp_path) == ["s.json"]  # no file named '-'
 
 

@@ -223,6 +223,25 @@ def _expected_rank(model: RobotModel, kind: str, markers: tuple[int, ...], spec:
     return svd_from_gram(gram(res.J, res.r), rtol).rank
 
 
+def _few_configurations(model: RobotModel, meas: Measurements, distinct: int,
+                        inverse: np.ndarray) -> str:
+    """Why ``distinct`` configurations among ``len(meas)`` readings are too few, from the
+    counts: several markers read at each configuration, readings repeated."""
+    key = inverse if meas.kind == "pose" else inverse * (len(model.markers) + 2) + meas.marker + 1
+    points = len(np.unique(key))  # distinct (configuration, marker) readings
+    repeats = len(meas) - points
+    parts = []
+    if points > distinct:
+        each = points / distinct
+        parts.append(f"{each:.3g} markers read at each" if each != int(each)
+                     else f"{int(each)} markers read at each")
+    if repeats:
+        parts.append(f"{repeats} repeated reading{'s' if repeats > 1 else ''}")
+    return (f"only {distinct} distinct configurations among {len(meas)} measurements "
+            f"({'; '.join(parts)}): readings at the same configuration add no joint "
+            f"geometry; measure at least {2 * model.n_joints} different configurations")
+
+
 def data_hints(model: RobotModel, meas: Measurements) -> tuple[str, ...]:
     """Plain-language reasons the data may not determine the geometry.
 
@@ -236,10 +255,10 @@ def data_hints(model: RobotModel, meas: Measurements) -> tuple[str, ...]:
         if sp < 1e-9:
             hints.append(f"joint {j.name} does not move in these data: its axis cannot be "
                          "identified")
-    distinct = len(np.unique(meas.q, axis=0))
+    configs, inverse = np.unique(meas.q, axis=0, return_inverse=True)
+    distinct = len(configs)
     if distinct < len(meas) and distinct < 2 * model.n_joints:
-        hints.append(f"only {distinct} distinct configurations among {len(meas)} "
-                     "measurements: repeated poses add no geometry")
+        hints.append(_few_configurations(model, meas, distinct, inverse.reshape(-1)))
     if meas.kind == "position":
         last = model.joints[-1]
         if last.type != "prismatic":

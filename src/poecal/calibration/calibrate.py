@@ -27,8 +27,10 @@ from poecal.calibration.measurements import (
     Measurements,
     finite_errors,
     require_folds,
+    require_options,
     takes_measurements,
 )
+from poecal.calibration.registration import register_base_errors
 from poecal.calibration.residuals import (
     MeasurementErrors,
     Sigmas,
@@ -65,6 +67,7 @@ def validate(model: RobotModel, meas: Measurements, *, register: bool = False) -
     fitted to ``meas`` first (:func:`refit_base`): the instrument may have moved
     since the calibration, the robot did not.
     """
+    require_options(register=register)
     if register:
         model = refit_base(model, meas)
     return ErrorStats.of(measurement_errors(model, meas))
@@ -89,8 +92,10 @@ def refit_base(model: RobotModel, meas: Measurements, *, sigmas: Sigmas = Sigmas
 
 
 def _registration(model: RobotModel, meas: Measurements, register: bool | str,
-                  before: MeasurementErrors) -> RobotModel | None:
-    """The registered model if registration is asked for (or, for "auto", pays), else None.
+                  before: MeasurementErrors
+                  ) -> tuple[RobotModel, MeasurementErrors] | tuple[None, None]:
+    """The registered model and its errors on ``meas`` if registration is asked for (or,
+    for "auto", pays), else ``(None, None)``.
 
     Registration fits the base (and every station but the reference) in closed form.
     For "auto", data that cannot be registered (points on one line) are not.
@@ -99,10 +104,34 @@ def _registration(model: RobotModel, meas: Measurements, register: bool | str,
         try:
             registered = register_setup(model, meas)
         except IdentifiabilityError:
-            return None
+            return None, None
         rms = ErrorStats.of(before).position_rms
-        return registered if validate(registered, meas).position_rms < 0.5 * rms else None
-    return register_setup(model, meas) if register else None
+        errors = measurement_errors(registered, meas)
+        if ErrorStats.of(errors).position_rms < 0.5 * rms:
+            return registered, errors
+        return None, None
+    if not register:
+        return None, None
+    registered = register_setup(model, meas)
+    return registered, measurement_errors(registered, meas)
+
+
+def _auto_registration(model: RobotModel, meas: Measurements
+                       ) -> tuple[RobotModel | None] | None:
+    """``register="auto"`` for readings from one station, decided on the position errors
+    of the registration's own points (:func:`register_base_errors`), so that neither
+    model's errors need a chain evaluation of their own (the fit's first one gives
+    them): ``(the registered model, or None if it does not pay,)``.  None when it
+    cannot be decided so (points on one line, non-finite predictions): the caller
+    takes :func:`_registration`'s path, which says why."""
+    try:
+        registered, reg, raw = register_base_errors(model, meas)
+    except IdentifiabilityError:
+        return None
+    raw_rms, reg_rms = (float(np.sqrt(np.mean(e ** 2))) for e in (raw, reg))
+    if not (np.isfinite(raw_rms) and np.isfinite(reg_rms)):
+        return None
+    return (registered if reg_rms < 0.5 * raw_rms else None,)
 
 
 #: The largest median position error a calibrated model may leave, as a fraction of
@@ -234,6 +263,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     -------
     CalibrationResult
     """
+    require_options(register=register, max_iterations=max_iterations)
     if isinstance(parameters, ParameterSpec):
         spec = parameters
     else:
@@ -254,12 +284,17 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         )
     # Stations the model has no pose for are located in closed form in any case.
     model = register_stations(model, meas)
-    raw = measurement_errors(model, meas)
-    reg = _registration(model, meas, register, raw)
+    quick = (_auto_registration(model, meas) if register == "auto" and meas.station is None
+             and sigmas.joint is None else None)
+    if quick is None:
+        raw = measurement_errors(model, meas)
+        reg, reg_errors = _registration(model, meas, register, raw)
+        # "before" is the model the fit starts from: the nominal with its base registered
+        # when it was (the raw figure of an instrument frame metres away says nothing).
+        before: MeasurementErrors | None = raw if reg_errors is None else reg_errors
+    else:  # "before" (and "raw" if not registered): from the fit's first evaluation
+        reg, raw, before = quick[0], None, None
     start = model if reg is None else reg
-    # "before" is the model the fit starts from: the nominal with its base registered
-    # when it was (the raw figure of an instrument frame metres away says nothing).
-    before = raw if reg is None else measurement_errors(start, meas)
     try:
         out = solve(start, meas, spec, method=method, sigmas=sigmas, loss=loss,
                     f_scale=f_scale, rtol=rtol, max_iterations=max_iterations, ftol=ftol,
@@ -268,6 +303,9 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         if e.source is not None or meas.source is None:
             raise
         raise type(e)(e.message, source=meas.source, where=e.where) from None
+    if before is None:
+        before = finite_errors(errors_from_residuals(out.initial_r, meas, sigmas), meas, start)
+        raw = before if reg is None else measurement_errors(model, meas)
     # The residuals give the errors without a new FK, unless they are whitened.
     after = finite_errors(errors_from_residuals(out.r, meas, sigmas) if sigmas.joint is None
                           else measurement_errors(out.model, meas), meas, out.model)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Literal, Protocol, TypeVar
 
 import numpy as np
@@ -34,15 +34,18 @@ from poecal.errors import DataError, IdentifiabilityError, PoecalError
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["Measurements", "MAX_MAGNITUDE", "MIN_SIGMA", "NONFINITE", "require_model",
-           "require_measurements", "require_folds", "takes_measurements", "finite_errors"]
+           "require_measurements", "require_folds", "takes_measurements", "finite_errors",
+           "require_options"]
 
 Kind = Literal["pose", "position"]
 
 #: The largest magnitude of a joint reading (rad or m), a measured coordinate (m), a
 #: pose entry or a sigma: 1e6 (module docstring).
 MAX_MAGNITUDE = 1e6
-#: The smallest sigma (m or rad): 1e-12, a picometre, finer than any instrument.
-MIN_SIGMA = 1e-12
+#: The smallest sigma (m or rad): 1e-9, a nanometre (a nanoradian), finer than any
+#: instrument that measures a robot; one picometre row among micrometre rows would
+#: outweigh all the others and make the rank test see too few parameters.
+MIN_SIGMA = 1e-9
 #: What a computation that met a NaN or an infinity says (after the row, if known).
 NONFINITE = ("the data or the model hold values too large to compute with; check both for "
              "huge or mistyped numbers")
@@ -235,19 +238,25 @@ class Measurements:
         """Scalar equations the set contributes: 6 per pose, 3 per position."""
         return len(self) * (6 if self.kind == "pose" else 3)
 
-    def subset(self, index: ArrayLike) -> Measurements:
-        """The measurements at ``index`` (integer or boolean array)."""
-        idx = np.asarray(index)
+    def subset(self, index: ArrayLike | slice) -> Measurements:
+        """The measurements at ``index`` (integer or boolean array, or a slice).
 
-        def pick(a: np.ndarray | None) -> np.ndarray | None:
-            return None if a is None else a[idx]
-
-        return Measurements(q=self.q[idx], kind=self.kind, poses=pick(self.poses),
-                            positions=pick(self.positions), marker=pick(self.marker),
-                            sigma_position=pick(self.sigma_position),
-                            sigma_rotation=pick(self.sigma_rotation), source=self.source,
-                            rows=self.rows[idx], station=pick(self.station),
-                            station_names=self.station_names)
+        Rows of checked measurements need no new checks: the subset is made without
+        them, and a slice gives read-only views (no copy), which is how the solvers
+        walk a large data set chunk by chunk.
+        """
+        idx = index if isinstance(index, slice) else np.asarray(index)
+        if not isinstance(idx, slice) and idx.ndim != 1:
+            raise DataError(f"a subset takes a 1-d index array or a slice, got shape {idx.shape}",
+                            source=self.source)
+        sub = object.__new__(Measurements)
+        for f in fields(self):
+            val = getattr(self, f.name)
+            if isinstance(val, np.ndarray):
+                val = val[idx]
+                val.setflags(write=False)
+            object.__setattr__(sub, f.name, val)
+        return sub
 
     @classmethod
     def from_poses(cls, q: ArrayLike, poses: ArrayLike, **kw) -> Measurements:
@@ -301,6 +310,18 @@ def require_folds(meas: Measurements, k: object) -> int:
         raise IdentifiabilityError(f"{n} distinct configurations cannot make {k} folds; "
                                    f"choose k from 2 to {n}", source=meas.source)
     return int(k)
+
+
+def require_options(*, register: object = False, max_iterations: object = 1) -> None:
+    """Refuse a ``register`` other than True, False or "auto" and a ``max_iterations``
+    that is not a whole number of at least 1 (DataError; TypeError for a wrong type)."""
+    if not (isinstance(register, (bool, np.bool_)) or register == "auto"):
+        raise DataError(f"register must be True, False or 'auto', got {register!r}")
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)):
+        raise TypeError(f"max_iterations: expected a whole number, got "
+                        f"{type(max_iterations).__name__}")
+    if max_iterations < 1:
+        raise DataError(f"max_iterations must be at least 1, got {max_iterations}")
 
 
 F = TypeVar("F", bound=Callable)

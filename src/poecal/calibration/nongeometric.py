@@ -29,7 +29,7 @@ from poecal.kinematics.model import RobotModel
 
 __all__ = ["Compliance", "Harmonics", "TERMS", "compliance_joints", "harmonic_joints",
            "with_joint_errors", "with_unit_load", "with_payload", "with_gravity", "wrist_centre",
-           "torque_spans"]
+           "torque_spans", "GRAVITY_RANGE", "require_gravity"]
 
 #: The terms ``--terms`` and ``--select`` know.
 TERMS = ("compliance", "harmonics1", "harmonics2")
@@ -37,6 +37,24 @@ TERMS = ("compliance", "harmonics1", "harmonics2")
 #: A joint whose gravity torque varies by less than this fraction of the largest
 #: variation over the data is not given a compliance (it cannot be told from an offset).
 TORQUE_SPAN_RTOL = 1e-3
+#: The gravity magnitudes (m/s^2) a compliance fit takes: 0.1 to 100 covers every
+#: planet and centrifuge a robot works in; 0 leaves no torque to bend the joints (the
+#: compliances would silently drop out) and 1e-30 makes them 1e24 times too large.
+GRAVITY_RANGE = (0.1, 100.0)
+
+
+def require_gravity(model: RobotModel) -> None:
+    """Refuse (ModelError) a gravity vector of ``model`` whose magnitude is outside
+    :data:`GRAVITY_RANGE`, when compliance terms are asked for."""
+    je = model.joint_errors
+    g = np.asarray(je.gravity if je is not None else JointErrors().gravity, dtype=float)
+    size = float(np.linalg.norm(g))
+    lo, hi = GRAVITY_RANGE
+    if not lo <= size <= hi:
+        raise ModelError(f"compliance terms need a gravity vector of {lo:g} to {hi:g} m/s^2, "
+                         f"got {g.tolist()} ({size:.3g} m/s^2); give it in m/s^2, robot base "
+                         "frame (--gravity 0,0,-9.81; Python: with_gravity(model, (0, 0, "
+                         "-9.81)))", source=model.name, where="gravity")
 
 
 def with_joint_errors(model: RobotModel) -> RobotModel:

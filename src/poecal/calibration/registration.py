@@ -18,7 +18,7 @@ from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
 
-__all__ = ["kabsch", "register_base", "corresponding_points"]
+__all__ = ["kabsch", "register_base", "register_base_errors", "corresponding_points"]
 
 
 def kabsch(x: np.ndarray, y: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
@@ -54,14 +54,21 @@ def corresponding_points(model: RobotModel, meas: Measurements, arm_m: float = 0
     """
     T = forward_kinematics(model, meas.q, frame=frame)
     if meas.kind == "pose":
-        offs = np.vstack([np.zeros(3), arm_m * np.eye(3)])  # origin and three axis points
-        x = np.einsum("nij,kj->nki", T[:, :3, :3], offs) + T[:, None, :3, 3]
-        y = (np.einsum("nij,kj->nki", meas.poses[:, :3, :3], offs)
-             + meas.poses[:, None, :3, 3])
-        return x.reshape(-1, 3), y.reshape(-1, 3)
+        return _axis_points(T, arm_m), _axis_points(meas.poses, arm_m)
     pts = marker_points(model, meas.marker)
     x = np.einsum("nij,jn->ni", T[:, :3, :3], pts) + T[:, :3, 3]
     return x, np.array(meas.positions)
+
+
+def _axis_points(T: np.ndarray, arm_m: float) -> np.ndarray:
+    """Origin and the three points ``arm_m`` along the axes of each pose ``(N, 4, 4)``,
+    ``(4 N, 3)``: ``t``, then ``t + arm_m R[:, k]``."""
+    t = T[:, :3, 3]
+    out = np.empty((len(T), 4, 3))
+    out[:, 0] = t
+    np.multiply(T[:, :3, :3].transpose(0, 2, 1), arm_m, out=out[:, 1:])
+    out[:, 1:] += t[:, None]
+    return out.reshape(-1, 3)
 
 
 def register_base(model: RobotModel, meas: Measurements, *, arm_m: float = 0.1) -> RobotModel:
@@ -71,7 +78,35 @@ def register_base(model: RobotModel, meas: Measurements, *, arm_m: float = 0.1) 
     Readings from instrument stations are first moved into the measurement
     frame with the model's station poses (every station must have one).
     """
+    return _fit_base(model, meas, *corresponding_points(model, meas, arm_m))
+
+
+def register_base_errors(model: RobotModel, meas: Measurements, *, arm_m: float = 0.1
+                         ) -> tuple[RobotModel, np.ndarray, np.ndarray]:
+    """:func:`register_base` and the position error of each reading ``(m,)`` (m) of the
+    registered model and of ``model``, from the points the fit used: no other
+    evaluation of the chain.  Equal to those of
+    :func:`~poecal.calibration.residuals.measurement_errors` to round-off.  Readings
+    from one station only (``meas.station`` None)."""
+    if meas.station is not None:
+        raise ValueError("register_base_errors: readings from one station only")
     x, y = corresponding_points(model, meas, arm_m)
+    registered = _fit_base(model, meas, x, y)
+    per = 4 if meas.kind == "pose" else 1  # a pose's origin is its first point
+    x, y = np.ascontiguousarray(x[::per].T), np.ascontiguousarray(y[::per].T)  # (3, m)
+
+    def position(B: np.ndarray) -> np.ndarray:
+        d = B[:3, :3] @ x
+        d += B[:3, 3, None]
+        d -= y
+        d *= d
+        return np.sqrt(d[0] + d[1] + d[2])
+
+    return registered, position(registered.base), position(model.base)
+
+
+def _fit_base(model: RobotModel, meas: Measurements, x: np.ndarray, y: np.ndarray
+              ) -> RobotModel:
     if meas.station is not None:
         per = 4 if meas.kind == "pose" else 1
         pose = station_poses(model, meas.station, meas.station_names)[

@@ -19,7 +19,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.measurements import Measurements, finite_errors, takes_measurements
+from poecal.calibration.measurements import (
+    MAX_MAGNITUDE,
+    MIN_SIGMA,
+    Measurements,
+    finite_errors,
+    takes_measurements,
+)
 from poecal.calibration.parameters import Block, JointOffsets, RawScrews
 from poecal.calibration.rows import RowMap, fill_prefix_columns, row_maps
 from poecal.errors import DataError, ModelError
@@ -53,7 +59,9 @@ class Sigmas:
 
     ``position_m`` (10 µm) and ``rotation_rad`` (0.1 mrad) are a good laser
     tracker's; per-row ``sigma_*`` columns of the data override them.  Residuals
-    are divided by them, so they weigh position against rotation.
+    are divided by them, so they weigh position against rotation.  Each must be
+    from ``MIN_SIGMA`` to ``MAX_MAGNITUDE`` (1e-9 to 1e6, the range of the sigma
+    columns of a measurement file), else a DataError.
 
     ``joint`` (errors in variables): the standard deviation of each joint
     reading (rad; m for prismatic joints), one number for all joints or one per
@@ -73,6 +81,14 @@ class Sigmas:
     joint: float | tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
+        for name in ("position_m", "rotation_rad"):  # the range of the sigma columns
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise TypeError(f"Sigmas.{name}: expected a number, got {type(v).__name__}")
+            if not MIN_SIGMA <= v <= MAX_MAGNITUDE:  # False for NaN too
+                raise DataError(f"Sigmas.{name} must be from {MIN_SIGMA:g} to "
+                                f"{MAX_MAGNITUDE:g} (m or rad), got {v:g}")
+            object.__setattr__(self, name, float(v))
         j = self.joint
         if j is None:
             return
@@ -226,9 +242,7 @@ def residual_system(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
     T = st.T
     R = T[:, :3]
     if meas.kind == "pose":
-        Rm = meas.poses[:, :3, :3]
-        err = np.einsum("ikn,njk->nij", R, Rm)  # R_model R_meas^T, (N, 3, 3)
-        rot = so3.log(err).T  # (3, N)
+        rot = so3.log(_rotation_errors(R, meas.poses)).T  # (3, N)
         x = T[:, 3]
         np.divide(rot, sr, out=A[p, :3])
         np.divide(x - meas.poses[:, :3, 3].T, sp, out=A[p, 3:])
@@ -266,6 +280,18 @@ def residual_system(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
         A[p] = r
         A[:p] = J.transpose(1, 0, 2)
     return A
+
+
+def _rotation_errors(R: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """``R_model R_meas^T`` ``(N, 3, 3)`` of batch-last ``R`` ``(3, 3, N)`` and ``poses``
+    ``(N, 4, 4)``: nine three-term sums over contiguous rows (an einsum of the two
+    layouts is four times slower)."""
+    Rm = poses[:, :3, :3].transpose(1, 2, 0)  # [j, k, n]
+    out = np.empty((R.shape[-1], 3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[:, i, j] = R[i, 0] * Rm[j, 0] + R[i, 1] * Rm[j, 1] + R[i, 2] * Rm[j, 2]
+    return out
 
 
 def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] = (),
@@ -340,14 +366,18 @@ def measurement_errors(model: RobotModel, meas: Measurements) -> MeasurementErro
 
 #: Measurements per chain evaluation of :func:`measurement_errors`: bounds its memory
 #: (the chain's prefixes take ~100 bytes per joint and measurement) and keeps it in cache.
-ERROR_CHUNK = 1 << 14
+ERROR_CHUNK = 1 << 12
 
 
 def _chunked_errors(model: RobotModel, meas: Measurements) -> MeasurementErrors:
-    if len(meas) <= ERROR_CHUNK:
-        return errors_from_residuals(residuals(model, meas, (), None, jacobian=False).r, meas)
-    parts = [_chunked_errors(model, meas.subset(np.arange(i, min(i + ERROR_CHUNK, len(meas)))))
-             for i in range(0, len(meas), ERROR_CHUNK)]
+    work: dict = {}  # the chunks' arrays, reused from one chunk to the next
+    parts = []
+    for i in range(0, max(len(meas), 1), ERROR_CHUNK):  # once if empty
+        part = meas if len(meas) <= ERROR_CHUNK else meas.subset(slice(i, i + ERROR_CHUNK))
+        r = residual_system(model, part, (), None, work=work)[0]
+        parts.append(errors_from_residuals(np.ascontiguousarray(r.T).reshape(-1), part))
+    if len(parts) == 1:
+        return parts[0]
     return MeasurementErrors(np.concatenate([e.position for e in parts]),
                              None if parts[0].rotation is None
                              else np.concatenate([e.rotation for e in parts]))

@@ -103,6 +103,7 @@ def row_maps(st: ChainState, rows: RowMap, keys: list[PoseKey],
     K, N, k = len(keys), st.n_configurations, rows.rows
     P = np.stack([_pose(st, key) for key in keys], out=scratch(work, "poses", (K, 3, 4, N)))
     R = P[:, :, :3]
+    fresh = work is None or ("maps", (K, 6, k, N)) not in work
     out = scratch(work, "maps", (K, 6, k, N))
     pos = out[:, :, 3:] if k == 6 else out
     u = np.subtract(P[:, :, 3], rows.x, out=scratch(work, "u", (K, 3, N)))
@@ -119,7 +120,8 @@ def row_maps(st: ChainState, rows: RowMap, keys: list[PoseKey],
             o = np.multiply(R[:, 0], Jr[i, 0], out=out[:, :3, i])
             o += np.multiply(R[:, 1], Jr[i, 1], out=tmp)
             o += np.multiply(R[:, 2], Jr[i, 2], out=tmp)
-        out[:, 3:, :3] = 0.0
+        if fresh:  # the v-columns of the rotation rows: zero, and never written again
+            out[:, 3:, :3] = 0.0
     return out
 
 
@@ -133,6 +135,16 @@ def fill_prefix_columns(out: np.ndarray, maps: np.ndarray, index: dict[PoseKey, 
     k, N = maps.shape[2], maps.shape[3]
     for start, G, combo in terms:
         (c0, key0), *rest = combo
+        g = G.shape[1]
+        at = sorted((index[key], c) for c, key in combo)
+        lo = at[0][0]
+        if rest and [i for i, _ in at] == list(range(lo, lo + len(at))):
+            # Poses next to each other in ``maps`` (a joint's two prefixes): one product
+            # of [c_1 G^T, c_2 G^T, ...] with their maps stacked, no combined map.
+            GG = np.hstack([c * G.T for _, c in at])
+            np.matmul(GG, maps[lo:lo + len(at)].reshape(6 * len(at), k * N),
+                      out=out[start:start + g].reshape(g, k * N))
+            continue
         M = maps[index[key0]]
         if rest or c0 != 1.0:
             M = np.multiply(M, c0, out=scratch(work, "combo", M.shape))
@@ -141,5 +153,4 @@ def fill_prefix_columns(out: np.ndarray, maps: np.ndarray, index: dict[PoseKey, 
                     M -= maps[index[key]]
                 else:
                     M += maps[index[key]] if c == 1.0 else c * maps[index[key]]
-        g = G.shape[1]
         np.matmul(G.T, M.reshape(6, k * N), out=out[start:start + g].reshape(g, k * N))

@@ -29,6 +29,7 @@ from poecal.calibration.nongeometric import (
     Harmonics,
     compliance_joints,
     harmonic_joints,
+    require_gravity,
     with_unit_load,
 )
 from poecal.calibration.parameters import (
@@ -168,6 +169,7 @@ class ParameterSpec:
         # Which joints get a compliance is decided on the starting model, so the
         # blocks keep their size while the solver moves the geometry.
         if self.compliance:
+            require_gravity(model)
             joints = self.compliance_joints
             if joints is None:
                 joints = compliance_joints(model if reference is None else reference, meas.q)

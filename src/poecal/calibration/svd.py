@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 #: Relative singular-value threshold of the identifiable subspace.
 DEFAULT_RTOL = 1e-6
@@ -210,6 +209,8 @@ def scaled_svd(J: np.ndarray, rtol: float = DEFAULT_RTOL,
     D = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
     U, s, Vt = np.linalg.svd(J * D, full_matrices=False)
     if Vt.shape[0] < J.shape[1]:  # fewer rows than parameters: complete V
+        import scipy.linalg  # here: scipy.linalg alone takes ~0.2 s to import
+
         full = scipy.linalg.null_space(Vt)
         Vt = np.vstack([Vt, full.T])
         s = np.concatenate([s, np.zeros(J.shape[1] - s.size)])
@@ -269,6 +270,8 @@ def null_pivots(svd: ScaledSVD, priority: np.ndarray | None = None) -> np.ndarra
     if k == 0:
         return np.zeros(0, dtype=int)
     W = N if priority is None else N * np.asarray(priority, float)[:, None]
+    import scipy.linalg  # here: scipy.linalg alone takes ~0.2 s to import
+
     _, _, piv = scipy.linalg.qr(W.T, pivoting=True, mode="economic")
     return np.sort(piv[:k])
 

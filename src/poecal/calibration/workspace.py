@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.measurements import Measurements
+from poecal.calibration.measurements import MAX_MAGNITUDE, Measurements
 from poecal.calibration.residuals import marker_points
 from poecal.errors import DataError, ModelError
 from poecal.kinematics.fk import forward_kinematics, marker_positions
@@ -43,6 +43,24 @@ class Tracker:
     cone_half_angle: float = np.pi
 
     def __post_init__(self) -> None:
+        for name, size in (("position", 3), ("range_m", 2), ("cone_axis", 3),
+                           ("cone_half_angle", 0)):
+            v = getattr(self, name)
+            if v is None:
+                continue
+            try:
+                a = np.asarray(v, dtype=float)
+            except (TypeError, ValueError):
+                raise TypeError(f"Tracker.{name}: expected numbers, got {v!r}") from None
+            if a.shape != ((size,) if size else ()):
+                raise DataError(f"expected {size or 1} numbers, got shape {a.shape}",
+                                where=name.removesuffix("_m").removesuffix("_axis"))
+            # the range may be open (MAX = inf); every other value is a finite coordinate
+            ok = np.abs(a[:1] if name == "range_m" else a) <= MAX_MAGNITUDE
+            if not ok.all():
+                raise DataError(f"expected finite numbers within ±{MAX_MAGNITUDE:g}, got "
+                                f"{a.tolist()}", where=name.removesuffix("_m")
+                                .removesuffix("_axis").removesuffix("_half_angle"))
         lo, hi = self.range_m
         if not 0 <= lo < hi:
             raise DataError(f"expected 0 <= MIN < MAX, got {lo:g}, {hi:g}", where="range")

@@ -67,14 +67,14 @@ def run(args: argparse.Namespace) -> int:
     to_file = args.json not in (None, "-")
     with plans.measured_or_planned(ModelSource.from_args(args), args.data,
                                    outputs=[args.json if to_file else None], kind=args.kind,
-                                   markers=split_names(args.markers)) as (inputs, out, meas,
-                                                                          planned):
+                                   markers=split_names(args.markers, "--markers")
+                                   ) as (inputs, out, meas, planned):
         terms = split_names(args.terms)
         ident = poecal.analyze(inputs.model, meas, args.parameters, sigmas=sigmas, terms=terms)
         d = {**ident.as_dict(), "inputs": inputs.records(), "parameter_set": args.parameters,
              "terms": list(terms), "joints_only": planned}
         if args.json == "-":
-            print(json_text(d), end="")
+            out.write_text("-", json_text(d))  # in full, however the reader takes it
             return DEFICIENT if d["data_deficient"] else 0
         if to_file:
             out.write_text(args.json, json_text(d))

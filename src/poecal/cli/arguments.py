@@ -125,13 +125,13 @@ def add_model(p: argparse.ArgumentParser, name: str = "model") -> None:
 
 def add_sigmas(p: argparse.ArgumentParser) -> None:
     # The bounds of a Measurements sigma (MIN_SIGMA to MAX_MAGNITUDE), in micro-units.
-    sigma = number(1e-6, 1e12)
+    sigma = number(1e-3, 1e12)
     p.add_argument("--sigma-position-um", type=sigma, default=10.0, metavar="UM",
                    help="a priori position standard deviation for rows without a "
-                        "sigma_position column, micrometres, 1e-6 to 1e12 (default 10)")
+                        "sigma_position column, micrometres, 1e-3 to 1e12 (default 10)")
     p.add_argument("--sigma-rotation-urad", type=sigma, default=100.0, metavar="URAD",
                    help="a priori rotation standard deviation for rows without a "
-                        "sigma_rotation column, microradians, 1e-6 to 1e12 (default 100)")
+                        "sigma_rotation column, microradians, 1e-3 to 1e12 (default 100)")
 
 
 def add_fit(p: argparse.ArgumentParser) -> None:
@@ -174,7 +174,8 @@ def add_terms(p: argparse.ArgumentParser) -> None:
                         "the wrist centre)")
     p.add_argument("--gravity", metavar="GX,GY,GZ",
                    help="gravity in the robot base frame, m/s^2 (default 0,0,-9.80665; "
-                        "a wall or ceiling mount differs)")
+                        "a wall or ceiling mount differs; with compliance terms, 0.1 to 100 "
+                        "m/s^2 in magnitude)")
     p.add_argument("--sigma-joint-urad", metavar="URAD[,URAD...]",
                    help="standard deviation of the joint readings, microradians (micrometres "
                         "for prismatic joints), one value or one per joint: fits with errors "

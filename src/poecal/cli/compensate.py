@@ -9,7 +9,7 @@ import numpy as np
 
 import poecal
 from poecal.cli import arguments
-from poecal.cli.context import Console, session, warn
+from poecal.cli.context import Console, session, shown, warn
 from poecal.cli.options import ModelSource, positive
 from poecal.cli.text import angle, length
 from poecal.errors import DataError
@@ -85,5 +85,5 @@ def run(args: argparse.Namespace) -> int:
         text += (f" (worst {length(res.position_error[ok].max())}, "
                  f"{angle(res.rotation_error[ok].max())}); joints corrected by up to "
                  f"{' and '.join(moved)}")
-    Console.from_args(args).echo(f"{text}; wrote {args.output}")
+    Console.from_args(args).echo(f"{text}; wrote {shown(args.output)}")
     return 0

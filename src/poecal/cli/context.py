@@ -11,9 +11,12 @@ A command runs inside :func:`session`:
   summary's ``sha256`` is that of the bytes that were parsed, and messages still
   name the user's file; once loaded, the bytes are freed and the SHA-256 kept.  ``-``
   is standard input (``<stdin>`` in messages); only one input can be ``-``.
-* **``-`` as an output** is standard output: the file is written in full, then
-  copied to stdout; a model goes out as YAML (a poecal model, or the kind ``--to``
-  names); the lines a command prints then go to stderr.  Only one output can be ``-``.
+* **``-`` as an output** is standard output: the file is made in memory (and
+  checked, as a file would be), then written to stdout in full (short writes to a
+  pipe are continued; a reader that stops reading ends the run with status 141,
+  silently); a model goes out as YAML (a poecal model, or the kind ``--to`` names);
+  the lines a command prints then go to stderr, and name it ``standard output``.
+  Only one output can be ``-``.
 * **Cleanup.**  If the command fails, is interrupted (Ctrl-C) or terminated
   (SIGTERM), :class:`Outputs` removes the files this run created, and only those:
   each atomic write reports the ``(st_dev, st_ino)`` of its file *before* the rename
@@ -21,8 +24,11 @@ A command runs inside :func:`session`:
   and a path is unlinked only if it still holds that very file -- never a file
   another run wrote there since.  Files that existed before are replaced
   atomically, never removed; the error line says what was removed and what had
-  already been replaced.  A folder the run created (``demo -o DIR``) is removed if
-  it is left empty.
+  already been replaced, what another process replaced since (left alone), and
+  which stream (standard output, a FIFO) was cut short; paths as the user gave
+  them.  A folder the run created (``demo -o DIR``) is removed if it is left empty.
+  A signal that comes once the session has put all its outputs in place removes
+  nothing, and the message names them (:mod:`poecal.cli.outputs`).
 * **Concurrent runs.**  From its first write to its end, a run holds an exclusive
   ``flock`` on each output folder (:func:`poecal.io.atomic.lock_folders`), so two
   runs writing the same ``-o``, ``--json`` and ``--report`` write their sets one
@@ -36,46 +42,31 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-import tempfile
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 import poecal
-from poecal import report
 from poecal.cli.options import ModelSource
-from poecal.errors import DataError, ModelError, OutputError, PoecalError, one_line
-from poecal.io import Source, atomic
+from poecal.cli.outputs import STDIO, Outputs, cleanup_note, committed, shown, warn
+from poecal.errors import DataError, ModelError, PoecalError
+from poecal.io import Source
 from poecal.io.source import read_bytes
-from poecal.models import is_builtin, output_format
+from poecal.models import is_builtin
 from poecal.report import InputRecord
 
 __all__ = ["Console", "Outputs", "Inputs", "session", "input_record", "warn", "read_input",
-           "cleanup_note", "model_path", "STDIO", "OUTPUT_OPTIONS"]
+           "cleanup_note", "committed", "shown", "model_path", "STDIO", "OUTPUT_OPTIONS"]
 
-#: The file name that means standard output (outputs) or standard input (inputs).
-STDIO = "-"
 #: The options that name an output file (a ``-`` among them sends the printed lines to stderr).
 OUTPUT_OPTIONS = ("output", "json", "report", "truth")
-_NOTE = "poecal_outputs"
-
-
-def warn(message: str) -> None:
-    """``poecal: warning: message`` on stderr (shown with ``--quiet`` too), one line."""
-    print(f"poecal: warning: {one_line(message)}", file=sys.stderr)
 
 
 def model_path(path: str | os.PathLike) -> str | os.PathLike:
     """The name that decides a model output's format: ``-`` (stdout) writes YAML."""
     return "stdout.yaml" if os.fspath(path) == STDIO else path
-
-
-def cleanup_note(exc: BaseException) -> str | None:
-    """What the cleanup after ``exc`` removed or kept, if it touched anything."""
-    return getattr(exc, _NOTE, None)
 
 
 @dataclass(frozen=True)
@@ -141,174 +132,6 @@ def input_record(role: str, spec: str | os.PathLike) -> InputRecord:
     return {"role": role, "path": src.resolved, "sha256": src.sha256}
 
 
-class Outputs:
-    """The outputs of one command: checked up front, removed again on failure.
-
-    :meth:`add` each output path before the work starts, then write through the
-    ``write_*`` methods.  If the block raises (an error, Ctrl-C, SIGTERM), every
-    file this command created and that is still its own is removed (see the module
-    docstring); files that existed before are only ever replaced atomically.
-    """
-
-    def __init__(self, inputs: Iterable[str | os.PathLike | None]):
-        self.inputs = [os.fspath(p) for p in inputs
-                       if p and not is_builtin(p) and os.fspath(p) != STDIO]
-        self._planned: dict[Path, bool] = {}  # path -> existed before (or is a stream)
-        self._mine: dict[Path, tuple[int, int]] = {}  # path -> the file this run put there
-        self._streams: list[str] = []
-        self._stdout = False
-        self._folders: list[Path] = []
-        self._lock = contextlib.ExitStack()
-        self._locked = False
-
-    def add(self, path: str | os.PathLike | None, *, model: bool = False) -> Path | None:
-        """Check that ``path`` can be written (and, with ``model``, names a model format)."""
-        if path is None:
-            return None
-        if os.fspath(path) == STDIO:
-            if self._stdout:
-                raise OutputError("'-' (standard output) is given for two outputs; only one "
-                                  "can go to standard output", source=STDIO)
-            self._stdout = True
-            return None
-        if model:
-            output_format(path)
-        out = atomic.check_output_path(path, self.inputs)
-        if out in self._planned:
-            raise OutputError("the same file is given for two outputs", source=os.fspath(path))
-        if atomic.is_stream(out):  # a FIFO or device: written as a stream, never removed
-            self._planned[out] = True
-            return out
-        atomic.check_writable(out, os.fspath(path))  # now, not after the work
-        self._planned[out] = out.exists()
-        return out
-
-    def make_folder(self, path: str | os.PathLike) -> Path:
-        """Create the output folder ``path`` (and missing parents); removed again on
-        failure if this run created it and it is empty."""
-        if os.fspath(path) == STDIO:
-            raise OutputError("is standard output; this command writes several files: give "
-                              "a folder", source=STDIO)
-        folder = Path(path)
-        if folder.exists() and not folder.is_dir():
-            raise OutputError("exists and is not a folder", source=os.fspath(path))
-        missing = [p for p in (folder, *folder.parents) if not p.exists()]
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise OutputError(f"cannot create the folder: {e.strerror or e}",
-                              source=os.fspath(path)) from None
-        self._folders += missing  # deepest first
-        return folder
-
-    def _journal(self, path: Path, ident: tuple[int, int]) -> None:
-        self._mine[Path(path)] = ident
-
-    def write(self, path: str | os.PathLike, writer: Callable[..., object], *,
-              suffix: str = ".yaml") -> object:
-        """``writer(path, inputs=...)`` (an atomic ``poecal.io`` writer), recorded; returns
-        what the writer returns.  ``-``: written to a temp file named ``stdout<suffix>``
-        (the name a writer takes its format from), then copied to standard output."""
-        if os.fspath(path) == STDIO:
-            return self._to_stdout(writer, suffix)
-        if not self._locked:
-            self._locked = True
-            folders = {p.parent for p in self._planned if not atomic.is_stream(p)}
-            self._lock.enter_context(atomic.lock_folders(folders))
-        with atomic.recording(self._journal):
-            result = writer(path, inputs=self.inputs)
-        if atomic.is_stream(path):
-            self._streams.append(os.fspath(path))
-        return result
-
-    def _to_stdout(self, writer: Callable[..., object], suffix: str) -> object:
-        with tempfile.TemporaryDirectory(prefix="poecal-stdout-") as tmp, \
-                atomic.recording(lambda p, ident: None):
-            path = Path(tmp) / f"stdout{suffix}"
-            result = writer(path, inputs=self.inputs)
-            data = path.read_bytes()
-        sys.stdout.flush()
-        buffer = getattr(sys.stdout, "buffer", None)
-        if buffer is not None:
-            buffer.write(data)
-        else:
-            sys.stdout.write(data.decode("utf-8"))
-        sys.stdout.flush()
-        self._streams.append("standard output")
-        return result
-
-    def write_text(self, path: str | os.PathLike, text: str) -> None:
-        self.write(path, lambda p, inputs: poecal.io.atomic_write_text(p, text, inputs=inputs),
-                   suffix=".txt")
-
-    def write_model(self, model: poecal.RobotModel, path: str | os.PathLike, *,
-                    to: str = "auto", note: str = "") -> None:
-        self.write(path, lambda p, inputs: poecal.dump_any_model(model, p, to=to, inputs=inputs,
-                                                                 note=note))
-
-    def write_measurements(self, meas: poecal.Measurements, model: poecal.RobotModel,
-                           path: str | os.PathLike) -> None:
-        self.write(path, lambda p, inputs: poecal.dump_measurements(meas, model, p,
-                                                                    inputs=inputs),
-                   suffix=".csv")
-
-    def write_reports(self, summary: Callable[[], dict], *, json_path: str | None,
-                      html_path: str | None) -> None:
-        """The JSON summary and/or the HTML report; ``summary()`` is built only if needed."""
-        if json_path is None and html_path is None:
-            return
-        s = summary()
-        if json_path is not None:
-            self.write_text(json_path, report.json_text(s))
-        if html_path is not None:
-            self.write_text(html_path, report.render_html(s))
-
-    def __enter__(self) -> Outputs:
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        try:
-            if exc_type is None:
-                changed = [os.fspath(p) for p, ident in self._mine.items()
-                           if atomic.file_id(p) != ident]
-                if changed:
-                    warn(f"{', '.join(changed)}: replaced by another process after this run "
-                         "wrote it; these are not this run's outputs")
-                return
-            note = self._clean_up()
-            if note and exc is not None:
-                with contextlib.suppress(AttributeError, TypeError):
-                    setattr(exc, _NOTE, note)
-        finally:
-            self._lock.close()
-
-    def _clean_up(self) -> str | None:
-        """Remove this run's new files (only if still its own) and empty new folders;
-        what was removed and kept, in words (None if nothing was written)."""
-        removed, kept = [], []
-        for p, ident in self._mine.items():
-            if atomic.file_id(p) != ident:  # not renamed into place, or another run's now
-                continue
-            if self._planned.get(p, False):
-                kept.append(os.fspath(p))
-                continue
-            with contextlib.suppress(OSError):
-                p.unlink()
-                removed.append(os.fspath(p))
-        for folder in self._folders:
-            with contextlib.suppress(OSError):
-                folder.rmdir()  # only if empty
-                removed.append(f"the folder {os.fspath(folder)}")
-        parts = []
-        if removed:
-            parts.append(f"removed {', '.join(removed)}")
-        if kept:
-            parts.append(f"already replaced (kept): {', '.join(kept)}")
-        if self._streams:
-            parts.append(f"already written to {', '.join(self._streams)}")
-        return "; ".join(parts) or None
-
-
 @contextlib.contextmanager
 def collect_warnings() -> Iterator[None]:
     """Print warnings raised inside (e.g. "looks like degrees") as ``poecal: warning: ...``."""
@@ -350,13 +173,18 @@ class Inputs:
 
 def _data_or_joints(path: str | os.PathLike, model: poecal.RobotModel
                     ) -> tuple[poecal.Measurements | None, np.ndarray | None]:
-    """``path`` read as measurements, or else as joint readings only (a plan)."""
+    """``path`` read as measurements, or else as joint readings only (a plan).  If it is
+    neither: the joints reader's error when the header is a joints-only header (that
+    reader got past line 1, so the file has no measurement columns), else the
+    measurement reader's."""
     try:
         return poecal.load_measurements(path, model), None
     except DataError as first:
         try:
             return None, poecal.load_joints(path, model)
-        except DataError:
+        except DataError as second:
+            if second.where not in (None, "line 1"):
+                raise
             raise first from None
 
 

@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import poecal
 from poecal.cli import arguments
-from poecal.cli.context import Console, model_path, session
+from poecal.cli.context import Console, model_path, session, shown
 from poecal.cli.options import ModelSource
 from poecal.cli.text import angle, length
 from poecal.errors import DataError
@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         w = out.write(args.output, lambda path, inputs: poecal.dump_any_model(
             model, path, to=args.to, inputs=inputs, nominal=nom, configurations=q))
     Console.from_args(args).echo(
-        f"wrote {model.name!r} ({model.n_joints} joints) to {args.output}: {FORMATS[fmt]}; "
+        f"wrote {model.name!r} ({model.n_joints} joints) to {shown(args.output)}: {FORMATS[fmt]}; "
         f"checked by FK: worst deviation {length(w.position_deviation_m)}, "
         f"{angle(w.rotation_deviation_rad)}", *w.notes)
     return 0

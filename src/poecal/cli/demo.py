@@ -53,7 +53,8 @@ def demo_robot(name: str) -> poecal.RobotModel:
 def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     console = Console.from_args(args)
-    arguments.memory_check(args.poses + args.holdout_poses, demo_robot(args.robot), "--poses")
+    arguments.memory_check(args.poses + args.holdout_poses, demo_robot(args.robot),
+                           "--poses" if args.poses >= args.holdout_poses else "--holdout-poses")
     with Outputs([]) as out:  # the folder, if it creates it, goes again on failure
         outdir = out.make_folder(args.output_dir)
         paths = {k: outdir / v for k, v in FILES.items()}

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 import poecal
 from poecal.cli import arguments
-from poecal.cli.context import Console, session
+from poecal.cli.context import Console, session, shown
 from poecal.cli.options import ModelSource
 
 HELP = "predicted tool poses or marker positions for joint readings"
@@ -34,8 +33,9 @@ def run(args: argparse.Namespace) -> int:
         text = poecal.io.poses_csv(inputs.model, inputs.joints, kind=args.kind,
                                    frame=args.frame)
         if args.output in (None, "-"):
-            sys.stdout.write(text)
+            out.write_text("-", text)  # in full, however the reader takes it
             return 0
         out.write_text(args.output, text)
-    Console.from_args(args).echo(f"wrote {len(inputs.joints)} configurations to {args.output}")
+    n = len(inputs.joints)
+    Console.from_args(args).echo(f"wrote {n} configurations to {shown(args.output)}")
     return 0

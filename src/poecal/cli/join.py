@@ -6,7 +6,7 @@ import argparse
 
 import poecal
 from poecal.cli import arguments
-from poecal.cli.context import Console, session, warn
+from poecal.cli.context import Console, session, shown, warn
 from poecal.cli.options import ModelSource, positive
 
 HELP = "join a tracker point export with a controller joint log into a measurement file"
@@ -59,5 +59,5 @@ def run(args: argparse.Namespace) -> int:
         f" (largest time gap {joined.largest_gap_s * 1e3:.3g} ms)"
     Console.from_args(args).echo(
         f"joined {len(meas)} tracker readings with {joined.configurations} joint-log rows by "
-        f"{joined.matched_by}{gap}; wrote {args.output}")
+        f"{joined.matched_by}{gap}; wrote {shown(args.output)}")
     return 0

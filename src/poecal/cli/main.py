@@ -13,8 +13,10 @@ Exit status:
   analysis is printed as usual);
 * 130 when interrupted (Ctrl-C, SIGINT) and 143 when terminated (SIGTERM: a
   ``timeout``, a cancelled CI job); both clean up alike: the files the run had
-  created are removed and the message says what was removed or kept
-  (``interrupted; no output was written``);
+  created are removed and the message says what was removed or kept, and which
+  stream output was cut short (``interrupted; no output was written`` only if
+  nothing was); a signal once every output is in place removes nothing and says
+  so (``terminated (SIGTERM) after the outputs were written: s.csv, t.yaml``);
 * 141 (128 + SIGPIPE), silently, when whoever reads standard output stops reading
   (``poecal fk ... | head -1``);
 * 1 on an internal error (a bug: please report it; set ``POECAL_TRACEBACK=1`` to see
@@ -53,7 +55,7 @@ from poecal.cli import (
     validate,
 )
 from poecal.cli.arguments import add_common
-from poecal.cli.context import cleanup_note
+from poecal.cli.context import cleanup_note, committed
 from poecal.errors import PoecalError, Terminated, one_line
 
 __all__ = ["main", "build_parser", "COMMANDS"]
@@ -145,8 +147,15 @@ def _silence_stdout() -> None:
 
 
 def _stopped(e: BaseException, what: str) -> str:
+    """The message for a run stopped by a signal: what its cleanup did, or that every
+    output was already in place, or (only then) that nothing was written."""
     note = cleanup_note(e)
-    return f"{what}; {note}" if note else f"{what}; no output was written"
+    if note:
+        return f"{what}; {note}"
+    done = committed()
+    if done:
+        return f"{what} after the outputs were written: {', '.join(done)}"
+    return f"{what}; no output was written"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -154,6 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     if _stdout_closed():
         _error("standard output is closed; redirect it instead (e.g. >/dev/null)")
         return 2
+    committed(clear=True)
     with _signals():
         try:
             parser = build_parser()

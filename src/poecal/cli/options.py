@@ -8,6 +8,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import poecal
+from poecal.calibration.nongeometric import GRAVITY_RANGE
 from poecal.errors import DataError, IdentifiabilityError
 
 __all__ = ["ModelSource", "FitOptions", "TermOptions", "positive", "split_names", "numbers"]
@@ -20,9 +21,14 @@ def positive(value: float, option: str, *, zero: bool = False) -> float:
     return value
 
 
-def split_names(text: str | None) -> tuple[str, ...]:
-    """``"a, b,c"`` -> ``("a", "b", "c")``; None -> ``()``."""
-    return tuple(n.strip() for n in (text or "").split(",") if n.strip())
+def split_names(text: str | None, option: str | None = None) -> tuple[str, ...]:
+    """``"a, b,c"`` -> ``("a", "b", "c")``; None -> ``()``.  With ``option``, a name
+    given twice is a DataError naming the option."""
+    names = tuple(n.strip() for n in (text or "").split(",") if n.strip())
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if option and twice:
+        raise DataError(f"{', '.join(map(repr, twice))} given twice", where=option)
+    return names
 
 
 def numbers(text: str, option: str, count: int | None = None) -> tuple[float, ...]:
@@ -71,6 +77,13 @@ class TermOptions:
             payloads.append((m, numbers(point, "--payload", 3)))
         gravity = getattr(args, "gravity", None)
         g = None if gravity is None else numbers(gravity, "--gravity", 3)
+        if g is not None and "compliance" in terms:
+            lo, hi = GRAVITY_RANGE
+            size = math.hypot(*g)
+            if not lo <= size <= hi:
+                raise DataError(f"compliance terms need a gravity vector of {lo:g} to {hi:g} "
+                                f"m/s^2 (e.g. 0,0,-9.81), got {size:.3g} m/s^2",
+                                where="--gravity")
         sj = getattr(args, "sigma_joint_urad", None)
         sig = None if sj is None else tuple(positive(x, "--sigma-joint-urad", zero=True)
                                             for x in numbers(sj, "--sigma-joint-urad"))

@@ -16,13 +16,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 import poecal
-from poecal.cli.context import Inputs, Outputs, session
+from poecal.cli.context import Inputs, Outputs, session, shown
 from poecal.cli.options import ModelSource, numbers, positive, split_names
 from poecal.errors import DataError
 from poecal.io.csv_table import csv_text
 
 __all__ = ["OPTIONS", "option_errors", "add_measured", "PlanOptions", "joints_csv",
-           "measured_or_planned", "reading", "describe", "MAX_POOL"]
+           "measured_or_planned", "reading", "describe", "MAX_POOL", "largest_part"]
 
 #: The largest ``--pool``: about 7 minutes and 2.4 GB of candidates (12 kB and 2 ms each).
 MAX_POOL = 200_000
@@ -31,18 +31,35 @@ MAX_POOL = 200_000
 OPTIONS = {"n": "-n", "n_candidates": "--pool", "candidates": "--candidates",
            "margin": "--limits-margin", "range": "--range", "cone": "--cone",
            "min_distance": "--min-distance-deg", "markers": "--markers", "kind": "--kind",
-           "criterion": "--criterion"}
+           "criterion": "--criterion", "position": "--tracker"}
 
 
 @contextlib.contextmanager
-def option_errors() -> Iterator[None]:
-    """Re-raise a library DataError that names an argument as naming its option."""
+def option_errors(model: poecal.RobotModel | None = None, spec: str | None = None
+                  ) -> Iterator[None]:
+    """Re-raise a library DataError that names an argument as naming its option, and one
+    that names no file (points the model predicts beyond the data's range) as a
+    ModelError naming the model file ``spec`` and its largest part."""
     try:
         yield
     except DataError as e:
-        if e.where not in OPTIONS:
+        if e.where in OPTIONS:
+            raise DataError(e.message, source=e.source, where=OPTIONS[e.where]) from None
+        if e.source is not None or model is None:
             raise
-        raise DataError(e.message, source=e.source, where=OPTIONS[e.where]) from None
+        part, value = largest_part(model)
+        raise poecal.ModelError(f"the model predicts points no measurement can hold ({e})"
+                                f"; its largest value is {value:g} m: a huge or mistyped "
+                                "number?", source=spec, where=part) from None
+
+
+def largest_part(model: poecal.RobotModel) -> tuple[str, float]:
+    """The part of ``model`` with the largest coordinate (m), and that coordinate."""
+    parts = [(f"markers.{m.name}", m.position) for m in model.markers]
+    parts += [("tool (home)", model.home[:3, 3]), ("base", model.base[:3, 3])]
+    parts += [(f"joints[{i}] ({j.name})", j.screw) for i, j in enumerate(model.joints)]
+    part, value = max(parts, key=lambda p: float(np.max(np.abs(p[1]))))
+    return part, float(np.max(np.abs(value)))
 
 
 def add_measured(p: argparse.ArgumentParser) -> None:
@@ -88,7 +105,7 @@ class PlanOptions:
             raise DataError(f"must be at least 0 and below 0.5, got {args.limits_margin:g}",
                             where="--limits-margin")
         opts = cls(args.configurations, args.criterion, args.parameters, args.kind,
-                   split_names(args.markers), args.limits_margin,
+                   split_names(args.markers, "--markers"), args.limits_margin,
                    vector(args.tracker, "--tracker", 3), vector(args.range, "--range", 2),
                    vector(args.cone, "--cone", 4),
                    positive(args.min_distance_deg, "--min-distance-deg", zero=True),
@@ -175,7 +192,7 @@ def describe(d: dict, output: str) -> list[str]:
             else "the tool pose")
     lines = [f"planned {d['configurations']} configurations ({d['criterion']}-optimal, "
              f"measuring {what} at each) from {d['candidates']} candidates for "
-             f"{d['rank']} identifiable parameters; wrote {output}"]
+             f"{d['rank']} identifiable parameters; wrote {shown(output)}"]
     if len(d["constraints"]) > 2:
         lines.append("candidates: " + ", ".join(f"{c['remaining']} {c['description']}"
                                                 for c in d["constraints"]))

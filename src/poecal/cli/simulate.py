@@ -8,8 +8,9 @@ import numpy as np
 
 import poecal
 from poecal.cli import arguments
-from poecal.cli.context import Console, session
+from poecal.cli.context import Console, session, shown
 from poecal.cli.options import ModelSource, split_names
+from poecal.cli.plans import option_errors
 from poecal.errors import ModelError
 
 HELP = "simulate tracker measurements of a perturbed copy of a model"
@@ -59,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     with session(ModelSource.from_args(args), outputs=[args.output],
                  model_outputs=[args.truth]) as (inputs, out):
         model = inputs.model
-        markers = list(split_names(args.markers)) or None
+        markers = list(split_names(args.markers, "--markers")) or None
         for m in markers or ():
             if m not in model.marker_names:
                 raise ModelError(f"the model has no marker {m!r} (it has "
@@ -67,11 +68,12 @@ def run(args: argparse.Namespace) -> int:
                                  source=args.model, where="--markers")
         kind = args.kind or ("position" if model.markers else "pose")
         arguments.memory_check(args.poses, model, "--poses", kind=kind, markers=markers)
-        sim = poecal.simulate_calibration(
-            model, args.poses, np.random.default_rng(args.seed),
-            perturbation=poecal.Perturbation(position_m=mm, angle_rad=rad, offset_rad=rad,
-                                             marker_m=mm),
-            noise=noise, kind=kind, markers=markers, stations=args.stations)
+        with option_errors(model, args.model):
+            sim = poecal.simulate_calibration(
+                model, args.poses, np.random.default_rng(args.seed),
+                perturbation=poecal.Perturbation(position_m=mm, angle_rad=rad, offset_rad=rad,
+                                                 marker_m=mm),
+                noise=noise, kind=kind, markers=markers, stations=args.stations)
         meas = sim.measurements
         out.write_measurements(meas, model, args.output)
         if args.truth:
@@ -79,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     nominal = poecal.validate(model.replace(stations=sim.true.stations), meas).position_rms
     Console.from_args(args).echo(
         f"wrote {len(meas)} {kind} measurements at {args.poses} configurations to "
-        f"{args.output}; nominal error {nominal * 1e3:.3g} mm RMS"
+        f"{shown(args.output)}; nominal error {nominal * 1e3:.3g} mm RMS"
         + (f" (from {args.stations} stations, each placed where it truly is)"
            if args.stations > 1 else ""))
     return 0

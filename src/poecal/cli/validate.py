@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 import poecal
+from poecal.calibration.calibrate import reach_m
 from poecal.cli import arguments
 from poecal.cli.context import Console, session
 from poecal.cli.options import ModelSource
@@ -12,6 +13,8 @@ from poecal.cli.text import registration_line, stats_table
 from poecal.report import validation_summary
 
 HELP = "error statistics of a model on measurements (no fit)"
+#: An RMS error beyond this fraction of the reach, without --register, prints a hint.
+HINT_FRACTION = 0.01
 
 
 def register(sub, common) -> None:
@@ -43,5 +46,10 @@ def run(args: argparse.Namespace) -> int:
     lines = [stats_table([(inputs.model.name, stats)])]
     if summary is not None and "registration" in summary:
         lines.append(registration_line(summary["registration"]))
+    reach = reach_m(inputs.model)
+    if not args.register and stats.position_rms > HINT_FRACTION * reach:
+        lines.append(f"hint: the error is {stats.position_rms / reach:.0%} of the robot's reach "
+                     f"({reach:.3g} m); if the data were taken from another tracker placement, "
+                     "check with --register (refits the base frame alone)")
     Console.from_args(args).echo(*lines)
     return 0

@@ -43,17 +43,47 @@ def parse_json(text: str, source: str) -> Any:
         raise ModelError(f"invalid JSON: {e.msg}", source=source,
                          where=f"line {e.lineno}") from None
     except _DuplicateKey as e:
-        # the second place the key is written as a key (the hook knows no positions)
-        at = [m.start() for m in re.finditer(re.escape(json.dumps(e.key)) + r"\s*:", text)]
-        where = f"line {text.count(chr(10), 0, at[1]) + 1}" if len(at) == 2 else None
-        raise ModelError(f"duplicate key {e.key!r} (a key may appear once in a mapping)",
-                         source=source, where=where) from None
+        lines = _duplicate_lines(text, e.key)
+        also = f"also line {lines[0]}; " if lines else ""
+        raise ModelError(f"duplicate key {e.key!r} ({also}a key may appear once in a mapping)",
+                         source=source, where=f"line {lines[1]}" if lines else None) from None
     except RecursionError:
         raise ModelError("invalid JSON: lists or mappings nested too deeply", source=source
                          ) from None
     except ValueError:  # Python's limit on the digits of an int
         raise ModelError("invalid JSON: an integer is too long to read (over "
                          f"{sys.get_int_max_str_digits()} digits)", source=source) from None
+
+
+def _duplicate_lines(text: str, key: str) -> tuple[int, int] | None:
+    """The lines of the first two places ``key`` is written as a key of one JSON object
+    (the hook knows no positions): each ``"key":`` with the object it is in, found by
+    a scan of the braces outside strings."""
+    at = [m.start() for m in re.finditer(re.escape(json.dumps(key)) + r"\s*:", text)]
+    owner: dict[int, int] = {}  # offset of a "key": -> offset of its object's brace
+    stack: list[int] = []
+    wanted, k, i, n = set(at), 0, 0, len(text)
+    while i < n and k < len(at):
+        c = text[i]
+        if i in wanted:
+            owner[i] = stack[-1] if stack else -1
+            k += 1
+        if c == '"':  # skip the string
+            i += 1
+            while i < n and text[i] != '"':
+                i += 2 if text[i] == "\\" else 1
+        elif c == "{":
+            stack.append(i)
+        elif c == "}" and stack:
+            stack.pop()
+        i += 1
+    first: dict[int, int] = {}
+    for off in at:
+        if off in owner and owner[off] in first:
+            line = text.count("\n", 0, first[owner[off]]) + 1
+            return line, text.count("\n", 0, off) + 1
+        first.setdefault(owner.get(off, -2), off)
+    return None
 
 
 def _yaml_loader():

@@ -1,7 +1,8 @@
 """Safe file output: atomic for regular files, streamed for FIFOs and terminals.
 
 **Regular files** are written to a temp file in the same folder
-(``.NAME.XXXXXXXX.tmp``), fsynced, then renamed over the path with ``os.replace``:
+(``.NAME.XXXXXXXX.tmp``, NAME cut to its first 32 characters so that any name the
+file system accepts can be written), fsynced, then renamed over the path with ``os.replace``:
 a reader never sees a half-written file, and a failed write leaves whatever was
 at the path before untouched (and no temp file behind).
 
@@ -21,7 +22,16 @@ destroy its own input.
 ``(st_dev, st_ino)`` of the file about to appear at the path to the active
 journal, so a caller interrupted at any moment (even between the rename and the
 return) knows the file may be in place, and can later remove it only if the path
-still holds *that* file -- never a file another process wrote there since.
+still holds *that* file -- never a file another process wrote there since.  A
+stream reports ``None`` once its first bytes are out (an interrupted stream was
+cut short, not left unwritten).
+
+**Checks before the write** (:func:`verifying`): inside the block, every write
+first hands the bytes it is about to write to a check (a model writer parses them
+back), so a file that could not be read back is never written -- and an output
+is never reopened to check it (a FIFO or device cannot be read back).
+:func:`capturing` collects the bytes instead of writing them (for standard
+output, which the caller writes itself).
 
 **Folder locks** (:func:`lock_folders`): an exclusive advisory ``flock`` on each
 output folder, so two processes that write the same outputs write them one set
@@ -43,15 +53,22 @@ from pathlib import Path
 from poecal.errors import OutputError
 
 __all__ = ["atomic_write_text", "atomic_write_bytes", "check_output_path", "is_stream",
-           "check_writable", "recording", "file_id", "lock_folders"]
+           "check_writable", "recording", "verifying", "capturing", "file_id",
+           "lock_folders", "write_all"]
 
 PathLike = str | os.PathLike
 
 #: Paths that name a file descriptor of this process, whatever it points at.
 _FD_PATH = re.compile(r"^/(dev/(stdout|stderr|fd/\d+)|proc/(self|\d+)/fd/\d+)$")
 
-_JOURNAL: contextvars.ContextVar[Callable[[Path, tuple[int, int]], None] | None] = \
+_JOURNAL: contextvars.ContextVar[Callable[[Path, tuple[int, int] | None], None] | None] = \
     contextvars.ContextVar("poecal_atomic_journal", default=None)
+_CHECK: contextvars.ContextVar[Callable[[Path, bytes], None] | None] = \
+    contextvars.ContextVar("poecal_atomic_check", default=None)
+_CAPTURE: contextvars.ContextVar[list[bytes] | None] = \
+    contextvars.ContextVar("poecal_atomic_capture", default=None)
+#: How much of the output's name a temp or probe file keeps (``.NAME.XXXXXXXX.tmp``).
+_NAME_KEPT = 32
 
 
 def file_id(path: PathLike) -> tuple[int, int] | None:
@@ -65,14 +82,62 @@ def file_id(path: PathLike) -> tuple[int, int] | None:
 
 
 @contextlib.contextmanager
-def recording(journal: Callable[[Path, tuple[int, int]], None]) -> Iterator[None]:
+def recording(journal: Callable[[Path, tuple[int, int] | None], None]) -> Iterator[None]:
     """Inside the block, every atomic write calls ``journal(path, (st_dev, st_ino))``
-    just before its rename puts that file at ``path``."""
+    just before its rename puts that file at ``path``; a stream calls
+    ``journal(path, None)`` once its first bytes are written."""
     token = _JOURNAL.set(journal)
     try:
         yield
     finally:
         _JOURNAL.reset(token)
+
+
+@contextlib.contextmanager
+def verifying(check: Callable[[Path, bytes], None]) -> Iterator[None]:
+    """Inside the block, every write calls ``check(path, data)`` with the bytes it is
+    about to write, after the path's checks and before anything is opened; an
+    exception from ``check`` stops the write (nothing written, nothing replaced)."""
+    token = _CHECK.set(check)
+    try:
+        yield
+    finally:
+        _CHECK.reset(token)
+
+
+@contextlib.contextmanager
+def capturing() -> Iterator[list[bytes]]:
+    """Inside the block, writes are not made: each one's bytes (after the check of
+    :func:`verifying`) are appended to the list yielded; the path is not checked."""
+    got: list[bytes] = []
+    token = _CAPTURE.set(got)
+    try:
+        yield got
+    finally:
+        _CAPTURE.reset(token)
+
+
+def _folder(path: PathLike) -> str:
+    """An output's folder as the user named it (``out`` for ``out/x.yaml``, ``.``)."""
+    return os.path.dirname(os.path.expanduser(os.fspath(path))) or "."
+
+
+def _temp_prefix(out: Path) -> str:
+    return f".{out.name[:_NAME_KEPT]}."
+
+
+def write_all(fd: int, data: bytes, started: Callable[[], None] | None = None) -> None:
+    """Write all of ``data`` to ``fd``, looping on short writes (a pipe takes 64 KiB at
+    a time); ``started()`` after the first bytes are out.  ``OSError`` (a reader that
+    closed: ``BrokenPipeError``) propagates."""
+    view = memoryview(data)
+    first = True
+    while view:
+        n = os.write(fd, view)
+        view = view[n:]
+        if first and n and started is not None:
+            first = False
+            started()
 
 
 def _kind(mode: int) -> str:
@@ -145,7 +210,7 @@ def check_output_path(path: PathLike, inputs: Iterable[PathLike | None] = ()) ->
     if out.is_dir():
         raise OutputError("output path is a folder, expected a file name", source=os.fspath(path))
     if not out.parent.is_dir():
-        raise OutputError(f"output folder {os.fspath(out.parent)!r} does not exist",
+        raise OutputError(f"output folder {_folder(path)!r} does not exist",
                           source=os.fspath(path))
     return out
 
@@ -155,12 +220,12 @@ def check_writable(out: Path, source: str) -> None:
     folder cannot be written, not after the work (an interrupt leaves no probe)."""
     try:
         with _signals_held():
-            fd, probe = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.",
+            fd, probe = tempfile.mkstemp(dir=out.parent, prefix=_temp_prefix(out),
                                          suffix=".probe")
             os.close(fd)
             os.unlink(probe)
     except OSError as e:
-        raise OutputError(f"cannot write in folder {os.fspath(out.parent)!r}: "
+        raise OutputError(f"cannot write in folder {_folder(source)!r}: "
                           f"{e.strerror or e}", source=source) from None
 
 
@@ -170,10 +235,9 @@ def _write_stream(out: Path, data: bytes, source: str) -> Path:
         fd = os.open(out, os.O_WRONLY | os.O_APPEND | getattr(os, "O_CLOEXEC", 0))
     except OSError as e:
         raise OutputError(f"cannot write: {e.strerror or e}", source=source) from None
+    journal = _JOURNAL.get()
     try:
-        view = memoryview(data)
-        while view:
-            view = view[os.write(fd, view):]
+        write_all(fd, data, None if journal is None else lambda: journal(out, None))
     except OSError as e:
         raise OutputError(f"cannot write: {e.strerror or e}", source=source) from None
     finally:
@@ -199,17 +263,25 @@ def atomic_write_bytes(path: PathLike, data: bytes, *, inputs: Iterable[PathLike
         Output is an input, a socket, folder missing or not writable, disk full, ...
         The previous content of ``path`` (if any) is unchanged and no temp file is left.
     """
+    check, captured = _CHECK.get(), _CAPTURE.get()
+    if captured is not None:
+        if check is not None:
+            check(Path(path), data)
+        captured.append(data)
+        return Path(path)
     out = check_output_path(path, inputs)
+    if check is not None:  # before anything is opened: a failed check writes nothing
+        check(Path(path), data)
     if is_stream(out):
         return _write_stream(out, data, os.fspath(path))
     tmp = None
     try:
         with _signals_held():  # an interrupt comes once tmp is known, so it is removed
             try:
-                fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.",
+                fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=_temp_prefix(out),
                                            suffix=".tmp")
             except OSError as e:
-                raise OutputError(f"cannot write in folder {os.fspath(out.parent)!r}: "
+                raise OutputError(f"cannot write in folder {_folder(path)!r}: "
                                   f"{e.strerror or e}", source=os.fspath(path)) from None
         with os.fdopen(fd, "wb") as f:
             f.write(data)

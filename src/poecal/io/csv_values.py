@@ -15,7 +15,7 @@ import warnings
 
 import numpy as np
 
-from poecal.calibration.measurements import Measurements
+from poecal.calibration.measurements import MAX_MAGNITUDE, Measurements
 from poecal.errors import DataError
 from poecal.io._warnings import UnitsWarning
 from poecal.io.csv_columns import Columns, split_unit, to_si
@@ -78,6 +78,7 @@ def joint_matrix(t: Table, model: RobotModel, cols: Columns, *,
             if big.size:
                 flagged.append((int(big[0]), t.header[c], q[big[0], k]))
         q[:, k] = to_si(q[:, k], unit)
+    _check_magnitude(t, cols, q)
     if flagged:
         line = t.lines[min(f[0] for f in flagged)]
         what = ", ".join(f"column {h!r} has {v:g} rad" for _, h, v in flagged)
@@ -88,6 +89,18 @@ def joint_matrix(t: Table, model: RobotModel, cols: Columns, *,
     elif limits:
         _warn_limits(t, model, cols, q)
     return q
+
+
+def _check_magnitude(t: Table, cols: Columns, q: np.ndarray) -> None:
+    """Refuse (DataError naming the file, line and column) a joint reading beyond
+    :data:`~poecal.calibration.measurements.MAX_MAGNITUDE` (rad or m), the rule of
+    :class:`~poecal.calibration.measurements.Measurements`."""
+    bad = ~(np.abs(q) <= MAX_MAGNITUDE)
+    if not bad.any():
+        return
+    r, k = (int(x[0]) for x in np.nonzero(bad))
+    raise DataError(f"column {t.header[cols.joints[k]]!r} is {q[r, k]:g} (SI: rad or m), beyond "
+                    f"±{MAX_MAGNITUDE:g}", source=t.source, where=f"line {t.lines[r]}")
 
 
 def _warn_limits(t: Table, model: RobotModel, cols: Columns, q: np.ndarray) -> None:
@@ -204,8 +217,10 @@ def marker_index(t: Table, c: int | None, model: RobotModel) -> np.ndarray:
         if s == "":
             continue
         if s not in mnames:
+            hint = ("; a URDF's markers are the links named with --marker-links A,B,C "
+                    "(Python: marker_links=)" if model.urdf is not None else "")
             raise DataError(f"marker {s!r} is not in the model (it has "
-                            f"{', '.join(mnames) or 'no markers'})", source=t.source,
+                            f"{', '.join(mnames) or 'no markers'}){hint}", source=t.source,
                             where=f"line {t.lines[r]}")
         marker[r] = mnames.index(s)
     return marker

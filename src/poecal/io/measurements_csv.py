@@ -24,7 +24,7 @@ a double (``1e999``) are refused (the rules in full: :mod:`poecal.io.csv_table`)
   ``marker_name``, ``point``, ``point_name`` (``Point Name``), ``pointname``,
   ``name``, ``target``, ``target_name`` or ``smr``.
 * Optional ``sigma_position`` (m) and, for poses, ``sigma_rotation`` (rad)
-  per-row standard deviations.
+  per-row standard deviations, each from 1e-9 to 1e6 (SI).
 * Optional ``station`` (also ``station_name``, ``Station Name``): the instrument
   station (tracker placement) each row was measured from, any label text; the cell
   is stripped and must not be empty.  Each row's pose or position is in its own

@@ -32,6 +32,7 @@ Schema (``poecal: 1``)::
         j3: {harmonics: [1.0e-4, 0.0]}   # [a1, b1]: a2 = b2 = 0
     urdf:                                # optional: the URDF the chain was read from
       file: ../ur10.urdf                 # relative to this file's folder, or absolute
+      # text: "<robot ...>...</robot>"   # instead of file: the URDF itself (below)
       sha256: 9b1d...                    # of the URDF's bytes when it was read
       base_link: base_link               # the chain's ends
       tip_link: tool0
@@ -131,6 +132,12 @@ then refused as not finite.  A number in quotes is text, and an error.
 (say, after calibration) as a ``.urdf`` gives that URDF with only the chain's joint
 origins changed (:func:`poecal.io.dump_urdf`); the write checks ``sha256`` against the
 file.  It is written by :func:`dump_model` for such models and kept through calibration.
+A URDF that was not read from a file -- standard input (``-``), a pipe
+(``<(cat robot.urdf)``, a FIFO), URDF text given to :func:`poecal.io.load_urdf`, an
+expanded ``.xacro`` -- has no path to record: its UTF-8 text is stored instead, as
+``text`` (exactly one of ``file`` and ``text``; ``sha256`` must be that of the text,
+so an edited text is an error).  A URDF that is not UTF-8 is not stored, and the
+model file then has no ``urdf`` section.
 
 A file whose top-level key is ``dh: 1`` is a DH table (:mod:`poecal.io.dh`), read by
 :func:`poecal.io.load_dh` or, whatever the format, :func:`poecal.load_any_model`.
@@ -139,6 +146,7 @@ A file whose top-level key is ``dh: 1`` is a DH table (:mod:`poecal.io.dh`), rea
 from __future__ import annotations
 
 import functools
+import hashlib
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -318,29 +326,57 @@ def _joint_from_spec(r: Reader, spec: Any, where: str, units: Units) -> Joint:
 
 def _urdf_from_spec(r: Reader, spec: Any, source: str) -> UrdfSource:
     d = r.mapping(spec, "urdf")
-    r.keys(d, "urdf", required=("file", "sha256", "base_link", "tip_link"),
-           optional=("marker_links",))
-    file = Path(r.string(d["file"], "urdf.file"))
-    if not file.is_absolute() and not source.startswith("<"):
-        file = Path(source).parent / file
+    r.keys(d, "urdf", required=("sha256", "base_link", "tip_link"),
+           optional=("file", "text", "marker_links"))
+    if ("file" in d) == ("text" in d):
+        raise r.error("give file (the URDF's path) or text (the URDF itself), not both"
+                      if "file" in d else "missing required key 'file' (or 'text')",
+                      "urdf.text" if "file" in d else "urdf.file")
+    sha256 = r.string(d["sha256"], "urdf.sha256")
+    path, text = None, None
+    if "file" in d:
+        file = Path(r.string(d["file"], "urdf.file"))
+        if not file.is_absolute() and not source.startswith("<"):
+            file = Path(source).parent / file
+        path = os.fspath(file)
+    else:
+        text = r.string(d["text"], "urdf.text").encode("utf-8")
+        if hashlib.sha256(text).hexdigest() != sha256:
+            raise r.error("does not match urdf.sha256: the URDF text was changed since it was "
+                          "read; restore it, or remove the urdf section", "urdf.text")
     links = d.get("marker_links", [])
     if not isinstance(links, list) or not all(isinstance(x, str) and x for x in links):
         raise r.error("expected a list of link names", "urdf.marker_links")
-    return UrdfSource(path=os.fspath(file), sha256=r.string(d["sha256"], "urdf.sha256"),
+    return UrdfSource(path=path, sha256=sha256,
                       base_link=r.string(d["base_link"], "urdf.base_link"),
                       tip_link=r.string(d["tip_link"], "urdf.tip_link"),
-                      marker_links=tuple(links))
+                      marker_links=tuple(links), text=text)
+
+
+def _urdf_text(u: UrdfSource) -> str | None:
+    """A URDF read from no file (stdin, a pipe, a string, an expanded .xacro), as text
+    for the model file; None if it has a file, or is not UTF-8."""
+    if u.path is not None or u.text is None:
+        return None
+    try:
+        return u.text.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
 
 
 def _urdf_to_spec(u: UrdfSource, folder: Path | None) -> dict[str, Any]:
-    file = u.path
-    if folder is not None:
-        try:
-            file = os.path.relpath(u.path, folder.resolve())
-        except ValueError:  # another drive (Windows): keep it absolute
-            pass
-    out: dict[str, Any] = {"file": file, "sha256": u.sha256, "base_link": u.base_link,
-                           "tip_link": u.tip_link}
+    out: dict[str, Any] = {}
+    if u.path is not None:
+        file = u.path
+        if folder is not None:
+            try:
+                file = os.path.relpath(u.path, folder.resolve())
+            except ValueError:  # another drive (Windows): keep it absolute
+                pass
+        out["file"] = file
+    else:
+        out["text"] = _urdf_text(u)
+    out.update({"sha256": u.sha256, "base_link": u.base_link, "tip_link": u.tip_link})
     if u.marker_links:
         out["marker_links"] = list(u.marker_links)
     return out
@@ -372,7 +408,7 @@ def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None,
         out["stations"] = {st.name: pose_to_spec(st.pose, u) for st in model.stations}
     if model.joint_errors is not None:
         out["joint_errors"] = joint_errors_to_spec(model.joint_errors, model.joints, u)
-    if model.urdf is not None and model.urdf.path is not None:
+    if model.urdf is not None and (model.urdf.path is not None or _urdf_text(model.urdf)):
         out["urdf"] = _urdf_to_spec(model.urdf, None if folder is None else Path(folder))
     return out
 

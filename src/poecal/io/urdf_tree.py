@@ -61,8 +61,8 @@ def read_urdf_bytes(path_or_string: str | os.PathLike | bytes) -> tuple[bytes, s
     data = read_bytes(path_or_string, ModelError, what="a URDF file")  # a Source: not reopened
     if Path(source).suffix.lower() == ".xacro":
         return _expand_xacro(source, data), source, None
-    if isinstance(path_or_string, Source):
-        return data, source, path_or_string.resolved
+    if isinstance(path_or_string, Source):  # a pipe or stdin has no path to record
+        return data, source, path_or_string.resolved if path_or_string.regular else None
     return data, source, os.fspath(Path(source).resolve())
 
 

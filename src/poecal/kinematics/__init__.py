@@ -1,5 +1,6 @@
 """Robot model and kinematics: the POE chain (eq 10-12)."""
 
+from poecal.kinematics.accelerated import NumbaChain
 from poecal.kinematics.fk import (
     forward_kinematics,
     forward_kinematics_body,
@@ -34,4 +35,5 @@ __all__ = [
     "compensate",
     "CompiledChain",
     "compiled_chain",
+    "NumbaChain",
 ]

@@ -28,11 +28,14 @@ from poecal.kinematics.jacobian import space_jacobian_and_pose
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3, so3
 
-__all__ = ["IKResult", "inverse_kinematics", "compensate"]
+__all__ = ["IKResult", "inverse_kinematics", "compensate", "check_values", "MAX_MAGNITUDE"]
 
 Frame = Literal["base", "world"]
 #: Metres per radian when rotation and position errors share one least-squares step.
 _LENGTH_SCALE = 1.0
+#: Largest magnitude of a joint reading or target pose entry taken (the rule of
+#: measurement files, :data:`poecal.calibration.measurements.MAX_MAGNITUDE`).
+MAX_MAGNITUDE = 1e6
 _SINGULAR = 1e-6  # smallest singular value (m/rad) below which a configuration is singular
 #: Largest change of one joint in one step (rad; m for prismatic joints): a trust region
 #: that keeps the solution on the seed's branch instead of leaping through a singularity.
@@ -126,10 +129,16 @@ def inverse_kinematics(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike
     q = check_joints(model, q_seed, "q_seed")
     if q.ndim != 2:
         raise DataError(f"q_seed must be an (N, n) table, got shape {q.shape}")
-    goal = np.asarray(T_target, dtype=float)
+    check_values(q, "q_seed", "joint value")
+    try:
+        goal = np.asarray(T_target, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"T_target: expected an (N, 4, 4) array of numbers, got "
+                        f"{type(T_target).__name__}") from None
     if goal.shape != (len(q), 4, 4):
         raise DataError(f"T_target must have shape ({len(q)}, 4, 4) to match q_seed, got "
                         f"{goal.shape}")
+    check_values(goal.reshape(len(q), 16), "T_target", "pose entry")
     if frame not in ("world", "base"):
         raise DataError(f"frame must be 'world' or 'base', got {frame!r}")
     if not (tolerance_m > 0 and tolerance_rad > 0):
@@ -173,6 +182,18 @@ def inverse_kinematics(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike
     reasons = _reasons(model, q, e, A, reached, lo, hi, pe, re)
     return IKResult(q=q, position_error=pe, rotation_error=re, reached=reached,
                     reasons=reasons, iterations=iterations)
+
+
+def check_values(a: np.ndarray, what: str, name: str) -> None:
+    """Refuse (DataError naming ``what`` and the row) NaN, infinite values and magnitudes
+    beyond :data:`MAX_MAGNITUDE` in the (N, k) table ``a``."""
+    ok = np.abs(a) <= MAX_MAGNITUDE  # False for NaN too
+    if ok.all():
+        return
+    i, j = (int(x[0]) for x in np.nonzero(~ok))
+    v = a[i, j]
+    problem = "NaN or infinite" if not np.isfinite(v) else f"{v:g}, beyond ±{MAX_MAGNITUDE:g}"
+    raise DataError(f"{name} {j + 1} is {problem}", where=f"{what} row {i}")
 
 
 def _reasons(model: RobotModel, q, e, A, reached, lo, hi, pe, re) -> tuple[str, ...]:
@@ -225,7 +246,14 @@ def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = 
     **ik_options
         Passed to :func:`inverse_kinematics` (tolerances, iterations, limits).
     """
+    for arg, obj in (("model", model), ("nominal", nominal)):
+        if not (obj is None and arg == "nominal") and not isinstance(obj, RobotModel):
+            raise TypeError(f"{arg}: expected a RobotModel, got {type(obj).__name__}; load one "
+                            "with poecal.robots.load(...) or poecal.load_any_model(...)")
     q = check_joints(model, q)
+    if q.ndim != 2:
+        raise DataError(f"q must be an (N, n) table, got shape {q.shape}")
+    check_values(q, "q", "joint value")
     if targets is None:
         if nominal is None:
             raise ModelError("compensation needs the desired poses: give targets, or the "

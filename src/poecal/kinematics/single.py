@@ -20,6 +20,10 @@ The results equal the batched path's to round-off.  Only geometric models
 (no joint errors: compliance needs the gravity torques of the whole chain) are
 compiled; :func:`compiled_chain` returns None for others and the public
 functions take the batched path.
+
+``compiled_chain(model, backend="numba")`` is the opt-in compiled version of the
+same chain (:mod:`poecal.kinematics.accelerated`: ~1.3 µs per FK call instead of
+~9-13 µs; needs numba, never imported otherwise).
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from poecal.errors import PoecalError
+from poecal.kinematics.accelerated import NumbaChain, numba_chain  # imports no numba
 from poecal.kinematics.batch import exp_constants
 from poecal.kinematics.cache import per_model
 from poecal.kinematics.model import RobotModel
@@ -154,10 +160,33 @@ class CompiledChain:
         return J, P[n]
 
 
+BACKENDS = ("numpy", "numba")
+
+
+def compiled_chain(model: RobotModel, backend: str = "numpy") -> CompiledChain | NumbaChain | None:
+    """The model's compiled chain for one configuration per call (built once, cached
+    per model).
+
+    ``backend="numpy"`` (the default, what the public functions use): a
+    :class:`CompiledChain`, or None when the model has joint errors (its chain needs
+    the batched path).  ``backend="numba"`` (opt-in, ``pip install "poecal[fast]"``):
+    a :class:`~poecal.kinematics.accelerated.NumbaChain` with the same ``pose`` and
+    ``jacobian_and_pose`` (about ten times cheaper per call); an ``ImportError``
+    without numba and a :class:`~poecal.errors.ModelError` for a model with joint
+    errors (:mod:`poecal.kinematics.accelerated`).
+    """
+    if not isinstance(model, RobotModel):
+        raise TypeError(f"expected a RobotModel, got {type(model).__name__}")
+    if backend == "numpy":
+        return _numpy_chain(model)
+    if backend == "numba":
+        return numba_chain(model)
+    raise PoecalError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}",
+                      where="backend")
+
+
 @per_model
-def compiled_chain(model: RobotModel) -> CompiledChain | None:
-    """The model's :class:`CompiledChain` (built once, cached per model), or None when
-    the model has joint errors (its chain needs the batched path)."""
+def _numpy_chain(model: RobotModel) -> CompiledChain | None:
     if not model.is_geometric:
         return None
     return CompiledChain.build(model)

@@ -1,0 +1,277 @@
+"""The outputs of one command: checked first, written safely, cleaned up truthfully.
+
+See :mod:`poecal.cli.context` (the **Outputs first**, **``-`` as an output**,
+**Cleanup** and **Concurrent runs** paragraphs) for what a command can rely on.
+Messages name each file as the user gave it (``removed out.yaml``), never its
+resolved absolute path.  What a cleanup says, in the order given:
+
+* ``removed A, B`` -- files this run created, still its own;
+* ``already replaced (kept): C`` -- files that existed before and that this run
+  had already replaced (atomically, so they hold this run's complete output);
+* ``replaced by another process since this run wrote it (left alone): D``;
+* ``already written to standard output`` / ``to the FIFO F``: a stream written in
+  full; ``the output to standard output was cut short`` / ``to the FIFO F``: a
+  stream interrupted after some of its bytes were sent;
+* nothing (``no output was written``) only when none of these happened.
+
+A run stopped (Ctrl-C, SIGTERM) *after* its session has put every output in place
+removes nothing: :func:`committed` names those outputs, and the message says
+``... after the outputs were written: A, B``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import stat
+import sys
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+import poecal
+from poecal import report
+from poecal.errors import OutputError, PoecalError, one_line
+from poecal.io import atomic
+from poecal.models import is_builtin, output_format
+
+__all__ = ["Outputs", "warn", "cleanup_note", "committed", "shown", "STDIO"]
+
+#: The file name that means standard output (outputs) or standard input (inputs).
+STDIO = "-"
+_NOTE = "poecal_outputs"
+#: The outputs of the last session that completed (see :func:`committed`).
+_COMMITTED: list[str] = []
+
+
+def warn(message: str) -> None:
+    """``poecal: warning: message`` on stderr (shown with ``--quiet`` too), one line."""
+    print(f"poecal: warning: {one_line(message)}", file=sys.stderr)
+
+
+def shown(path: str | os.PathLike) -> str:
+    """An output's name in a message: ``-`` is ``standard output``."""
+    return "standard output" if os.fspath(path) == STDIO else os.fspath(path)
+
+
+def cleanup_note(exc: BaseException) -> str | None:
+    """What the cleanup after ``exc`` removed or kept, if it touched anything."""
+    return getattr(exc, _NOTE, None)
+
+
+def committed(*, clear: bool = False) -> list[str]:
+    """The outputs (as the user named them) of the last session whose outputs were all
+    in place when its block ended; ``clear``: forget them (a new run starts)."""
+    names = list(_COMMITTED)
+    if clear:
+        _COMMITTED.clear()
+    return names
+
+
+def _stream_label(path: Path, name: str) -> str:
+    with contextlib.suppress(OSError):
+        if stat.S_ISFIFO(os.lstat(path).st_mode):  # /dev/stdout (a link) keeps its name
+            return f"the FIFO {name}"
+    return name
+
+
+class Outputs:
+    """The outputs of one command: checked up front, removed again on failure.
+
+    :meth:`add` each output path before the work starts, then write through the
+    ``write_*`` methods.  If the block raises (an error, Ctrl-C, SIGTERM), every
+    file this command created and that is still its own is removed (see the module
+    docstring); files that existed before are only ever replaced atomically.
+    """
+
+    def __init__(self, inputs: Iterable[str | os.PathLike | None]):
+        self.inputs = [os.fspath(p) for p in inputs
+                       if p and not is_builtin(p) and os.fspath(p) != STDIO]
+        self._planned: dict[Path, bool] = {}  # path -> existed before (or is a stream)
+        self._names: dict[Path, str] = {}  # path -> the name the user gave
+        self._mine: dict[Path, tuple[int, int]] = {}  # path -> the file this run put there
+        self._renamed: set[Path] = set()  # writes that returned: the file was in place
+        self._sent: set[Path] = set()  # streams with bytes out
+        self._streams: list[str] = []  # streams written in full
+        self._stdout = False
+        self._stdout_sent = False
+        self._folders: list[Path] = []
+        self._lock = contextlib.ExitStack()
+        self._locked = False
+
+    def add(self, path: str | os.PathLike | None, *, model: bool = False) -> Path | None:
+        """Check that ``path`` can be written (and, with ``model``, names a model format)."""
+        if path is None:
+            return None
+        if os.fspath(path) == STDIO:
+            if self._stdout:
+                raise OutputError("'-' (standard output) is given for two outputs; only one "
+                                  "can go to standard output", source=STDIO)
+            self._stdout = True
+            return None
+        if model:
+            output_format(path)
+        out = atomic.check_output_path(path, self.inputs)
+        if out in self._planned:
+            raise OutputError("the same file is given for two outputs", source=os.fspath(path))
+        self._names[out] = os.fspath(path)
+        if atomic.is_stream(out):  # a FIFO or device: written as a stream, never removed
+            self._planned[out] = True
+            return out
+        atomic.check_writable(out, os.fspath(path))  # now, not after the work
+        self._planned[out] = out.exists()
+        return out
+
+    def make_folder(self, path: str | os.PathLike) -> Path:
+        """Create the output folder ``path`` (and missing parents); removed again on
+        failure if this run created it and it is empty."""
+        if os.fspath(path) == STDIO:
+            raise OutputError("is standard output; this command writes several files: give "
+                              "a folder", source=STDIO)
+        folder = Path(path)
+        if folder.exists() and not folder.is_dir():
+            raise OutputError("exists and is not a folder", source=os.fspath(path))
+        missing = [p for p in (folder, *folder.parents) if not p.exists()]
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise OutputError(f"cannot create the folder: {e.strerror or e}",
+                              source=os.fspath(path)) from None
+        self._folders += missing  # deepest first, as the user named them
+        return folder
+
+    def _name(self, path: Path) -> str:
+        return self._names.get(path, os.fspath(path))
+
+    def _journal(self, path: Path, ident: tuple[int, int] | None) -> None:
+        if ident is None:
+            self._sent.add(Path(path))
+        else:
+            self._mine[Path(path)] = ident
+
+    def write(self, path: str | os.PathLike, writer: Callable[..., object], *,
+              suffix: str = ".yaml") -> object:
+        """``writer(path, inputs=...)`` (an atomic ``poecal.io`` writer), recorded; returns
+        what the writer returns.  ``-``: the writer's bytes are captured (under the name
+        ``stdout<suffix>``, which a writer takes its format from) and written to standard
+        output in full."""
+        if os.fspath(path) == STDIO:
+            return self._to_stdout(writer, suffix)
+        if not self._locked:
+            self._locked = True
+            folders = {p.parent for p in self._planned if not atomic.is_stream(p)}
+            self._lock.enter_context(atomic.lock_folders(folders))
+        with atomic.recording(self._journal):
+            result = writer(path, inputs=self.inputs)
+        self._renamed.update(self._mine)
+        if atomic.is_stream(path):
+            out = Path(os.path.expanduser(os.fspath(path)))
+            self._sent.discard(out)
+            self._streams.append(_stream_label(out, os.fspath(path)))
+        return result
+
+    def _to_stdout(self, writer: Callable[..., object], suffix: str) -> object:
+        name = f"stdout{suffix}"
+        try:
+            with atomic.capturing() as got:
+                result = writer(Path(name), inputs=self.inputs)
+        except PoecalError as e:  # name standard output, not the format's stand-in name
+            if e.source != name:
+                raise
+            raise type(e)(e.message, source="standard output", where=e.where) from None
+        data = b"".join(got)
+        sys.stdout.flush()
+        try:
+            fd = sys.stdout.fileno()
+        except (AttributeError, OSError, ValueError):  # a capture without a descriptor
+            fd = None
+        if fd is None:
+            sys.stdout.write(data.decode("utf-8"))
+            sys.stdout.flush()
+        else:
+            atomic.write_all(fd, data, lambda: setattr(self, "_stdout_sent", True))
+        self._stdout_sent = False
+        self._streams.append("standard output")
+        return result
+
+    def write_text(self, path: str | os.PathLike, text: str) -> None:
+        self.write(path, lambda p, inputs: poecal.io.atomic_write_text(p, text, inputs=inputs),
+                   suffix=".txt")
+
+    def write_model(self, model: poecal.RobotModel, path: str | os.PathLike, *,
+                    to: str = "auto", note: str = "") -> None:
+        self.write(path, lambda p, inputs: poecal.dump_any_model(model, p, to=to, inputs=inputs,
+                                                                 note=note))
+
+    def write_measurements(self, meas: poecal.Measurements, model: poecal.RobotModel,
+                           path: str | os.PathLike) -> None:
+        self.write(path, lambda p, inputs: poecal.dump_measurements(meas, model, p,
+                                                                    inputs=inputs),
+                   suffix=".csv")
+
+    def write_reports(self, summary: Callable[[], dict], *, json_path: str | None,
+                      html_path: str | None) -> None:
+        """The JSON summary and/or the HTML report; ``summary()`` is built only if needed."""
+        if json_path is None and html_path is None:
+            return
+        s = summary()
+        if json_path is not None:
+            self.write_text(json_path, report.json_text(s))
+        if html_path is not None:
+            self.write_text(html_path, report.render_html(s))
+
+    def __enter__(self) -> Outputs:
+        committed(clear=True)
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is None:
+                _COMMITTED[:] = [self._name(p) for p in self._mine] + self._streams
+                changed = [self._name(p) for p, ident in self._mine.items()
+                           if atomic.file_id(p) != ident]
+                if changed:
+                    warn(f"{', '.join(changed)}: replaced by another process after this run "
+                         "wrote it; these are not this run's outputs")
+                return
+            note = self._clean_up()
+            if note and exc is not None:
+                with contextlib.suppress(AttributeError, TypeError):
+                    setattr(exc, _NOTE, note)
+        finally:
+            self._lock.close()
+
+    def _clean_up(self) -> str | None:
+        """Remove this run's new files (only if still its own) and empty new folders;
+        what was removed and kept, in words (None if nothing was written)."""
+        removed, kept, others = [], [], []
+        for p, ident in self._mine.items():
+            if atomic.file_id(p) != ident:  # not renamed into place, or another run's now
+                if p in self._renamed:
+                    others.append(self._name(p))
+                continue
+            if self._planned.get(p, False):
+                kept.append(self._name(p))
+                continue
+            with contextlib.suppress(OSError):
+                p.unlink()
+                removed.append(self._name(p))
+        for folder in self._folders:
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # only if empty
+                removed.append(f"the folder {os.fspath(folder)}")
+        short = [_stream_label(p, self._names.get(p, os.fspath(p))) for p in self._sent]
+        if self._stdout_sent:
+            short.insert(0, "standard output")
+        parts = []
+        if removed:
+            parts.append(f"removed {', '.join(removed)}")
+        if kept:
+            parts.append(f"already replaced (kept): {', '.join(kept)}")
+        if others:
+            parts.append("replaced by another process since this run wrote it (left alone): "
+                         f"{', '.join(others)}")
+        if self._streams:
+            parts.append(f"already written to {', '.join(self._streams)}")
+        if short:
+            parts.append(f"the output to {', '.join(short)} was cut short")
+        return "; ".join(parts) or None
