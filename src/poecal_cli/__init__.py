@@ -7,8 +7,10 @@ SIGINT (Ctrl-C) and SIGTERM during that start-up print the usual one line
 status 130 or 143 -- nothing has been opened yet, so there is nothing to clean up.
 :func:`poecal.cli.main.main` then replaces these handlers with ones that raise
 ``KeyboardInterrupt`` / :class:`poecal.errors.Terminated`, so an interrupted run
-removes what it had written.  ``python -m poecal`` reaches :func:`install` from the
-first lines of ``poecal/__init__.py``.
+removes what it had written; once that cleanup is done, a run stopped by a signal
+flushes its streams and leaves with ``os._exit`` (130/143), skipping the interpreter's
+teardown.  ``python -m poecal`` reaches :func:`install` from the first lines of
+``poecal/__init__.py``.
 """
 
 from __future__ import annotations
@@ -69,4 +71,11 @@ def main() -> int:
     status = run()
     for sig in _EXITS:  # done: a late signal must not claim that nothing was written
         signal.signal(sig, signal.SIG_IGN)
+    if status in (130, 143):  # stopped by a signal, cleaned up: skip the interpreter's
+        for stream in (sys.stdout, sys.stderr):  # teardown, which a signal that came in
+            try:  # the middle of a C call has been seen to abort (exit -6)
+                stream.flush()
+            except (OSError, ValueError, AttributeError):
+                pass
+        os._exit(status)
     return status
