@@ -382,9 +382,10 @@ def test_xacro_says_how_to_expand_or_expands(tmp_path, monkeypatch):
                '<xacro:macro name="m"/>\n</robot>\n', "r.urdf.xacro")
     monkeypatch.setitem(sys.modules, "xacro", None)  # not installed
     e = _err(p)
-    assert "pip install xacro, then xacro robot.urdf.xacro > robot.urdf" in e.message
+    assert "pip install xacro, then xacro r.urdf.xacro > r.urdf " in e.message  # its name
     e = _err(_write(tmp_path, p.read_text(), "renamed.urdf"))
-    assert e.message.startswith("this is a xacro file, not a URDF: expand it first")
+    assert e.message.startswith("this is a xacro file, not a URDF: expand it first: pip "
+                                "install xacro, then xacro renamed.urdf > renamed.expanded.urdf")
     text = _urdf(_joint("j1", "a", "b"), _joint("j2", "b", "c"))
     fake = types.SimpleNamespace(process_file=lambda path: types.SimpleNamespace(
         toxml=lambda: text))

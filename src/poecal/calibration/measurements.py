@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike
 
 from poecal.errors import DataError, IdentifiabilityError, PoecalError
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value
 
 __all__ = ["Measurements", "MAX_MAGNITUDE", "MIN_SIGMA", "NONFINITE", "require_model",
            "require_measurements", "require_folds", "takes_measurements", "finite_errors",
@@ -39,9 +40,6 @@ __all__ = ["Measurements", "MAX_MAGNITUDE", "MIN_SIGMA", "NONFINITE", "require_m
 
 Kind = Literal["pose", "position"]
 
-#: The largest magnitude of a joint reading (rad or m), a measured coordinate (m), a
-#: pose entry or a sigma: 1e6 (module docstring).
-MAX_MAGNITUDE = 1e6
 #: The smallest sigma (m or rad): 1e-9, a nanometre (a nanoradian), finer than any
 #: instrument that measures a robot; one picometre row among micrometre rows would
 #: outweigh all the others and make the rank test see too few parameters.
@@ -163,12 +161,10 @@ class Measurements:
 
     def _check_magnitude(self, a: np.ndarray, what: str, column: str) -> None:
         """Refuse NaN, infinity and magnitudes beyond :data:`MAX_MAGNITUDE` in ``a`` (m, k)."""
-        ok = np.abs(a) <= MAX_MAGNITUDE  # False for NaN too
-        if ok.all():
+        bad = first_bad_value(a)
+        if bad is None:
             return
-        i, j = (int(x[0]) for x in np.nonzero(~ok))
-        v = a[i, j]
-        problem = "NaN or infinite" if not np.isfinite(v) else f"{v:g}, beyond ±{MAX_MAGNITUDE:g}"
+        i, j, problem = bad
         label = "xyz"[j] if column == "xyz" else f"{column} {j + 1}"
         raise DataError(f"{what} ({label}) is {problem}", source=self.source,
                         where=self.where(i))

@@ -35,7 +35,7 @@ from poecal.kinematics.joint_errors import Load
 from poecal.lie import so3
 
 __all__ = ["UrdfJoint", "read_urdf_bytes", "parse_urdf", "read_tree", "chain_between",
-           "chain_loads", "line_of", "XACRO_HINT"]
+           "chain_loads", "line_of", "xacro_hint"]
 
 
 class UrdfJoint:
@@ -72,7 +72,7 @@ def _expand_xacro(source: str, data: bytes) -> bytes:
     try:
         import xacro
     except ImportError:
-        raise ModelError(f"a xacro file, not a URDF: {XACRO_HINT}", source=source) from None
+        raise ModelError(f"a xacro file, not a URDF: {xacro_hint(source)}", source=source) from None
     try:
         return xacro.process_file(source).toxml().encode("utf-8")
     except Exception as e:  # xacro's own errors (a missing include, a bad macro, ...)
@@ -91,7 +91,7 @@ def parse_urdf(data: bytes, source: str) -> tuple[ET.Element, str]:
     except ET.ParseError as e:
         line = e.position[0] if getattr(e, "position", None) else None
         if b"xacro" in data:
-            raise ModelError(f"invalid XML: {e}; {XACRO_HINT}", source=source,
+            raise ModelError(f"invalid XML: {e}; {xacro_hint(source)}", source=source,
                              where=f"line {line}" if line else None) from None
         raise ModelError(f"invalid XML: {e}", source=source,
                          where=f"line {line}" if line else None) from None
@@ -99,14 +99,24 @@ def parse_urdf(data: bytes, source: str) -> tuple[ET.Element, str]:
         raise ModelError(f"not a URDF: the root element is <{root.tag}>, expected <robot>",
                          source=source)
     if any(isinstance(el.tag, str) and "xacro" in el.tag for el in root.iter()):
-        raise ModelError(f"this is a xacro file, not a URDF: {XACRO_HINT}", source=source)
+        raise ModelError(f"this is a xacro file, not a URDF: {xacro_hint(source)}", source=source)
     for el, line in zip(list(root), _top_level_lines(data)):
         _LINES[el] = line
     return root, source
 
 
-XACRO_HINT = ("expand it first: pip install xacro, then xacro robot.urdf.xacro > robot.urdf "
-              "(poecal expands .xacro files itself when the xacro package is installed)")
+def xacro_hint(source: str) -> str:
+    """How to expand the xacro file ``source``, in the shell words for that file."""
+    import shlex
+
+    name = os.path.basename(source)
+    if not name or name.startswith("<"):
+        name = "robot.urdf.xacro"
+    stem = name[:-len(".xacro")] if name.endswith(".xacro") else f"{Path(name).stem}.expanded"
+    target = stem if stem.endswith(".urdf") else f"{stem}.urdf"
+    return (f"expand it first: pip install xacro, then xacro {shlex.quote(name)} > "
+            f"{shlex.quote(target)} (poecal expands .xacro files itself when the xacro "
+            "package is installed)")
 _LINES: weakref.WeakKeyDictionary[ET.Element, int] = weakref.WeakKeyDictionary()
 
 

@@ -26,6 +26,7 @@ from poecal.errors import DataError, ModelError
 from poecal.kinematics.fk import check_joints, forward_kinematics
 from poecal.kinematics.jacobian import space_jacobian_and_pose
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value
 from poecal.lie import se3, so3
 
 __all__ = ["IKResult", "inverse_kinematics", "compensate", "check_values", "MAX_MAGNITUDE"]
@@ -33,9 +34,6 @@ __all__ = ["IKResult", "inverse_kinematics", "compensate", "check_values", "MAX_
 Frame = Literal["base", "world"]
 #: Metres per radian when rotation and position errors share one least-squares step.
 _LENGTH_SCALE = 1.0
-#: Largest magnitude of a joint reading or target pose entry taken (the rule of
-#: measurement files, :data:`poecal.calibration.measurements.MAX_MAGNITUDE`).
-MAX_MAGNITUDE = 1e6
 _SINGULAR = 1e-6  # smallest singular value (m/rad) below which a configuration is singular
 #: Largest change of one joint in one step (rad; m for prismatic joints): a trust region
 #: that keeps the solution on the seed's branch instead of leaping through a singularity.
@@ -186,14 +184,11 @@ def inverse_kinematics(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike
 
 def check_values(a: np.ndarray, what: str, name: str) -> None:
     """Refuse (DataError naming ``what`` and the row) NaN, infinite values and magnitudes
-    beyond :data:`MAX_MAGNITUDE` in the (N, k) table ``a``."""
-    ok = np.abs(a) <= MAX_MAGNITUDE  # False for NaN too
-    if ok.all():
-        return
-    i, j = (int(x[0]) for x in np.nonzero(~ok))
-    v = a[i, j]
-    problem = "NaN or infinite" if not np.isfinite(v) else f"{v:g}, beyond ±{MAX_MAGNITUDE:g}"
-    raise DataError(f"{name} {j + 1} is {problem}", where=f"{what} row {i}")
+    beyond :data:`~poecal.kinematics.values.MAX_MAGNITUDE` in the (N, k) table ``a``."""
+    bad = first_bad_value(a)
+    if bad is not None:
+        i, j, problem = bad
+        raise DataError(f"{name} {j + 1} is {problem}", where=f"{what} row {i}")
 
 
 def _reasons(model: RobotModel, q, e, A, reached, lo, hi, pe, re) -> tuple[str, ...]:
