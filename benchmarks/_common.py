@@ -125,6 +125,25 @@ def machine_info() -> dict:
     return info
 
 
+def simulated_puma(n: int, kind: str = "pose"):
+    """``(nominal, measurements)``: ``n`` random configurations of a PUMA 560 perturbed by
+    1 mm / 0.1 deg (seeded by ``n``), measured as ``kind`` with the default tracker noise."""
+    import poecal
+    from poecal.calibration.simulate import (
+        Perturbation,
+        perturb_model,
+        random_configurations,
+        simulate_measurements,
+    )
+
+    nominal = poecal.robots.load("puma560")
+    rng = np.random.default_rng(n)
+    true = perturb_model(nominal, rng, Perturbation(position_m=1e-3, angle_rad=np.deg2rad(0.1),
+                                                    offset_rad=np.deg2rad(0.1)))
+    return nominal, simulate_measurements(true, random_configurations(nominal, n, rng), rng,
+                                          kind=kind)
+
+
 def heldout_error(model, true, q: np.ndarray) -> np.ndarray:
     """Tool-origin distance (m) of ``model`` from the ``true`` robot at ``q`` (world frame)."""
     import poecal

@@ -44,21 +44,11 @@ def _peak() -> int:
 
 
 def _simulated(n: int, kind: str, path: str) -> str:
-    import numpy as np
+    from _common import simulated_puma
 
     import poecal
-    from poecal.calibration.simulate import (
-        Perturbation,
-        perturb_model,
-        random_configurations,
-        simulate_measurements,
-    )
 
-    nominal = poecal.robots.load("puma560")
-    rng = np.random.default_rng(n)
-    true = perturb_model(nominal, rng, Perturbation(position_m=1e-3, angle_rad=np.deg2rad(0.1),
-                                                    offset_rad=np.deg2rad(0.1)))
-    meas = simulate_measurements(true, random_configurations(nominal, n, rng), rng, kind=kind)
+    nominal, meas = simulated_puma(n, kind)
     poecal.dump_measurements(meas, nominal, path)
     return path
 
