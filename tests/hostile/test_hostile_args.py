@@ -114,6 +114,42 @@ def test_max_iterations(cli, tmp_path, data, argv, problem):
     assert not (tmp_path / "cal.yaml").exists()
 
 
+@pytest.mark.parametrize("argv, option, problem", [  # before: 1_2 read as 12, ٣ as 3
+    (("-n", "1_2"), "-n/--configurations", "expected a whole number, got '1_2'"),
+    (("-n", "12", "--seed", "٣"), "--seed", "expected a whole number, got '٣'"),
+    (("-n", "12", "--limits-margin", "nan"), "--limits-margin",
+     "expected a finite decimal number, got 'nan'"),
+    (("-n", "12", "--min-distance-deg", "1_0"), "--min-distance-deg",
+     "expected a finite decimal number, got '1_0'"),
+])
+def test_plan_numbers_are_plain_decimals(cli, tmp_path, argv, option, problem):
+    out = tmp_path / "plan.csv"
+    _usage_error(cli("plan", "builtin:puma560", "-o", out, "--pool", "200", *argv),
+                 "plan", option, problem)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("text, problem", [
+    ("٣,0,0", "'٣' is not a number"), ("1_0,0,0", "'1_0' is not a number"),
+    ("nan,0,0", "'nan' is not a finite number"), ("1e999,0,0", "'1e999' is not a finite number"),
+])
+def test_comma_separated_numbers_are_plain_decimals(cli, tmp_path, text, problem):
+    r = cli("plan", "builtin:puma560", "-n", "12", "-o", tmp_path / "p.csv", "--pool", "200",
+            "--tracker", text)
+    assert r.code == 2 and r.err_lines == [f"poecal: error: --tracker: {problem}"]
+
+
+@pytest.mark.parametrize("argv, command, option", [
+    (("compensate", "builtin:ur10", "t.csv", "-o", "c.csv", "--tolerance-um", "1_0"),
+     "compensate", "--tolerance-um"),
+    (("join", "builtin:ur10", "a.csv", "b.csv", "-o", "j.csv", "--tolerance-s", "٠.1"),
+     "join", "--tolerance-s"),
+])
+def test_other_numeric_options_are_plain_decimals(cli, tmp_path, argv, command, option):
+    r = cli(*argv)
+    _usage_error(r, command, option, f"expected a finite decimal number, got {argv[-1]!r}")
+
+
 @pytest.mark.parametrize("pool, problem", [
     ("100000000000", "must be at most 200000, got 100000000000"),  # before: MemoryError, exit 1
     ("0", "must be at least 1, got 0"),

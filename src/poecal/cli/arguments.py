@@ -13,6 +13,7 @@ from collections.abc import Callable
 
 import poecal
 from poecal.errors import DataError
+from poecal.io.csv_table import NUMBER
 
 __all__ = ["add_common", "add_model", "add_sigmas", "add_fit", "add_terms", "add_reports",
            "add_trust",
@@ -21,7 +22,6 @@ __all__ = ["add_common", "add_model", "add_sigmas", "add_fit", "add_terms", "add
            "SIMULATED_ROW_BYTES"]
 
 _INTEGER = re.compile(r"[+-]?[0-9]+")
-_NUMBER = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
 #: The largest --max-iterations: a fit converges in tens of iterations.
 MAX_ITERATIONS = 10_000
 
@@ -48,7 +48,7 @@ def number(minimum: float = -math.inf, maximum: float = math.inf, *,
     """An argparse ``type=``: a finite decimal number from ``minimum`` (exclusive with
     ``above``) to ``maximum``."""
     def parse(text: str) -> float:
-        v = float(text) if _NUMBER.fullmatch(text.strip()) else math.nan
+        v = float(text) if NUMBER.fullmatch(text.strip()) else math.nan
         if not math.isfinite(v):
             raise argparse.ArgumentTypeError(f"expected a finite decimal number, got {text!r}")
         if v < minimum or (above and v == minimum) or v > maximum:

@@ -33,9 +33,9 @@ def register(sub, common) -> None:
     p.add_argument("--frame", choices=("world", "base"), default="world",
                    help="frame of the desired poses: measurement frame (default; each model's "
                         "base applied) or robot base frame")
-    p.add_argument("--tolerance-um", type=float, default=1.0, metavar="U",
+    p.add_argument("--tolerance-um", type=arguments.number(), default=1.0, metavar="U",
                    help="position tolerance, µm (default 1)")
-    p.add_argument("--tolerance-urad", type=float, default=1.0, metavar="R",
+    p.add_argument("--tolerance-urad", type=arguments.number(), default=1.0, metavar="R",
                    help="rotation tolerance, µrad (default 1)")
     p.add_argument("--allow-unreached", action="store_true",
                    help="write the best solution of rows that cannot be reached (with a warning)")

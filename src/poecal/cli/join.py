@@ -32,7 +32,7 @@ def register(sub, common) -> None:
                    help="time: each tracker row takes the joint-log row nearest in time; "
                         "order: equal sequence numbers when both files have them, else the "
                         "rows in order (as many in both files)")
-    p.add_argument("--tolerance-s", type=float, default=0.05, metavar="T",
+    p.add_argument("--tolerance-s", type=arguments.number(), default=0.05, metavar="T",
                    help="--by time: the largest time between a reading and its joint-log row, "
                         "seconds (default 0.05)")
     p.add_argument("--drop-unmatched", action="store_true",

@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass
 import poecal
 from poecal.calibration.nongeometric import GRAVITY_RANGE
 from poecal.errors import DataError, IdentifiabilityError
+from poecal.io.csv_table import NUMBER, is_number
 
 __all__ = ["ModelSource", "FitOptions", "TermOptions", "positive", "split_names", "numbers"]
 
@@ -35,12 +36,11 @@ def numbers(text: str, option: str, count: int | None = None) -> tuple[float, ..
     """``"1, 2,3"`` -> ``(1.0, 2.0, 3.0)``, finite numbers only, else a DataError."""
     out = []
     for part in text.split(","):
-        try:
-            if "_" in part:  # float() would take "1_0" as 10
-                raise ValueError
-            x = float(part.strip())
-        except ValueError:
-            raise DataError(f"{part.strip()!r} is not a number", where=option) from None
+        if not NUMBER.fullmatch(part.strip()):  # float() would take "1_0", "٣", "nan"
+            if is_number(part.strip()):  # written as NaN or infinity
+                raise DataError(f"{part.strip()!r} is not a finite number", where=option)
+            raise DataError(f"{part.strip()!r} is not a number", where=option)
+        x = float(part.strip())
         if not math.isfinite(x):
             raise DataError(f"{part.strip()!r} is not a finite number", where=option)
         out.append(x)

@@ -21,7 +21,7 @@ def register(sub, common) -> None:
         "constraints. Prints the predicted accuracy of the plan and of as many random "
         "configurations, and how many random ones would do as well."))
     arguments.add_model(p)
-    p.add_argument("-n", "--configurations", type=int, required=True, metavar="N",
+    p.add_argument("-n", "--configurations", type=arguments.integer(), required=True, metavar="N",
                    help="number of configurations to plan")
     p.add_argument("-o", "--output", required=True, metavar="PLAN.csv",
                    help="joints-only CSV to write, one row per configuration")
@@ -38,7 +38,7 @@ def register(sub, common) -> None:
     p.add_argument("--pool", type=arguments.integer(1, plans.MAX_POOL), default=2000,
                    metavar="C", help="random candidate configurations to choose from, 1 to "
                    f"{plans.MAX_POOL:,} (default 2000; each costs about 2 ms and 12 kB)")
-    p.add_argument("--limits-margin", type=float, default=0.05, metavar="F",
+    p.add_argument("--limits-margin", type=arguments.number(), default=0.05, metavar="F",
                    help="stay F of each joint's range away from each limit, 0 <= F < 0.5 "
                         "(default 0.05; joints without limits: revolute ±180 deg)")
     p.add_argument("--tracker", metavar="X,Y,Z",
@@ -49,13 +49,13 @@ def register(sub, common) -> None:
     p.add_argument("--cone", metavar="DX,DY,DZ,DEG",
                    help="keep every measured point within DEG degrees of the tracker's "
                         "viewing direction D (--cone=-1,0,0,40 when DX is negative)")
-    p.add_argument("--min-distance-deg", type=float, default=0.0, metavar="DEG",
+    p.add_argument("--min-distance-deg", type=arguments.number(), default=0.0, metavar="DEG",
                    help="least joint-space distance between planned configurations (degrees, "
                         "Euclidean over the revolute joints; default 0)")
     arguments.add_sigmas(p)
     p.add_argument("--degrees", action="store_true",
                    help="write revolute joints in degrees (_deg columns)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=arguments.integer(), default=0, help="random seed (default 0)")
     p.add_argument("--json", metavar="PATH", help="write the plan and its figures as JSON")
     p.set_defaults(func=run)
 
