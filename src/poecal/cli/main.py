@@ -146,13 +146,12 @@ def _silence_stdout() -> None:
         os.close(devnull)
 
 
-def _stopped(e: BaseException, what: str) -> str:
+def _stopped(e: BaseException, what: str, done: list[str]) -> str:
     """The message for a run stopped by a signal: what its cleanup did, or that every
     output was already in place, or (only then) that nothing was written."""
     note = cleanup_note(e)
     if note:
         return f"{what}; {note}"
-    done = committed()
     if done:
         return f"{what} after the outputs were written: {', '.join(done)}"
     return f"{what}; no output was written"
@@ -163,8 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     if _stdout_closed():
         _error("standard output is closed; redirect it instead (e.g. >/dev/null)")
         return 2
-    committed(clear=True)
-    with _signals():
+    with _signals(), committed() as done:
         try:
             parser = build_parser()
             try:
@@ -175,10 +173,10 @@ def main(argv: list[str] | None = None) -> int:
             sys.stdout.flush()  # a broken pipe shows here, not at exit
             return status
         except Terminated as e:
-            _error(_stopped(e, "terminated (SIGTERM)"))
+            _error(_stopped(e, "terminated (SIGTERM)", done))
             return 143
         except KeyboardInterrupt as e:
-            _error(_stopped(e, "interrupted"))
+            _error(_stopped(e, "interrupted", done))
             return 130
         except BrokenPipeError:
             _silence_stdout()

@@ -22,10 +22,11 @@ removes nothing: :func:`committed` names those outputs, and the message says
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import os
 import stat
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 import poecal
@@ -39,8 +40,9 @@ __all__ = ["Outputs", "warn", "cleanup_note", "committed", "shown", "STDIO"]
 #: The file name that means standard output (outputs) or standard input (inputs).
 STDIO = "-"
 _NOTE = "poecal_outputs"
-#: The outputs of the last session that completed (see :func:`committed`).
-_COMMITTED: list[str] = []
+#: Where the sessions of a run record the outputs they completed (see :func:`committed`).
+_COMMITTED: contextvars.ContextVar[list[str] | None] = contextvars.ContextVar(
+    "poecal_committed", default=None)
 
 
 def warn(message: str) -> None:
@@ -58,13 +60,17 @@ def cleanup_note(exc: BaseException) -> str | None:
     return getattr(exc, _NOTE, None)
 
 
-def committed(*, clear: bool = False) -> list[str]:
-    """The outputs (as the user named them) of the last session whose outputs were all
-    in place when its block ended; ``clear``: forget them (a new run starts)."""
-    names = list(_COMMITTED)
-    if clear:
-        _COMMITTED.clear()
-    return names
+@contextlib.contextmanager
+def committed() -> Iterator[list[str]]:
+    """A list that, inside the block, holds the outputs (as the user named them) of the
+    last session whose outputs were all in place when its block ended (empty while a
+    session is open): what a run stopped after its work can say it wrote."""
+    done: list[str] = []
+    token = _COMMITTED.set(done)
+    try:
+        yield done
+    finally:
+        _COMMITTED.reset(token)
 
 
 def _stream_label(path: Path, name: str) -> str:
@@ -220,13 +226,19 @@ class Outputs:
             self.write_text(html_path, report.render_html(s))
 
     def __enter__(self) -> Outputs:
-        committed(clear=True)
+        self._record([])
         return self
+
+    @staticmethod
+    def _record(names: list[str]) -> None:
+        done = _COMMITTED.get()
+        if done is not None:
+            done[:] = names
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
             if exc_type is None:
-                _COMMITTED[:] = [self._name(p) for p in self._mine] + self._streams
+                self._record([self._name(p) for p in self._mine] + self._streams)
                 changed = [self._name(p) for p, ident in self._mine.items()
                            if atomic.file_id(p) != ident]
                 if changed:
