@@ -31,7 +31,7 @@ from poecal.errors import PoecalError
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["Iteration", "SolveOutput", "solve", "LOSSES", "METHODS", "robust_weights",
-           "chunk_size", "CHUNK_BYTES"]
+           "chunk_size", "CHUNK_BYTES", "weighted_gram"]
 
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
 METHODS = ("ils", "lm")
@@ -141,6 +141,19 @@ def _chunks(meas: Measurements, size: int):
     for i in range(0, len(meas), size):
         sl = slice(i, min(i + size, len(meas)))
         yield sl, meas.subset(sl)
+
+
+def weighted_gram(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...],
+                  sigmas: Sigmas, weights: np.ndarray | None = None) -> np.ndarray:
+    """``[J | r]^T W [J | r]`` of ``blocks`` at ``model``, chunk by chunk as the solver
+    forms it (never the whole Jacobian); ``weights`` (N,), one per measurement
+    (None: 1)."""
+    G = 0.0
+    work: dict = {}
+    for sl, part in _chunks(meas, chunk_size(meas, blocks)):
+        A = residual_system(model, part, blocks, sigmas, work=work)
+        G = G + gram_system(A, None if weights is None else np.sqrt(np.asarray(weights)[sl]))
+    return G  # type: ignore[return-value]
 
 
 def _evaluator(meas: Measurements, spec: ParameterSpec, start: RobotModel, sigmas: Sigmas,

@@ -29,9 +29,10 @@ import numpy as np
 
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import BaseFrame, Block, Markers, ToolFrame
-from poecal.calibration.residuals import Sigmas, residual_blocks
+from poecal.calibration.residuals import Sigmas
 from poecal.calibration.schema import KeptFixedDict
-from poecal.calibration.svd import DEFAULT_RTOL, gram_batch_last, svd_from_gram_columns
+from poecal.calibration.solvers import weighted_gram
+from poecal.calibration.svd import DEFAULT_RTOL, svd_from_gram_columns
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["kept_fixed"]
@@ -47,19 +48,6 @@ _NULL_COSINE = 1e-3
 MAX_ROWS = 4096
 
 
-def _gram(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...], sigmas: Sigmas,
-          weights: np.ndarray | None, chunk: int = 2048) -> np.ndarray:
-    """Gram matrix of the weighted ``[J | r]`` of ``blocks`` at ``model``, chunk by chunk."""
-    G = 0.0
-    for i in range(0, len(meas), chunk):
-        rows = np.arange(i, min(i + chunk, len(meas)))
-        part = meas if rows.size == len(meas) else meas.subset(rows)
-        r, J = residual_blocks(model, part, blocks, sigmas)
-        w = np.ones(rows.size) if weights is None else np.asarray(weights)[rows]
-        G = G + gram_batch_last(J, r, np.sqrt(w))
-    return G  # type: ignore[return-value]
-
-
 def _sample(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...],
             free: np.ndarray, sigmas: Sigmas, weights: np.ndarray | None, rtol: float
             ) -> tuple[Measurements, np.ndarray | None]:
@@ -70,7 +58,7 @@ def _sample(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...],
     rows = np.unique(np.linspace(0, len(meas) - 1, MAX_ROWS).round().astype(int))
     part = meas.subset(rows)
     w = None if weights is None else np.asarray(weights)[rows]
-    rank = svd_from_gram_columns(_gram(model, part, blocks, sigmas, w), free, rtol).rank
+    rank = svd_from_gram_columns(weighted_gram(model, part, blocks, sigmas, w), free, rtol).rank
     return (part, w) if rank == int(free.sum()) else (meas, weights)
 
 
@@ -106,7 +94,7 @@ def _augmented(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...],
     parameters of ``blocks``, and the blocks its null directions mix with."""
     aug = blocks + (extra,)
     cols = np.concatenate([free, np.ones(extra.size, dtype=bool)])
-    svd = svd_from_gram_columns(_gram(model, meas, aug, sigmas, weights), cols, rtol)
+    svd = svd_from_gram_columns(weighted_gram(model, meas, aug, sigmas, weights), cols, rtol)
     N = svd.null_basis()  # (free + extra, k), orthonormal
     Nf = N[-extra.size:]
     rot, pos = _count(Nf[:3]), _count(Nf[3:])
