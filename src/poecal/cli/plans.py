@@ -97,8 +97,6 @@ class PlanOptions:
         def vector(text: str | None, option: str, count: int) -> tuple[float, ...] | None:
             return None if text is None else numbers(text, option, count)
 
-        if args.pool < 1:
-            raise DataError(f"must be at least 1, got {args.pool}", where="--pool")
         if args.seed < 0:
             raise DataError(f"must be 0 or more, got {args.seed}", where="--seed")
         if not 0 <= args.limits_margin < 0.5:
