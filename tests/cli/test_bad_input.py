@@ -1,5 +1,5 @@
 """Bad input never costs data and never gets a traceback: one test per row of the
-README's bad-input table.
+bad-input table (docs/bad-input.md).
 
 Each case runs a command on a folder of inputs and checks: the exit status (2, or
 130 on interrupt), exactly one ``poecal: error: ...`` line on stderr naming the
