@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import typing
 
 import numpy as np
@@ -35,15 +36,26 @@ def test_measurements_are_read_only_copies():
     assert not meas.subset([0, 2]).q.flags.writeable
 
 
+def _assert_stats_close(a, b, rel: float) -> None:
+    """Two ErrorStats from different code paths: counts and Nones alike, floats within ``rel``
+    (numpy's SIMD dispatch changes the last bit between CPUs, so never ``==``)."""
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, float) and isinstance(y, float):
+            assert x == pytest.approx(y, rel=rel, abs=0), f.name
+        else:
+            assert x == y, f.name
+
+
 def test_holdout_errors_are_those_of_validate(fitted):
     nominal, sim, res = fitted
-    assert res.holdout.before_stats == poecal.validate(nominal, sim.holdout)
+    _assert_stats_close(res.holdout.before_stats, poecal.validate(nominal, sim.holdout), 1e-12)
     after = poecal.validate(res.model, sim.holdout)
     assert res.holdout.after_stats.position_rms == pytest.approx(after.position_rms, rel=1e-12)
     # the calibration-set errors come from the final residuals: the same as a fresh FK
     fresh = poecal.validate(res.model, sim.measurements)
     assert res.after.position_rms == pytest.approx(fresh.position_rms, rel=1e-9)
-    assert res.before == poecal.validate(nominal, sim.measurements)
+    _assert_stats_close(res.before, poecal.validate(nominal, sim.measurements), 1e-12)
 
 
 def _check(value, hint, path: str) -> None:
