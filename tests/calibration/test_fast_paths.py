@@ -64,7 +64,7 @@ def test_auto_registration_shortcut_gives_the_general_result(monkeypatch, base, 
     monkeypatch.setattr(C, "_auto_registration", lambda model, meas: None)
     slow = calibrate(nominal, meas)
     assert fast.registered is slow.registered is registered
-    assert np.array_equal(fast.start.base, slow.start.base)
+    np.testing.assert_allclose(fast.start.base, slow.start.base, rtol=0, atol=1e-15)
     for a, b in [(fast.data.before, slow.data.before), (fast.data.after, slow.data.after)]:
         np.testing.assert_allclose(a.position, b.position, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(a.rotation, b.rotation, rtol=1e-12, atol=1e-15)

@@ -99,8 +99,10 @@ def test_residual_system_layout_and_its_gram():
     p = sum(b.size for b in blocks)
     assert A.shape == (p + 1, 6, 25) and A.flags.c_contiguous
     res = residuals(model, meas, blocks)
-    np.testing.assert_array_equal(A[p].T.reshape(-1), res.r)
-    np.testing.assert_array_equal(A[:p].transpose(2, 1, 0).reshape(-1, p), res.J)
+    # the layout is the point; the two paths may differ in the last bit (SIMD), never more
+    np.testing.assert_allclose(A[p].T.reshape(-1), res.r, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(A[:p].transpose(2, 1, 0).reshape(-1, p), res.J, rtol=1e-13,
+                               atol=1e-13 * np.abs(res.J).max())
     G = gram(res.J, res.r)
     np.testing.assert_allclose(gram_system(A.copy()), G, rtol=1e-13, atol=1e-13 * np.abs(G).max())
     w = rng.uniform(0.2, 1.0, 25)

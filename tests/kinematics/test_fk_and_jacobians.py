@@ -222,7 +222,7 @@ def test_large_batch_matches_small_batches():
     for k in idx:
         np.testing.assert_allclose(T[k], forward_kinematics(m, q[k]), rtol=0, atol=1e-15)
         np.testing.assert_allclose(J[k], jacobian_space(m, q[k]), rtol=0, atol=1e-15)
-    np.testing.assert_array_equal(T2, T)
+    np.testing.assert_allclose(T2, T, rtol=0, atol=1e-15)  # two code paths: not ==
 
 
 # -- validation -------------------------------------------------------------------------

@@ -154,7 +154,9 @@ def test_batched_equals_looped(group, sampler):
                          (group.adjoint, fX, group.adjoint(X)),
                          (group.left_jacobian, fx, group.left_jacobian(x))]:
         looped = np.stack([fn(a) for a in arg])
-        np.testing.assert_array_equal(flat(out, looped.ndim - 1), looped)
+        # the same formulas, but numpy's SIMD loops may treat a batch and a single element
+        # (contiguous vs strided operands) differently in the last bit: a few ulps, not ==
+        np.testing.assert_allclose(flat(out, looped.ndim - 1), looped, rtol=1e-14, atol=1e-15)
 
 
 # -- hat / vee ---------------------------------------------------------------------------
