@@ -50,8 +50,8 @@ def test_compensated_program_drives_the_true_robot_onto_the_nominal_poses(cli, c
     assert "40 of 40 targets reached" in r.out
     rows = _read(tmp_path / "out.csv")
     assert list(rows[0]) == [f"{n}_deg" for n in nominal.joint_names] + [
-        "position_error", "rotation_error", "status"]
-    assert all(row["status"] == "reached" for row in rows)
+        "position_error", "rotation_error", "status", "compensated"]
+    assert all(row["status"] == "reached" and row["compensated"] == "1" for row in rows)
     assert max(float(row["position_error"]) for row in rows) <= 1e-6
     qc = np.deg2rad([[float(row[f"{n}_deg"]) for n in nominal.joint_names] for row in rows])
     true = poecal.load_model(d / "true.yaml")

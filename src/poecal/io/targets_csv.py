@@ -12,16 +12,32 @@ program, with
 * optionally the desired tool pose ``x, y, z, qx, qy, qz, qw`` (``x_mm, ...``
   allowed; quaternion x, y, z, w), in the frame the command's ``--frame`` names.
   Without them the desired poses are the nominal model's FK at the joint readings.
+  A coordinate beyond 1e6 m is an error naming the line and the column (as in a
+  measurement file); the quaternion is normalized (a norm off by more than 1e-3 is
+  an error), so every pose is a rigid transform.
 
-Any other column is an error.
+Any other column is an error.  Every problem names the file and its line
+(``program.csv: line 7: ...``).
 
 Compensated file
 ----------------
-The same joint columns, with the same names, units and order as the input, holding
-the corrected readings; then ``position_error`` (m) and ``rotation_error`` (rad) of
-the model at the corrected readings against the desired pose, and ``status``:
-``reached``, or why the row was not (``blocked by the limit of joint ...``, ``at a
-singularity ...``, ``not reached ...``).  One row per input row, in order.
+The same joint columns as the input -- the same names, units (deg or rad, mm or m)
+and order, even where that order is not the model's -- then, in this order:
+
+``position_error``, ``rotation_error``
+    Distance (m) and angle (rad) of the model's tool pose at the joint readings
+    written on the row from the desired pose.
+``status``
+    ``reached``, or why the row was not (``blocked by the limit of joint ...``, ``at a
+    singularity ...``, ``not reached ...``; the error named there is that of the best
+    solution found).
+``compensated``
+    ``1``: the joint columns hold the corrected readings (the row was reached);
+    ``0``: the row was not reached and its joint columns hold the program's readings
+    unchanged (the seed), never a half-way solution (``compensate
+    --allow-unreached``; the errors are then those of the unchanged readings).
+
+One row per input row, in order.
 """
 
 from __future__ import annotations
@@ -34,12 +50,14 @@ from pathlib import Path
 import numpy as np
 
 from poecal.calibration.measurements import require_model
+from poecal.errors import DataError
 from poecal.io.atomic import atomic_write_text
-from poecal.io.csv_columns import classify, from_si
-from poecal.io.csv_table import csv_text, read_table
+from poecal.io.csv_columns import Columns, classify, from_si
+from poecal.io.csv_table import Table, csv_text, read_table
 from poecal.io.csv_values import joint_matrix, positions, rotations
 from poecal.kinematics.ik import IKResult
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value
 
 __all__ = ["Targets", "load_targets", "compensation_csv", "dump_compensation"]
 
@@ -57,10 +75,13 @@ class Targets:
     joint_columns : tuple of str
         The header of each joint's column (model order), as written in the file.
     joint_units : tuple of str or None
-        ``"deg"``, ``"mm"`` or None (SI) per joint column.
+        ``"deg"``, ``"mm"`` or None (SI) per joint column (model order).
     source : str
     rows : ndarray of int
         1-based line numbers of the rows.
+    joint_positions : tuple of int
+        The 0-based position of each joint's column in the file (model order), so
+        the output keeps the file's column order; ``()`` means model order.
     """
 
     q: np.ndarray
@@ -69,6 +90,13 @@ class Targets:
     joint_units: tuple[str | None, ...]
     source: str
     rows: np.ndarray
+    joint_positions: tuple[int, ...] = ()
+
+    def file_order(self) -> np.ndarray:
+        """Indices of the model's joints in the order of the file's joint columns."""
+        if not self.joint_positions:
+            return np.arange(len(self.joint_columns))
+        return np.argsort(self.joint_positions, kind="stable")
 
 
 def load_targets(path: str | os.PathLike, model: RobotModel) -> Targets:
@@ -83,16 +111,36 @@ def load_targets(path: str | os.PathLike, model: RobotModel) -> Targets:
         poses = np.tile(np.eye(4), (len(q), 1, 1))
         poses[:, :3, :3] = rotations(t, cols)
         poses[:, :3, 3] = positions(t, cols)
+        _check_positions(t, cols, poses[:, :3, 3])
     return Targets(q=q, poses=poses, joint_columns=tuple(t.header[c] for c in cols.joints),
-                   joint_units=tuple(cols.joint_unit), source=t.source, rows=np.array(t.lines))
+                   joint_units=tuple(cols.joint_unit), source=t.source, rows=np.array(t.lines),
+                   joint_positions=tuple(cols.joints))
+
+
+def _check_positions(t: Table, cols: Columns, p: np.ndarray) -> None:
+    """Refuse (DataError naming the file, line and column) a desired position beyond
+    :data:`~poecal.kinematics.values.MAX_MAGNITUDE` metres, the rule of the IK's
+    targets, so that it is named here and not as an IK row."""
+    bad = first_bad_value(p)
+    if bad is not None:
+        r, k, _ = bad
+        raise DataError(f"column {t.header[cols.pos[k]]!r} is {t.rows[r][cols.pos[k]]} "
+                        f"({p[r, k]:g} m), beyond ±{MAX_MAGNITUDE:g} m",
+                        source=t.source, where=f"line {t.lines[r]}")
+
+
+COLUMNS_AFTER_JOINTS = ("position_error", "rotation_error", "status", "compensated")
 
 
 def compensation_csv(targets: Targets, result: IKResult) -> str:
-    """CSV text of the compensated readings (format in the module docstring)."""
-    q = np.column_stack([from_si(result.q[:, k], u) for k, u in enumerate(targets.joint_units)])
-    return csv_text(list(targets.joint_columns) + ["position_error", "rotation_error", "status"],
-                    ([*q[i], result.position_error[i], result.rotation_error[i],
-                      result.reasons[i] or "reached"] for i in range(len(q))))
+    """CSV text of the compensated readings (format in the module docstring): the
+    joint columns in the file's order, names and units."""
+    order = targets.file_order()
+    q = np.column_stack([from_si(result.q[:, k], targets.joint_units[k]) for k in order])
+    header = [targets.joint_columns[k] for k in order] + list(COLUMNS_AFTER_JOINTS)
+    return csv_text(header, ([*q[i], result.position_error[i], result.rotation_error[i],
+                              result.reasons[i] or "reached", int(result.reached[i])]
+                             for i in range(len(q))))
 
 
 def dump_compensation(targets: Targets, result: IKResult, path: str | os.PathLike, *,

@@ -16,7 +16,7 @@ program's joint readings).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -26,10 +26,12 @@ from poecal.errors import DataError, ModelError
 from poecal.kinematics.fk import check_joints, forward_kinematics
 from poecal.kinematics.jacobian import space_jacobian_and_pose
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.rigid import first_non_rigid, rigid_rows
 from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value
 from poecal.lie import se3, so3
 
-__all__ = ["IKResult", "inverse_kinematics", "compensate", "check_values", "MAX_MAGNITUDE"]
+__all__ = ["IKResult", "inverse_kinematics", "compensate", "check_values", "check_rigid",
+           "MAX_MAGNITUDE"]
 
 Frame = Literal["base", "world"]
 #: Metres per radian when rotation and position errors share one least-squares step.
@@ -110,7 +112,11 @@ def inverse_kinematics(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike
     T_target : array_like, shape (N, 4, 4)
         Target tool poses, in the measurement frame (``frame="world"``, the
         model's ``base`` applied, as :func:`forward_kinematics` ``frame="world"``)
-        or the robot base frame (``frame="base"``).
+        or the robot base frame (``frame="base"``).  Each must be a rigid
+        transform (rotation block orthonormal with det +1, within
+        :data:`~poecal.kinematics.rigid.RIGID_TOL` and ``DET_TOL``, bottom row
+        ``[0, 0, 0, 1]``), else a DataError naming the row (0-based); within the
+        tolerance it is re-orthonormalized.
     q_seed : array_like, shape (N, n)
         Starting readings; the solution is the one on their branch.
     tolerance_m, tolerance_rad : float
@@ -137,6 +143,8 @@ def inverse_kinematics(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike
         raise DataError(f"T_target must have shape ({len(q)}, 4, 4) to match q_seed, got "
                         f"{goal.shape}")
     check_values(goal.reshape(len(q), 16), "T_target", "pose entry")
+    check_rigid(goal, "T_target")
+    goal = rigid_rows(goal)
     if frame not in ("world", "base"):
         raise DataError(f"frame must be 'world' or 'base', got {frame!r}")
     if not (tolerance_m > 0 and tolerance_rad > 0):
@@ -191,6 +199,18 @@ def check_values(a: np.ndarray, what: str, name: str) -> None:
         raise DataError(f"{name} {j + 1} is {problem}", where=f"{what} row {i}")
 
 
+def check_rigid(T: np.ndarray, what: str) -> None:
+    """Refuse (DataError naming ``what`` and the row) a matrix of the finite
+    ``(N, 4, 4)`` batch ``T`` that is not a rigid transform
+    (:func:`~poecal.kinematics.rigid.first_non_rigid`: orthonormal rotation block with
+    det +1, within :data:`~poecal.kinematics.rigid.RIGID_TOL` and ``DET_TOL``; bottom row
+    ``[0, 0, 0, 1]``): a robot cannot take such a pose, and the IK would report a
+    meaningless rotation error for it."""
+    bad = first_non_rigid(T)
+    if bad is not None:
+        raise DataError(bad[1], where=f"{what} row {bad[0]}")
+
+
 def _reasons(model: RobotModel, q, e, A, reached, lo, hi, pe, re) -> tuple[str, ...]:
     out = [""] * len(q)
     bad = np.flatnonzero(~reached)
@@ -218,7 +238,7 @@ def _reasons(model: RobotModel, q, e, A, reached, lo, hi, pe, re) -> tuple[str, 
 
 def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = None,
                targets: ArrayLike | None = None, frame: Frame = "world",
-               **ik_options) -> IKResult:
+               unreached: Literal["best", "seed"] = "best", **ik_options) -> IKResult:
     """Corrected joint readings at which ``model`` (the calibrated robot) does what the
     program asked for.
 
@@ -233,11 +253,20 @@ def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = 
         poses are its FK at ``q`` ("make the real robot do what the nominal one
         promised").
     targets : array_like, shape (N, 4, 4), optional
-        The desired tool poses themselves.
+        The desired tool poses themselves: rigid transforms (a zero, scaled,
+        sheared or reflected rotation block is a DataError naming the row, as in
+        :func:`inverse_kinematics`).
     frame : {"world", "base"}
         The frame of the desired poses: the measurement frame (each model's
         ``base`` applied) or the robot base frame (``nominal``'s and ``model``'s
         own base frames taken as the same frame).
+    unreached : {"best", "seed"}
+        What a row that is not reached gets in ``q``: the best solution found
+        (``"best"``, as :func:`inverse_kinematics`), or the program's reading
+        unchanged (``"seed"``: a robot program must not run a half-way solution --
+        at a singularity it can be far from the seed; ``position_error`` and
+        ``rotation_error`` are then those of the seed, ``reasons`` still say why and
+        how close the best solution came).
     **ik_options
         Passed to :func:`inverse_kinematics` (tolerances, iterations, limits).
     """
@@ -245,6 +274,8 @@ def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = 
         if not (obj is None and arg == "nominal") and not isinstance(obj, RobotModel):
             raise TypeError(f"{arg}: expected a RobotModel, got {type(obj).__name__}; load one "
                             "with poecal.robots.load(...) or poecal.load_any_model(...)")
+    if unreached not in ("best", "seed"):
+        raise DataError(f"unreached must be 'best' or 'seed', got {unreached!r}")
     q = check_joints(model, q)
     if q.ndim != 2:
         raise DataError(f"q must be an (N, n) table, got shape {q.shape}")
@@ -254,7 +285,18 @@ def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = 
             raise ModelError("compensation needs the desired poses: give targets, or the "
                              "nominal model the program was planned on")
         if nominal.n_joints != model.n_joints:
-            raise ModelError(f"the nominal model has {nominal.n_joints} joints, the model "
-                             f"{model.n_joints}", source=nominal.name)
+            raise ModelError(f"the nominal model {nominal.name!r} has {nominal.n_joints} "
+                             f"joints, the model {model.name!r} has {model.n_joints}",
+                             where="nominal")
         targets = forward_kinematics(nominal, q, frame=frame)
-    return inverse_kinematics(model, targets, q, frame=frame, **ik_options)
+    res = inverse_kinematics(model, targets, q, frame=frame, **ik_options)
+    bad = res.unreached
+    if unreached == "best" or bad.size == 0:
+        return res
+    goal = rigid_rows(np.asarray(targets, dtype=float)[bad])  # checked by the IK
+    if frame == "world":
+        goal = se3.inverse(model.base) @ goal
+    pe, re = _sizes(_errors(model, q[bad], goal)[0])
+    out_q, out_pe, out_re = res.q.copy(), res.position_error.copy(), res.rotation_error.copy()
+    out_q[bad], out_pe[bad], out_re[bad] = q[bad], pe, re
+    return replace(res, q=out_q, position_error=out_pe, rotation_error=out_re)
