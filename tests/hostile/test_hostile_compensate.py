@@ -266,3 +266,87 @@ def test_the_branch_flip_threshold_is_checked(cli, tmp_path, value, problem):
     assert r.code == 2 and r.err_lines == [
         f"poecal: error: compensate: --max-joint-move-deg: {problem} (see 'poecal compensate "
         "--help')"], r.err
+
+
+# -- validate --register needs redundancy --------------------------------------------------
+@pytest.fixture(scope="module")
+def other_robot(tmp_path_factory, ur10):
+    """A UR10 calibrated on simulated poses, and pose readings of another robot (a
+    perturbed UR10, as measured by a tracker): the registration can hide the difference
+    only if it has the equations to."""
+    d = tmp_path_factory.mktemp("register")
+    sim = poecal.simulate_calibration(ur10, 30, np.random.default_rng(5), kind="pose",
+                                      n_holdout=12)
+    poecal.dump_model(ur10, d / "ur10.yaml")
+    poecal.dump_measurements(sim.holdout, ur10, d / "all.csv")
+    return d, sim.holdout
+
+
+def test_register_on_one_pose_is_refused_not_0_mm(cli, other_robot, ur10):
+    d, held = other_robot
+    poecal.dump_measurements(held.subset([0]), ur10, d / "one.csv")
+    r = cli("validate", d / "ur10.yaml", d / "one.csv", "--register")
+    # before: "0 mm" RMS, exit 0
+    assert r.code == 2 and r.err_lines == [
+        f"poecal: error: {d / 'one.csv'}: --register: the data have 1 pose reading, 6 equations, "
+        "no more than the 6 parameters of the base frame the registration fits: its registered "
+        "errors would be 0 whatever the model; registration needs redundancy (at least 2 pose "
+        "readings), or validate without --register"], r.err
+    assert r.out == ""
+    with pytest.raises(poecal.IdentifiabilityError, match=r"^register: the data have 1 pose "
+                                                          r"reading, 6 equations"):
+        poecal.validate(ur10, held.subset([0]), register=True)
+    # unregistered, one pose is a fine check
+    assert cli("validate", d / "ur10.yaml", d / "one.csv").code == 0
+
+
+def test_two_positions_are_refused_three_run_with_a_loud_warning(cli, other_robot, ur10,
+                                                                  tmp_path):
+    d, held = other_robot
+    T = poecal.forward_kinematics(ur10, held.q, frame="world")
+    pts = T[:, :3, 3] + np.array([0.01, -0.02, 0.005])  # another robot's tool point
+    for n in (2, 3):
+        meas = poecal.Measurements.from_positions(held.q[:n], pts[:n], np.full(n, -1))
+        poecal.dump_measurements(meas, ur10, tmp_path / f"p{n}.csv")
+    r = cli("validate", d / "ur10.yaml", tmp_path / "p2.csv", "--register")
+    assert r.code == 2 and r.err_lines == [
+        f"poecal: error: {tmp_path / 'p2.csv'}: --register: the data have 2 position readings, "
+        "6 equations, no more than the 6 parameters of the base frame the registration fits: "
+        "its registered errors would be 0 whatever the model; registration needs redundancy "
+        "(at least 3 position readings), or validate without --register"], r.err
+    r = cli("validate", d / "ur10.yaml", tmp_path / "p3.csv", "--register")
+    assert r.code == 0, r.err
+    assert r.out.splitlines()[-1].endswith(
+        "; 3 redundant equations remain (9 equations, 6 registered parameters)"), r.out
+    # sqrt(3 / 9) = 0.58: the registered RMS is some 42 % below the model's error
+    assert r.err_lines == [
+        f"poecal: warning: {tmp_path / 'p3.csv'}: --register: 3 redundant equations remain (9 "
+        "equations, 6 registered parameters): the registered errors understate the model's by "
+        "about 42% (RMS x sqrt(redundant / equations)); measure more readings for a check you "
+        "can trust"], r.err
+
+
+def test_enough_readings_print_what_remains_without_a_warning(cli, other_robot):
+    d, held = other_robot
+    r = cli("validate", d / "ur10.yaml", d / "all.csv", "--register")
+    assert r.code == 0 and r.err == "", r.err
+    assert r.out.splitlines()[-1].endswith(
+        f"; {6 * len(held) - 6} redundant equations remain ({6 * len(held)} equations, 6 "
+        "registered parameters)"), r.out
+
+
+def test_a_station_with_one_pose_is_refused_naming_it(ur10):
+    sim = poecal.simulate_calibration(ur10, 13, np.random.default_rng(2), kind="pose",
+                                      stations=2)
+    m = sim.measurements
+    ref = int(m.station[0])
+    keep = np.r_[np.flatnonzero(m.station == ref), np.flatnonzero(m.station != ref)[:1]]
+    few = m.subset(np.sort(keep))
+    other = next(n for i, n in enumerate(m.station_names) if i != ref)
+    with pytest.raises(poecal.IdentifiabilityError) as e:
+        poecal.validate(sim.true, few, register=True)
+    assert str(e.value).startswith(
+        f"register: station {other!r} has 1 pose reading, 6 equations, no more than the 6 "
+        f"parameters of the pose of station {other!r} the registration fits"), str(e.value)
+    assert str(e.value).endswith("(at least 2 pose readings per station), or validate "
+                                 "without register")

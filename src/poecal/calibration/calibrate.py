@@ -30,6 +30,7 @@ from poecal.calibration.measurements import (
     require_options,
     takes_measurements,
 )
+from poecal.calibration.redundancy import require_redundancy
 from poecal.calibration.registration import register_base_errors
 from poecal.calibration.residuals import (
     MeasurementErrors,
@@ -65,10 +66,14 @@ def validate(model: RobotModel, meas: Measurements, *, register: bool = False) -
     prediction ``base @ f(q) [@ marker]`` against each measurement.  With
     ``register``, of the model with its base frame (and its station poses)
     fitted to ``meas`` first (:func:`refit_base`): the instrument may have moved
-    since the calibration, the robot did not.
+    since the calibration, the robot did not.  Registering needs redundancy: data
+    whose equations (6 per pose, 3 per position, per station) do not exceed the 6
+    parameters of the frame fitted to them are an IdentifiabilityError
+    (:func:`~poecal.calibration.redundancy.require_redundancy`).
     """
     require_options(register=register)
     if register:
+        require_redundancy(meas, "register")
         model = refit_base(model, meas)
     return ErrorStats.of(measurement_errors(model, meas))
 

@@ -6,8 +6,9 @@ import argparse
 
 import poecal
 from poecal.calibration.calibrate import reach_m
+from poecal.calibration.redundancy import Redundancy, require_redundancy
 from poecal.cli import arguments
-from poecal.cli.context import Console, session
+from poecal.cli.context import Console, session, warn
 from poecal.cli.options import ModelSource
 from poecal.cli.text import registration_line, stats_table
 from poecal.report import validation_summary
@@ -15,6 +16,8 @@ from poecal.report import validation_summary
 HELP = "error statistics of a model on measurements (no fit)"
 #: An RMS error beyond this fraction of the reach, without --register, prints a hint.
 HINT_FRACTION = 0.01
+#: Below this ``sqrt(redundant / equations)`` the registered errors are warned about.
+UNDERSTATED = 0.7
 
 
 def register(sub, common) -> None:
@@ -31,8 +34,9 @@ def register(sub, common) -> None:
 def run(args: argparse.Namespace) -> int:
     source = ModelSource.from_args(args)
     with session(source, data=args.data, outputs=[args.json, args.report]) as (inputs, out):
-        model = inputs.model
+        model, red = inputs.model, None
         if args.register:
+            red = require_redundancy(inputs.data)
             model = poecal.refit_base(inputs.model, inputs.data)
         stats = poecal.validate(model, inputs.data)
         options = {"argv_command": "validate", "base_link": source.base_link,
@@ -45,7 +49,11 @@ def run(args: argparse.Namespace) -> int:
         out.write_reports(lambda: summary, json_path=args.json, html_path=args.report)
     lines = [stats_table([(inputs.model.name, stats)])]
     if summary is not None and "registration" in summary:
-        lines.append(registration_line(summary["registration"]))
+        lines.append(registration_line(summary["registration"]) + f"; {_left(red)}")
+    if red is not None and red.understated < UNDERSTATED:
+        warn(f"{args.data}: --register: {_left(red)}: the registered errors understate the "
+             f"model's by about {1 - red.understated:.0%} (RMS x sqrt(redundant / "
+             "equations)); measure more readings for a check you can trust")
     reach = reach_m(inputs.model)
     if not args.register and stats.position_rms > HINT_FRACTION * reach:
         lines.append(f"hint: the error is {stats.position_rms / reach:.0%} of the robot's reach "
@@ -53,3 +61,9 @@ def run(args: argparse.Namespace) -> int:
                      "check with --register (refits the base frame alone)")
     Console.from_args(args).echo(*lines)
     return 0
+
+
+def _left(red: Redundancy) -> str:
+    """``"3 redundant equations remain (9 equations, 6 registered parameters)"``."""
+    return (f"{red.redundant} redundant equation{'s remain' if red.redundant != 1 else ' remains'} "
+            f"({sum(red.equations)} equations, {red.parameters} registered parameters)")
