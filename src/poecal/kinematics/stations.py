@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike
 
 from poecal.errors import ModelError
 from poecal.kinematics.joint_errors import frozen_array
+from poecal.kinematics.rigid import BOTTOM_TOL, RIGID_TOL
 from poecal.lie import so3
 
 __all__ = ["Station", "rigid_pose"]
@@ -25,15 +26,16 @@ __all__ = ["Station", "rigid_pose"]
 def rigid_pose(T: ArrayLike, what: str) -> np.ndarray:
     """``T`` as a read-only ``(4, 4)`` rigid transform, or a :class:`ModelError` naming ``what``.
 
-    Rotations orthonormal to 1e-6 are accepted and re-orthonormalized (round-off
-    in a file must not leak into exp/log identities); those orthonormal to
-    round-off are kept bit-exact.
+    Rotations orthonormal to :data:`~poecal.kinematics.rigid.RIGID_TOL` (1e-6, the
+    rule of IK targets too) are accepted and re-orthonormalized (round-off in a file
+    must not leak into exp/log identities); those orthonormal to round-off are kept
+    bit-exact.
     """
     T = frozen_array(T, (4, 4), what)
     R = T[:3, :3]
-    if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
+    if np.abs(R.T @ R - np.eye(3)).max() > RIGID_TOL or np.linalg.det(R) < 0:
         raise ModelError("rotation part is not orthonormal with det +1", where=what)
-    if np.abs(T[3] - [0, 0, 0, 1]).max() > 1e-12:
+    if np.abs(T[3] - [0, 0, 0, 1]).max() > BOTTOM_TOL:
         raise ModelError("last row must be [0, 0, 0, 1]", where=what)
     out = np.array(T)
     if np.abs(R.T @ R - np.eye(3)).max() > 1e-14:
