@@ -77,9 +77,9 @@ def test_readme_using_the_calibration_on_the_robot(tmp_path, monkeypatch, capsys
     assert "keep" in out["offsets.yaml"] and "TCP" in out["my_robot_calibration.yaml"]
     assert (tmp_path / "ur10-for-ros.urdf").read_bytes().split(b"<robot")[1] == \
         (tmp_path / "ur10-calibrated.urdf").read_bytes().split(b"<robot")[1]
-    status = [ln.rsplit(",", 1)[1] for ln in
-              (tmp_path / "program-compensated.csv").read_text().splitlines()[1:]]
-    assert status == ["reached"] * len(rows)
+    with open(tmp_path / "program-compensated.csv", newline="") as f:
+        written = list(csv.DictReader(f))
+    assert [(r["status"], r["compensated"]) for r in written] == [("reached", "1")] * len(rows)
 
 
 def test_readme_beyond_geometry_commands(tmp_path, monkeypatch, capsys, root):
