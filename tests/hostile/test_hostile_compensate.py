@@ -74,7 +74,7 @@ def test_a_target_whose_rotation_is_not_a_rotation_is_refused_naming_the_row(ur1
     with pytest.raises(poecal.DataError) as e:
         poecal.compensate(ur10, program, targets=T)
     msg = str(e.value)
-    assert msg.startswith(f"T_target row 2: {problem}"), msg
+    assert msg.startswith(f"targets row 2: {problem}"), msg
     assert msg.endswith(f"; a rotation has max |R^T R - I| <= {RIGID_TOL:g} and "
                         f"|det R - 1| <= {DET_TOL:g})")
 
@@ -84,11 +84,22 @@ def test_a_target_with_a_bad_bottom_row_or_nan_is_refused_naming_the_row(ur10, p
     T[1, 3] = [0.0, 0.0, 0.5, 1.0]
     with pytest.raises(poecal.DataError) as e:
         poecal.compensate(ur10, program, targets=T)
-    assert str(e.value) == "T_target row 1: the bottom row is [0, 0, 0.5, 1], expected [0, 0, 0, 1]"
+    assert str(e.value) == "targets row 1: the bottom row is [0, 0, 0.5, 1], expected [0, 0, 0, 1]"
     T = _targets(ur10, program)
     T[3, 0, 1] = np.nan
+    with pytest.raises(poecal.DataError, match=r"^targets row 3: pose entry 2 is NaN"):
+        poecal.compensate(ur10, program, targets=T)
     with pytest.raises(poecal.DataError, match=r"^T_target row 3: pose entry 2 is NaN"):
         poecal.inverse_kinematics(ur10, T, program)
+    # the IK, public too, names its own argument
+    T = _targets(ur10, program)
+    T[0, :3, :3] *= 2.0
+    with pytest.raises(poecal.DataError, match=r"^T_target row 0: the rotation block is not a "
+                                               r"rotation \(max \|R\^T R - I\| = 3, det R = 8;"):
+        poecal.inverse_kinematics(ur10, T, program)
+    with pytest.raises(poecal.DataError, match=r"^targets must have shape \(4, 4, 4\) to match "
+                                               r"q, got \(3, 4, 4\)"):
+        poecal.compensate(ur10, program, targets=T[:3])
 
 
 def test_the_rigid_tolerance_is_the_stated_one(ur10, program):
@@ -100,7 +111,7 @@ def test_the_rigid_tolerance_is_the_stated_one(ur10, program):
     assert res.reached.all()
     assert res.rotation_error.max() <= 1e-6
     beyond[0, :3, :3] *= 1 + 0.6 * RIGID_TOL  # |R^T R - I| = 1.2 RIGID_TOL: refused
-    with pytest.raises(poecal.DataError, match=r"^T_target row 0: the rotation block is not a "
+    with pytest.raises(poecal.DataError, match=r"^targets row 0: the rotation block is not a "
                                                r"rotation \(max \|R\^T R - I\| = 1\.2e-06"):
         poecal.compensate(ur10, program, targets=beyond)
 

@@ -1,8 +1,8 @@
 """What ``poecal compensate`` says about a compensation, and the file lines it names.
 
-:func:`poecal.compensate` names a bad row of its arrays (``T_target row 1: pose entry
-4 ...``); :func:`compensate_rows` names it as the TARGETS file's line, in a user's words
-(:func:`entry_words`).  :func:`unreached_words` lists the rows not reached,
+:func:`poecal.compensate` names a bad row of its arrays (``nominal pose row 1: pose
+entry 4 ...``); :func:`compensate_rows` names it as the TARGETS file's line, in a
+user's words (:func:`entry_words`).  :func:`unreached_words` lists the rows not reached,
 :func:`flips_warning` the corrections so large they are another solution branch, and
 :func:`summary_text` the closing line.
 """
@@ -26,7 +26,7 @@ DEFAULT_MAX_MOVE_DEG = 5.0
 #: Rows listed in a message before "and N more".
 SHOWN = 5
 #: Errors of :func:`poecal.compensate` that name a row of its arrays: named as file lines.
-_ROW = re.compile(r"(?P<what>T_target|q) row (?P<row>[0-9]+)")
+_ROW = re.compile(r"(?P<what>targets|nominal pose|q) row (?P<row>[0-9]+)")
 #: ``pose entry K`` (1-based, row-major in the 4x4 matrix) of those errors.
 _ENTRY = re.compile(r"^pose entry (?P<k>[0-9]+) is ")
 
@@ -53,8 +53,8 @@ def compensate_rows(t: poecal.io.Targets, model: poecal.RobotModel,
         m = _ROW.fullmatch(e.where or "")
         if m is None or int(m["row"]) >= len(t.rows):
             raise
-        what = ("joint readings" if m["what"] == "q" else "desired pose" if t.poses is not None
-                else "NOMINAL's tool pose at the joint readings")
+        what = {"q": "joint readings", "targets": "desired pose",
+                "nominal pose": "NOMINAL's tool pose at the joint readings"}[m["what"]]
         raise DataError(f"{what}: {entry_words(e.message)}", source=t.source,
                         where=f"line {t.rows[int(m['row'])]}") from None
 

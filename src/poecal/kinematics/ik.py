@@ -236,6 +236,21 @@ def _reasons(model: RobotModel, q, e, A, reached, lo, hi, pe, re) -> tuple[str, 
     return tuple(out)
 
 
+def _checked_targets(targets: ArrayLike, n: int) -> np.ndarray:
+    """``targets`` of :func:`compensate` as an ``(n, 4, 4)`` array of rigid transforms,
+    or an error naming ``targets`` (its argument) and the row."""
+    try:
+        goal = np.asarray(targets, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"targets: expected an (N, 4, 4) array of numbers, got "
+                        f"{type(targets).__name__}") from None
+    if goal.shape != (n, 4, 4):
+        raise DataError(f"targets must have shape ({n}, 4, 4) to match q, got {goal.shape}")
+    check_values(goal.reshape(n, 16), "targets", "pose entry")
+    check_rigid(goal, "targets")
+    return goal
+
+
 def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = None,
                targets: ArrayLike | None = None, frame: Frame = "world",
                unreached: Literal["best", "seed"] = "best", **ik_options) -> IKResult:
@@ -254,8 +269,8 @@ def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = 
         promised").
     targets : array_like, shape (N, 4, 4), optional
         The desired tool poses themselves: rigid transforms (a zero, scaled,
-        sheared or reflected rotation block is a DataError naming the row, as in
-        :func:`inverse_kinematics`).
+        sheared or reflected rotation block is a DataError naming the row,
+        ``targets row 3: ...``, as in :func:`inverse_kinematics`).
     frame : {"world", "base"}
         The frame of the desired poses: the measurement frame (each model's
         ``base`` applied) or the robot base frame (``nominal``'s and ``model``'s
@@ -289,11 +304,14 @@ def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = 
                              f"joints, the model {model.name!r} has {model.n_joints}",
                              where="nominal")
         targets = forward_kinematics(nominal, q, frame=frame)
+        check_values(targets.reshape(len(q), 16), "nominal pose", "pose entry")
+    else:
+        targets = _checked_targets(targets, len(q))
     res = inverse_kinematics(model, targets, q, frame=frame, **ik_options)
     bad = res.unreached
     if unreached == "best" or bad.size == 0:
         return res
-    goal = rigid_rows(np.asarray(targets, dtype=float)[bad])  # checked by the IK
+    goal = rigid_rows(targets[bad])  # checked above
     if frame == "world":
         goal = se3.inverse(model.base) @ goal
     pe, re = _sizes(_errors(model, q[bad], goal)[0])
