@@ -9,9 +9,9 @@ import numpy as np
 
 import poecal
 from poecal.cli import arguments
+from poecal.cli import compensation as comp
 from poecal.cli.context import Console, session, shown, warn
 from poecal.cli.options import ModelSource, positive
-from poecal.cli.text import angle, length
 from poecal.errors import DataError
 
 HELP = "compensate a robot program: joint readings at which the calibrated model reaches its poses"
@@ -22,8 +22,9 @@ def register(sub, common) -> None:
         HELP + ". TARGETS.csv holds the program's joint readings (the measurement format's "
         "joint columns) and, optionally, the desired tool poses x, y, z, qx, qy, qz, qw; "
         "without them the desired poses are the nominal model's at those readings. OUT.csv "
-        "has the same joint columns, corrected, with position_error (m), rotation_error (rad) "
-        "and status. Rows that cannot be reached are named; the command then fails unless "
+        "has TARGETS' joint columns (names, units, order), corrected, then position_error "
+        "(m), rotation_error (rad), status and compensated (0: not reached, the program's "
+        "readings kept). Unreached rows are named; the command then fails unless "
         "--allow-unreached."))
     arguments.add_model(p)
     p.add_argument("targets", metavar="TARGETS.csv", help="joint readings (and desired poses)")
@@ -38,15 +39,14 @@ def register(sub, common) -> None:
     p.add_argument("--tolerance-urad", type=arguments.number(), default=1.0, metavar="R",
                    help="rotation tolerance, µrad (default 1)")
     p.add_argument("--allow-unreached", action="store_true",
-                   help="write the best solution of rows that cannot be reached (with a warning)")
+                   help="write unreached rows with the program's readings unchanged and "
+                        "compensated 0 (with a warning) instead of failing")
+    p.add_argument("--max-joint-move-deg", type=arguments.number(0.0, 360.0, above=True),
+                   default=comp.DEFAULT_MAX_MOVE_DEG, metavar="D",
+                   help="warn when a revolute joint's correction exceeds D degrees (another "
+                        "solution branch: elbow, wrist flip); above 0, at most 360 (default "
+                        f"{comp.DEFAULT_MAX_MOVE_DEG:g})")
     p.set_defaults(func=run)
-
-
-def _unreached(t: poecal.io.Targets, res: poecal.IKResult) -> str:
-    bad = res.unreached
-    listed = "; ".join(f"line {t.rows[i]}: {res.reasons[i]}" for i in bad[:5])
-    more = f"; and {bad.size - 5} more" if bad.size > 5 else ""
-    return f"{bad.size} of {len(t.q)} targets not reached: {listed}{more}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,6 +57,8 @@ def run(args: argparse.Namespace) -> int:
     with session(source, targets=args.targets, nominal=nominal,
                  outputs=[args.output]) as (inputs, out):
         t, model = inputs.targets, inputs.model
+        if inputs.nominal is not None:
+            comp.check_nominal(inputs.nominal, model, args.nominal, args.model, args.targets)
         if t.poses is None and inputs.nominal is None:
             raise DataError("no desired poses (x, y, z, qx, qy, qz, qw columns): give the model "
                             "the program was planned on with --nominal", source=t.source)
@@ -65,25 +67,20 @@ def run(args: argparse.Namespace) -> int:
             if gap > 0.01:
                 warn(f"NOMINAL and MODEL place the robot base {gap:.3g} m apart in the "
                      "measurement frame; --frame base takes their robot base frames as one")
-        res = poecal.compensate(model, t.q, nominal=inputs.nominal, targets=t.poses,
-                                frame=args.frame, tolerance_m=tol_m, tolerance_rad=tol_rad)
+        res = comp.compensate_rows(t, model, inputs.nominal, frame=args.frame,
+                                   tolerance_m=tol_m, tolerance_rad=tol_rad, unreached="seed")
         if res.unreached.size and not args.allow_unreached:
-            raise DataError(_unreached(t, res) + "; use --allow-unreached to write the best "
-                            "solutions", source=t.source)
+            raise DataError(comp.unreached_words(t, res) + "; use --allow-unreached to write them "
+                            "with the program's readings unchanged (compensated 0)",
+                            source=t.source)
+        flips = comp.flips_warning(t, res, model, args.max_joint_move_deg)
         out.write(args.output, lambda p, inputs: poecal.io.dump_compensation(t, res, p,
                                                                              inputs=inputs))
     if res.unreached.size:
-        warn(f"{t.source}: {_unreached(t, res)} (best solutions written)")
-    ok = res.reached
-    text = f"{int(ok.sum())} of {len(ok)} targets reached within {length(tol_m)} and " \
-           f"{angle(tol_rad)}"
-    if ok.any():
-        dq = np.abs(res.q - t.q)[ok].max(axis=0)
-        prismatic = np.array([j.type == "prismatic" for j in model.joints])
-        moved = [angle(dq[~prismatic].max())] if (~prismatic).any() else []
-        moved += [length(dq[prismatic].max())] if prismatic.any() else []
-        text += (f" (worst {length(res.position_error[ok].max())}, "
-                 f"{angle(res.rotation_error[ok].max())}); joints corrected by up to "
-                 f"{' and '.join(moved)}")
-    Console.from_args(args).echo(f"{text}; wrote {shown(args.output)}")
+        warn(f"{t.source}: {comp.unreached_words(t, res)} (written with the program's readings "
+             "unchanged, compensated 0)")
+    if flips:
+        warn(flips)
+    Console.from_args(args).echo(f"{comp.summary_text(t, res, model, tol_m, tol_rad)}; "
+                                 f"wrote {shown(args.output)}")
     return 0
