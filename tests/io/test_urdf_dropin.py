@@ -87,7 +87,14 @@ def written(request, erd_robots, tmp_path_factory):
 def test_only_the_chain_origins_change(written):
     name, src, out, nominal, cal = written
     diffs: list[tuple] = []
-    _diff(ET.parse(src).getroot(), ET.parse(out).getroot(), (), diffs)
+    written_root = ET.parse(out).getroot()
+    # one element is added, first in <robot>: the chain the file remembers
+    chain = written_root[0]
+    assert chain.tag == "poecal_chain" and len(written_root.findall("poecal_chain")) == 1
+    assert chain.attrib == {"base_link": cal.urdf.base_link, "tip_link": cal.urdf.tip_link}
+    assert [m.get("link") for m in chain] == list(cal.urdf.marker_links)
+    written_root.remove(chain)
+    _diff(ET.parse(src).getroot(), written_root, (), diffs)
     tip_joint = [j for j in ET.parse(src).getroot().findall("joint")
                  if j.find("child").get("link") == cal.urdf.tip_link][0].get("name")
     allowed = set(cal.joint_names) | {tip_joint}

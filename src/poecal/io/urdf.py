@@ -22,7 +22,9 @@ with the default gravity ``(0, 0, -9.80665)`` m/s^2 in the ``base_link`` frame;
 without any mass the model has no joint errors.  Inertia tensors, meshes and
 everything else are ignored.
 
-The chain's ends: ``base_link`` and ``tip_link`` if given; the tip alone gives the
+The chain's ends: ``base_link`` and ``tip_link`` if given; with no chain given (no
+base link, tip link or marker links), the one a URDF written by poecal stores
+(:mod:`poecal.io.urdf_stored_chain`: ends and marker links); the tip alone gives the
 chain from the root of the tree above it; the marker links alone give the tip (the
 deepest link above all of them); the base alone needs one leaf below it; neither
 needs a single chain.  Otherwise the error says which options to give, in the
@@ -40,9 +42,11 @@ parallel to the base frame at ``q = 0`` and placed on their joint axis, so each
 joint's ``<axis>`` is its screw direction in base coordinates.  A fixed joint
 puts the tool link at ``M``; markers become fixed child links ``<marker name>``
 of the tool link; a non-identity measurement-frame ``base`` becomes a ``world``
-link above the base link.  Helical joints have no URDF counterpart and are
-refused.  Revolute joints without limits are written as ``continuous``.  The links
-written carry no ``<inertial>``: a model's loads and gravity are not written (an
+link above the base link.  A ``<poecal_chain>`` element names the chain (base link, tool
+link, marker links), so the file reads back without chain options.  Helical
+joints have no URDF counterpart and are refused.  Revolute joints without limits
+are written as ``continuous``.  The links written carry no ``<inertial>``: a
+model's loads and gravity are not written (an
 :class:`~poecal.io.ExportWarning` names them, except the masses of the links of a URDF
 the model was read from), and a URDF cannot
 hold non-geometric joint errors: a model with non-zero compliance or transmission
@@ -68,6 +72,7 @@ from poecal.io._schema import marker_name_problem
 from poecal.io._warnings import ExportWarning, warn_joint_errors_dropped
 from poecal.io.names import joint_name_problem
 from poecal.io.urdf_chain import chain_ends, marker_link_names, unknown_link
+from poecal.io.urdf_stored_chain import StoredChain, add_chain_element, stored_chain
 from poecal.io.urdf_tree import (
     UrdfJoint,
     chain_between,
@@ -111,7 +116,9 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
     base_link, tip_link : str, optional
         Ends of the chain.  Without ``base_link`` it is the root of the tree above the
         tip; without ``tip_link`` it is the one leaf below ``base_link``, or the link
-        the marker links hang from; with neither the URDF must be a single chain.
+        the marker links hang from; with neither (and no ``marker_links``) the chain
+        a URDF written by poecal stores (its ``<poecal_chain>`` element, base, tip and
+        marker links), else the URDF must be a single chain.
     marker_links : sequence of str, or str
         Links rigidly attached to ``tip_link`` (by fixed joints only) that are
         tracker markers: each becomes a :class:`~poecal.kinematics.model.Marker`
@@ -152,6 +159,12 @@ def load_urdf(path_or_string: str | os.PathLike, base_link: str | None = None,
         raise ModelError(e.message, source=source, where=e.where) from None
     root, _ = parse_urdf(data, source)
     links, by_child = read_tree(root, source)
+    if base_link is None and tip_link is None and not markers_given:
+        stored = stored_chain(root, source)  # a URDF poecal wrote remembers its chain
+        if stored is not None:
+            stored.check(links, root, source)
+            base_link, tip_link, markers_given = stored.base_link, stored.tip_link, \
+                stored.marker_links
     base_link, tip_link = chain_ends(links, by_child, base_link, tip_link, markers_given,
                                       source)
     chain = chain_between(links, by_child, base_link, tip_link, source)
@@ -323,6 +336,8 @@ def model_to_urdf_string(model: RobotModel, *, base_link: str = "base_link",
         T = np.eye(4)
         T[:3, 3] = mk.position
         _fixed(robot, f"{mk.name}_fixed_joint", tool_link, mk.name, T)
+    add_chain_element(robot, StoredChain(base_link, tool_link,
+                                         tuple(mk.name for mk in m.markers)))
     if any(j.limits is not None for j in m.joints):
         robot.insert(0, ET.Comment(
             " written by poecal from a model without a URDF source: one link per joint, "

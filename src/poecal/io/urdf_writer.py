@@ -14,6 +14,10 @@ gazebo and other extension elements, comments and formatting -- except:
   URDF's forward kinematics equals the calibrated POE model at every link of the
   chain, its markers included;
 * a comment before ``<robot>`` saying that the file is calibrated, by what and when.
+* a ``<poecal_chain>`` element, the first child of ``<robot>`` (in place of the one a
+  URDF poecal wrote before has), naming the chain and its marker links, so commands on
+  the file need no chain options (:mod:`poecal.io.urdf_stored_chain`; URDF readers
+  ignore it).
 
 The calibrated link frames.  Each moving joint's child link keeps its nominal frame
 moved by the smallest rigid motion that carries the nominal joint axis onto the
@@ -60,6 +64,7 @@ from poecal.errors import ModelError, OutputError
 from poecal.io._warnings import warn_joint_errors_dropped
 from poecal.io.atomic import atomic_write_bytes, atomic_write_text
 from poecal.io.urdf import load_urdf, model_to_urdf_string, origin_attrs, warn_loads_dropped
+from poecal.io.urdf_stored_chain import StoredChain, chain_edit
 from poecal.io.urdf_tree import UrdfJoint, chain_between, parse_urdf, read_tree, read_urdf_bytes
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.frames import onto_axis
@@ -260,6 +265,8 @@ def _edit(data: bytes, edits: dict[str, np.ndarray], model: RobotModel, note: st
             f"is the original file{'; ' + note if note else ''}")
     comment = ("<!-- " + text.replace("--", "- -") + " -->\n").encode()
     pieces.append((robot_at, robot_at, comment))
+    pieces.append(chain_edit(data, StoredChain(model.urdf.base_link, model.urdf.tip_link,
+                                               tuple(model.urdf.marker_links))))
     out = bytearray()
     at = 0
     for start, end, repl in sorted(pieces, key=lambda x: (x[0], x[1])):
