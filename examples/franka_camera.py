@@ -7,7 +7,8 @@ the model's ``base`` is the robot base in the board frame and its tool frame
 ``M`` is the camera.  Both unknown frames start from the guesses in the data's
 README and are calibrated with the arm.
 
-Run from the project root::
+Run from any folder (the data are found next to the repository, relative to this
+file)::
 
     .venv/bin/python examples/franka_camera.py [path/to/camera_in_board.csv]
 
@@ -45,7 +46,11 @@ def starting_model() -> poecal.RobotModel:
 
 
 def main(argv: list[str]) -> int:
-    path = Path(argv[0]) if argv else DATA
+    with poecal.one_line_warnings():  # "poecal: warning: ...", as the command line prints
+        return _run(Path(argv[0]) if argv else DATA)
+
+
+def _run(path: Path) -> int:
     model = starting_model()
     meas = poecal.load_measurements(path, model)
     print(f"{len(meas)} configurations from {path}")

@@ -13,9 +13,10 @@ of PLAN.csv and its reflectors are measured by a tracker standing at
 
 The robot stops 4 s at each configuration; the reflectors are read 1 s apart
 while it stands (time stamps jittered by up to 10 ms against the log's clock).
-Run from the project root::
+Run from any folder, as any command: TRUE.yaml and PLAN.csv are paths from the
+current folder, and the two exports are written into it (or ``--out-dir DIR``)::
 
-    python examples/rehearse_campaign.py TRUE.yaml PLAN.csv [--tracker 2.5,0,0.8] [--seed 0]
+    python path/to/examples/rehearse_campaign.py TRUE.yaml PLAN.csv [--tracker 2.5,0,0.8] [--seed 0]
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from __future__ import annotations
 import argparse
 import csv
 from datetime import datetime, timedelta
+from pathlib import Path
 
 import numpy as np
 
@@ -40,6 +42,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("plan")
     p.add_argument("--tracker", default="2.5,0,0.8")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out-dir", type=Path, default=Path("."))
     args = p.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     true = poecal.load_any_model(args.true_model)
@@ -56,7 +59,8 @@ def main(argv: list[str] | None = None) -> None:
         t = conf * 2 * STOP_S + 0.5 + mk + rng.uniform(-0.01, 0.01)
         name = true.markers[meas.marker[i]].name if meas.marker[i] >= 0 else "tool"
         points.append([name, *(meas.positions[i] * 1e3), (START + timedelta(seconds=t))])
-    with open("tracker-export.csv", "w", newline="") as f:
+    export, log = args.out_dir / "tracker-export.csv", args.out_dir / "joint-log.csv"
+    with open(export, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["Point Name", "X [mm]", "Y [mm]", "Z [mm]", "Time"])
         w.writerows([n, f"{x:.4f}", f"{y:.4f}", f"{z:.4f}", t.isoformat(timespec="milliseconds")]
@@ -68,15 +72,16 @@ def main(argv: list[str] | None = None) -> None:
     nxt = np.minimum(conf + 1, len(q) - 1)
     s = np.clip((phase - STOP_S) / STOP_S, 0.0, 1.0)[:, None]
     joints = (1 - s) * q[conf] + s * q[nxt]
-    with open("joint-log.csv", "w", newline="") as f:
+    with open(log, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow([f"{n} [deg]" for n in true.joint_names] + ["timestamp"])
         for t, row in zip(times, joints):
             w.writerow([repr(float(v)) for v in np.rad2deg(row)]
                        + [(START + timedelta(seconds=float(t))).isoformat(timespec="milliseconds")])
-    print(f"wrote tracker-export.csv ({len(points)} points) and joint-log.csv "
+    print(f"wrote {export} ({len(points)} points) and {log} "
           f"({len(times)} rows at {LOG_HZ:g} Hz)")
 
 
 if __name__ == "__main__":
-    main()
+    with poecal.one_line_warnings():  # "poecal: warning: ...", as the command line prints
+        main()

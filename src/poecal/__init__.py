@@ -57,7 +57,14 @@ from poecal.calibration import (
     with_unit_load,
 )
 from poecal.calibration.measurements import Measurements
-from poecal.errors import DataError, IdentifiabilityError, ModelError, OutputError, PoecalError
+from poecal.errors import (
+    DataError,
+    IdentifiabilityError,
+    ModelError,
+    OutputError,
+    PoecalError,
+    one_line_warnings,
+)
 from poecal.io import (
     DHTable,
     UnitsWarning,
@@ -166,4 +173,5 @@ __all__ = [
     "DataError",
     "IdentifiabilityError",
     "OutputError",
+    "one_line_warnings",
 ]

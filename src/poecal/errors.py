@@ -6,11 +6,22 @@ it as is and exit with status 2.  File names and fields are written with their
 control characters escaped (:func:`one_line`: a newline in a file name is ``\\n``),
 so a message never spans two lines.
 
+Warnings (the input is read, but looks suspicious: :class:`poecal.io.JointLimitWarning`,
+:class:`poecal.io.UnitsWarning`, :class:`poecal.io.ExportWarning`, ...) are printed in
+one form everywhere, :func:`warning_line` (``poecal: warning: ...``, one line, no
+source line of poecal's): by the command line, and by a script that calls poecal's
+functions inside :func:`one_line_warnings` (the examples do).
+
 :class:`Terminated` is what the command line raises on SIGTERM: a
 ``KeyboardInterrupt``, so every cleanup that runs on Ctrl-C runs on SIGTERM too.
 """
 
 from __future__ import annotations
+
+import contextlib
+import sys
+import warnings
+from collections.abc import Iterator
 
 __all__ = [
     "PoecalError",
@@ -20,6 +31,8 @@ __all__ = [
     "OutputError",
     "Terminated",
     "one_line",
+    "warning_line",
+    "one_line_warnings",
 ]
 
 
@@ -30,6 +43,28 @@ def one_line(text: object) -> str:
     if s.isprintable():
         return s
     return "".join(c if c.isprintable() or c == " " else repr(c)[1:-1] for c in s)
+
+
+def warning_line(message: object) -> str:
+    """A warning as poecal prints it: ``poecal: warning: message``, on one line."""
+    return f"poecal: warning: {one_line(message)}"
+
+
+@contextlib.contextmanager
+def one_line_warnings() -> Iterator[None]:
+    """Inside the block, warnings print as :func:`warning_line` on stderr as they happen
+    (instead of Python's ``file:line: Category: message`` and the source line);
+    which are shown (Python's filters: each once per place by default) is unchanged.
+
+    >>> with poecal.one_line_warnings():  # doctest: +SKIP
+    ...     meas = poecal.load_measurements("data.csv", model)
+    """
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        print(warning_line(message), file=sys.stderr if file is None else file)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield
 
 
 class PoecalError(ValueError):

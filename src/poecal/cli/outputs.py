@@ -31,7 +31,7 @@ from pathlib import Path
 
 import poecal
 from poecal import report
-from poecal.errors import OutputError, PoecalError, one_line
+from poecal.errors import OutputError, PoecalError, warning_line
 from poecal.io import atomic
 from poecal.models import is_builtin, output_format
 
@@ -47,7 +47,7 @@ _COMMITTED: contextvars.ContextVar[list[str] | None] = contextvars.ContextVar(
 
 def warn(message: str) -> None:
     """``poecal: warning: message`` on stderr (shown with ``--quiet`` too), one line."""
-    print(f"poecal: warning: {one_line(message)}", file=sys.stderr)
+    print(warning_line(message), file=sys.stderr)
 
 
 def shown(path: str | os.PathLike) -> str:
