@@ -132,6 +132,12 @@ then refused as not finite.  A number in quotes is text, and an error.
 (say, after calibration) as a ``.urdf`` gives that URDF with only the chain's joint
 origins changed (:func:`poecal.io.dump_urdf`); the write checks ``sha256`` against the
 file.  It is written by :func:`dump_model` for such models and kept through calibration.
+A model file remembers its chain: its joints and markers are the chain, so commands on
+it take no ``--base-link``/``--tip-link``/``--marker-links``; ``urdf.base_link``,
+``urdf.tip_link`` and ``urdf.marker_links`` say which links of the URDF the chain's ends
+and the markers are, so that writing the model as a ``.urdf`` needs no options either
+(the URDF written stores them in its ``<poecal_chain>`` element,
+:mod:`poecal.io.urdf_stored_chain`).
 A URDF that was not read from a file -- standard input (``-``), a pipe
 (``<(cat robot.urdf)``, a FIFO), URDF text given to :func:`poecal.io.load_urdf`, an
 expanded ``.xacro`` -- has no path to record: its UTF-8 text is stored instead, as
