@@ -20,6 +20,7 @@ $(VENV)/.installed-test: $(VENV)/.installed
 ## demo: calibrate a built-in PUMA 560 on simulated laser-tracker data
 demo: $(VENV)/.installed
 	$(BIN)/poecal demo -o demo-output
+	@echo "poecal is in $(BIN)/ (not yet on your PATH): '. $(BIN)/activate' puts it there, in this shell; then the README's tutorial"
 
 ## lint: ruff over the whole tree
 lint: $(VENV)/.installed-test

@@ -112,9 +112,10 @@ def test_readme_measurement_campaign(tmp_path, monkeypatch, capsys, root):
     out = {}
     for cmd in _block(root, "campaign-commands"):
         if cmd[0] == "python":  # the rehearsal of step 3, the only other program
-            assert cmd[1] == "examples/rehearse_campaign.py"
-            monkeypatch.setattr(sys, "argv", [str(root / cmd[1]), *cmd[2:]])
-            runpy.run_path(str(root / cmd[1]), run_name="__main__")
+            assert cmd[1] == "../examples/rehearse_campaign.py"  # from tutorial/
+            script = root / "examples" / "rehearse_campaign.py"
+            monkeypatch.setattr(sys, "argv", [str(script), *cmd[2:]])
+            runpy.run_path(str(script), run_name="__main__")
             capsys.readouterr()
             continue
         assert cmd[0] == "poecal"
