@@ -272,3 +272,26 @@ def test_make_demo_says_how_poecal_gets_on_the_path(root):
     hint = r.stdout.splitlines()[-1]
     assert "'. .venv/bin/activate' puts it there" in hint
     assert ". .venv/bin/activate" in _sh_block(root, "shell-setup")
+
+
+def test_a_urdf_export_remembers_the_models_base_frame(cli, tmp_path):
+    """A model whose base is not the identity is written with a world link above the base
+    link; its stored chain starts there, so the file read back without chain options is
+    the model in the measurement frame (not the robot base frame: that missed the data
+    by metres)."""
+    from poecal.lie import se3, so3
+
+    m = poecal.robots.load("ur10")
+    m = m.replace(base=se3.from_rotation_translation(so3.exp([0.0, 0.0, 0.3]), [1.0, 2.0, 0.5]))
+    poecal.dump_model(m, tmp_path / "b.yaml")
+    q = poecal.random_configurations(m, 10, np.random.default_rng(0))
+    meas = poecal.simulate_measurements(m, q, np.random.default_rng(1), noise=None,
+                                        kind="position")
+    poecal.dump_measurements(meas, m, tmp_path / "d.csv")
+    assert cli("convert", tmp_path / "b.yaml", tmp_path / "b.urdf", "-q").code == 0
+    assert '<poecal_chain base_link="world" tip_link="tool0">' in \
+        (tmp_path / "b.urdf").read_text()
+    back = poecal.load_urdf(tmp_path / "b.urdf")
+    assert poecal.validate(back, meas).position_max < 1e-9
+    r = cli("validate", tmp_path / "b.urdf", tmp_path / "d.csv")
+    assert r.code == 0 and r.out.splitlines()[-1].split()[-4:] == ["0", "mm", "0", "mm"], r.out

@@ -42,8 +42,9 @@ parallel to the base frame at ``q = 0`` and placed on their joint axis, so each
 joint's ``<axis>`` is its screw direction in base coordinates.  A fixed joint
 puts the tool link at ``M``; markers become fixed child links ``<marker name>``
 of the tool link; a non-identity measurement-frame ``base`` becomes a ``world``
-link above the base link.  A ``<poecal_chain>`` element names the chain (base link, tool
-link, marker links), so the file reads back without chain options.  Helical
+link above the base link.  A ``<poecal_chain>`` element names the chain (from ``world``
+if written, else the base link, to the tool link; the marker links), so the file reads
+back without chain options as the model, its measurement-frame base included.  Helical
 joints have no URDF counterpart and are refused.  Revolute joints without limits
 are written as ``continuous``.  The links written carry no ``<inertial>``: a
 model's loads and gravity are not written (an
@@ -297,7 +298,9 @@ def model_to_urdf_string(model: RobotModel, *, base_link: str = "base_link",
     """The model's chain as URDF text (see the module docstring for the frames chosen).
 
     Loading it back with ``load_urdf(text, base_link, tool_link)`` gives the same
-    forward kinematics (to round-off) as the model's geometry: non-zero joint errors,
+    forward kinematics (to round-off) in the robot base frame as the model's geometry,
+    and with no chain options (the stored chain: from ``world``, if the model's base is
+    not the identity) in the measurement frame: non-zero joint errors,
     the model's loads (payloads; not the masses of the links of the URDF the model came
     from) and a non-standard gravity are dropped, each with an
     :class:`~poecal.io.ExportWarning` naming them.
@@ -336,7 +339,10 @@ def model_to_urdf_string(model: RobotModel, *, base_link: str = "base_link",
         T = np.eye(4)
         T[:3, 3] = mk.position
         _fixed(robot, f"{mk.name}_fixed_joint", tool_link, mk.name, T)
-    add_chain_element(robot, StoredChain(base_link, tool_link,
+    # the stored chain starts at the world link when there is one, so that the file read
+    # back without chain options has the model's measurement-frame base too
+    add_chain_element(robot, StoredChain("world" if robot.find("link[@name='world']")
+                                         is not None else base_link, tool_link,
                                          tuple(mk.name for mk in m.markers)))
     if any(j.limits is not None for j in m.joints):
         robot.insert(0, ET.Comment(
