@@ -295,3 +295,14 @@ def test_a_urdf_export_remembers_the_models_base_frame(cli, tmp_path):
     assert poecal.validate(back, meas).position_max < 1e-9
     r = cli("validate", tmp_path / "b.urdf", tmp_path / "d.csv")
     assert r.code == 0 and r.out.splitlines()[-1].split()[-4:] == ["0", "mm", "0", "mm"], r.out
+
+
+def test_the_demo_figures_in_the_readme_are_a_runs(cli, root, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # make demo writes demo-output/ in the current folder
+    r = cli("demo", "-o", "demo-output")
+    assert r.code == 0, r.err
+    block = _text_block(root, "held-out position error: ")
+    assert len(block) == 3 and not _missing(block, r.out), (_missing(block, r.out), r.out)
+    text = (root / "README.md").read_text()
+    hidden = re.search(r"calibrated model is (\S+) mm RMS from the hidden", r.out).group(1)
+    assert f"(only a simulation can tell) {float(hidden):.2g} mm RMS" in text
