@@ -22,6 +22,7 @@ import contextlib
 import sys
 import warnings
 from collections.abc import Iterator
+from typing import TextIO
 
 __all__ = [
     "PoecalError",
@@ -59,7 +60,8 @@ def one_line_warnings() -> Iterator[None]:
     >>> with poecal.one_line_warnings():  # doctest: +SKIP
     ...     meas = poecal.load_measurements("data.csv", model)
     """
-    def show(message, category, filename, lineno, file=None, line=None) -> None:
+    def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+             file: TextIO | None = None, line: str | None = None) -> None:
         print(warning_line(message), file=sys.stderr if file is None else file)
 
     with warnings.catch_warnings():
