@@ -54,7 +54,6 @@ from poecal.calibration.residuals import Sigmas, measurement_errors, residual_bl
 from poecal.calibration.results import CalibrationResult, DataErrors
 from poecal.calibration.schema import CandidateDict, SelectionDict
 from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.stations import register_stations
 from poecal.calibration.svd import (
     DEFAULT_RTOL,
     full_rank_columns,
@@ -315,12 +314,18 @@ def _refitted(ctx: _Context, terms: tuple[str, ...], spec: ParameterSpec,
 
 def _extension_fit(model: RobotModel, meas: Measurements, spec: ParameterSpec,
                    geometric: CalibrationResult, options: dict) -> CalibrationResult:
-    """Calibrate an extension from the geometric solution; errors before are the nominal's."""
+    """Calibrate an extension from the geometric solution.
+
+    Its "before" figures (calibration and held-out data, registered and as given) are
+    the geometric calibration's, so ``--select`` and ``calibrate`` on the same data
+    report the same starting model: the nominal, base registered if it was."""
     start = with_unit_load(geometric.model) if spec.compliance else geometric.model
     res = calibrate(start, meas, parameters=spec, **{**options, "register": False})
     return dataclasses.replace(res, nominal=model, start=geometric.start,
                                registered=geometric.registered,
-                               data=dataclasses.replace(res.data, before=geometric.data.before))
+                               data=dataclasses.replace(
+                                   res.data, before=geometric.data.before,
+                                   unregistered=geometric.data.unregistered))
 
 
 @takes_measurements
@@ -361,7 +366,9 @@ def select_terms(model: RobotModel, meas: Measurements, *,
         joints = compliant[0].for_data(model, meas)[1].compliance_joints or ()
         specs = {t: dataclasses.replace(s, compliance_joints=joints) if s.compliance else s
                  for t, s in specs.items()}
-    geometric = calibrate(model, meas, parameters=specs[()], **options)
+    # The held-out data go to the geometric fit only for their "before" errors (of its
+    # start, registered or not): the chosen result reports those, as calibrate does.
+    geometric = calibrate(model, meas, parameters=specs[()], holdout=holdout, **options)
     sup = None if refit else _Superset.build(ctx, list(specs.values()), geometric, joints)
     fitted: list[Candidate] = []
     for terms in cands:
@@ -385,10 +392,12 @@ def select_terms(model: RobotModel, meas: Measurements, *,
     c = fitted[chosen]
     res = c.result if c.result is not None else _extension_fit(model, meas, specs[c.terms],
                                                                geometric, options)
-    if holdout is not None:
+    if holdout is not None and res is not geometric:
+        ref = geometric.holdout
+        assert ref is not None  # the geometric fit was given the held-out data
         res = dataclasses.replace(res, holdout=DataErrors(
-            holdout, after=measurement_errors(res.model, holdout),
-            before=measurement_errors(register_stations(model, meas), holdout)))
+            holdout, after=measurement_errors(res.model, holdout), before=ref.before,
+            unregistered=ref.unregistered))
     fitted[chosen] = dataclasses.replace(c, result=res)
     return Selection(tuple(fitted), chosen, best, gain, gain_se, supported, diff, se, k, refit)
 

@@ -178,8 +178,8 @@ def add_terms(p: argparse.ArgumentParser) -> None:
                         "m/s^2 in magnitude)")
     p.add_argument("--sigma-joint-urad", metavar="URAD[,URAD...]",
                    help="standard deviation of the joint readings, microradians (micrometres "
-                        "for prismatic joints), one value or one per joint: fits with errors "
-                        "in variables (total least squares)")
+                        "for prismatic joints), 0 or 1e-3 to 1e6, one value or one per joint: "
+                        "fits with errors in variables (total least squares)")
 
 
 def add_reports(p: argparse.ArgumentParser) -> None:

@@ -22,6 +22,24 @@ def positive(value: float, option: str, *, zero: bool = False) -> float:
     return value
 
 
+#: ``--sigma-joint-urad``: 0 (exact readings) or this range, µrad (µm for prismatic
+#: joints).  1e-3 is the floor of the other --sigma-* options; a reading uncertain by
+#: more than 1e6 µrad (a radian, or a metre) says nothing about the joint, and far
+#: beyond that the whitening of the errors in variables leaves no equation at all
+#: (1e300 reads as "no parameter is identifiable").
+JOINT_SIGMA_URAD = (1e-3, 1e6)
+
+
+def joint_sigma(value: float) -> float:
+    """One ``--sigma-joint-urad`` value if it is 0 or within :data:`JOINT_SIGMA_URAD`."""
+    lo, hi = JOINT_SIGMA_URAD
+    positive(value, "--sigma-joint-urad", zero=True)
+    if value != 0 and not lo <= value <= hi:
+        raise DataError(f"must be 0 (exact readings) or from {lo:g} to {hi:g} µrad (µm for "
+                        f"prismatic joints), got {value:g}", where="--sigma-joint-urad")
+    return value
+
+
 def split_names(text: str | None, option: str | None = None) -> tuple[str, ...]:
     """``"a, b,c"`` -> ``("a", "b", "c")``; None -> ``()``.  With ``option``, a name
     given twice is a DataError naming the option."""
@@ -85,7 +103,7 @@ class TermOptions:
                                 f"m/s^2 (e.g. 0,0,-9.81), got {size:.3g} m/s^2",
                                 where="--gravity")
         sj = getattr(args, "sigma_joint_urad", None)
-        sig = None if sj is None else tuple(positive(x, "--sigma-joint-urad", zero=True)
+        sig = None if sj is None else tuple(joint_sigma(x)
                                             for x in numbers(sj, "--sigma-joint-urad"))
         return cls(terms, getattr(args, "select", False), folds, tuple(payloads), g, sig)
 
