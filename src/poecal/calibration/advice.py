@@ -6,12 +6,15 @@ say so.  ``poecal calibrate`` prints each as ``poecal: warning: ...`` (also with
 ``--quiet``), the JSON summary holds them (``warnings``) and the report shows them.
 They name the command-line options that fix them (``--max-iterations``,
 ``--sigma-position-um``, ``--sigma-rotation-urad``; in Python the ``calibrate``
-arguments ``max_iterations`` and ``sigmas``).
+arguments ``max_iterations`` and ``sigmas``).  A compliance that came out negative
+(physically impossible) is one too, with its likely cause.
 """
 
 from __future__ import annotations
 
 import math
+
+from poecal.calibration.compliance_notes import negative_compliance_warnings
 
 __all__ = ["VARIANCE_FACTOR_RANGE", "fit_warnings", "variance_warning"]
 
@@ -21,7 +24,9 @@ VARIANCE_FACTOR_RANGE = (0.25, 4.0)
 
 def fit_warnings(result) -> list[str]:
     """Not converged; else a variance factor outside :data:`VARIANCE_FACTOR_RANGE` (the
-    variance factor of a fit short of its minimum says nothing about the sigmas).
+    variance factor of a fit short of its minimum says nothing about the sigmas) and
+    every compliance that came out negative, with its likely cause
+    (:func:`~poecal.calibration.compliance_notes.negative_compliance_warnings`).
 
     ``result``: a :class:`~poecal.calibration.results.CalibrationResult` (which calls
     this for its ``warnings``; not imported here, so there is no import cycle).
@@ -33,9 +38,8 @@ def fit_warnings(result) -> list[str]:
                 "raise --max-iterations, or look for gross errors in the data (a robust "
                 "--loss)"]
     lo, hi = VARIANCE_FACTOR_RANGE
-    if not lo <= result.variance_factor <= hi:
-        return [variance_warning(result)]
-    return []
+    out = [] if lo <= result.variance_factor <= hi else [variance_warning(result)]
+    return out + negative_compliance_warnings(result)
 
 
 def variance_warning(result) -> str:

@@ -29,7 +29,7 @@ from poecal.kinematics.model import RobotModel
 
 __all__ = ["Compliance", "Harmonics", "TERMS", "compliance_joints", "harmonic_joints",
            "with_joint_errors", "with_unit_load", "with_payload", "with_gravity", "wrist_centre",
-           "torque_spans", "GRAVITY_RANGE", "require_gravity"]
+           "torque_spans", "GRAVITY_RANGE", "require_gravity", "MIN_LOAD_KG", "require_loads"]
 
 #: The terms ``--terms`` and ``--select`` know.
 TERMS = ("compliance", "harmonics1", "harmonics2")
@@ -41,6 +41,14 @@ TORQUE_SPAN_RTOL = 1e-3
 #: planet and centrifuge a robot works in; 0 leaves no torque to bend the joints (the
 #: compliances would silently drop out) and 1e-30 makes them 1e24 times too large.
 GRAVITY_RANGE = (0.1, 100.0)
+#: The lightest load (kg; the loads' total in a model, each ``--payload``) a compliance
+#: fit takes.  A gram 1 m out turns even a soft joint (1e-3 rad per N m: a stiffness of
+#: 1000 N m/rad, below any robot arm's) by 1e-5 rad, which moves a tool 1 m away by
+#: 10 µm, a tracker's noise: lighter loads bend no joint measurably, so their compliance
+#: is not identifiable.  Far lighter, the fit goes wrong without a word: at 1e-300 kg the
+#: compliance columns underflow and the term silently drops out; at 1e-30 kg the
+#: coefficients come out 1e30 times too large (as with a gravity of 1e-30 m/s^2).
+MIN_LOAD_KG = 1e-3
 
 
 def require_gravity(model: RobotModel) -> None:
@@ -55,6 +63,21 @@ def require_gravity(model: RobotModel) -> None:
                          f"got {g.tolist()} ({size:.3g} m/s^2); give it in m/s^2, robot base "
                          "frame (--gravity 0,0,-9.81; Python: with_gravity(model, (0, 0, "
                          "-9.81)))", source=model.name, where="gravity")
+
+
+def require_loads(model: RobotModel) -> None:
+    """Refuse (ModelError) loads of ``model`` that weigh less than :data:`MIN_LOAD_KG` in
+    all, when compliance terms are asked for (no loads at all: the unit load is used)."""
+    je = model.joint_errors
+    loads = je.loads if je is not None else ()
+    total = float(sum(ld.mass_kg for ld in loads))
+    if loads and total < MIN_LOAD_KG:
+        names = ", ".join(f"{ld.name!r} ({ld.mass_kg:.3g} kg)" for ld in loads)
+        raise ModelError(f"compliance terms need loads of at least {MIN_LOAD_KG:g} kg in all "
+                         f"(a lighter load bends no joint measurably, so its compliance is "
+                         f"not identifiable), got {total:.3g} kg: {names}; give the load in "
+                         "kg (--payload KG@X,Y,Z; Python: with_payload(model, kg, point))",
+                         source=model.name, where="loads")
 
 
 def with_joint_errors(model: RobotModel) -> RobotModel:
@@ -154,6 +177,7 @@ class Compliance(Block):
         if model.joint_errors is None or not model.joint_errors.loads:
             raise ModelError("compliance needs loads (URDF inertials, --payload or the "
                              "unit load)", source=model.name)
+        require_loads(model)
         unit = model.joint_errors.load_source == "unit"
         per = "per (N m of the unit load)" if unit else "per N m"
         units = tuple("m/N" if model.joints[i].type == "prismatic" else "rad/(N m)"

@@ -254,7 +254,8 @@ class _Calibration(TypedDict):
     outlier_scale: float  #: the a posteriori sigma unit outliers are judged against (1 = the
     #: a priori sigmas): sqrt of the variance factor of the measurements that are not outliers
     warnings: list[str]  #: what the fit's user must know (the command prints each as
-    #: ``poecal: warning: ...``): not converged, variance factor far from 1
+    #: ``poecal: warning: ...``): not converged, variance factor far from 1, a compliance
+    #: negative by more than 2 standard errors (physically impossible; its likely cause)
     kept_fixed: list[KeptFixedDict]  #: frames and markers left where they started
     identifiability: IdentifiabilityDict
     outliers: list[OutlierDict]  #: beyond ``options.outlier_threshold`` a posteriori sigmas

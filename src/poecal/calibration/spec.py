@@ -30,6 +30,7 @@ from poecal.calibration.nongeometric import (
     compliance_joints,
     harmonic_joints,
     require_gravity,
+    require_loads,
     with_unit_load,
 )
 from poecal.calibration.parameters import (
@@ -170,6 +171,7 @@ class ParameterSpec:
         # blocks keep their size while the solver moves the geometry.
         if self.compliance:
             require_gravity(model)
+            require_loads(model)
             joints = self.compliance_joints
             if joints is None:
                 joints = compliance_joints(model if reference is None else reference, meas.q)

@@ -8,7 +8,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import poecal
-from poecal.calibration.nongeometric import GRAVITY_RANGE
+from poecal.calibration.nongeometric import GRAVITY_RANGE, MIN_LOAD_KG
 from poecal.errors import DataError, IdentifiabilityError
 from poecal.io.csv_table import NUMBER, is_number
 
@@ -92,6 +92,11 @@ class TermOptions:
             if not at:
                 raise DataError(f"expected KG@X,Y,Z, got {text!r}", where="--payload")
             m = positive(numbers(mass, "--payload", 1)[0], "--payload")
+            if m < MIN_LOAD_KG and ("compliance" in terms or getattr(args, "select", False)):
+                raise DataError(f"compliance terms need a payload of at least {MIN_LOAD_KG:g} "
+                                f"kg: a lighter load bends no joint measurably, so its "
+                                f"compliance is not identifiable; got {m:.3g} kg (give the "
+                                "mass in kg)", where="--payload")
             payloads.append((m, numbers(point, "--payload", 3)))
         gravity = getattr(args, "gravity", None)
         g = None if gravity is None else numbers(gravity, "--gravity", 3)
@@ -108,7 +113,13 @@ class TermOptions:
         return cls(terms, getattr(args, "select", False), folds, tuple(payloads), g, sig)
 
     def prepare(self, model: poecal.RobotModel) -> poecal.RobotModel:
-        """``model`` with the given payloads and gravity."""
+        """``model`` with the given payloads and gravity; joint sigmas that are neither one
+        value nor one per joint of ``model`` are a DataError naming the option."""
+        sig = self.sigma_joint_urad
+        if sig is not None and len(sig) not in (1, model.n_joints):
+            raise DataError(f"joint sigmas: expected 1 or {model.n_joints} values, got "
+                            f"{len(sig)} (one value, or one per joint of {model.name})",
+                            where="--sigma-joint-urad")
         try:
             for i, (mass, point) in enumerate(self.payloads):
                 model = poecal.with_payload(model, mass, point, name=f"payload {i + 1}")

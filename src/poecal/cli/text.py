@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 import poecal
+from poecal.calibration.compliance_notes import compliance_lines
 from poecal.report import numbers
 
 __all__ = ["mm", "length", "angle", "stats_table", "calibration_table", "selection_table",
@@ -43,7 +44,8 @@ def stats_table(rows: list[tuple[str, poecal.ErrorStats]]) -> str:
 
 def calibration_table(result: poecal.CalibrationResult) -> str:
     """Before/after on the calibration (and held-out) data, then rank, convergence, the
-    variance factor and outliers, and what the fit kept fixed."""
+    variance factor and outliers, what the fit kept fixed and, with the compliance term,
+    each joint's compliance and the joints skipped (and why)."""
     nominal = "nominal (base registered)" if result.registered else "nominal"
     rows = [(nominal, result.before), ("calibrated", result.after)]
     if result.holdout is not None:
@@ -60,6 +62,7 @@ def calibration_table(result: poecal.CalibrationResult) -> str:
         f"variance factor {result.variance_factor:.3g}; {len(result.outliers)} outliers "
         f"(beyond {threshold:g} a posteriori sigmas)"]
         + (["kept fixed (not fitted):"] + kept if kept else [])
+        + compliance_lines(result)
         + station_lines(result.station_table()))
 
 

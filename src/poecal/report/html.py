@@ -14,6 +14,7 @@ from __future__ import annotations
 import html
 import re
 
+from poecal.calibration.compliance_notes import NEGATIVE_SIGMAS
 from poecal.report import numbers, plots
 from poecal.report.summary import lookup
 
@@ -176,6 +177,10 @@ def _identifiability(p: _Page) -> None:
               + "".join(f"<li>{_esc(d)}</li>" for d in dirs) + "</ul>")
     else:
         p.add("<p>Every estimated parameter is identifiable from these data.</p>")
+    hints = s["identifiability"].get("hints", [])
+    if hints:
+        p.add("<p>Why some parameters are left out or not determined:</p><ul>"
+              + "".join(f"<li>{_esc(h)}</li>" for h in hints) + "</ul>")
     if s["identifiability"]["rank"] < s["identifiability"]["expected_rank"]:
         p.add("<p class=headline>The data see fewer directions than generic data would: "
               "measure more varied configurations.</p>")
@@ -206,12 +211,25 @@ def _parameters(p: _Page) -> None:
         places = 4 if u in ("mm", "mrad") else None  # 0.1 µm, 0.1 µrad: below any std error
         cls = "" if row["identifiable"] else " class=bad"
         k = f"parameter_table.{i}"
-        p.add(f"<tr{cls}><td class=l>{_esc(parameter_label(row['parameter']))}</td>"
+        p.add(f"<tr{cls}><td class=l>{_esc(parameter_label(row['parameter']))}"
+              f"{_negative_compliance(row)}</td>"
               + "".join(f"<td>{p.num(f'{k}.{c}', u, 4, places=places)}</td>"
                         for c in ("nominal", "calibrated", "change"))
               + f"<td>{p.num(f'{k}.std_error', auto)}</td>"
               + f"<td>{'yes' if row['identifiable'] else 'no'}</td></tr>")
     p.add("</table>")
+
+
+def _negative_compliance(row: dict) -> str:
+    """A mark for a compliance that came out negative (physically impossible): beyond
+    NEGATIVE_SIGMAS standard errors it is a warning too, else noise about a stiff joint."""
+    if ": compliance" not in row["parameter"] or not row["identifiable"] \
+            or not row["calibrated"] < 0:
+        return ""
+    if row["calibrated"] < -NEGATIVE_SIGMAS * row["std_error"]:
+        return " <b>(negative: physically impossible, see the warning)</b>"
+    return (f" (negative but within {NEGATIVE_SIGMAS:g} standard errors of 0: stiffer than "
+            "these data resolve, read as 0)")
 
 
 def _selection(p: _Page) -> None:
