@@ -75,10 +75,12 @@ from pathlib import Path
 import numpy as np
 
 from poecal import io
+from poecal.calibration.analysis import expected_rank
 from poecal.calibration.calibrate import calibrate
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.simulate import random_configurations
-from poecal.errors import ModelError
+from poecal.calibration.spec import ParameterSpec
+from poecal.errors import IdentifiabilityError, ModelError
 from poecal.io.urdf_writer import moving_link_frames
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.frames import onto_axis
@@ -141,7 +143,8 @@ def controller_offsets(calibrated: RobotModel, nominal: RobotModel,
     """Fit ``nominal``'s joint offsets, base and tool frame to ``calibrated`` (see above).
 
     ``q``: the configurations to fit and judge on (default ``n`` random ones within
-    the limits, seeded).
+    the limits, seeded); too few distinct ones for the fit are an IdentifiabilityError
+    (``where="configurations"``) before any work.
     """
     if nominal.n_joints != calibrated.n_joints or nominal.joint_types != calibrated.joint_types:
         raise ModelError(f"the nominal model's joints ({', '.join(nominal.joint_names)}) do not "
@@ -151,6 +154,14 @@ def controller_offsets(calibrated: RobotModel, nominal: RobotModel,
         q = random_configurations(calibrated, n, np.random.default_rng(0), margin=0.05)
     q = np.unique(np.asarray(q, dtype=float), axis=0)
     meas = Measurements.from_poses(q, forward_kinematics(calibrated, q, frame="world"))
+    need = expected_rank(nominal, meas, ParameterSpec.named("offsets+base+tool"))
+    if meas.n_residuals < need:
+        k = len(q)
+        raise IdentifiabilityError(
+            f"{k} distinct configuration{'s' if k != 1 else ''} give {meas.n_residuals} pose "
+            f"equations, fewer than the {need} parameters the offsets fit determines (joint "
+            f"offsets, base and tool frames): give at least {-(-need // 6)} distinct "
+            "configurations", where="configurations")
     fit = calibrate(nominal, meas, parameters="offsets+base+tool", register=True, check_fit=False,
                     max_iterations=100).model
     nom = _stats(*pose_deviation(nominal, calibrated, q))

@@ -178,7 +178,8 @@ def _geometric_part(model: RobotModel, path: str | os.PathLike, fmt: str) -> Rob
 def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "auto",
                    inputs: Iterable[str | os.PathLike] = (), note: str = "",
                    nominal: RobotModel | None = None,
-                   configurations: np.ndarray | None = None) -> Written:
+                   configurations: np.ndarray | None = None,
+                   allow_beyond_reach: bool = False) -> Written:
     """Write ``model`` to ``path`` atomically in the format of :func:`output_format`.
 
     Every file is checked by FK on write (:class:`Written` reports the worst
@@ -188,8 +189,10 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
     written.  A model read from a URDF is written as that URDF with the
     calibrated chain (:func:`poecal.io.dump_urdf`; ``note`` goes into its header
     comment).  ``offsets`` needs ``nominal`` (the controller's model) and fits on
-    ``configurations`` (default: random within the limits).  A DH table whose ``d``
-    or ``a`` exceed the robot's reach warns (:class:`poecal.io.ExportWarning`).
+    ``configurations`` (default: random within the limits).  A DH or MDH table whose
+    ``d`` or ``a`` exceed the robot's reach (nearly parallel axes: the DH singularity)
+    is an :class:`OutputError` naming ``--to hayati``, nothing written; with
+    ``allow_beyond_reach`` it is written with a warning (:class:`poecal.io.ExportWarning`).
     ``inputs``: files the model came from; overwriting one is refused.  Formats other
     than the poecal file cannot carry joint errors (compliance, transmission error):
     the geometric part is written, with an :class:`poecal.io.ExportWarning` (and a
@@ -204,14 +207,25 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
     if fmt in ("dh", "mdh", "hayati"):
         table = io.model_to_dh(model, convention={"dh": "standard", "mdh": "modified",
                                                   "hayati": "hayati"}[fmt])
-        out = io.dump_dh(table, path, inputs=inputs)
-        big = io.blown_up_joints(model, table)
-        if big and fmt != "hayati":
+        big = io.blown_up_joints(model, table) if fmt != "hayati" else []
+        if big:
+            far = f"{max(max(abs(r.d), abs(r.a)) for r in table.rows):.3g} m"
+            if not allow_beyond_reach:
+                raise OutputError(
+                    f"the {'modified ' if fmt == 'mdh' else ''}DH parameters of "
+                    f"{', '.join(big)} would be beyond the robot's reach (up to {far}): their "
+                    "axes are nearly parallel, where DH is singular, and any rounding of such "
+                    "a table (a controller's single precision, a printout) ruins it; write "
+                    "--to hayati (NAME.hayati.yaml), which keeps them small, or "
+                    "--allow-beyond-reach to write this table anyway (Python: to=\"hayati\", "
+                    "allow_beyond_reach=True); nothing was written",
+                    source=os.fspath(path))
             warnings.warn(io.ExportWarning(
                 f"{os.fspath(path)}: DH parameters of {', '.join(big)} are beyond the robot's "
-                f"reach (up to {max(max(abs(r.d), abs(r.a)) for r in table.rows):.3g} m): "
-                "nearly parallel axes; --to hayati describes them with small numbers"),
-                stacklevel=2)
+                f"reach (up to {far}): nearly parallel axes; written as asked "
+                "(--allow-beyond-reach), exact only in double precision; --to hayati "
+                "describes them with small numbers"), stacklevel=2)
+        out = io.dump_dh(table, path, inputs=inputs)
         pos, rot = io.table_deviation(model, table)
     elif fmt == "offsets":
         if nominal is None:
@@ -221,11 +235,7 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
         out = exports.dump_offsets(ex, path, inputs=inputs)
         a = ex.accuracy  # the restricted model against the calibrated one, on the fit's q
         pos, rot = a["offsets"]["position_max_mm"] * 1e-3, a["offsets"]["rotation_max_mrad"] * 1e-3
-        notes.append(f"offsets + base + tool keep {a['kept_percent']:.3g}% of the correction: "
-                     f"{a['nominal']['position_rms_mm']:.3g} mm RMS (nominal) -> "
-                     f"{a['offsets']['position_rms_mm']:.3g} mm RMS, "
-                     f"{a['offsets']['position_max_mm']:.3g} mm max from the calibrated model, "
-                     f"over {a['configurations']} configurations")
+        notes += _offsets_notes(a, given=configurations is not None)
     elif fmt == "ur-kinematics":
         out, uk = exports.dump_ur_kinematics(model, path, inputs=inputs)
         q = _q(model)
@@ -242,6 +252,25 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
                 out = io.dump_model(model, path, inputs=inputs)
         pos, rot = float(found[-1][0].max()), float(found[-1][1].max())
     return Written(Path(out), fmt, pos, rot, tuple(notes))
+
+
+def _offsets_notes(a: dict, *, given: bool) -> list[str]:
+    """What an offsets export's figures are: the approximation's error (not a failed
+    check), and why its nominal figure differs from calibrate's."""
+    o, nom = a["offsets"], a["nominal"]
+    where = (f"the {a['configurations']} distinct configurations given" if given
+             else f"{a['configurations']} random configurations within the limits")
+    return [
+        f"offsets + base + tool keep {a['kept_percent']:.3g}% of the correction: they reproduce "
+        f"the calibrated model to within {o['position_max_mm']:.3g} mm, "
+        f"{o['rotation_max_mrad']:.3g} mrad ({o['position_rms_mm']:.3g} mm RMS) over {where}, "
+        "the approximation's error (what a controller's nominal kinematics with offsets "
+        "cannot absorb), not a failed check",
+        f"the nominal is {nom['position_rms_mm']:.3g} mm RMS from the calibrated model there: "
+        "both figures are of the tool point against the calibrated model, where calibrate's "
+        "'nominal' row is the nominal's error against the measurements (the tracker's "
+        "reflectors, or the measured poses) at the measured configurations, so the two "
+        "differ"]
 
 
 def _read_back(model: RobotModel, path: str | os.PathLike, fmt: str,

@@ -261,7 +261,10 @@ def test_convert_to_modified_dh_reproduces_a_calibrated_model(tmp_path):
     for name, convention, betas in (("cal.mdh.yaml", "modified", False),
                                     ("cal.dh.yaml", "standard", False),
                                     ("cal.hayati.yaml", "standard", True)):
-        assert main(["convert", str(tmp_path / "cal.yaml"), str(tmp_path / name), "-q"]) == 0
+        # nearly parallel axes put DH's d beyond the reach: written only when allowed
+        far = [] if betas else ["--allow-beyond-reach"]
+        assert main(["convert", str(tmp_path / "cal.yaml"), str(tmp_path / name), "-q",
+                     *far]) == 0
         table = poecal.load_dh(tmp_path / name)
         assert table.convention == convention
         assert any(r.beta is not None for r in table.rows) == betas  # UR10: parallel axes
@@ -275,7 +278,10 @@ def test_convert_exports_print_their_fk_check(cli, tmp_path):
     r = cli("convert", tmp_path / "cal.yaml", tmp_path / "c.hayati.yaml")
     assert r.code == 0 and "checked by FK: worst deviation" in r.out and r.err == ""
     r = cli("convert", tmp_path / "cal.yaml", tmp_path / "c.dh.yaml")
-    assert r.code == 0 and "--to hayati" in r.err  # the DH singularity, named
+    assert r.code == 2 and "--to hayati" in r.err  # the DH singularity, named: refused
+    assert not (tmp_path / "c.dh.yaml").exists()
+    r = cli("convert", tmp_path / "cal.yaml", tmp_path / "c.dh.yaml", "--allow-beyond-reach")
+    assert r.code == 0 and "--to hayati" in r.err  # written as asked, and warned
     r = cli("convert", tmp_path / "cal.yaml", tmp_path / "o.yaml", "--to", "offsets",
             "--nominal", "builtin:ur10")
     assert r.code == 0 and "keep" in r.out and (tmp_path / "o.yaml").exists(), r.err

@@ -46,9 +46,14 @@ def calibrated_ur10():
                                               ("hayati", "standard")])
 def test_dh_exports_read_back_exactly(tmp_path, calibrated_ur10, name, convention):
     _, cal = calibrated_ur10
+    if name != "hayati":  # beyond the reach: refused by default, nothing written
+        with pytest.raises(poecal.OutputError, match="--to hayati"):
+            poecal.dump_any_model(cal, tmp_path / f"t.{name}.yaml")
+        assert not (tmp_path / f"t.{name}.yaml").exists()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        w = poecal.dump_any_model(cal, tmp_path / f"t.{name}.yaml")
+        w = poecal.dump_any_model(cal, tmp_path / f"t.{name}.yaml",
+                                  allow_beyond_reach=name != "hayati")
     table = poecal.load_dh(tmp_path / f"t.{name}.yaml")
     assert table.convention == convention and w.format == name
     q = np.random.default_rng(0).uniform(-3, 3, size=(100, 6))

@@ -16,7 +16,7 @@ from poecal.errors import DataError
 from poecal.io.csv_table import NUMBER
 
 __all__ = ["add_common", "add_model", "add_sigmas", "add_fit", "add_terms", "add_reports",
-           "add_trust",
+           "add_trust", "add_beyond_reach",
            "integer", "number", "positive_int", "nonnegative_int", "nonnegative_float",
            "add_seed", "MAX_ITERATIONS", "available_memory", "memory_check",
            "SIMULATED_ROW_BYTES"]
@@ -180,6 +180,13 @@ def add_terms(p: argparse.ArgumentParser) -> None:
                    help="standard deviation of the joint readings, microradians (micrometres "
                         "for prismatic joints), 0 or 1e-3 to 1e6, one value or one per joint: "
                         "fits with errors in variables (total least squares)")
+
+
+def add_beyond_reach(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-beyond-reach", action="store_true",
+                   help="write a DH or MDH table even when its d or a are beyond the robot's "
+                        "reach (nearly parallel axes: exact only in double precision; "
+                        "default: refused, --to hayati keeps them small)")
 
 
 def add_reports(p: argparse.ArgumentParser) -> None:

@@ -27,6 +27,7 @@ def register(sub, common) -> None:
     arguments.add_fit(p)
     arguments.add_terms(p)
     arguments.add_reports(p)
+    arguments.add_beyond_reach(p)
     arguments.add_trust(p, strict="a fit that does not converge is an error (exit 2, nothing "
                                    "written) instead of a warning")
     p.add_argument("--holdout", metavar="DATA2",
@@ -58,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
         fit.check_identifiable(result, inputs.data)
         if args.strict and not result.converged:
             raise poecal.PoecalError(result.warnings[0], source=args.data, where="--strict")
-        out.write_model(result.model, args.output, note=f"calibrated on {args.data}")
+        out.write_model(result.model, args.output, note=f"calibrated on {args.data}",
+                        allow_beyond_reach=args.allow_beyond_reach)
         options = {"argv_command": args.command, **fit.record(), **terms.record(),
                    "base_link": source.base_link, "tip_link": source.tip_link}
         out.write_reports(lambda: calibration_summary(result, inputs=inputs.records(),

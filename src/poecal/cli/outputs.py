@@ -204,9 +204,9 @@ class Outputs:
                    suffix=".txt")
 
     def write_model(self, model: poecal.RobotModel, path: str | os.PathLike, *,
-                    to: str = "auto", note: str = "") -> None:
-        self.write(path, lambda p, inputs: poecal.dump_any_model(model, p, to=to, inputs=inputs,
-                                                                 note=note))
+                    to: str = "auto", note: str = "", allow_beyond_reach: bool = False) -> None:
+        self.write(path, lambda p, inputs: poecal.dump_any_model(
+            model, p, to=to, inputs=inputs, note=note, allow_beyond_reach=allow_beyond_reach))
 
     def write_measurements(self, meas: poecal.Measurements, model: poecal.RobotModel,
                            path: str | os.PathLike) -> None:
