@@ -354,3 +354,25 @@ def test_calibrate_refuses_a_dh_output_beyond_the_reach_too(cli, tmp_path, puma_
     r = cli("calibrate", "builtin:puma560", puma_csv, "-o", tmp_path / "c.dh.yaml", "-q",
             "--allow-beyond-reach")
     assert r.code == 0 and (tmp_path / "c.dh.yaml").exists(), r.err
+
+
+def test_select_and_calibrate_print_the_same_before_figures(cli, tmp_path, bent_data):
+    """The same on the command line: the summaries' and the printed 'nominal' rows."""
+    nominal, meas, hold = bent_data
+    poecal.dump_measurements(meas, nominal, tmp_path / "data.csv")
+    poecal.dump_measurements(hold, nominal, tmp_path / "hold.csv")
+    runs = {}
+    for name, how in (("select", ("--select",)), ("calibrate", ("--terms", "compliance"))):
+        r = cli("calibrate", "builtin:puma560", tmp_path / "data.csv", "--holdout",
+                tmp_path / "hold.csv", "-o", tmp_path / f"{name}.yaml", *how, "--json",
+                tmp_path / f"{name}.json")
+        assert r.code == 0, r.err
+        rows = [ln for ln in r.out.splitlines() if "nominal (base registered)" in ln]
+        runs[name] = (json.loads((tmp_path / f"{name}.json").read_text()), rows)
+    (sel, sel_rows), (cal, cal_rows) = runs["select"], runs["calibrate"]
+    assert len(sel_rows) == 2 and sel_rows == cal_rows  # calibration and held-out rows
+    for key in ("before", "before_unregistered"):
+        for part in (sel, sel["holdout"]):
+            ref = cal if part is sel else cal["holdout"]
+            assert part[key]["position_rms"] == pytest.approx(ref[key]["position_rms"],
+                                                              rel=SAME)
