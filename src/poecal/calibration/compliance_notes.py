@@ -148,7 +148,9 @@ def negative_compliance_warnings(result) -> list[str]:
     :data:`NEGATIVE_SIGMAS` standard errors, with its likely cause (one within noise of 0
     is marked in :func:`compliance_lines` and the report, not warned)."""
     return [f"joint {j.name}'s compliance came out negative ({j.text()}, "
-            f"{-j.value / j.std_error:.3g} standard errors below 0), which no joint can be: "
+            + (f"{-j.value / j.std_error:.3g} standard errors below 0" if j.std_error > 0
+               else "with no noise to blame")
+            + "), which no joint can be: "
             "the term is absorbing an error the model does not have, most likely gear "
             f"transmission error or backlash of joint {j.name} (fit --terms "
             "compliance,harmonics1, or let --select choose), or the loads vary too little "
