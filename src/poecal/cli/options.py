@@ -8,7 +8,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import poecal
-from poecal.calibration.nongeometric import GRAVITY_RANGE
+from poecal.calibration.nongeometric import GRAVITY_RANGE, MIN_LOAD_KG
 from poecal.errors import DataError, IdentifiabilityError
 from poecal.io.csv_table import NUMBER, is_number
 
@@ -19,6 +19,24 @@ def positive(value: float, option: str, *, zero: bool = False) -> float:
     if not ((value >= 0 if zero else value > 0) and value < float("inf")):
         raise DataError(f"must be a {'non-negative' if zero else 'positive'} number, got "
                         f"{value}", where=option)
+    return value
+
+
+#: ``--sigma-joint-urad``: 0 (exact readings) or this range, µrad (µm for prismatic
+#: joints).  1e-3 is the floor of the other --sigma-* options; a reading uncertain by
+#: more than 1e6 µrad (a radian, or a metre) says nothing about the joint, and far
+#: beyond that the whitening of the errors in variables leaves no equation at all
+#: (1e300 reads as "no parameter is identifiable").
+JOINT_SIGMA_URAD = (1e-3, 1e6)
+
+
+def joint_sigma(value: float) -> float:
+    """One ``--sigma-joint-urad`` value if it is 0 or within :data:`JOINT_SIGMA_URAD`."""
+    lo, hi = JOINT_SIGMA_URAD
+    positive(value, "--sigma-joint-urad", zero=True)
+    if value != 0 and not lo <= value <= hi:
+        raise DataError(f"must be 0 (exact readings) or from {lo:g} to {hi:g} µrad (µm for "
+                        f"prismatic joints), got {value:g}", where="--sigma-joint-urad")
     return value
 
 
@@ -74,6 +92,11 @@ class TermOptions:
             if not at:
                 raise DataError(f"expected KG@X,Y,Z, got {text!r}", where="--payload")
             m = positive(numbers(mass, "--payload", 1)[0], "--payload")
+            if m < MIN_LOAD_KG and ("compliance" in terms or getattr(args, "select", False)):
+                raise DataError(f"compliance terms need a payload of at least {MIN_LOAD_KG:g} "
+                                f"kg: a lighter load bends no joint measurably, so its "
+                                f"compliance is not identifiable; got {m:.3g} kg (give the "
+                                "mass in kg)", where="--payload")
             payloads.append((m, numbers(point, "--payload", 3)))
         gravity = getattr(args, "gravity", None)
         g = None if gravity is None else numbers(gravity, "--gravity", 3)
@@ -85,12 +108,18 @@ class TermOptions:
                                 f"m/s^2 (e.g. 0,0,-9.81), got {size:.3g} m/s^2",
                                 where="--gravity")
         sj = getattr(args, "sigma_joint_urad", None)
-        sig = None if sj is None else tuple(positive(x, "--sigma-joint-urad", zero=True)
+        sig = None if sj is None else tuple(joint_sigma(x)
                                             for x in numbers(sj, "--sigma-joint-urad"))
         return cls(terms, getattr(args, "select", False), folds, tuple(payloads), g, sig)
 
     def prepare(self, model: poecal.RobotModel) -> poecal.RobotModel:
-        """``model`` with the given payloads and gravity."""
+        """``model`` with the given payloads and gravity; joint sigmas that are neither one
+        value nor one per joint of ``model`` are a DataError naming the option."""
+        sig = self.sigma_joint_urad
+        if sig is not None and len(sig) not in (1, model.n_joints):
+            raise DataError(f"joint sigmas: expected 1 or {model.n_joints} values, got "
+                            f"{len(sig)} (one value, or one per joint of {model.name})",
+                            where="--sigma-joint-urad")
         try:
             for i, (mass, point) in enumerate(self.payloads):
                 model = poecal.with_payload(model, mass, point, name=f"payload {i + 1}")
