@@ -212,12 +212,17 @@ def test_bad_requests_name_the_argument(puma):
 
 
 def test_wrong_python_types_are_clear_errors(puma):
-    with pytest.raises(TypeError, match="model must be a RobotModel .* got str"):
+    with pytest.raises(TypeError) as e:
         poecal.plan_configurations("ur5", 5)
-    for n in ("5", 2.5, True, 0):
-        with pytest.raises(DataError, match="positive integer") as e:
+    assert str(e.value) == ("model: expected a RobotModel, got str ('ur5'); load it with "
+                            "poecal.load_any_model('builtin:ur5')")
+    for n, shown in (("5", "str '5'"), (2.5, "float 2.5"), (True, "bool True")):
+        with pytest.raises(TypeError) as e:  # a wrong type (the issue-18 rule)
             poecal.plan_configurations(puma, n)
-        assert e.value.where == "n"
+        assert str(e.value) == f"n: expected an integer, got {shown}"
+    with pytest.raises(DataError) as e:
+        poecal.plan_configurations(puma, 0)
+    assert e.value.where == "n" and str(e.value) == "n: must be at least 1, got 0"
     with pytest.raises(DataError, match=r"\(m, 6\) array .* shape \(1, 2\)") as e:
         poecal.plan_configurations(puma, 8, candidates=[[1.0, 2.0]])
     assert e.value.where == "candidates"

@@ -41,7 +41,11 @@ MEASUREMENT_FUNCTIONS = {
 def test_a_string_instead_of_a_model_is_a_clear_type_error(name, meas):
     with pytest.raises(TypeError) as info:
         MEASUREMENT_FUNCTIONS[name]("ur5", meas)
-    assert str(info.value) == ("model: expected a RobotModel, got str; load one with "
+    assert str(info.value) == ("model: expected a RobotModel, got str ('ur5'); load it with "
+                               "poecal.load_any_model('builtin:ur5')")
+    with pytest.raises(TypeError) as info:
+        MEASUREMENT_FUNCTIONS[name](None, meas)
+    assert str(info.value) == ("model: expected a RobotModel, got NoneType; load one with "
                                "poecal.robots.load(...) or poecal.load_any_model(...)")
 
 
@@ -65,11 +69,13 @@ def test_keyword_arguments_and_the_holdout_are_checked_too(robot, meas):
 
 @pytest.mark.parametrize("load", [poecal.load_measurements, poecal.load_joints,
                                   poecal.load_targets])
-@pytest.mark.parametrize("bad", ["ur5", None])
-def test_readers_refuse_a_non_model_before_reading(load, bad, tmp_path):
-    with pytest.raises(TypeError, match=f"^model: expected a RobotModel, got "
-                                        f"{type(bad).__name__}; load one with"):
+@pytest.mark.parametrize("bad, shown", [
+    ("ur5", "str ('ur5'); load it with poecal.load_any_model('builtin:ur5')"),
+    (None, "NoneType; load one with poecal.robots.load(...) or poecal.load_any_model(...)")])
+def test_readers_refuse_a_non_model_before_reading(load, bad, shown, tmp_path):
+    with pytest.raises(TypeError) as info:
         load(tmp_path / "never-opened.csv", bad)
+    assert str(info.value) == f"model: expected a RobotModel, got {shown}"
 
 
 @pytest.mark.parametrize("value, problem", [(np.nan, "NaN or infinite"),
@@ -208,7 +214,8 @@ def test_non_finite_values_inside_analyze_are_a_data_error(huge_model, meas):
 
 @pytest.mark.parametrize("call, error, expect", [
     (lambda m, g: poecal.simulate_calibration("ur5", 10, g), TypeError,
-     "nominal: expected a RobotModel, got str; load one with poecal.robots.load"),
+     "nominal: expected a RobotModel, got str ('ur5'); load it with "
+     "poecal.load_any_model('builtin:ur5')"),
     (lambda m, g: poecal.simulate_calibration(m, 0, g), poecal.DataError,
      "n_configurations: must be at least 1, got 0"),
     (lambda m, g: poecal.simulate_calibration(m, -3, g), poecal.DataError,  # before: ValueError

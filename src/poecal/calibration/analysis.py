@@ -20,7 +20,7 @@ import numpy as np
 from poecal.calibration.measurements import Measurements, takes_measurements
 from poecal.calibration.nongeometric import compliance_joints, torque_spans
 from poecal.calibration.parameters import Block, hold_priorities
-from poecal.calibration.residuals import Sigmas, residuals
+from poecal.calibration.residuals import Sigmas, require_sigmas, residuals
 from poecal.calibration.schema import AccuracyDict, IdentifiabilityDict
 from poecal.calibration.spec import ParameterSpec
 from poecal.calibration.stations import estimated_stations, register_stations
@@ -323,6 +323,7 @@ def analyze(model: RobotModel, meas: Measurements, parameters: str | ParameterSp
     Only the joint readings (and which markers are read) matter, so this
     answers "are my poses good enough?" before a measurement campaign.
     """
+    require_sigmas(sigmas)
     spec = parameters if isinstance(parameters, ParameterSpec) else ParameterSpec.named(parameters)
     if terms:
         spec = spec.with_terms(terms)

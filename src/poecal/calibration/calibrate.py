@@ -36,6 +36,7 @@ from poecal.calibration.residuals import (
     Sigmas,
     errors_from_residuals,
     measurement_errors,
+    require_sigmas,
 )
 from poecal.calibration.results import (
     VARIANCE_FACTOR_RANGE,
@@ -50,6 +51,7 @@ from poecal.calibration.spec import ParameterSpec
 from poecal.calibration.stations import register_setup, register_stations
 from poecal.calibration.svd import DEFAULT_RTOL, free_covariance, svd_from_gram
 from poecal.errors import DataError, IdentifiabilityError, PoecalError
+from poecal.kinematics.checks import require_rng
 from poecal.kinematics.fk import marker_positions
 from poecal.kinematics.model import RobotModel
 
@@ -73,6 +75,7 @@ def validate(model: RobotModel, meas: Measurements, *, register: bool = False) -
     return ErrorStats.of(measurement_errors(model, meas))
 
 
+@takes_measurements
 def refit_base(model: RobotModel, meas: Measurements, *, sigmas: Sigmas = Sigmas(),
                max_iterations: int = 20) -> RobotModel:
     """``model`` with its base frame -- and the pose of every station of ``meas`` but the
@@ -83,6 +86,8 @@ def refit_base(model: RobotModel, meas: Measurements, *, sigmas: Sigmas = Sigmas
     station) parameters alone.  What ``poecal validate --register`` checks a
     calibrated model with when the tracker was moved.
     """
+    require_sigmas(sigmas)
+    require_options(max_iterations=max_iterations)
     start = register_setup(model, meas)
     spec = ParameterSpec(axes=False, tool=False, base=True, markers=False)
     try:
@@ -264,6 +269,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     CalibrationResult
     """
     require_options(register=register, max_iterations=max_iterations)
+    require_sigmas(sigmas)
     if isinstance(parameters, ParameterSpec):
         spec = parameters
     else:
@@ -380,7 +386,7 @@ def configuration_folds(meas: Measurements, k: int, rng: np.random.Generator | N
     with ``rng`` (default: a fixed seed, so folds are repeatable) and dealt to the
     folds in turn: rows sharing a configuration (several markers) share a fold.
     """
-    rng = np.random.default_rng(0) if rng is None else rng
+    rng = require_rng(rng, default_seed=0)
     _, config = np.unique(meas.q, axis=0, return_inverse=True)
     config = config.reshape(-1)
     perm = rng.permutation(config.max() + 1)

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from poecal.errors import DataError, IdentifiabilityError, PoecalError
+from poecal.kinematics.checks import file_hint, require_model, require_type
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value
 
@@ -273,26 +274,18 @@ def _numbers(a: ArrayLike, name: str) -> np.ndarray:
                         f"{type(a).__name__}") from None
 
 
-def require_model(obj: object, arg: str = "model") -> RobotModel:
-    """``obj`` if it is a :class:`RobotModel`, else a TypeError saying how to get one."""
-    if not isinstance(obj, RobotModel):
-        raise TypeError(f"{arg}: expected a RobotModel, got {type(obj).__name__}; load one "
-                        "with poecal.robots.load(...) or poecal.load_any_model(...)")
-    return obj
-
-
 def require_measurements(obj: object, arg: str = "meas",
                          model: RobotModel | None = None) -> Measurements:
     """``obj`` if it is :class:`Measurements` (fitting ``model``, if given:
-    :meth:`Measurements.check_model`), else a TypeError saying how to get them."""
-    if not isinstance(obj, Measurements):
-        raise TypeError(f"{arg}: expected Measurements, got {type(obj).__name__}; read a file "
-                        "with poecal.load_measurements(path, model) or build them with "
-                        "poecal.Measurements.from_poses(q, poses) or "
-                        ".from_positions(q, positions, marker)")
+    :meth:`Measurements.check_model`), else a TypeError saying how to get them (for a
+    file name: the ``load_measurements`` call that reads it)."""
+    hint = (file_hint(obj, "read it with poecal.load_measurements({}, model)") or
+            "read a file with poecal.load_measurements(path, model) or build them with "
+            "poecal.Measurements.from_poses(q, poses) or .from_positions(q, positions, marker)")
+    require_type(obj, Measurements, arg, "Measurements", hint)
     if model is not None:
-        obj.check_model(model)
-    return obj
+        obj.check_model(model)  # type: ignore[union-attr]
+    return obj  # type: ignore[return-value]
 
 
 def require_folds(meas: Measurements, k: object) -> int:

@@ -22,6 +22,7 @@ import numpy as np
 
 from poecal.calibration.parameters import Block
 from poecal.errors import ModelError
+from poecal.kinematics.checks import require_model
 from poecal.kinematics.data import ChainState
 from poecal.kinematics.joint_errors import HARMONIC_LABELS, JointErrors, Load, frozen_array
 from poecal.kinematics.joints import harmonic_terms, torques_at
@@ -58,7 +59,8 @@ def require_gravity(model: RobotModel) -> None:
 
 
 def with_joint_errors(model: RobotModel) -> RobotModel:
-    """``model`` with a (zero) :class:`JointErrors` if it had none."""
+    """``model`` (checked: a RobotModel) with a (zero) :class:`JointErrors` if it had none."""
+    require_model(model)
     if model.joint_errors is not None:
         return model
     return model.replace(joint_errors=JointErrors.zeros(model.n_joints))

@@ -54,7 +54,7 @@ import numpy as np
 from poecal.calibration.analysis import expected_rank
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
-from poecal.calibration.residuals import Sigmas, residual_blocks
+from poecal.calibration.residuals import Sigmas, require_sigmas, residual_blocks
 from poecal.calibration.schema import PlanDict
 from poecal.calibration.spec import ParameterSpec
 from poecal.calibration.svd import DEFAULT_RTOL
@@ -67,6 +67,7 @@ from poecal.calibration.workspace import (
     planned_measurements,
 )
 from poecal.errors import DataError, IdentifiabilityError
+from poecal.kinematics import checks
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["CRITERIA", "DesignSpace", "Plan", "design_space", "exchange", "update_objectives",
@@ -392,20 +393,21 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     and ``markers`` as in :func:`planned_measurements`; ``rng`` defaults to seed 0.
     Errors name the argument at fault in ``where``.
     """
-    if not isinstance(model, RobotModel):
-        raise TypeError(f"model must be a RobotModel (poecal.load_any_model, "
-                        f"poecal.robots.load), got {type(model).__name__}")
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise DataError(f"the number of configurations must be a positive integer, got {n!r}",
-                        where="n")
+    checks.require_model(model)
+    n = checks.require_count(n, "n")
     if candidates is not None:
-        candidates = np.asarray(candidates, dtype=float)
-        if candidates.ndim != 2 or candidates.shape[1] != model.n_joints:
-            raise DataError(f"candidates must be an (m, {model.n_joints}) array of joint "
-                            f"values, got shape {candidates.shape}", where="candidates")
-    rng = np.random.default_rng(0) if rng is None else rng
-    if n_evaluation < 1 or random_draws < 1:
-        raise DataError("n_evaluation and random_draws must be at least 1")
+        candidates = checks.require_array(
+            candidates, "candidates", (None, model.n_joints), what="joint values",
+            hint=checks.file_hint(candidates, "read it with poecal.load_joints({}, model)"))
+    n_candidates = checks.require_count(n_candidates, "n_candidates")
+    margin = checks.require_number(margin, "margin", 0.0, 0.5, below=True)
+    checks.require_type(tracker, Tracker, "tracker", "a Tracker or None", "e.g. poecal."
+                        "Tracker(position=(2.5, 0, 0.8), range_m=(1.5, 6))", optional=True)
+    min_distance = checks.require_number(min_distance, "min_distance", 0.0, unit="rad")
+    require_sigmas(sigmas)
+    n_evaluation = checks.require_count(n_evaluation, "n_evaluation")
+    random_draws = checks.require_count(random_draws, "random_draws")
+    rng = checks.require_rng(rng, default_seed=0)
     if criterion not in CRITERIA:
         raise DataError(f"unknown criterion {criterion!r}; choose {', '.join(CRITERIA)}",
                         where="criterion")

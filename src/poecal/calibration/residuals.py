@@ -29,12 +29,14 @@ from poecal.calibration.measurements import (
 from poecal.calibration.parameters import Block, JointOffsets, RawScrews
 from poecal.calibration.rows import RowMap, fill_prefix_columns, row_maps
 from poecal.errors import DataError, ModelError
+from poecal.kinematics.checks import require_real, require_type
 from poecal.kinematics.data import ChainState, chain_state, scratch
 from poecal.kinematics.fk import check_joints
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3, so3
 
 __all__ = [
+    "require_sigmas",
     "Sigmas",
     "MeasurementErrors",
     "pose_error_twist",
@@ -82,9 +84,7 @@ class Sigmas:
 
     def __post_init__(self) -> None:
         for name in ("position_m", "rotation_rad"):  # the range of the sigma columns
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-                raise TypeError(f"Sigmas.{name}: expected a number, got {type(v).__name__}")
+            v = require_real(getattr(self, name), f"Sigmas.{name}")
             if not MIN_SIGMA <= v <= MAX_MAGNITUDE:  # False for NaN too
                 raise DataError(f"Sigmas.{name} must be from {MIN_SIGMA:g} to "
                                 f"{MAX_MAGNITUDE:g} (m or rad), got {v:g}")
@@ -112,6 +112,15 @@ class Sigmas:
         if arr.ndim == 1 and arr.size != n:
             raise DataError(f"joint sigmas: expected 1 or {n} values, got {arr.size}")
         return np.array(np.broadcast_to(arr, (n,)))
+
+
+def require_sigmas(obj: object, arg: str = "sigmas") -> Sigmas:
+    """``obj`` if it is :class:`Sigmas`, else a TypeError.  None in particular: inside
+    poecal ``sigmas=None`` means unscaled errors, as if every sigma were 1 m and 1 rad,
+    which a public function taking the instrument's noise must never assume silently."""
+    return require_type(obj, Sigmas, arg, "Sigmas",
+                        "the default is poecal.Sigmas() (10 µm, 100 µrad); give your "
+                        "instrument's as poecal.Sigmas(position_m=..., rotation_rad=...)")
 
 
 @dataclass(frozen=True, eq=False)

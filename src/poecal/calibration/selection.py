@@ -50,7 +50,12 @@ from poecal.calibration.nongeometric import (
     with_unit_load,
 )
 from poecal.calibration.parameters import Block, apply_step, hold_priorities
-from poecal.calibration.residuals import Sigmas, measurement_errors, residual_blocks
+from poecal.calibration.residuals import (
+    Sigmas,
+    measurement_errors,
+    require_sigmas,
+    residual_blocks,
+)
 from poecal.calibration.results import CalibrationResult, DataErrors
 from poecal.calibration.schema import CandidateDict, SelectionDict
 from poecal.calibration.spec import ParameterSpec
@@ -348,6 +353,8 @@ def select_terms(model: RobotModel, meas: Measurements, *,
         Passed to :func:`~poecal.calibration.calibrate.calibrate`.
     """
     k = require_folds(meas, k)
+    if "sigmas" in options:
+        require_sigmas(options["sigmas"])
     fold_of, config = configuration_folds(meas, k, rng)
     options = {key: v for key, v in options.items()
                if key not in ("terms", "holdout", "parameters", "callback")}

@@ -1,8 +1,8 @@
 """Simulated robots and measurements, for planning, demos and tests.
 
 Randomness comes only from the ``numpy.random.Generator`` passed in.  Arguments of the
-wrong type are a TypeError (:func:`~poecal.calibration.measurements.require_model`,
-:func:`require_rng`); counts below their least value, an unknown ``kind`` or marker a
+wrong type are a TypeError (:mod:`poecal.kinematics.checks`: ``require_model``,
+``require_rng``, ``require_type``); counts below their least value, an unknown ``kind`` or marker a
 :class:`~poecal.errors.DataError` naming the argument.
 """
 
@@ -12,10 +12,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.measurements import Measurements, require_model
+from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import JointAxes
 from poecal.calibration.residuals import marker_points
 from poecal.errors import DataError
+from poecal.kinematics.checks import (
+    file_hint,
+    require_array,
+    require_count,
+    require_model,
+    require_number,
+    require_rng,
+    require_type,
+)
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.stations import Station
@@ -23,25 +32,12 @@ from poecal.lie import se3, so3
 
 __all__ = ["Perturbation", "perturb_model", "random_configurations", "simulate_measurements",
            "simulate_calibration", "Simulation", "TrackerNoise", "ring_of_stations",
-           "nearest_station", "facing_station", "require_rng", "require_count"]
+           "nearest_station", "facing_station"]
 
 
-def require_rng(rng: object) -> np.random.Generator:
-    """``rng`` if it is a ``numpy.random.Generator``, else a TypeError saying how to make one."""
-    if not isinstance(rng, np.random.Generator):
-        raise TypeError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}; "
-                        "make one with numpy.random.default_rng(seed)")
-    return rng
-
-
-def require_count(n: object, name: str, minimum: int = 1) -> int:
-    """``n`` if it is an integer >= ``minimum``: else a TypeError (not an integer) or a
-    DataError naming ``name``."""
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
-        raise TypeError(f"{name}: expected an integer, got {type(n).__name__} {n!r}")
-    if n < minimum:
-        raise DataError(f"must be at least {minimum}, got {n}", where=name)
-    return int(n)
+def _require_noise(noise: object) -> None:
+    require_type(noise, TrackerNoise, "noise", "a TrackerNoise or None (noise-free)",
+                 "e.g. TrackerNoise(position_m=15e-6, position_per_m=6e-6)", optional=True)
 
 
 def _measured(model: RobotModel, kind: str, markers: list[str] | None) -> list[str]:
@@ -80,6 +76,8 @@ def perturb_model(model: RobotModel, rng: np.random.Generator,
     """A "true" robot: ``model`` with random errors of ``size`` on every parameter."""
     require_model(model)
     require_rng(rng)
+    require_type(size, Perturbation, "size", "a Perturbation", "e.g. Perturbation(position_m="
+                 "5e-3, angle_rad=np.deg2rad(1))")
     axes = JointAxes.build(model)
     units = np.array(axes.units)
     delta = rng.normal(size=axes.size) * np.where(units == "rad", size.angle_rad, size.position_m)
@@ -106,6 +104,7 @@ def random_configurations(model: RobotModel, n: int, rng: np.random.Generator,
     require_model(model)
     n = require_count(n, "n", 0)
     require_rng(rng)
+    margin = require_number(margin, "margin", 0.0, 0.5, below=True)
     lo, hi = [], []
     for j in model.joints:
         if j.limits is not None:
@@ -173,8 +172,11 @@ def simulate_measurements(true_model: RobotModel, q: np.ndarray, rng: np.random.
     """
     require_model(true_model, "true_model")
     require_rng(rng)
+    _require_noise(noise)
     names = _measured(true_model, kind, markers)
-    q = np.asarray(q, dtype=float)  # NaN or absurd readings: refused by Measurements below
+    q = require_array(q, "q", (None, true_model.n_joints), what="joint values",
+                      hint=file_hint(q, "read it with poecal.load_joints({}, model)"),
+                      finite=False)  # NaN or absurd readings: refused by Measurements below
     T = forward_kinematics(true_model, q, frame="world")
     labels: dict = {}
     if station is not None:
@@ -260,6 +262,10 @@ def simulate_calibration(nominal: RobotModel, n_configurations: int, rng: np.ran
     n_configurations = require_count(n_configurations, "n_configurations")
     n_holdout = require_count(n_holdout, "n_holdout", 0)
     stations = require_count(stations, "stations", 0)
+    require_rng(rng)
+    require_type(perturbation, Perturbation, "perturbation", "a Perturbation",
+                 "e.g. Perturbation(position_m=5e-3, angle_rad=np.deg2rad(1))")
+    _require_noise(noise)
     _measured(nominal, kind, markers)
     true = perturb_model(nominal, rng, perturbation)
     if stations >= 2:

@@ -18,7 +18,8 @@ import numpy as np
 from poecal.calibration.measurements import MAX_MAGNITUDE, Measurements
 from poecal.calibration.residuals import marker_points
 from poecal.errors import DataError, ModelError
-from poecal.kinematics.fk import forward_kinematics, marker_positions
+from poecal.kinematics.checks import require_model
+from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["Tracker", "Stages", "measured_points", "planned_measurements", "joint_bounds",
@@ -117,8 +118,13 @@ def planned_measurements(model: RobotModel, q: np.ndarray, kind: str | None = No
     configuration measures ``markers``, default all of the model's, one row each),
     else ``"pose"``.  What :func:`~poecal.calibration.analysis.analyze` needs of a plan.
     """
+    require_model(model)
+    q = check_joints(model, q)
+    if q.ndim > 2:
+        raise DataError(f"expected an (N, {model.n_joints}) table of joint values (or one "
+                        f"configuration), got shape {q.shape}", where="q")
+    q = np.atleast_2d(q)
     kind, idx = measured_points(model, kind, markers)
-    q = np.atleast_2d(np.asarray(q, dtype=float))
     if kind == "pose":
         return Measurements.from_poses(q, forward_kinematics(model, q, frame="world"))
     x = marker_positions(model, q, _tool_points(model, idx), frame="world").reshape(-1, 3)

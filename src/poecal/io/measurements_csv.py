@@ -77,7 +77,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from poecal.calibration.measurements import Measurements, require_model
+from poecal.calibration.measurements import Measurements, require_measurements, require_model
 from poecal.errors import DataError
 from poecal.io.atomic import atomic_write_text
 from poecal.io.csv_columns import POSITION, QUATERNION, classify
@@ -90,7 +90,7 @@ from poecal.io.csv_values import (
     sigma_column,
     station_labels,
 )
-from poecal.kinematics.fk import forward_kinematics, marker_positions
+from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.lie import so3
 
@@ -166,6 +166,8 @@ def dump_measurements(meas: Measurements, model: RobotModel, path: str | os.Path
     DataError
         Joint count differs from the model's; a station label with spaces at its ends.
     """
+    require_measurements(meas)
+    require_model(model)
     if meas.q.shape[1] != model.n_joints:
         raise DataError(f"measurements have {meas.q.shape[1]} joints, the model "
                         f"{model.name!r} has {model.n_joints}", source=meas.source)
@@ -233,7 +235,7 @@ def poses_csv(model: RobotModel, q: ArrayLike, *, kind: str = "pose",
     frame : {"world", "base"}
         Measurement frame (``model.base @ f(q)``, default) or robot base frame.
     """
-    q = np.asarray(q, float)
+    q = check_joints(model, q)
     if q.ndim == 1:
         q = q[None]
     if frame not in ("world", "base"):

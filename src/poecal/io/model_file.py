@@ -167,6 +167,7 @@ from poecal.io._schema import (
     write_document,
 )
 from poecal.io.names import joint_name_problem
+from poecal.kinematics.checks import require_model
 from poecal.kinematics.model import Joint, RobotModel, Station, UrdfSource
 
 __all__ = ["load_model", "dump_model", "model_from_dict", "model_to_dict", "FORMAT_VERSION"]
@@ -220,6 +221,7 @@ def dump_model(model: RobotModel, path: str | os.PathLike, *,
     inputs : iterable of path-like
         Files the model came from; overwriting one is refused (OutputError).
     """
+    require_model(model)
     return write_document(model_to_dict(model, units=units, folder=Path(path).parent), path,
                           inputs=inputs)
 

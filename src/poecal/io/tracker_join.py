@@ -77,6 +77,7 @@ from poecal.io.csv_values import (
     sigma_column,
     station_labels,
 )
+from poecal.kinematics.checks import require_model, require_real
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["TrackerJoin", "join_tracker", "TIE_S"]
@@ -143,8 +144,10 @@ def join_tracker(tracker: str | os.PathLike, joints: str | os.PathLike, model: R
     DataError
         One line naming the file (and line) and the problem.
     """
+    require_model(model)
     if by not in ("time", "order"):
         raise DataError(f"by must be 'time' or 'order', got {by!r}")
+    require_real(tolerance_s, "tolerance_s", "a number of seconds")
     if by == "time" and not (tolerance_s > 0 and math.isfinite(tolerance_s)):
         raise DataError(f"the time tolerance must be a positive number of seconds, got "
                         f"{tolerance_s}")

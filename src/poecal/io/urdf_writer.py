@@ -61,6 +61,7 @@ from poecal.io._warnings import warn_joint_errors_dropped
 from poecal.io.atomic import atomic_write_bytes, atomic_write_text
 from poecal.io.urdf import load_urdf, model_to_urdf_string, origin_attrs, warn_loads_dropped
 from poecal.io.urdf_tree import UrdfJoint, chain_between, parse_urdf, read_tree, read_urdf_bytes
+from poecal.kinematics.checks import require_model
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.frames import onto_axis
 from poecal.kinematics.model import RobotModel
@@ -301,6 +302,7 @@ def dump_urdf(model: RobotModel, path: str | os.PathLike, *, inputs: Iterable = 
     goes into its header comment); the source file must still be the one read (its
     SHA-256).  Any other model is written by :func:`model_to_urdf_string` (``**kw``).
     """
+    require_model(model)
     if model.urdf is None:
         return atomic_write_text(path, model_to_urdf_string(model, **kw), inputs=inputs)
     return atomic_write_bytes(path, calibrated_urdf(model, source_urdf(model), note=note),

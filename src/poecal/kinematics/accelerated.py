@@ -53,6 +53,7 @@ import numpy as np
 from poecal.errors import DataError, ModelError
 from poecal.kinematics.batch import exp_constants
 from poecal.kinematics.cache import per_model
+from poecal.kinematics.checks import require_model
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["NumbaChain", "numba_chain", "INSTALL_HINT"]
@@ -235,8 +236,7 @@ def numba_chain(model: RobotModel) -> NumbaChain:
     ModelError
         The model has joint errors (only geometric chains are compiled).
     """
-    if not isinstance(model, RobotModel):
-        raise TypeError(f"expected a RobotModel, got {type(model).__name__}")
+    require_model(model)
     if not model.is_geometric:
         raise ModelError("the numba backend compiles geometric models only (this model has "
                          "joint errors); use forward_kinematics / jacobian_space",

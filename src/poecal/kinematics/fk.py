@@ -9,6 +9,7 @@ the batch-last kernels of :mod:`poecal.kinematics.batch`.  A single configuratio
 
 from __future__ import annotations
 
+import os
 from typing import Literal
 
 import numpy as np
@@ -16,6 +17,7 @@ from numpy.typing import ArrayLike
 
 from poecal.errors import DataError
 from poecal.kinematics import batch
+from poecal.kinematics.checks import file_hint, require_model, type_error
 from poecal.kinematics.joints import configuration_blocks, joint_variables
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.single import compiled_chain
@@ -34,7 +36,12 @@ Frame = Literal["base", "world"]
 
 
 def check_joints(model: RobotModel, q: ArrayLike, what: str = "q") -> np.ndarray:
-    """``q`` as a float array of shape ``(..., n)``, or a :class:`DataError`."""
+    """``q`` as a float array of shape ``(..., n)`` for ``model`` (checked: a RobotModel),
+    or a TypeError (a file name where the joint values go) or a :class:`DataError`."""
+    require_model(model)
+    if q is None or isinstance(q, (str, bytes, os.PathLike)):
+        raise type_error(q, what, f"joint values, an array of shape (..., {model.n_joints})",
+                         file_hint(q, "read it with poecal.load_joints({}, model)"))
     try:
         q = np.asarray(q, dtype=float)
     except (TypeError, ValueError):

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from poecal.errors import DataError, ModelError
+from poecal.kinematics.checks import require_model
 from poecal.kinematics.fk import check_joints, forward_kinematics
 from poecal.kinematics.jacobian import space_jacobian_and_pose
 from poecal.kinematics.model import RobotModel
@@ -241,10 +242,9 @@ def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = 
     **ik_options
         Passed to :func:`inverse_kinematics` (tolerances, iterations, limits).
     """
-    for arg, obj in (("model", model), ("nominal", nominal)):
-        if not (obj is None and arg == "nominal") and not isinstance(obj, RobotModel):
-            raise TypeError(f"{arg}: expected a RobotModel, got {type(obj).__name__}; load one "
-                            "with poecal.robots.load(...) or poecal.load_any_model(...)")
+    require_model(model)
+    if nominal is not None:
+        require_model(nominal, "nominal")
     q = check_joints(model, q)
     if q.ndim != 2:
         raise DataError(f"q must be an (N, n) table, got shape {q.shape}")

@@ -36,6 +36,7 @@ from poecal.errors import PoecalError
 from poecal.kinematics.accelerated import NumbaChain, numba_chain  # imports no numba
 from poecal.kinematics.batch import exp_constants
 from poecal.kinematics.cache import per_model
+from poecal.kinematics.checks import require_model
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["CompiledChain", "compiled_chain"]
@@ -175,8 +176,7 @@ def compiled_chain(model: RobotModel, backend: str = "numpy") -> CompiledChain |
     without numba and a :class:`~poecal.errors.ModelError` for a model with joint
     errors (:mod:`poecal.kinematics.accelerated`).
     """
-    if not isinstance(model, RobotModel):
-        raise TypeError(f"expected a RobotModel, got {type(model).__name__}")
+    require_model(model)
     if backend == "numpy":
         return _numpy_chain(model)
     if backend == "numba":

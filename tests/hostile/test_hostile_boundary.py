@@ -1,0 +1,243 @@
+"""Issue 18: the checks at the public boundary, and the ``plan`` figures that must agree.
+
+Every public function checks its arguments with the one module
+:mod:`poecal.kinematics.checks`: a wrong kind of object is a TypeError naming the
+argument, what was expected and how to get it (for a file's name: the call that
+reads it); a wrong value a DataError (a ValueError) naming the argument.  Before, the
+calls below raised AttributeError, a bare numpy ValueError, or -- ``sigmas=None`` --
+planned as if the noise were 1 m.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import poecal
+from poecal.kinematics import checks
+
+SRC = Path(__file__).resolve().parents[2] / "src" / "poecal"
+
+UR10_HINT = "load it with poecal.load_any_model('builtin:ur10')"
+SIGMAS_HINT = ("the default is poecal.Sigmas() (10 µm, 100 µrad); give your instrument's as "
+               "poecal.Sigmas(position_m=..., rotation_rad=...)")
+
+
+@pytest.fixture(scope="module")
+def ur10() -> poecal.RobotModel:
+    return poecal.load_any_model("builtin:ur10")
+
+
+@pytest.fixture(scope="module")
+def puma() -> poecal.RobotModel:
+    return poecal.robots.load("puma560")
+
+
+@pytest.fixture(scope="module")
+def q(ur10) -> np.ndarray:
+    return poecal.random_configurations(ur10, 6, np.random.default_rng(0))
+
+
+@pytest.fixture(scope="module")
+def meas(ur10, q) -> poecal.Measurements:
+    return poecal.planned_measurements(ur10, q)
+
+
+PLAN = {"n_candidates": 100, "n_evaluation": 20, "random_draws": 2}
+
+TYPE_ERRORS = {
+    "planned_measurements(model str)": (
+        lambda m, q, d: poecal.planned_measurements("builtin:ur10", q),
+        f"model: expected a RobotModel, got str ('builtin:ur10'); {UR10_HINT}"),
+    "planned_measurements(q str)": (
+        lambda m, q, d: poecal.planned_measurements(m, "plan.csv"),
+        "q: expected joint values, an array of shape (..., 6), got str ('plan.csv'); read it "
+        "with poecal.load_joints('plan.csv', model)"),
+    "refit_base(model str)": (
+        lambda m, q, d: poecal.refit_base("builtin:ur10", d),
+        f"model: expected a RobotModel, got str ('builtin:ur10'); {UR10_HINT}"),
+    "refit_base(meas str)": (
+        lambda m, q, d: poecal.refit_base(m, "tracker.csv"),
+        "meas: expected Measurements, got str ('tracker.csv'); read it with "
+        "poecal.load_measurements('tracker.csv', model)"),
+    "join_tracker(model=None)": (
+        lambda m, q, d: poecal.io.join_tracker("t.csv", "j.csv", model=None),
+        "model: expected a RobotModel, got NoneType; load one with poecal.robots.load(...) or "
+        "poecal.load_any_model(...)"),
+    "join_tracker(tolerance_s str)": (
+        lambda m, q, d: poecal.io.join_tracker("t.csv", "j.csv", m, tolerance_s="0.1"),
+        "tolerance_s: expected a number of seconds, got str '0.1'"),
+    "plan_configurations(model str)": (
+        lambda m, q, d: poecal.plan_configurations("builtin:ur10", 8),
+        f"model: expected a RobotModel, got str ('builtin:ur10'); {UR10_HINT}"),
+    "plan_configurations(tracker str)": (
+        lambda m, q, d: poecal.plan_configurations(m, 8, tracker="2.5,0,0.8"),
+        "tracker: expected a Tracker or None, got str ('2.5,0,0.8'); e.g. "
+        "poecal.Tracker(position=(2.5, 0, 0.8), range_m=(1.5, 6))"),
+    "plan_configurations(rng int)": (
+        lambda m, q, d: poecal.plan_configurations(m, 8, rng=5),
+        "rng: expected a numpy.random.Generator or None, got int; make one with "
+        "numpy.random.default_rng(seed)"),
+    "plan_configurations(candidates str)": (
+        lambda m, q, d: poecal.plan_configurations(m, 8, candidates="cands.csv"),
+        "candidates: expected an (m, 6) array of joint values, got str ('cands.csv'); read it "
+        "with poecal.load_joints('cands.csv', model)"),
+    "plan_configurations(margin str)": (
+        lambda m, q, d: poecal.plan_configurations(m, 8, margin="0.1"),
+        "margin: expected a number, got str '0.1'"),
+    "plan_configurations(n_candidates float)": (
+        lambda m, q, d: poecal.plan_configurations(m, 8, n_candidates=2.5),
+        "n_candidates: expected an integer, got float 2.5"),
+    "plan_configurations(sigmas=None)": (
+        lambda m, q, d: poecal.plan_configurations(m, 8, sigmas=None),
+        f"sigmas: expected Sigmas, got NoneType; {SIGMAS_HINT}"),
+    "calibrate(sigmas=None)": (
+        lambda m, q, d: poecal.calibrate(m, d, sigmas=None),
+        f"sigmas: expected Sigmas, got NoneType; {SIGMAS_HINT}"),
+    "analyze(sigmas=None)": (
+        lambda m, q, d: poecal.analyze(m, d, sigmas=None),
+        f"sigmas: expected Sigmas, got NoneType; {SIGMAS_HINT}"),
+    "refit_base(sigmas=None)": (
+        lambda m, q, d: poecal.refit_base(m, d, sigmas=None),
+        f"sigmas: expected Sigmas, got NoneType; {SIGMAS_HINT}"),
+    "select_terms(sigmas=None)": (
+        lambda m, q, d: poecal.select_terms(m, d, k=2, sigmas=None),
+        f"sigmas: expected Sigmas, got NoneType; {SIGMAS_HINT}"),
+    "cross_validate(rng int)": (
+        lambda m, q, d: poecal.cross_validate(m, d, k=2, rng=3),
+        "rng: expected a numpy.random.Generator or None, got int; make one with "
+        "numpy.random.default_rng(seed)"),
+    "validate(model path)": (
+        lambda m, q, d: poecal.validate(Path("ur10.yaml"), d),
+        "model: expected a RobotModel, got PosixPath ('ur10.yaml'); load it with "
+        "poecal.load_any_model('ur10.yaml')"),
+    "compensate(model str)": (
+        lambda m, q, d: poecal.compensate("builtin:ur10", q),
+        f"model: expected a RobotModel, got str ('builtin:ur10'); {UR10_HINT}"),
+    "compensate(q str)": (
+        lambda m, q, d: poecal.compensate(m, "q.csv"),
+        "q: expected joint values, an array of shape (..., 6), got str ('q.csv'); read it "
+        "with poecal.load_joints('q.csv', model)"),
+    "simulate_calibration(model str)": (
+        lambda m, q, d: poecal.simulate_calibration("builtin:ur10", 5, np.random.default_rng()),
+        f"nominal: expected a RobotModel, got str ('builtin:ur10'); {UR10_HINT}"),
+    "simulate_calibration(perturbation float)": (
+        lambda m, q, d: poecal.simulate_calibration(m, 5, np.random.default_rng(),
+                                                    perturbation=1e-3),
+        "perturbation: expected a Perturbation, got float; e.g. "
+        "Perturbation(position_m=5e-3, angle_rad=np.deg2rad(1))"),
+    "simulate_measurements(q str)": (
+        lambda m, q, d: poecal.simulate_measurements(m, "q.csv", np.random.default_rng()),
+        "q: expected an (m, 6) array of joint values, got str ('q.csv'); read it with "
+        "poecal.load_joints('q.csv', model)"),
+    "simulate_measurements(noise int)": (
+        lambda m, q, d: poecal.simulate_measurements(m, q, np.random.default_rng(), noise=3),
+        "noise: expected a TrackerNoise or None (noise-free), got int; e.g. "
+        "TrackerNoise(position_m=15e-6, position_per_m=6e-6)"),
+    "forward_kinematics(model str)": (
+        lambda m, q, d: poecal.forward_kinematics("ur5", q),
+        "model: expected a RobotModel, got str ('ur5'); load it with "
+        "poecal.load_any_model('builtin:ur5')"),
+    "dump_measurements(meas str)": (
+        lambda m, q, d: poecal.dump_measurements("d.csv", m, "never-written.csv"),
+        "meas: expected Measurements, got str ('d.csv'); read it with "
+        "poecal.load_measurements('d.csv', model)"),
+}
+
+
+@pytest.mark.parametrize("case", TYPE_ERRORS)
+def test_a_wrong_kind_of_argument_is_a_type_error_naming_it(case, ur10, q, meas):
+    call, expect = TYPE_ERRORS[case]
+    with pytest.raises(TypeError) as e:  # before: AttributeError or numpy's ValueError
+        call(ur10, q, meas)
+    assert str(e.value) == expect
+
+
+VALUE_ERRORS = {
+    "n_candidates=-5": (dict(n_candidates=-5), "n_candidates",  # before: numpy ValueError
+                        "must be at least 1, got -5"),
+    "n=0": (dict(n=0), "n", "must be at least 1, got 0"),
+    "margin=0.5": (dict(margin=0.5), "margin",
+                   "must be a finite number of at least 0 and below 0.5, got 0.5"),
+    "min_distance=nan": (dict(min_distance=np.nan), "min_distance",  # before: accepted
+                         "must be a finite number of at least 0 and at most 1e+06 rad, got nan"),
+    "n_evaluation=0": (dict(n_evaluation=0), "n_evaluation", "must be at least 1, got 0"),
+    "random_draws=-1": (dict(random_draws=-1), "random_draws", "must be at least 1, got -1"),
+    "candidates NaN": (dict(candidates=np.full((9, 6), np.nan)), "candidates row 0",
+                       "value 1 is NaN or infinite"),
+    "candidates shape": (dict(candidates=np.zeros((9, 5))), "candidates",
+                         "expected an (m, 6) array of joint values, got shape (9, 5)"),
+}
+
+
+@pytest.mark.parametrize("case", VALUE_ERRORS)
+def test_a_wrong_value_is_a_value_error_naming_the_argument(case, ur10):
+    kw, where, problem = VALUE_ERRORS[case]
+    kw = {**PLAN, "n": 8, **kw}
+    with pytest.raises(poecal.DataError) as e:
+        poecal.plan_configurations(ur10, kw.pop("n"), **kw)
+    assert isinstance(e.value, ValueError)
+    assert e.value.where == where and str(e.value) == f"{where}: {problem}"
+
+
+def test_sigmas_none_is_refused_not_planned_as_one_metre(ur10):
+    # Before: sigmas=None planned silently with unscaled errors (as if sigma were 1 m):
+    # the predicted accuracy came out ~1e5 times too large.
+    with pytest.raises(TypeError, match=r"^sigmas: expected Sigmas, got NoneType; the default"):
+        poecal.plan_configurations(ur10, 8, sigmas=None, **PLAN)
+    plan = poecal.plan_configurations(ur10, 8, **PLAN)  # the documented default, explicitly
+    same = poecal.plan_configurations(ur10, 8, sigmas=poecal.Sigmas(), **PLAN)
+    assert plan.position_std_rms == pytest.approx(same.position_std_rms, rel=1e-12)
+    assert 1e-6 < plan.position_std_rms < 1e-3  # µm, not metres
+
+
+def test_the_sigmas_type_check_is_the_shared_one():
+    with pytest.raises(TypeError) as e:
+        poecal.Sigmas(position_m="1e-5")
+    assert str(e.value) == "Sigmas.position_m: expected a number, got str '1e-5'"
+    with pytest.raises(TypeError) as e:
+        poecal.Sigmas(rotation_rad=True)
+    assert str(e.value) == "Sigmas.rotation_rad: expected a number, got bool True"
+
+
+def test_planned_measurements_checks_the_shape_and_still_takes_one_configuration(ur10, q):
+    with pytest.raises(poecal.DataError) as e:
+        poecal.planned_measurements(ur10, q[None])
+    assert str(e.value) == ("q: expected an (N, 6) table of joint values (or one "
+                            "configuration), got shape (1, 6, 6)")
+    one = poecal.planned_measurements(ur10, q[0])
+    assert len(one) == 3 and np.allclose(one.q, q[0], rtol=0, atol=0)
+
+
+def test_the_checks_are_one_module():
+    """One copy of each check: every "expected a RobotModel" message and every
+    Generator check in the source is poecal.kinematics.checks's."""
+    from poecal.calibration import measurements, simulate
+
+    assert measurements.require_model is checks.require_model
+    assert simulate.require_rng is checks.require_rng
+    assert simulate.require_count is checks.require_count
+    copies = []
+    for path in SRC.rglob("*.py"):
+        if path.name == "checks.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef) and node.name in checks.__all__:
+                copies.append(f"{path.relative_to(SRC)}:{node.lineno} def {node.name}")
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and (
+                    "expected a RobotModel" in node.value
+                    or "expected a numpy.random.Generator" in node.value):
+                copies.append(f"{path.relative_to(SRC)}:{node.lineno}")
+    assert copies == []
+
+
+@pytest.mark.parametrize("obj, shown", [
+    ("cands.csv", "'cands.csv'"), (Path("a/b.csv"), "'a/b.csv'"),
+    ("x" * 41, "path"), ("bad\nname.csv", "path"), (3, "path")])
+def test_a_file_name_is_repeated_only_when_short_and_printable(obj, shown):
+    assert checks.example(obj) == shown
+    hint = checks.file_hint(obj, "read it with f({})")
+    assert hint == ("" if isinstance(obj, int) else f"read it with f({shown})")
