@@ -11,12 +11,15 @@ planned as if the noise were 1 m.
 from __future__ import annotations
 
 import ast
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import poecal
+from poecal.calibration import planning
+from poecal.cli.plans import joints_csv
 from poecal.kinematics import checks
 
 SRC = Path(__file__).resolve().parents[2] / "src" / "poecal"
@@ -241,3 +244,36 @@ def test_a_file_name_is_repeated_only_when_short_and_printable(obj, shown):
     assert checks.example(obj) == shown
     hint = checks.file_hint(obj, "read it with f({})")
     assert hint == ("" if isinstance(obj, int) else f"read it with f({shown})")
+
+
+# -- section 3: a plan that takes every candidate ----------------------------------------
+def test_the_random_equivalent_is_compared_with_a_tolerance(puma):
+    cand = poecal.random_configurations(puma, 8, np.random.default_rng(4), margin=0.05)
+    plan = poecal.plan_configurations(puma, 8, candidates=cand, n_evaluation=50)
+    space = plan.space
+    assert len(space.q) == 8 and plan.random_equivalent == 8
+    assert plan.random_draws == 1  # the only 8-subset of 8 candidates is the plan itself
+    assert plan.random_position_std_rms == pytest.approx(plan.position_std_rms, rel=1e-12)
+    # The same subset summed in another order can differ in the last bit: a plan
+    # accuracy one part in 1e14 below the random one still "reaches" it (before: None,
+    # printed as "more than all 8 candidates" next to identical accuracies).
+    below = plan.position_std_rms * (1 - 1e-14)
+    rng = np.random.default_rng(0)
+    assert planning._random_equivalent(space, 8, below, rng, 3) == 8
+    assert planning._random_equivalent(space, 8, plan.position_std_rms * 0.5, rng, 3) is None
+
+
+def test_plan_that_uses_every_candidate_says_so(cli, puma, tmp_path):
+    cand = tmp_path / "cands.csv"
+    q = poecal.random_configurations(puma, 8, np.random.default_rng(4), margin=0.05)
+    cand.write_text(joints_csv(puma, q))
+    r = cli("plan", "builtin:puma560", "-n", 8, "-o", tmp_path / "p.csv", "--candidates", cand,
+            "--json", tmp_path / "p.json")
+    assert r.code == 0, r.err
+    lines = r.out.splitlines()
+    assert lines[0].startswith("planned 8 configurations (I-optimal, measuring smr1, smr2, "
+                               "smr3 at each) from 8 candidates for ")
+    assert lines[1].endswith(" µm for all 8 candidates (the plan takes every one)")
+    assert lines[2] == "random configurations for the same predicted accuracy: 8"
+    s = json.loads((tmp_path / "p.json").read_text())
+    assert s["random_equivalent"] == 8 and s["random_draws"] == 1

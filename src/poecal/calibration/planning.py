@@ -307,6 +307,8 @@ class Plan:
     random_value, random_position_std_rms : float
         The same, median over ``random_draws`` random N-subsets of the candidates.
     random_draws : int
+        Subsets drawn per count: ``random_draws``, or 1 when the plan takes every candidate
+        (then the only N-subset is the plan's).
     random_equivalent : int or None
         The fewest random candidates whose median ``sqrt(I)`` reaches
         ``position_std_rms``; None if not even all of them do.
@@ -357,14 +359,20 @@ def _random_median(space: DesignSpace, n: int, rng: np.random.Generator, draws: 
                             for _ in range(draws if n < C else 1)]))
 
 
+#: Relative tolerance of "reaches the plan's accuracy": the same configurations in another
+#: order sum to another last bit (all the candidates when the plan takes them all).
+REACH_RTOL = 1e-9
+
+
 def _random_equivalent(space: DesignSpace, n: int, accuracy: float, rng: np.random.Generator,
                        draws: int) -> int | None:
-    """Fewest random candidates (>= n) whose median ``sqrt(I)`` reaches ``accuracy``:
-    doubling, then bisection; None if all the candidates do not."""
+    """Fewest random candidates (>= n) whose median ``sqrt(I)`` reaches ``accuracy``
+    (within :data:`REACH_RTOL`): doubling, then bisection; None if all the candidates
+    do not."""
     C = len(space.q)
 
     def good(m: int) -> bool:
-        return np.sqrt(_random_median(space, m, rng, draws, "I")) <= accuracy
+        return np.sqrt(_random_median(space, m, rng, draws, "I")) <= accuracy * (1 + REACH_RTOL)
 
     lo, hi = n - 1, n
     while not good(hi):
@@ -433,5 +441,6 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     random_value = (random_acc**2 if criterion == "I" else
                     _random_median(space, n, rand, random_draws, criterion))
     return Plan(space.q[design], criterion, space.value(design, criterion), acc, random_value,
-                random_acc, random_draws, _random_equivalent(space, n, acc, rand, random_draws),
+                random_acc, random_draws if n < len(space.q) else 1,
+                _random_equivalent(space, n, acc, rand, random_draws),
                 stages, accepted, n_evaluation, space)

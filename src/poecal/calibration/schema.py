@@ -367,7 +367,7 @@ class PlanDict(TypedDict):
     position_std_rms: float  #: m, predicted 1-sigma position error (sqrt of I)
     random_value: float | None  #: median criterion of random N-subsets of the candidates
     random_position_std_rms: float | None  #: m, the same for the accuracy
-    random_draws: int  #: random subsets drawn per count
+    random_draws: int  #: random subsets drawn per count (1 when the plan takes every candidate)
     random_equivalent: int | None  #: fewest random configurations reaching the plan's
     #: accuracy (median); null when all the candidates do not
     evaluation_configurations: int  #: configurations the accuracy is averaged over

@@ -195,10 +195,13 @@ def describe(d: dict, output: str) -> list[str]:
         lines.append("candidates: " + ", ".join(f"{c['remaining']} {c['description']}"
                                                 for c in d["constraints"]))
     rnd = d["random_position_std_rms"]
+    every = d["configurations"] >= d["candidates"]  # the only N-subset is the plan's
     lines.append(f"predicted accuracy (1 sigma, RMS over {d['evaluation_configurations']} "
                  f"random configurations): {d['position_std_rms'] * um:.3g} µm planned, "
-                 f"{rnd * um:.3g} µm for {d['configurations']} random ones (median of "
-                 f"{d['random_draws']} draws)")
+                 f"{rnd * um:.3g} µm for " + (f"all {d['candidates']} candidates (the plan "
+                                              "takes every one)" if every else
+                                              f"{d['configurations']} random ones (median of "
+                                              f"{d['random_draws']} draws)"))
     eq = d["random_equivalent"]
     lines.append("random configurations for the same predicted accuracy: "
                  + (str(eq) if eq is not None else f"more than all {d['candidates']} candidates"))
