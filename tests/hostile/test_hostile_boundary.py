@@ -277,3 +277,33 @@ def test_plan_that_uses_every_candidate_says_so(cli, puma, tmp_path):
     assert lines[2] == "random configurations for the same predicted accuracy: 8"
     s = json.loads((tmp_path / "p.json").read_text())
     assert s["random_equivalent"] == 8 and s["random_draws"] == 1
+
+
+# -- section 5: plan errors name the candidates file and the model file -----------------
+def test_too_few_candidates_names_the_candidates_file(cli, puma, tmp_path):
+    cand = tmp_path / "cands.csv"
+    cand.write_text(joints_csv(puma, poecal.random_configurations(
+        puma, 8, np.random.default_rng(4), margin=0.05)))
+    r = cli("plan", "builtin:puma560", "-n", 10, "-o", tmp_path / "p.csv", "--candidates", cand)
+    assert r.code == 2 and not (tmp_path / "p.csv").exists()
+    assert r.err_lines == [  # before: "poecal: error: --candidates: only 8 ..." (which file?)
+        f"poecal: error: --candidates {cand}: only 8 candidate configurations are left (8 "
+        "given, 8 within the joint limits less the margin); 10 are needed"]
+    r = cli("plan", "builtin:puma560", "-n", 8, "-o", tmp_path / "p.csv", "--candidates", cand,
+            "--limits-margin", "0.45")
+    assert r.code == 2 and len(r.err_lines) == 1
+    assert r.err_lines[0].startswith(f"poecal: error: --candidates {cand}: --limits-margin: "
+                                     "only "), r.err
+    assert r.err_lines[0].endswith(" within the joint limits less the margin); 8 are needed")
+
+
+def test_a_prismatic_joint_without_limits_names_the_model_file(cli, puma, tmp_path):
+    joints = list(puma.joints)
+    joints[2] = poecal.Joint("slide", "prismatic", np.array([0, 0, 0, 0, 0, 1.0]))
+    model = tmp_path / "slide.yaml"
+    poecal.dump_model(puma.replace(joints=tuple(joints)), model)
+    r = cli("plan", model, "-n", 8, "-o", tmp_path / "p.csv", "--pool", 50)
+    assert r.code == 2 and not (tmp_path / "p.csv").exists()
+    assert r.err_lines == [  # before: "poecal: error: joint slide: prismatic ..." (no file)
+        f"poecal: error: {model}: joints[2] (slide): prismatic joint 'slide' has no limits: "
+        "give its limits in the model to plan within them"]

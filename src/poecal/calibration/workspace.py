@@ -140,7 +140,7 @@ def joint_bounds(model: RobotModel, margin: float = 0.0) -> tuple[np.ndarray, np
     for i, j in enumerate(model.joints):
         if j.limits is None and j.type == "prismatic":
             raise ModelError(f"prismatic joint {j.name!r} has no limits: give its limits in "
-                             "the model to plan within them", where=f"joint {j.name}")
+                             "the model to plan within them", where=f"joints[{i}] ({j.name})")
         a, b = j.limits if j.limits is not None else (-np.pi, np.pi)
         lo[i], hi[i] = a + margin * (b - a), b - margin * (b - a)
     return lo, hi

@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     opts = plans.PlanOptions.from_args(args)
     with session(ModelSource.from_args(args), joints=args.candidates,
                  outputs=[args.output, args.json]) as (inputs, out):
-        with plans.option_errors(inputs.model, args.model):
+        with plans.option_errors(inputs.model, args.model, args.candidates):
             plan = poecal.plan_configurations(inputs.model, opts.n, candidates=inputs.joints,
                                               **opts.kwargs())
         d = plan.as_dict()

@@ -21,8 +21,8 @@ from poecal.cli.options import ModelSource, numbers, positive, split_names
 from poecal.errors import DataError
 from poecal.io.csv_table import csv_text
 
-__all__ = ["OPTIONS", "option_errors", "add_measured", "PlanOptions", "joints_csv",
-           "measured_or_planned", "reading", "describe", "MAX_POOL", "largest_part"]
+__all__ = ["OPTIONS", "CANDIDATE_STAGES", "option_errors", "add_measured", "PlanOptions",
+           "joints_csv", "measured_or_planned", "reading", "describe", "MAX_POOL", "largest_part"]
 
 #: The largest ``--pool``: about 7 minutes and 2.4 GB of candidates (12 kB and 2 ms each).
 MAX_POOL = 200_000
@@ -34,15 +34,29 @@ OPTIONS = {"n": "-n", "n_candidates": "--pool", "candidates": "--candidates",
            "criterion": "--criterion", "position": "--tracker"}
 
 
+#: The library's arguments whose errors, with a ``--candidates`` file, are about that file.
+CANDIDATE_STAGES = ("candidates", "margin", "range", "cone")
+
+
 @contextlib.contextmanager
-def option_errors(model: poecal.RobotModel | None = None, spec: str | None = None
-                  ) -> Iterator[None]:
-    """Re-raise a library DataError that names an argument as naming its option, and one
-    that names no file (points the model predicts beyond the data's range) as a
-    ModelError naming the model file ``spec`` and its largest part."""
+def option_errors(model: poecal.RobotModel | None = None, spec: str | None = None,
+                  candidates: str | None = None) -> Iterator[None]:
+    """Re-raise a library DataError that names an argument as naming its option (and,
+    for the candidates and the constraints on them, the ``candidates`` file:
+    ``--candidates FILE: ...``), one that names no file (points the model predicts
+    beyond the data's range) as a ModelError naming the model file ``spec`` and its
+    largest part, and a ModelError that names no file as one of ``spec``."""
     try:
         yield
+    except poecal.ModelError as e:
+        if e.source is not None or spec is None:
+            raise
+        raise poecal.ModelError(e.message, source=spec, where=e.where) from None
     except DataError as e:
+        if candidates is not None and e.source is None and e.where in CANDIDATE_STAGES:
+            where = None if e.where == "candidates" else OPTIONS[e.where]
+            raise DataError(e.message, source=f"--candidates {candidates}",
+                            where=where) from None
         if e.where in OPTIONS:
             raise DataError(e.message, source=e.source, where=OPTIONS[e.where]) from None
         if e.source is not None or model is None:
