@@ -19,6 +19,7 @@ import pytest
 
 import poecal
 from poecal.calibration import planning
+from poecal.calibration.workspace import candidate_configurations
 from poecal.cli.plans import joints_csv
 from poecal.kinematics import checks
 
@@ -307,3 +308,32 @@ def test_a_prismatic_joint_without_limits_names_the_model_file(cli, puma, tmp_pa
     assert r.err_lines == [  # before: "poecal: error: joint slide: prismatic ..." (no file)
         f"poecal: error: {model}: joints[2] (slide): prismatic joint 'slide' has no limits: "
         "give its limits in the model to plan within them"]
+
+
+# -- section 8: the candidate counts agree ----------------------------------------------
+def test_the_stages_end_with_the_number_of_candidates_returned(puma):
+    tracker = poecal.Tracker(position=(2.0, 0.0, 0.5), range_m=(1.5, 2.5))
+    q, stages = candidate_configurations(puma, 200, np.random.default_rng(0), tracker=tracker)
+    assert stages[0][:2] == ("n_candidates", "drawn") and stages[0][2] % 200 == 0
+    assert stages[0][2] > 200  # a second batch was drawn ...
+    assert stages[-2][0] == "range" and stages[-2][2] > 200  # ... and more than 200 survived
+    assert stages[-1] == ("pool", "kept (the pool size)", 200) and len(q) == 200
+    q, stages = candidate_configurations(puma, 200, np.random.default_rng(0))
+    assert [s[2] for s in stages] == [200, 200] and len(q) == 200  # no pool stage needed
+
+
+def test_plan_prints_consistent_candidate_counts(cli, tmp_path):
+    # Before: "from 200 candidates" and then "400 drawn, ..., 298 with every point ...".
+    r = cli("plan", "builtin:puma560", "-n", 8, "-o", tmp_path / "p.csv", "--pool", 200,
+            "--tracker", "2,0,0.5", "--range", "1.5,2.5", "--json", tmp_path / "p.json")
+    assert r.code == 0, r.err
+    s = json.loads((tmp_path / "p.json").read_text())
+    counts = [c["remaining"] for c in s["constraints"]]
+    assert s["candidates"] == 200 and counts[-1] == 200 and counts[0] > 200
+    assert s["constraints"][-1]["constraint"] == "pool"
+    lines = r.out.splitlines()
+    assert " from 200 candidates for " in lines[0]
+    drawn, limits, in_range = counts[:3]
+    assert lines[1] == (f"candidates: {drawn} drawn, {limits} within the joint limits less the "
+                        f"margin, {in_range} with every point 1.5-2.5 m from the tracker, 200 "
+                        "kept (the pool size)")

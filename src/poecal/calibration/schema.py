@@ -341,7 +341,10 @@ class ValidationDict(_Validation, total=False):
 class PlanConstraintDict(TypedDict):
     """How many candidate configurations survived one constraint of a plan."""
 
-    constraint: str  #: "n_candidates" / "candidates" (drawn / given), "margin", "range", "cone"
+    #: "n_candidates" / "candidates" (drawn / given), "margin", "range", "cone"; "pool"
+    #: (last, random candidates only) when more survive than the pool holds: the first
+    #: ``n_candidates`` (``--pool``) are kept, so the last ``remaining`` is ``candidates``
+    constraint: str
     description: str  #: the constraint in words
     remaining: int  #: candidates left after it (and the ones before)
 

@@ -153,7 +153,10 @@ def candidate_configurations(model: RobotModel, n: int, rng: np.random.Generator
     """Candidates ``(C, n_joints)`` and ``(constraint, description, remaining)`` per stage.
 
     ``given`` candidates are filtered; else batches of ``n`` uniform draws within the
-    limits less ``margin`` (at most 10) are filtered until ``n`` survive.
+    limits less ``margin`` (at most 10) are filtered until ``n`` survive.  The counts
+    are totals over the batches (``"drawn"`` can be a multiple of ``n``); when more
+    than ``n`` survive, a last stage ``("pool", ..., n)`` says that the first ``n`` are
+    kept, so the last count is always the number of candidates returned.
     """
     _, idx = measured_points(model, kind, markers)
     lo, hi = joint_bounds(model, margin)
@@ -174,5 +177,8 @@ def candidate_configurations(model: RobotModel, n: int, rng: np.random.Generator
         if sum(map(len, kept)) >= n:
             break
     q = np.concatenate(kept)
-    return (q if given is not None else q[:n]), tuple(
-        (a, b, int(c)) for (a, b, _), c in zip(stages, counts))
+    out = tuple((a, b, int(c)) for (a, b, _), c in zip(stages, counts))
+    if given is None and len(q) > n:  # the last batch overshot: the first n are the pool
+        q = q[:n]
+        out += (("pool", "kept (the pool size)", n),)
+    return q, out

@@ -31,7 +31,7 @@ MAX_POOL = 200_000
 OPTIONS = {"n": "-n", "n_candidates": "--pool", "candidates": "--candidates",
            "margin": "--limits-margin", "range": "--range", "cone": "--cone",
            "min_distance": "--min-distance-deg", "markers": "--markers", "kind": "--kind",
-           "criterion": "--criterion", "position": "--tracker"}
+           "criterion": "--criterion", "position": "--tracker", "pool": "--pool"}
 
 
 #: The library's arguments whose errors, with a ``--candidates`` file, are about that file.
