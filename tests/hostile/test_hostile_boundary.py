@@ -125,6 +125,17 @@ TYPE_ERRORS = {
         lambda m, q, d: poecal.compensate(m, "q.csv"),
         "q: expected joint values, an array of shape (..., 6), got str ('q.csv'); read it "
         "with poecal.load_joints('q.csv', model)"),
+    "compensate(targets str)": (
+        lambda m, q, d: poecal.compensate(m, q, targets="targets.csv"),
+        "T_target: expected an (N, 4, 4) array of numbers, got str ('targets.csv'); read it "
+        "with poecal.load_targets('targets.csv', model).poses"),
+    "compensate(tolerance_m str)": (  # before: "'>' not supported between 'str' and 'int'"
+        lambda m, q, d: poecal.compensate(m, q, nominal=m, tolerance_m="1e-6"),
+        "tolerance_m: expected a number, got str '1e-6'"),
+    "inverse_kinematics(max_iterations float)": (
+        lambda m, q, d: poecal.inverse_kinematics(m, np.tile(np.eye(4), (len(q), 1, 1)), q,
+                                                  max_iterations=2.5),
+        "max_iterations: expected an integer, got float 2.5"),
     "simulate_calibration(model str)": (
         lambda m, q, d: poecal.simulate_calibration("builtin:ur10", 5, np.random.default_rng()),
         f"nominal: expected a RobotModel, got str ('builtin:ur10'); {UR10_HINT}"),

@@ -16,6 +16,7 @@ program's joint readings).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Literal
 
@@ -23,7 +24,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from poecal.errors import DataError, ModelError
-from poecal.kinematics.checks import require_model
+from poecal.kinematics.checks import (
+    file_hint,
+    require_count,
+    require_model,
+    require_real,
+    type_error,
+)
 from poecal.kinematics.fk import check_joints, forward_kinematics
 from poecal.kinematics.jacobian import space_jacobian_and_pose
 from poecal.kinematics.model import RobotModel
@@ -129,6 +136,9 @@ def inverse_kinematics(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike
     if q.ndim != 2:
         raise DataError(f"q_seed must be an (N, n) table, got shape {q.shape}")
     check_values(q, "q_seed", "joint value")
+    if T_target is None or isinstance(T_target, (str, bytes, os.PathLike)):
+        raise type_error(T_target, "T_target", "an (N, 4, 4) array of numbers", file_hint(
+            T_target, "read it with poecal.load_targets({}, model).poses"))
     try:
         goal = np.asarray(T_target, dtype=float)
     except (TypeError, ValueError):
@@ -140,8 +150,10 @@ def inverse_kinematics(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike
     check_values(goal.reshape(len(q), 16), "T_target", "pose entry")
     if frame not in ("world", "base"):
         raise DataError(f"frame must be 'world' or 'base', got {frame!r}")
-    if not (tolerance_m > 0 and tolerance_rad > 0):
+    if not (require_real(tolerance_m, "tolerance_m") > 0
+            and require_real(tolerance_rad, "tolerance_rad") > 0):
         raise DataError("tolerances must be positive")
+    require_count(max_iterations, "max_iterations")
     if frame == "world":
         goal = se3.inverse(model.base) @ goal
     lo, hi = _limits(model) if respect_limits else (np.full(model.n_joints, -np.inf),
