@@ -136,6 +136,28 @@ TYPE_ERRORS = {
         lambda m, q, d: poecal.inverse_kinematics(m, np.tile(np.eye(4), (len(q), 1, 1)), q,
                                                   max_iterations=2.5),
         "max_iterations: expected an integer, got float 2.5"),
+    "calibrate(parameters int)": (  # before: AttributeError 'int' has no attribute 'strip'
+        lambda m, q, d: poecal.calibrate(m, d, parameters=123),
+        "parameters: expected a ParameterSpec or the name of a parameter set (offsets, "
+        "offsets+tool, offsets+base+tool, full, full+base, paper), got int"),
+    "analyze(parameters None)": (
+        lambda m, q, d: poecal.analyze(m, d, parameters=None),
+        "parameters: expected a ParameterSpec or the name of a parameter set (offsets, "
+        "offsets+tool, offsets+base+tool, full, full+base, paper), got NoneType"),
+    "marker_positions(markers str)": (  # before: numpy's "could not convert string to float"
+        lambda m, q, d: poecal.marker_positions(m, q, "smr1"),
+        "markers: expected an (m, 3) array of tool-frame points (m), got str ('smr1'); leave "
+        "it out for the model's markers"),
+    "plan_configurations(markers str)": (  # before: "the model has no marker 's'"
+        lambda m, q, d: poecal.plan_configurations(m, 8, markers="smr1,smr2"),
+        "markers: expected a list of names, got str ('smr1,smr2'); write ['smr1', 'smr2']"),
+    "simulate_calibration(markers str)": (
+        lambda m, q, d: poecal.simulate_calibration(m, 5, np.random.default_rng(),
+                                                    kind="position", markers="smr1"),
+        "markers: expected a list of names, got str ('smr1'); write ['smr1']"),
+    "planned_measurements(markers not names)": (
+        lambda m, q, d: poecal.planned_measurements(m, q, markers=("smr1", 2)),
+        "markers: expected a list of names, got tuple"),
     "simulate_calibration(model str)": (
         lambda m, q, d: poecal.simulate_calibration("builtin:ur10", 5, np.random.default_rng()),
         f"nominal: expected a RobotModel, got str ('builtin:ur10'); {UR10_HINT}"),
@@ -196,6 +218,28 @@ def test_a_wrong_value_is_a_value_error_naming_the_argument(case, ur10):
         poecal.plan_configurations(ur10, kw.pop("n"), **kw)
     assert isinstance(e.value, ValueError)
     assert e.value.where == where and str(e.value) == f"{where}: {problem}"
+
+
+@pytest.mark.parametrize("call", [
+    lambda m, q: poecal.forward_kinematics(m, q, frame="wrld"),
+    lambda m, q: poecal.forward_kinematics(m, q[0], frame="World"),
+    lambda m, q: poecal.forward_kinematics_body(m, q, frame="measurement"),
+    lambda m, q: poecal.marker_positions(m, q, frame="tracker")])
+def test_an_unknown_frame_is_refused_not_taken_for_the_base_frame(call, ur10, q):
+    with pytest.raises(poecal.DataError) as e:  # before: the base frame, silently
+        call(ur10, q)
+    assert str(e.value).startswith("frame: expected one of 'base', 'world', got '")
+
+
+def test_marker_points_must_be_k_by_3(ur10, q):
+    with pytest.raises(poecal.DataError) as e:  # before: reshaped to (2, 3) silently
+        poecal.marker_positions(ur10, q, np.zeros(6))
+    assert str(e.value) == ("markers: expected an (m, 3) array of tool-frame points (m), got "
+                            "shape (6,)")
+    x = poecal.marker_positions(ur10, q, [[0.0, 0.0, 0.0]])
+    assert np.allclose(x[:, 0], poecal.forward_kinematics(ur10, q)[:, :3, 3], atol=1e-12)
+    names = poecal.planned_measurements(ur10, q, markers=np.array(["smr2"]))
+    assert len(names) == len(q) and set(names.marker.tolist()) == {1}
 
 
 def test_sigmas_none_is_refused_not_planned_as_one_metre(ur10):

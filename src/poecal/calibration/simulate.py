@@ -21,6 +21,7 @@ from poecal.kinematics.checks import (
     require_array,
     require_count,
     require_model,
+    require_names,
     require_number,
     require_rng,
     require_type,
@@ -45,7 +46,8 @@ def _measured(model: RobotModel, kind: str, markers: list[str] | None) -> list[s
     if kind not in ("pose", "position"):
         raise DataError(f"unknown measurement kind {kind!r}; expected 'pose' or 'position'",
                         where="kind")
-    names = list(model.marker_names) if markers is None else list(markers)
+    markers = require_names(markers)
+    names = list(model.marker_names) if markers is None else markers
     unknown = [n for n in names if n not in model.marker_names]
     if kind == "position" and unknown:
         raise DataError(f"the model {model.name!r} has no marker {unknown[0]!r} (it has "

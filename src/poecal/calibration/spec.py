@@ -43,6 +43,7 @@ from poecal.calibration.parameters import (
 )
 from poecal.calibration.stations import Stations, estimated_stations
 from poecal.errors import PoecalError
+from poecal.kinematics.checks import type_error
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["ParameterSpec", "SUBSETS"]
@@ -135,6 +136,9 @@ class ParameterSpec:
             "full+base": cls(base=True, markers=markers),
             "paper": cls(offsets=True, axes=False, raw_screws=True, tool=True, markers=markers),
         }
+        if not isinstance(name, str):
+            raise type_error(name, "parameters", "a ParameterSpec or the name of a parameter "
+                             f"set ({', '.join(SUBSETS)})")
         key = name.strip().lower().replace(" ", "")
         if key not in table:
             raise PoecalError(f"unknown parameter set {name!r}; choose one of {', '.join(SUBSETS)}")

@@ -18,7 +18,7 @@ import numpy as np
 from poecal.calibration.measurements import MAX_MAGNITUDE, Measurements
 from poecal.calibration.residuals import marker_points
 from poecal.errors import DataError, ModelError
-from poecal.kinematics.checks import require_model
+from poecal.kinematics.checks import require_model, require_names
 from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 
@@ -90,6 +90,7 @@ def measured_points(model: RobotModel, kind: str | None, markers) -> tuple[str, 
     """The data kind (default: positions if the model has markers) and the measured
     points' indices (``[]`` for poses; ``[-1]``: the tool origin of a model without
     markers); ``markers`` are names, default all of the model's."""
+    markers = require_names(markers)
     kind = kind or ("position" if model.markers else "pose")
     if kind not in ("pose", "position"):
         raise DataError(f"kind must be 'pose' or 'position', got {kind!r}", where="kind")

@@ -34,8 +34,8 @@ from poecal.kinematics.model import RobotModel
 from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value
 
 __all__ = ["example", "file_hint", "type_error", "require_type", "require_model", "require_rng",
-           "require_count", "require_real", "require_number", "require_array",
-           "MODEL_HINT"]
+           "require_count", "require_real", "require_number", "require_choice", "require_names",
+           "require_array", "MODEL_HINT"]
 
 #: How to get a model, for any argument that takes one.
 MODEL_HINT = "load one with poecal.robots.load(...) or poecal.load_any_model(...)"
@@ -139,6 +139,27 @@ def require_number(x: object, arg: str, minimum: float = -MAX_MAGNITUDE,
         raise DataError(f"must be a finite number of at least {minimum:g} and {top}"
                         f"{' ' + unit if unit else ''}, got {v:g}", where=arg)
     return v
+
+
+def require_choice(x: object, arg: str, choices: Sequence[str]) -> str:
+    """``x`` if it is one of ``choices``, else a DataError naming ``arg`` and the choices."""
+    if isinstance(x, str) and x in choices:
+        return x
+    raise DataError(f"expected one of {', '.join(map(repr, choices))}, got {x!r}", where=arg)
+
+
+def require_names(names: object, arg: str = "markers") -> list[str] | None:
+    """``names`` as a list of strings, or None: one string is a TypeError (``"smr1"``
+    would be the names ``'s'``, ``'m'``, ``'r'``, ``'1'``), and so is anything else that
+    is not a sequence of strings."""
+    if names is None:
+        return None
+    if isinstance(names, str):
+        raise type_error(names, arg, "a list of names", f"write {names.split(',')!r}")
+    if not isinstance(names, (list, tuple, np.ndarray)) or not all(isinstance(n, str)
+                                                                 for n in names):
+        raise type_error(names, arg, "a list of names")
+    return [str(n) for n in names]
 
 
 def require_array(a: object, arg: str, shape: Sequence[int | None], *, what: str = "numbers",

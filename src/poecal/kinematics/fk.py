@@ -17,7 +17,13 @@ from numpy.typing import ArrayLike
 
 from poecal.errors import DataError
 from poecal.kinematics import batch
-from poecal.kinematics.checks import file_hint, require_model, type_error
+from poecal.kinematics.checks import (
+    file_hint,
+    require_array,
+    require_choice,
+    require_model,
+    type_error,
+)
 from poecal.kinematics.joints import configuration_blocks, joint_variables
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.single import compiled_chain
@@ -33,6 +39,7 @@ __all__ = [
 ]
 
 Frame = Literal["base", "world"]
+FRAMES = ("base", "world")
 
 
 def check_joints(model: RobotModel, q: ArrayLike, what: str = "q") -> np.ndarray:
@@ -117,6 +124,7 @@ def forward_kinematics(model: RobotModel, q: ArrayLike, *, frame: Frame = "base"
     array([2., 0., 0.])
     """
     q = check_joints(model, q)
+    require_choice(frame, "frame", FRAMES)
     if q.ndim == 1:  # one configuration: the lean path (same result to round-off)
         chain = compiled_chain(model)
         if chain is not None:
@@ -137,6 +145,7 @@ def forward_kinematics_body(model: RobotModel, q: ArrayLike, *,
     (plain batch-first matrix products, no shared kernel).
     """
     q = check_joints(model, q)
+    require_choice(frame, "frame", FRAMES)
     t = joint_variables(model, q.reshape(-1, model.n_joints))[0].T.reshape(q.shape)
     B = model.body_screws
     T = np.broadcast_to(model.home, q.shape[:-1] + (4, 4)).copy()
@@ -155,5 +164,7 @@ def marker_positions(model: RobotModel, q: ArrayLike, markers: ArrayLike | None 
         Tool-frame points (m); the model's markers by default.
     """
     T = forward_kinematics(model, q, frame=frame)
-    m = model.marker_positions if markers is None else np.asarray(markers, float).reshape(-1, 3)
+    m = model.marker_positions if markers is None else require_array(  # kind and shape:
+        markers, "markers", (None, 3), what="tool-frame points (m)",  # the values may be a
+        hint="leave it out for the model's markers", finite=False)  # model's, checked later
     return np.einsum("...ij,kj->...ki", T[..., :3, :3], m) + T[..., None, :3, 3]
