@@ -18,7 +18,8 @@ import numpy as np
 from poecal.calibration.measurements import MAX_MAGNITUDE, Measurements
 from poecal.calibration.residuals import marker_points
 from poecal.errors import DataError, ModelError
-from poecal.kinematics.fk import forward_kinematics, marker_positions
+from poecal.kinematics.checks import require_model, require_names
+from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["Tracker", "Stages", "measured_points", "planned_measurements", "joint_bounds",
@@ -89,6 +90,7 @@ def measured_points(model: RobotModel, kind: str | None, markers) -> tuple[str, 
     """The data kind (default: positions if the model has markers) and the measured
     points' indices (``[]`` for poses; ``[-1]``: the tool origin of a model without
     markers); ``markers`` are names, default all of the model's."""
+    markers = require_names(markers)
     kind = kind or ("position" if model.markers else "pose")
     if kind not in ("pose", "position"):
         raise DataError(f"kind must be 'pose' or 'position', got {kind!r}", where="kind")
@@ -117,8 +119,13 @@ def planned_measurements(model: RobotModel, q: np.ndarray, kind: str | None = No
     configuration measures ``markers``, default all of the model's, one row each),
     else ``"pose"``.  What :func:`~poecal.calibration.analysis.analyze` needs of a plan.
     """
+    require_model(model)
+    q = check_joints(model, q)
+    if q.ndim > 2:
+        raise DataError(f"expected an (N, {model.n_joints}) table of joint values (or one "
+                        f"configuration), got shape {q.shape}", where="q")
+    q = np.atleast_2d(q)
     kind, idx = measured_points(model, kind, markers)
-    q = np.atleast_2d(np.asarray(q, dtype=float))
     if kind == "pose":
         return Measurements.from_poses(q, forward_kinematics(model, q, frame="world"))
     x = marker_positions(model, q, _tool_points(model, idx), frame="world").reshape(-1, 3)
@@ -134,7 +141,7 @@ def joint_bounds(model: RobotModel, margin: float = 0.0) -> tuple[np.ndarray, np
     for i, j in enumerate(model.joints):
         if j.limits is None and j.type == "prismatic":
             raise ModelError(f"prismatic joint {j.name!r} has no limits: give its limits in "
-                             "the model to plan within them", where=f"joint {j.name}")
+                             "the model to plan within them", where=f"joints[{i}] ({j.name})")
         a, b = j.limits if j.limits is not None else (-np.pi, np.pi)
         lo[i], hi[i] = a + margin * (b - a), b - margin * (b - a)
     return lo, hi
@@ -147,7 +154,10 @@ def candidate_configurations(model: RobotModel, n: int, rng: np.random.Generator
     """Candidates ``(C, n_joints)`` and ``(constraint, description, remaining)`` per stage.
 
     ``given`` candidates are filtered; else batches of ``n`` uniform draws within the
-    limits less ``margin`` (at most 10) are filtered until ``n`` survive.
+    limits less ``margin`` (at most 10) are filtered until ``n`` survive.  The counts
+    are totals over the batches (``"drawn"`` can be a multiple of ``n``); when more
+    than ``n`` survive, a last stage ``("pool", ..., n)`` says that the first ``n`` are
+    kept, so the last count is always the number of candidates returned.
     """
     _, idx = measured_points(model, kind, markers)
     lo, hi = joint_bounds(model, margin)
@@ -168,5 +178,8 @@ def candidate_configurations(model: RobotModel, n: int, rng: np.random.Generator
         if sum(map(len, kept)) >= n:
             break
     q = np.concatenate(kept)
-    return (q if given is not None else q[:n]), tuple(
-        (a, b, int(c)) for (a, b, _), c in zip(stages, counts))
+    out = tuple((a, b, int(c)) for (a, b, _), c in zip(stages, counts))
+    if given is None and len(q) > n:  # the last batch overshot: the first n are the pool
+        q = q[:n]
+        out += (("pool", "kept (the pool size)", n),)
+    return q, out

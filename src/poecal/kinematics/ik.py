@@ -16,6 +16,7 @@ program's joint readings).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -23,6 +24,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from poecal.errors import DataError, ModelError
+from poecal.kinematics.checks import (
+    file_hint,
+    require_count,
+    require_model,
+    require_real,
+    type_error,
+)
 from poecal.kinematics.fk import check_joints, forward_kinematics
 from poecal.kinematics.jacobian import space_jacobian_and_pose
 from poecal.kinematics.model import RobotModel
@@ -134,6 +142,9 @@ def inverse_kinematics(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike
     if q.ndim != 2:
         raise DataError(f"q_seed must be an (N, n) table, got shape {q.shape}")
     check_values(q, "q_seed", "joint value")
+    if T_target is None or isinstance(T_target, (str, bytes, os.PathLike)):
+        raise type_error(T_target, "T_target", "an (N, 4, 4) array of numbers", file_hint(
+            T_target, "read it with poecal.load_targets({}, model).poses"))
     try:
         goal = np.asarray(T_target, dtype=float)
     except (TypeError, ValueError):
@@ -147,8 +158,10 @@ def inverse_kinematics(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike
     goal = rigid_rows(goal)
     if frame not in ("world", "base"):
         raise DataError(f"frame must be 'world' or 'base', got {frame!r}")
-    if not (tolerance_m > 0 and tolerance_rad > 0):
+    if not (require_real(tolerance_m, "tolerance_m") > 0
+            and require_real(tolerance_rad, "tolerance_rad") > 0):
         raise DataError("tolerances must be positive")
+    require_count(max_iterations, "max_iterations")
     if frame == "world":
         goal = se3.inverse(model.base) @ goal
     lo, hi = _limits(model) if respect_limits else (np.full(model.n_joints, -np.inf),
@@ -285,10 +298,9 @@ def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = 
     **ik_options
         Passed to :func:`inverse_kinematics` (tolerances, iterations, limits).
     """
-    for arg, obj in (("model", model), ("nominal", nominal)):
-        if not (obj is None and arg == "nominal") and not isinstance(obj, RobotModel):
-            raise TypeError(f"{arg}: expected a RobotModel, got {type(obj).__name__}; load one "
-                            "with poecal.robots.load(...) or poecal.load_any_model(...)")
+    require_model(model)
+    if nominal is not None:
+        require_model(nominal, "nominal")
     if unreached not in ("best", "seed"):
         raise DataError(f"unreached must be 'best' or 'seed', got {unreached!r}")
     q = check_joints(model, q)
