@@ -127,7 +127,7 @@ TYPE_ERRORS = {
         "with poecal.load_joints('q.csv', model)"),
     "compensate(targets str)": (
         lambda m, q, d: poecal.compensate(m, q, targets="targets.csv"),
-        "T_target: expected an (N, 4, 4) array of numbers, got str ('targets.csv'); read it "
+        "targets: expected an (N, 4, 4) array of numbers, got str ('targets.csv'); read it "
         "with poecal.load_targets('targets.csv', model).poses"),
     "compensate(tolerance_m str)": (  # before: "'>' not supported between 'str' and 'int'"
         lambda m, q, d: poecal.compensate(m, q, nominal=m, tolerance_m="1e-6"),

@@ -252,6 +252,9 @@ def _reasons(model: RobotModel, q, e, A, reached, lo, hi, pe, re) -> tuple[str, 
 def _checked_targets(targets: ArrayLike, n: int) -> np.ndarray:
     """``targets`` of :func:`compensate` as an ``(n, 4, 4)`` array of rigid transforms,
     or an error naming ``targets`` (its argument) and the row."""
+    if targets is None or isinstance(targets, (str, bytes, os.PathLike)):
+        raise type_error(targets, "targets", "an (N, 4, 4) array of numbers", file_hint(
+            targets, "read it with poecal.load_targets({}, model).poses"))
     try:
         goal = np.asarray(targets, dtype=float)
     except (TypeError, ValueError):
