@@ -190,7 +190,8 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
     comment).  ``offsets`` needs ``nominal`` (the controller's model) and fits on
     ``configurations`` (default: random within the limits).  A DH table whose ``d``
     or ``a`` exceed the robot's reach warns (:class:`poecal.io.ExportWarning`).
-    ``inputs``: files the model came from; overwriting one is refused.  Formats other
+    ``inputs``: files the model came from; overwriting one (or the URDF a model read
+    from a URDF remembers, ``model.urdf.path``) is refused.  Formats other
     than the poecal file cannot carry joint errors (compliance, transmission error):
     the geometric part is written, with an :class:`poecal.io.ExportWarning` (and a
     note) giving how far it is from the full model; ``offsets`` are fitted to the
@@ -198,6 +199,8 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
     """
     require_model(model)
     fmt = output_format(path, to)
+    if model.urdf is not None and model.urdf.path is not None:  # its source: an input too
+        inputs = [*inputs, model.urdf.path]
     notes: list[str] = []
     if fmt not in ("model", "offsets") and not model.is_geometric:
         model = _geometric_part(model, path, fmt)  # warns what that costs

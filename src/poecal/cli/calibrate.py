@@ -6,11 +6,10 @@ import argparse
 
 import poecal
 from poecal.cli import arguments
-from poecal.cli.context import Console, model_path, session, shown, warn
+from poecal.cli.context import Console, session, shown, warn
 from poecal.cli.options import FitOptions, ModelSource, TermOptions
 from poecal.cli.text import calibration_table, selection_table
-from poecal.errors import OutputError
-from poecal.models import output_format
+from poecal.io.source import printable
 from poecal.report import calibration_summary
 
 HELP = "calibrate a model on measurements"
@@ -41,9 +40,6 @@ def run(args: argparse.Namespace) -> int:
     source = ModelSource.from_args(args)
     with session(source, data=args.data, holdout=args.holdout, model_outputs=[args.output],
                  outputs=[args.json, args.report]) as (inputs, out):
-        urdf = output_format(model_path(args.output)) == "urdf"
-        if urdf and poecal.io.dropin_problem(inputs.model):
-            raise OutputError(poecal.io.dropin_problem(inputs.model), source=args.output)
         model = terms.prepare(inputs.model)
         kwargs = terms.calibrate_kwargs(fit)
         selection = None
@@ -58,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
         fit.check_identifiable(result, inputs.data)
         if args.strict and not result.converged:
             raise poecal.PoecalError(result.warnings[0], source=args.data, where="--strict")
-        out.write_model(result.model, args.output, note=f"calibrated on {args.data}")
+        out.write_model(result.model, args.output, note=f"calibrated on {printable(args.data)}")
         options = {"argv_command": args.command, **fit.record(), **terms.record(),
                    "base_link": source.base_link, "tip_link": source.tip_link}
         out.write_reports(lambda: calibration_summary(result, inputs=inputs.records(),

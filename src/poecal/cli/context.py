@@ -5,6 +5,11 @@ A command runs inside :func:`session`:
 * **Outputs first.**  Every output is checked before any input is read or any work
   starts (:meth:`Outputs.add`): a known model format, not an input, the folder
   exists and is writable, not a socket or block device.
+* **Inputs through references.**  Once the models are read, the files they refer to
+  (a model file's ``urdf.file``: the URDF a drop-in ``.urdf`` output is made from)
+  are inputs too (:func:`referenced_inputs`): an output that is one of them is
+  refused before any work, naming the output's option and the input
+  (``convert cal.yaml ur10.urdf`` cannot replace the nominal ``ur10.urdf``).
 * **Inputs read once.**  Each input file is read once, into a
   :class:`poecal.io.Source` (its bytes and their SHA-256), and the loaders get that
   object instead of the path: a pipe (``<(cat data.csv)``, a FIFO) works, the
@@ -19,10 +24,11 @@ A command runs inside :func:`session`:
   Only one output can be ``-``.
 * **Cleanup.**  If the command fails, is interrupted (Ctrl-C) or terminated
   (SIGTERM), :class:`Outputs` removes the files this run created, and only those:
-  each atomic write reports the ``(st_dev, st_ino)`` of its file *before* the rename
-  (:func:`poecal.io.atomic.recording`), so a file just renamed into place is known,
-  and a path is unlinked only if it still holds that very file -- never a file
-  another run wrote there since.  Files that existed before are replaced
+  each atomic write reports the identity ``(st_dev, st_ino, st_size, st_mtime_ns)``
+  of its file *before* the rename (:func:`poecal.io.atomic.recording`), so a file
+  just renamed into place is known, and a path is unlinked only if it still holds
+  that very file -- never a file another run wrote there since, even one that
+  reuses the inode number of this run's replaced file.  Files that existed before are replaced
   atomically, never removed; the error line says what was removed and what had
   already been replaced, what another process replaced since (left alone), and
   which stream (standard output, a FIFO) was cut short; paths as the user gave
@@ -50,14 +56,15 @@ import numpy as np
 
 import poecal
 from poecal.cli.options import ModelSource
-from poecal.cli.outputs import STDIO, Outputs, cleanup_note, committed, shown, warn
-from poecal.errors import DataError, ModelError, PoecalError
+from poecal.cli.outputs import STDIO, Outputs, cleanup_note, committed, option_of, shown, warn
+from poecal.errors import DataError, ModelError, OutputError, PoecalError
 from poecal.io import Source
-from poecal.io.source import read_bytes
-from poecal.models import is_builtin
+from poecal.io.source import printable, read_bytes
+from poecal.models import is_builtin, output_format
 from poecal.report import InputRecord
 
 __all__ = ["Console", "Outputs", "Inputs", "session", "input_record", "warn", "read_input",
+           "referenced_inputs",
            "cleanup_note", "committed", "shown", "model_path", "STDIO", "OUTPUT_OPTIONS"]
 
 #: The options that name an output file (a ``-`` among them sends the printed lines to stderr).
@@ -125,11 +132,12 @@ def read_input(spec: str | os.PathLike | None, error: type[PoecalError] = DataEr
 
 def input_record(role: str, spec: str | os.PathLike) -> InputRecord:
     """``{"role", "path", "sha256"}`` of an input (built-ins have no file); the SHA-256
-    of the bytes read (a :class:`~poecal.io.Source`), else of the file."""
+    of the bytes read (a :class:`~poecal.io.Source`), else of the file.  A name that is
+    not UTF-8 is recorded :func:`~poecal.io.source.printable` (``donn\\xe9es.csv``)."""
     if is_builtin(spec):
         return {"role": role, "path": os.fspath(spec), "sha256": None}
     src = Source.read(spec)
-    return {"role": role, "path": src.resolved, "sha256": src.sha256}
+    return {"role": role, "path": printable(src.resolved), "sha256": src.sha256}
 
 
 @contextlib.contextmanager
@@ -188,6 +196,49 @@ def _data_or_joints(path: str | os.PathLike, model: poecal.RobotModel
             raise first from None
 
 
+def referenced_inputs(spec: str | os.PathLike, model: poecal.RobotModel
+                      ) -> dict[str, str]:
+    """The files ``model`` (read from ``spec``) refers to, each with how the run reads
+    it: the URDF of its ``urdf.file`` (a drop-in URDF output is that file edited; any
+    output over it would also break the model file's reference).  Meshes are not read
+    and a model refers to no other file; a model read from the URDF itself adds
+    nothing (that file is a direct input)."""
+    u = model.urdf
+    if u is None or u.path is None:
+        return {}
+    if os.fspath(spec) == STDIO:
+        named = "the model from standard input"
+    else:
+        with contextlib.suppress(OSError, ValueError):
+            if not is_builtin(spec) and os.path.samefile(spec, u.path):
+                return {}
+        named = f"the model {os.fspath(spec)!r}"
+    return {u.path: f"the URDF {named} refers to (urdf.file)"}
+
+
+def _check_dropin(spec: str | os.PathLike, model: poecal.RobotModel,
+                  outputs: Iterable[str | None]) -> None:
+    """A ``.urdf`` output of a model read from a URDF is that URDF edited: what the
+    writer cannot edit (:func:`poecal.io.dropin_problem`) is refused now, before any
+    work, not after the fit; the URDF named as given when it is the model ``spec``."""
+    u = model.urdf
+    named = None
+    with contextlib.suppress(OSError, ValueError, TypeError):
+        if u is not None and u.path and not is_builtin(spec) and os.path.samefile(spec, u.path):
+            named = os.fspath(spec)
+    for path in outputs:
+        if path is None or model.urdf is None:
+            continue
+        try:
+            urdf = output_format(model_path(path)) == "urdf"
+        except PoecalError:  # the writer's format check says it, in its place
+            continue
+        problem = urdf and poecal.io.dropin_problem(model, named)
+        if problem:
+            raise OutputError(problem, source=shown(path),
+                              where=option_of(path))
+
+
 def _read_all(files: Mapping[str, str]) -> dict[str, str | os.PathLike]:
     """Each input read once (models' failures as ModelError, the rest DataError)."""
     stdin = [role for role, spec in files.items() if os.fspath(spec) == STDIO]
@@ -226,22 +277,29 @@ def session(source: ModelSource, *, data: str | None = None, holdout: str | None
         read = _read_all(files)
         model = ModelSource(read["model"], source.base_link, source.tip_link,  # type: ignore
                             source.marker_links).load()
+        out.add_inputs(referenced_inputs(source.spec, model))  # before any data is read
+        _check_dropin(source.spec, model, model_outputs)
         read_data = None if data is None else poecal.load_measurements(read["data"], model)
         read_joints = None if joints is None else poecal.load_joints(read["joints"], model)
         if data_or_joints is not None:
             read_data, read_joints = _data_or_joints(read["data"], model)
             if read_data is None:  # recorded as what it turned out to be
                 read = {("joints" if k == "data" else k): v for k, v in read.items()}
+        read_holdout = None if holdout is None else poecal.load_measurements(read["holdout"],
+                                                                             model)
+        read_targets = None if targets is None else poecal.load_targets(read["targets"], model)
+        nominal_model = None
+        if nominal is not None:
+            nominal_model = ModelSource(read["nominal"], nominal.base_link,  # type: ignore
+                                        nominal.tip_link, nominal.marker_links).load()
+            out.add_inputs(referenced_inputs(nominal.spec, nominal_model))
         inputs = Inputs(
             model=model,
             data=read_data,
-            holdout=None if holdout is None else poecal.load_measurements(read["holdout"],
-                                                                          model),
+            holdout=read_holdout,
             joints=read_joints,
-            targets=None if targets is None else poecal.load_targets(read["targets"], model),
-            nominal=None if nominal is None else ModelSource(
-                read["nominal"], nominal.base_link, nominal.tip_link,  # type: ignore
-                nominal.marker_links).load(),
+            targets=read_targets,
+            nominal=nominal_model,
             files={k: v for k, v in read.items() if k not in (others or {})},
             sources={k: read[k] for k in (others or {})})
         for v in inputs.files.values():  # loaded: keep the SHA-256, not the bytes

@@ -55,7 +55,8 @@ from poecal.cli import (
     validate,
 )
 from poecal.cli.arguments import add_common
-from poecal.cli.context import cleanup_note, committed
+from poecal.cli.context import OUTPUT_OPTIONS, cleanup_note, committed
+from poecal.cli.outputs import options_named
 from poecal.errors import PoecalError, Terminated, one_line
 
 __all__ = ["main", "build_parser", "COMMANDS"]
@@ -94,7 +95,18 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for mod in COMMANDS:
         mod.register(sub, common)
+    for p in sub.choices.values():  # how each output option is spelled, for messages
+        p.set_defaults(output_options={
+            a.dest: "/".join(a.option_strings) or a.metavar or a.dest
+            for a in p._actions if a.dest in OUTPUT_OPTIONS})
     return parser
+
+
+def _output_options(args: argparse.Namespace) -> dict[str, str]:
+    """Each output as given -> the option that names it (``-o/--output``, ``OUT``)."""
+    return {str(getattr(args, dest)): label
+            for dest, label in getattr(args, "output_options", {}).items()
+            if getattr(args, dest, None) is not None}
 
 
 def _error(message: str) -> None:
@@ -169,7 +181,8 @@ def main(argv: list[str] | None = None) -> int:
                 args = parser.parse_args(argv)
             except SystemExit as e:  # --help, --version (0) or a usage error (2)
                 return int(e.code or 0)
-            status = int(args.func(args) or 0)
+            with options_named(_output_options(args)):
+                status = int(args.func(args) or 0)
             sys.stdout.flush()  # a broken pipe shows here, not at exit
             return status
         except Terminated as e:

@@ -14,6 +14,11 @@ resolved absolute path.  What a cleanup says, in the order given:
   stream interrupted after some of its bytes were sent;
 * nothing (``no output was written``) only when none of these happened.
 
+An output that is one of the run's inputs -- one it names (:class:`Outputs`), or one a
+model it read refers to (:meth:`Outputs.add_inputs`: the URDF a drop-in URDF is made
+from) -- is refused before any work, naming the output, the option that names it
+(:func:`options_named`) and the input.
+
 A run stopped (Ctrl-C, SIGTERM) *after* its session has put every output in place
 removes nothing: :func:`committed` names those outputs, and the message says
 ``... after the outputs were written: A, B``.
@@ -26,7 +31,7 @@ import contextvars
 import os
 import stat
 import sys
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 
 import poecal
@@ -35,7 +40,8 @@ from poecal.errors import OutputError, PoecalError, one_line
 from poecal.io import atomic
 from poecal.models import is_builtin, output_format
 
-__all__ = ["Outputs", "warn", "cleanup_note", "committed", "shown", "STDIO"]
+__all__ = ["Outputs", "warn", "cleanup_note", "committed", "shown", "options_named", "option_of",
+           "STDIO"]
 
 #: The file name that means standard output (outputs) or standard input (inputs).
 STDIO = "-"
@@ -43,6 +49,9 @@ _NOTE = "poecal_outputs"
 #: Where the sessions of a run record the outputs they completed (see :func:`committed`).
 _COMMITTED: contextvars.ContextVar[list[str] | None] = contextvars.ContextVar(
     "poecal_committed", default=None)
+#: The option that names each output, by the output as given (see :func:`options_named`).
+_OPTIONS: contextvars.ContextVar[Mapping[str, str] | None] = contextvars.ContextVar(
+    "poecal_output_options", default=None)
 
 
 def warn(message: str) -> None:
@@ -73,6 +82,23 @@ def committed() -> Iterator[list[str]]:
         _COMMITTED.reset(token)
 
 
+@contextlib.contextmanager
+def options_named(options: Mapping[str, str]) -> Iterator[None]:
+    """Inside the block, an output given as a key of ``options`` (its path as given) is
+    named in a refusal by that option (``-o/--output``, ``OUT``): the command line knows
+    its options, :class:`Outputs` only the paths."""
+    token = _OPTIONS.set(dict(options))
+    try:
+        yield
+    finally:
+        _OPTIONS.reset(token)
+
+
+def option_of(path: str | os.PathLike) -> str | None:
+    """The option that names the output ``path`` (as given), inside :func:`options_named`."""
+    return (_OPTIONS.get() or {}).get(os.fspath(path))
+
+
 def _stream_label(path: Path, name: str) -> str:
     with contextlib.suppress(OSError):
         if stat.S_ISFIFO(os.lstat(path).st_mode):  # /dev/stdout (a link) keeps its name
@@ -92,9 +118,10 @@ class Outputs:
     def __init__(self, inputs: Iterable[str | os.PathLike | None]):
         self.inputs = [os.fspath(p) for p in inputs
                        if p and not is_builtin(p) and os.fspath(p) != STDIO]
+        self._why: dict[str, str] = {}  # input read through another one -> how
         self._planned: dict[Path, bool] = {}  # path -> existed before (or is a stream)
         self._names: dict[Path, str] = {}  # path -> the name the user gave
-        self._mine: dict[Path, tuple[int, int]] = {}  # path -> the file this run put there
+        self._mine: dict[Path, atomic.FileId] = {}  # path -> the file this run put there
         self._renamed: set[Path] = set()  # writes that returned: the file was in place
         self._sent: set[Path] = set()  # streams with bytes out
         self._streams: list[str] = []  # streams written in full
@@ -116,7 +143,8 @@ class Outputs:
             return None
         if model:
             output_format(path)
-        out = atomic.check_output_path(path, self.inputs)
+        out = atomic.check_output_path(path)
+        self._refuse_input(out, os.fspath(path), self.inputs, self._why)
         if out in self._planned:
             raise OutputError("the same file is given for two outputs", source=os.fspath(path))
         self._names[out] = os.fspath(path)
@@ -126,6 +154,30 @@ class Outputs:
         atomic.check_writable(out, os.fspath(path))  # now, not after the work
         self._planned[out] = out.exists()
         return out
+
+    def _refuse_input(self, out: Path, name: str, inputs: Iterable[str],
+                      why: Mapping[str, str] | None = None) -> None:
+        """An :class:`OutputError` if the output ``out`` (given as ``name``) is one of
+        ``inputs``: named by its option, with ``why[input]`` saying how the run reads
+        an input it was not given directly."""
+        inp = atomic.input_at(out, inputs)
+        if inp is None:
+            return
+        how = f", {why[inp]}" if why and inp in why else ""
+        raise OutputError(f"refusing to overwrite the input file {os.fspath(inp)!r}{how}; "
+                          "choose a different output path", source=name,
+                          where=option_of(name))
+
+    def add_inputs(self, more: Mapping[str, str]) -> None:
+        """Files the run reads through its inputs (``path -> how``: the URDF a model file
+        refers to) are inputs too: an output already added that is one of them is refused
+        (before any work: call this once the models are read), and so is a later one."""
+        more = {p: how for p, how in more.items() if p and os.fspath(p) not in self.inputs}
+        for out in self._planned:
+            if not atomic.is_stream(out):
+                self._refuse_input(out, self._name(out), more, more)
+        self.inputs += [os.fspath(p) for p in more]
+        self._why.update(more)
 
     def make_folder(self, path: str | os.PathLike) -> Path:
         """Create the output folder ``path`` (and missing parents); removed again on
@@ -148,7 +200,7 @@ class Outputs:
     def _name(self, path: Path) -> str:
         return self._names.get(path, os.fspath(path))
 
-    def _journal(self, path: Path, ident: tuple[int, int] | None) -> None:
+    def _journal(self, path: Path, ident: atomic.FileId | None) -> None:
         if ident is None:
             self._sent.add(Path(path))
         else:

@@ -19,12 +19,19 @@ before anything is opened, so ``poecal calibrate model.yaml -o model.yaml`` cann
 destroy its own input.
 
 **Journal** (:func:`recording`): just before a rename, the writer reports the
-``(st_dev, st_ino)`` of the file about to appear at the path to the active
-journal, so a caller interrupted at any moment (even between the rename and the
-return) knows the file may be in place, and can later remove it only if the path
-still holds *that* file -- never a file another process wrote there since.  A
-stream reports ``None`` once its first bytes are out (an interrupted stream was
-cut short, not left unwritten).
+identity ``(st_dev, st_ino, st_size, st_mtime_ns)`` (:func:`file_id`) of the file
+about to appear at the path to the active journal, so a caller interrupted at any
+moment (even between the rename and the return) knows the file may be in place,
+and can later remove it only if the path still holds *that* file -- never a file
+another process wrote there since.  The identity is taken from the writer's own
+descriptor after its last byte and fsync: it is the identity the file has at the
+path once renamed (neither the rename nor the chmod changes its size or mtime),
+and unlike a ``stat`` of the path after the rename it cannot pick up a file that
+another process renamed there in between.  Size and mtime are part of it because
+an inode number alone is reused: after run A replaces run B's file, B's freed
+inode can be the very inode of A's next file at that path.  A stream reports
+``None`` once its first bytes are out (an interrupted stream was cut short, not
+left unwritten).
 
 **Checks before the write** (:func:`verifying`): inside the block, every write
 first hands the bytes it is about to write to a check (a model writer parses them
@@ -51,9 +58,11 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 from poecal.errors import OutputError
+from poecal.io.source import printable
 
-__all__ = ["atomic_write_text", "atomic_write_bytes", "check_output_path", "is_stream",
-           "check_writable", "recording", "verifying", "capturing", "file_id",
+__all__ = ["atomic_write_text", "atomic_write_bytes", "check_output_path", "input_at",
+           "is_stream", "check_writable", "recording", "verifying", "capturing", "file_id",
+           "FileId",
            "lock_folders", "write_all"]
 
 PathLike = str | os.PathLike
@@ -61,7 +70,7 @@ PathLike = str | os.PathLike
 #: Paths that name a file descriptor of this process, whatever it points at.
 _FD_PATH = re.compile(r"^/(dev/(stdout|stderr|fd/\d+)|proc/(self|\d+)/fd/\d+)$")
 
-_JOURNAL: contextvars.ContextVar[Callable[[Path, tuple[int, int] | None], None] | None] = \
+_JOURNAL: contextvars.ContextVar[Callable[[Path, FileId | None], None] | None] = \
     contextvars.ContextVar("poecal_atomic_journal", default=None)
 _CHECK: contextvars.ContextVar[Callable[[Path, bytes], None] | None] = \
     contextvars.ContextVar("poecal_atomic_check", default=None)
@@ -71,20 +80,30 @@ _CAPTURE: contextvars.ContextVar[list[bytes] | None] = \
 _NAME_KEPT = 32
 
 
-def file_id(path: PathLike) -> tuple[int, int] | None:
-    """``(st_dev, st_ino)`` of the file at ``path`` (not following a final symlink),
-    or None if there is none."""
+#: A file's identity: ``(st_dev, st_ino, st_size, st_mtime_ns)``.
+FileId = tuple[int, int, int, int]
+
+
+def _identity(st: os.stat_result) -> FileId:
+    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns
+
+
+def file_id(path: PathLike) -> FileId | None:
+    """``(st_dev, st_ino, st_size, st_mtime_ns)`` of the file at ``path`` (not following
+    a final symlink), or None if there is none: equal only for the very file a write
+    put there, not for a later file that reuses its inode number."""
     try:
         st = os.lstat(path)
     except OSError:
         return None
-    return st.st_dev, st.st_ino
+    return _identity(st)
 
 
 @contextlib.contextmanager
-def recording(journal: Callable[[Path, tuple[int, int] | None], None]) -> Iterator[None]:
-    """Inside the block, every atomic write calls ``journal(path, (st_dev, st_ino))``
-    just before its rename puts that file at ``path``; a stream calls
+def recording(journal: Callable[[Path, FileId | None], None]) -> Iterator[None]:
+    """Inside the block, every atomic write calls ``journal(path, identity)`` (the
+    :func:`file_id` the file will have there) just before its rename puts that file at
+    ``path``; a stream calls
     ``journal(path, None)`` once its first bytes are written."""
     token = _JOURNAL.set(journal)
     try:
@@ -190,6 +209,15 @@ def _same_file(a: Path, b: Path) -> bool:
         return False
 
 
+def input_at(out: Path, inputs: Iterable[PathLike | None]) -> PathLike | None:
+    """The first of ``inputs`` that the resolved output ``out`` is (the same path after
+    symlinks, or the same device and inode: a hard link), or None."""
+    for inp in inputs:
+        if inp is not None and _same_file(out, Path(inp).expanduser().resolve()):
+            return inp
+    return None
+
+
 def check_output_path(path: PathLike, inputs: Iterable[PathLike | None] = ()) -> Path:
     """The resolved output path, or an :class:`OutputError` if it cannot be written safely.
 
@@ -201,12 +229,10 @@ def check_output_path(path: PathLike, inputs: Iterable[PathLike | None] = ()) ->
     if is_stream(path):
         return Path(os.path.expanduser(os.fspath(path)))
     out = Path(path).expanduser().resolve()
-    for inp in inputs:
-        if inp is None:
-            continue
-        if _same_file(out, Path(inp).expanduser().resolve()):
-            raise OutputError(f"refusing to overwrite the input file {os.fspath(inp)!r}; "
-                              "choose a different output path", source=os.fspath(path))
+    inp = input_at(out, inputs)
+    if inp is not None:
+        raise OutputError(f"refusing to overwrite the input file {os.fspath(inp)!r}; "
+                          "choose a different output path", source=os.fspath(path))
     if out.is_dir():
         raise OutputError("output path is a folder, expected a file name", source=os.fspath(path))
     if not out.parent.is_dir():
@@ -287,7 +313,7 @@ def atomic_write_bytes(path: PathLike, data: bytes, *, inputs: Iterable[PathLike
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
-            ident = os.fstat(f.fileno())
+            ident = os.fstat(f.fileno())  # after the last byte: the file's identity
         # mkstemp creates 0600; give the file the mode a plain open() would.
         try:
             mode = os.stat(out).st_mode & 0o777
@@ -298,7 +324,7 @@ def atomic_write_bytes(path: PathLike, data: bytes, *, inputs: Iterable[PathLike
         os.chmod(tmp, mode)
         journal = _JOURNAL.get()
         if journal is not None:  # before the rename: an interrupt may come right after it
-            journal(out, (ident.st_dev, ident.st_ino))
+            journal(out, _identity(ident))
         os.replace(tmp, out)
     except BaseException as e:
         if tmp is not None:
@@ -320,8 +346,10 @@ def atomic_write_bytes(path: PathLike, data: bytes, *, inputs: Iterable[PathLike
 
 def atomic_write_text(path: PathLike, text: str, *, inputs: Iterable[PathLike] = (),
                       encoding: str = "utf-8") -> Path:
-    """Write ``text`` to ``path`` atomically (see :func:`atomic_write_bytes`)."""
-    return atomic_write_bytes(path, text.encode(encoding), inputs=inputs)
+    """Write ``text`` to ``path`` atomically (see :func:`atomic_write_bytes`); a lone
+    surrogate (a byte of a file name that is not UTF-8) is written
+    :func:`~poecal.io.source.printable` (``\\xe9``), never an encoding error."""
+    return atomic_write_bytes(path, printable(text).encode(encoding), inputs=inputs)
 
 
 @contextlib.contextmanager

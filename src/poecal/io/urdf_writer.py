@@ -40,6 +40,18 @@ not links of the URDF (a payload) and a non-standard gravity.
 The written text is checked: read back with :func:`poecal.io.load_urdf`, its FK
 must equal the model's geometric FK to 1e-9 (relative to the reach) at random
 configurations.
+
+What the writer cannot edit in place is known when the model is read, and
+:func:`dropin_problem` says it in one line (``calibrate -o X.urdf`` asks before the
+fit; :func:`calibrated_urdf` refuses the same way): a source that is not in an
+ASCII-compatible encoding (UTF-16 or UTF-32: the edits are bytes), a chain joint (or
+its ``<origin>``) that comes from an XML entity (``&origin;``: there is no text of
+its own to edit), and a chain joint with two ``<origin>`` elements (which one is
+meant is ambiguous; poecal reads the first).  An entity inside an attribute value
+(``xyz="&x;"``) is fine: the value is rewritten.  The header comment takes any robot
+name or note: ``--`` runs are broken up, a byte of a file name that is not UTF-8 is
+written ``\\xNN`` (:func:`poecal.io.source.printable`), and a character the
+document's declared encoding cannot hold as ``\\uXXXX``.
 """
 
 from __future__ import annotations
@@ -59,6 +71,7 @@ import numpy as np
 from poecal.errors import ModelError, OutputError
 from poecal.io._warnings import warn_joint_errors_dropped
 from poecal.io.atomic import atomic_write_bytes, atomic_write_text
+from poecal.io.source import printable
 from poecal.io.urdf import load_urdf, model_to_urdf_string, origin_attrs, warn_loads_dropped
 from poecal.io.urdf_tree import UrdfJoint, chain_between, parse_urdf, read_tree, read_urdf_bytes
 from poecal.kinematics.fk import forward_kinematics, marker_positions
@@ -75,11 +88,30 @@ class _Tag:
     end: int  # byte offset just past ">"
 
 
-def _start_tags(data: bytes) -> tuple[dict[str, _Tag], dict[str, _Tag], int]:
-    """Byte spans of every top-level ``<joint>`` start tag and its ``<origin>`` child, by
-    joint name, and the offset of the ``<robot`` start tag."""
+@dataclass
+class _Tags:
+    """Where the writer edits: each top-level ``<joint>`` start tag and its ``<origin>``
+    children, by joint name; the ``<robot`` start tag; the joints whose start tag or
+    ``<origin>`` is not in the text itself (an XML entity's replacement)."""
+
+    joints: dict[str, _Tag]
+    origins: dict[str, list[_Tag]]
+    robot: int
+    from_entity: set[str]
+
+
+def _literal(data: bytes, at: int, name: str) -> bool:
+    """Whether the start tag ``<name`` is written at byte ``at`` (not an entity's text)."""
+    tag = b"<" + name.encode()
+    return data.startswith(tag, at) and data[at + len(tag):at + len(tag) + 1] in \
+        (b" ", b"\t", b"\n", b"\r", b"/", b">")
+
+
+def _start_tags(data: bytes) -> _Tags:
+    """The byte spans the writer edits (:class:`_Tags`)."""
     joints: dict[str, _Tag] = {}
-    origins: dict[str, _Tag] = {}
+    origins: dict[str, list[_Tag]] = {}
+    from_entity: set[str] = set()
     stack: list[str] = []
     state = {"robot": -1, "joint": None}
     p = xml.parsers.expat.ParserCreate()
@@ -104,8 +136,12 @@ def _start_tags(data: bytes) -> tuple[dict[str, _Tag], dict[str, _Tag], int]:
         elif len(stack) == 1 and name == "joint":
             state["joint"] = attrs.get("name")
             joints[state["joint"]] = _Tag(at, tag_end(at))
+            if not _literal(data, at, name):
+                from_entity.add(state["joint"])
         elif len(stack) == 2 and stack[1] == "joint" and name == "origin" and state["joint"]:
-            origins[state["joint"]] = _Tag(at, tag_end(at))
+            origins.setdefault(state["joint"], []).append(_Tag(at, tag_end(at)))
+            if not _literal(data, at, name):
+                from_entity.add(state["joint"])
         stack.append(name)
 
     def end(name):
@@ -114,7 +150,42 @@ def _start_tags(data: bytes) -> tuple[dict[str, _Tag], dict[str, _Tag], int]:
     p.StartElementHandler = start
     p.EndElementHandler = end
     p.Parse(data, True)
-    return joints, origins, state["robot"]
+    return _Tags(joints, origins, state["robot"], from_entity)
+
+
+def _encoding(data: bytes) -> str | None:
+    """The document's encoding if the writer can edit its bytes (ASCII-compatible: the
+    declared one, else UTF-8), None if it cannot (UTF-16, UTF-32)."""
+    head = data[3:] if data.startswith(b"\xef\xbb\xbf") else data
+    if head[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in head[:4]:
+        return None
+    m = re.match(rb"\s*<\?xml[^>]*?encoding\s*=\s*[\"']([A-Za-z0-9._-]+)[\"']", head)
+    name = m.group(1).decode("ascii") if m else "utf-8"
+    try:
+        ascii_ok = "<>".encode(name) == b"<>"
+    except LookupError:  # expat read it, Python has no codec by that name: write ASCII
+        return "ascii"
+    return name if ascii_ok else None
+
+
+def _edit_problem(data: bytes, joints: Iterable[str], urdf: str = "the URDF") -> str | None:
+    """Why the writer cannot edit the ``<origin>`` of ``joints`` in the URDF ``data``
+    (named ``urdf`` in the message)."""
+    if _encoding(data) is None:
+        return (f"{urdf} is UTF-16 or UTF-32 encoded, and a drop-in URDF is the source with "
+                "its bytes edited; convert it to UTF-8 first (iconv -f UTF-16 -t UTF-8, and "
+                "change its encoding declaration), or write a .yaml model")
+    tags = _start_tags(data)
+    for name in joints:
+        if name in tags.from_entity:
+            return (f"joint {name!r} of {urdf} (or its <origin>) comes from an XML entity, "
+                    "which a drop-in URDF cannot edit in place; write the joint out in the "
+                    "file (expand the entity), or write a .yaml model")
+        if len(tags.origins.get(name, ())) > 1:
+            return (f"joint {name!r} of {urdf} has {len(tags.origins[name])} <origin> "
+                    "elements (a URDF joint has one; poecal reads the first); remove the "
+                    "others, or write a .yaml model")
+    return None
 
 
 def _set_attrs(tag: bytes, attrs: dict[str, str]) -> bytes:
@@ -174,22 +245,41 @@ def moving_link_frames(model: RobotModel) -> list[np.ndarray]:
     return [F for j, F in zip(chain, frames) if j.type != "fixed"]
 
 
-def dropin_problem(model: RobotModel) -> str | None:
+def _edited_joints(model: RobotModel, data: bytes) -> list[str]:
+    """The joints whose ``<origin>`` the writer may change: the chain's, and those on the
+    way from the tip to each marker link."""
+    u = model.urdf
+    links, by_child, chain, source = _source_chain(model, data)
+    names = [j.name for j in chain]
+    for mk in u.marker_links:
+        names += [j.name for j in chain_between(links, by_child, u.tip_link, mk, source)]
+    return names
+
+
+def dropin_problem(model: RobotModel, urdf_name: str | None = None) -> str | None:
     """Why ``model`` cannot be written as a drop-in URDF (None if it can, or has no URDF).
 
-    The tip link must be attached by a fixed joint: a tip that is the child of a
-    moving joint has no joint to carry a calibrated tool frame.
+    The command line asks this of every ``.urdf`` model output once the model is read
+    (:func:`poecal.cli.context.session`), before any work.  The tip link must be
+    attached by a fixed joint: a tip that is the child of a moving joint has no joint
+    to carry a calibrated tool frame.  And the source must
+    be one the writer can edit (module docstring): ASCII-compatible, the edited joints
+    and their single ``<origin>`` written in the file, not in an entity.  The message
+    names the URDF ``urdf_name`` (default: its absolute path).
     """
     u = model.urdf
     if u is None:
         return None
     data = u.text if u.text is not None else read_urdf_bytes(u.path)[0]
     last = _source_chain(model, data)[2][-1]
-    if last.type == "fixed":
-        return None
-    return (f"the tip link {u.tip_link!r} is the child of the moving joint {last.name!r}, so a "
-            "calibrated tool frame has no fixed joint to go into; calibrate with --tip-link at "
-            "a link fixed to it (a flange or tool frame), or write a .yaml model")
+    if last.type != "fixed":
+        return (f"the tip link {u.tip_link!r} is the child of the moving joint {last.name!r}, "
+                "so a calibrated tool frame has no fixed joint to go into; calibrate with "
+                "--tip-link at a link fixed to it (a flange or tool frame), or write a .yaml "
+                "model")
+    name = urdf_name or u.path
+    named = f"the source URDF {name!r}" if name else "the source URDF"
+    return _edit_problem(data, _edited_joints(model, data), named)
 
 
 def calibrated_urdf(model: RobotModel, data: bytes, *, note: str = "") -> bytes:
@@ -201,9 +291,12 @@ def calibrated_urdf(model: RobotModel, data: bytes, *, note: str = "") -> bytes:
         The model does not fit the URDF's chain, or the tip link is the child of a
         moving joint (there is no fixed joint to carry the calibrated tool frame).
     """
-    warn_joint_errors_dropped(model, "a URDF")
     u = model.urdf
     links, by_child, chain, source = _source_chain(model, data)
+    problem = _edit_problem(data, _edited_joints(model, data))
+    if problem:
+        raise OutputError(problem, source=source)
+    warn_joint_errors_dropped(model, "a URDF")
     warn_loads_dropped(model, links)  # the URDF's own links keep their <inertial>
     frames = _link_frames(model, chain, source)
     M = model.with_offsets_folded().home
@@ -240,12 +333,13 @@ def calibrated_urdf(model: RobotModel, data: bytes, *, note: str = "") -> bytes:
 
 def _edit(data: bytes, edits: dict[str, np.ndarray], model: RobotModel, note: str,
           source: str) -> bytes:
-    joints, origins, robot_at = _start_tags(data)
+    tags = _start_tags(data)
+    joints, origins, robot_at = tags.joints, tags.origins, tags.robot
     pieces = []
     for name, O in edits.items():
         attrs = origin_attrs(O)
         if name in origins:
-            t = origins[name]
+            t = origins[name][0]
             pieces.append((t.start, t.end, _set_attrs(data[t.start:t.end], attrs)))
         else:  # no <origin>: it was the identity; add one after the joint's start tag
             t = joints[name]
@@ -258,7 +352,8 @@ def _edit(data: bytes, edits: dict[str, np.ndarray], model: RobotModel, note: st
             f"chain {model.urdf.base_link} -> {model.urdf.tip_link}, origins of "
             f"{len(edits)} joints changed ({', '.join(edits) or 'none'}); everything else "
             f"is the original file{'; ' + note if note else ''}")
-    comment = ("<!-- " + text.replace("--", "- -") + " -->\n").encode()
+    comment = ("<!-- " + _comment_text(text) + " -->\n").encode(_encoding(data) or "utf-8",
+                                                                 "backslashreplace")
     pieces.append((robot_at, robot_at, comment))
     out = bytearray()
     at = 0
@@ -269,6 +364,14 @@ def _edit(data: bytes, edits: dict[str, np.ndarray], model: RobotModel, note: st
     result = bytes(out)
     _check(result, model, source)
     return result
+
+
+def _comment_text(text: str) -> str:
+    """``text`` as an XML comment can hold it: no ``--`` (``- -``), no lone surrogate."""
+    text = printable(text)
+    while "--" in text:
+        text = text.replace("--", "- -")
+    return text
 
 
 def _version() -> str:
@@ -299,12 +402,13 @@ def dump_urdf(model: RobotModel, path: str | os.PathLike, *, inputs: Iterable = 
     A model read from a URDF (``model.urdf`` set) is written as that URDF with only its
     chain's joint origins changed (:func:`calibrated_urdf`; ``note``
     goes into its header comment); the source file must still be the one read (its
-    SHA-256).  Any other model is written by :func:`model_to_urdf_string` (``**kw``).
+    SHA-256) and is an input: writing over it is refused.  Any other model is written by
+    :func:`model_to_urdf_string` (``**kw``).
     """
     if model.urdf is None:
         return atomic_write_text(path, model_to_urdf_string(model, **kw), inputs=inputs)
     return atomic_write_bytes(path, calibrated_urdf(model, source_urdf(model), note=note),
-                              inputs=inputs)
+                              inputs=[*inputs, model.urdf.path])
 
 
 def source_urdf(model: RobotModel) -> bytes:

@@ -28,7 +28,7 @@ class InputRecord(TypedDict):
     """An input of the run."""
 
     role: str  #: "model", "data" or "holdout"
-    path: str  #: absolute path, or ``builtin:NAME``
+    path: str  #: absolute path (a byte that is not UTF-8 as ``\\xNN``), or ``builtin:NAME``
     sha256: str | None  #: of the bytes read; null for built-ins
 
 
