@@ -23,13 +23,21 @@ __all__ = [
 ]
 
 
+def _escape(c: str) -> str:
+    o = ord(c)
+    if 0xDC80 <= o <= 0xDCFF:  # a byte of a file name that is not UTF-8 (os.fsdecode)
+        return f"\\x{o - 0xDC00:02x}"
+    return repr(c)[1:-1]
+
+
 def one_line(text: object) -> str:
     """``text`` with every control character (newline, tab, escape, ...) written as its
-    Python escape (``\\n``, ``\\t``, ``\\x1b``), so it prints as one line."""
+    Python escape (``\\n``, ``\\t``, ``\\x1b``), so it prints as one line; a byte of a
+    file name that is not UTF-8 as ``\\xNN`` (``donn\\xe9es.csv``), the byte itself."""
     s = str(text)
     if s.isprintable():
         return s
-    return "".join(c if c.isprintable() or c == " " else repr(c)[1:-1] for c in s)
+    return "".join(c if c.isprintable() or c == " " else _escape(c) for c in s)
 
 
 class PoecalError(ValueError):

@@ -18,6 +18,8 @@ from __future__ import annotations
 import json
 import os
 import re
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -243,6 +245,26 @@ def test_validate_register_report_with_a_latin1_data_name(cli, cell, tmp_path, l
     assert [i["path"] for i in s["inputs"] if i["role"] == "data"] == [shown]
 
 
+def test_printed_lines_name_a_latin1_file_on_a_strict_utf8_terminal(cell, tmp_path, latin1):
+    """stdout and stderr that refuse surrogates (PYTHONIOENCODING=utf-8, as under an
+    en_US.UTF-8 locale): the lines name the byte ``\\xe9``, no internal error."""
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2] / "src"),
+           "PYTHONIOENCODING": "utf-8"}
+    out = os.path.join(os.fsencode(tmp_path), b"r\xe9sultat.yaml")
+    run = [sys.executable, "-m", "poecal", "calibrate", os.fsencode(cell / "ur10.urdf"),
+           os.fsencode(latin1), "-o", out, *map(os.fsencode, CHAIN)]
+    p = subprocess.run(run, capture_output=True, env=env, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.decode("utf-8").splitlines()[-1] == \
+        f"wrote {tmp_path}/r\\xe9sultat.yaml"
+    assert os.path.exists(out)
+    run[5] = os.path.join(os.fsencode(tmp_path), b"absent\xe9.csv")
+    p = subprocess.run(run, capture_output=True, env=env, timeout=120)
+    assert p.returncode == 2
+    assert p.stderr.decode("utf-8").splitlines() == [
+        f"poecal: error: {tmp_path}/absent\\xe9.csv: file not found"]
+
+
 def test_printable_names_each_undecodable_byte():
     assert printable(os.fsdecode(b"donn\xe9es.csv")) == "donn\\xe9es.csv"
     assert printable("a\ud800b") == "a\\ud800b"
@@ -384,3 +406,47 @@ def test_an_export_over_the_models_source_urdf_is_refused_by_the_api(cell, tmp_p
     with pytest.raises(poecal.errors.OutputError, match=REFUSED):
         poecal.dump_any_model(model, out)
     assert (cell / "ur10.urdf").read_bytes() == before
+
+
+def test_an_output_over_a_mesh_the_urdf_names_is_refused(cli, cell, tmp_path, monkeypatch):
+    """Meshes by a relative path or a file:// URL (a package:// one needs ROS): a
+    drop-in URDF points at them, so no output may replace one."""
+    (tmp_path / "meshes").mkdir()
+    base, tool = tmp_path / "meshes" / "base.stl", tmp_path / "tool mesh.dae"
+    base.write_bytes(b"solid base\n")
+    tool.write_bytes(b"<COLLADA/>\n")
+    text = (cell / "ur10.urdf").read_text()
+    text = text.replace('<link name="base_link" />', '<link name="base_link"><visual><geometry>'
+                        '<mesh filename="meshes/base.stl"/></geometry></visual></link>')
+    text = text.replace('<link name="tool0" />', '<link name="tool0"><visual><geometry><mesh '
+                        'filename="file://' + str(tool).replace(" ", "%20") + '"/></geometry>'
+                        '</visual></link>')
+    assert text.count("<mesh ") == 2
+    src = tmp_path / "robot.urdf"
+    src.write_text(text)
+    _no_fit(monkeypatch)
+    r = cli("calibrate", src, cell / "poses.csv", "-o", tmp_path / "x.yaml", *CHAIN,
+            "--report", base)
+    assert r.err_lines == [f"poecal: error: {base}: --report: {REFUSED} {str(base)!r}, a mesh "
+                           f"the URDF {str(src)!r} refers to; choose a different output path"]
+    monkeypatch.undo()
+    r = cli("calibrate", src, cell / "poses.csv", "-o", tmp_path / "cal.yaml", *CHAIN, "-q")
+    assert r.code == 0, r.err
+    r = cli("validate", tmp_path / "cal.yaml", cell / "poses.csv", "--json", tool)
+    assert r.err_lines == [f"poecal: error: {tool}: --json: {REFUSED} {str(tool)!r}, a mesh "
+                           f"the URDF {str(src)!r} refers to; choose a different output path"]
+    assert base.read_bytes() == b"solid base\n" and tool.read_bytes() == b"<COLLADA/>\n"
+
+
+def test_a_source_urdf_changed_since_is_refused_before_the_fit(cli, cell, tmp_path,
+                                                               monkeypatch):
+    for name in ("cal.yaml", "ur10.urdf"):
+        (tmp_path / name).write_bytes((cell / name).read_bytes())
+    with open(tmp_path / "ur10.urdf", "a") as f:
+        f.write("<!-- edited -->\n")
+    _no_fit(monkeypatch)
+    r = cli("calibrate", tmp_path / "cal.yaml", cell / "poses.csv", "-o", tmp_path / "o.urdf")
+    assert r.code == 2 and len(r.err_lines) == 1, r.err
+    assert r.err_lines[0].startswith(f"poecal: error: {tmp_path / 'ur10.urdf'}: the model came "
+                                     "from this URDF, which has changed since"), r.err
+    assert not (tmp_path / "o.urdf").exists()

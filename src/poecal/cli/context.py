@@ -51,6 +51,7 @@ import sys
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -60,6 +61,7 @@ from poecal.cli.outputs import STDIO, Outputs, cleanup_note, committed, option_o
 from poecal.errors import DataError, ModelError, OutputError, PoecalError
 from poecal.io import Source
 from poecal.io.source import printable, read_bytes
+from poecal.io.urdf_tree import mesh_files
 from poecal.models import is_builtin, output_format
 from poecal.report import InputRecord
 
@@ -90,10 +92,11 @@ class Console:
         return cls(bool(getattr(args, "quiet", False)), taken)
 
     def echo(self, *lines: str) -> None:
-        """Print unless ``--quiet``."""
+        """Print unless ``--quiet``; a file name that is not UTF-8 as ``\\xNN``
+        (:func:`~poecal.io.source.printable`), whatever the terminal's encoding."""
         if not self.quiet:
             for line in lines:
-                print(line, file=sys.stderr if self.to_stderr else sys.stdout)
+                print(printable(line), file=sys.stderr if self.to_stderr else sys.stdout)
 
     @contextlib.contextmanager
     def progress(self, total: int, desc: str) -> Iterator[Callable]:
@@ -198,22 +201,34 @@ def _data_or_joints(path: str | os.PathLike, model: poecal.RobotModel
 
 def referenced_inputs(spec: str | os.PathLike, model: poecal.RobotModel
                       ) -> dict[str, str]:
-    """The files ``model`` (read from ``spec``) refers to, each with how the run reads
-    it: the URDF of its ``urdf.file`` (a drop-in URDF output is that file edited; any
-    output over it would also break the model file's reference).  Meshes are not read
-    and a model refers to no other file; a model read from the URDF itself adds
-    nothing (that file is a direct input)."""
+    """The files ``model`` (read from ``spec``) refers to, each with how it is referred
+    to: the URDF of its ``urdf.file`` (a drop-in URDF output is that file edited; any
+    output over it would also break the model file's reference), and the mesh files
+    that URDF names by a path (:func:`poecal.io.urdf_tree.mesh_files`: a drop-in URDF
+    points at them too).  A model read from the URDF itself adds only the meshes (the
+    URDF is a direct input); a model refers to no other file."""
     u = model.urdf
-    if u is None or u.path is None:
+    if u is None:
         return {}
+    direct = False
     if os.fspath(spec) == STDIO:
         named = "the model from standard input"
     else:
-        with contextlib.suppress(OSError, ValueError):
-            if not is_builtin(spec) and os.path.samefile(spec, u.path):
-                return {}
+        with contextlib.suppress(OSError, ValueError, TypeError):
+            direct = u.path is not None and not is_builtin(spec) and \
+                os.path.samefile(spec, u.path)
         named = f"the model {os.fspath(spec)!r}"
-    return {u.path: f"the URDF {named} refers to (urdf.file)"}
+    found: dict[str, str] = {}
+    if u.path is not None and not direct:
+        found[u.path] = f"the URDF {named} refers to (urdf.file)"
+    data = u.text
+    if data is None and u.path is not None:
+        with contextlib.suppress(OSError):
+            data = Path(u.path).read_bytes()
+    urdf = os.fspath(spec) if direct else u.path or "the model's URDF"
+    for mesh in mesh_files(data or b"", None if u.path is None else os.path.dirname(u.path)):
+        found.setdefault(mesh, f"a mesh the URDF {urdf!r} refers to")
+    return found
 
 
 def _check_dropin(spec: str | os.PathLike, model: poecal.RobotModel,

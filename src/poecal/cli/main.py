@@ -58,6 +58,7 @@ from poecal.cli.arguments import add_common
 from poecal.cli.context import OUTPUT_OPTIONS, cleanup_note, committed
 from poecal.cli.outputs import options_named
 from poecal.errors import PoecalError, Terminated, one_line
+from poecal.io.source import printable
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
@@ -111,7 +112,7 @@ def _output_options(args: argparse.Namespace) -> dict[str, str]:
 
 def _error(message: str) -> None:
     with contextlib.suppress(OSError, ValueError, AttributeError):
-        print(f"poecal: error: {one_line(message)}", file=sys.stderr, flush=True)
+        print(f"poecal: error: {one_line(printable(message))}", file=sys.stderr, flush=True)
 
 
 @contextlib.contextmanager

@@ -38,6 +38,7 @@ import poecal
 from poecal import report
 from poecal.errors import OutputError, PoecalError, one_line
 from poecal.io import atomic
+from poecal.io.source import printable
 from poecal.models import is_builtin, output_format
 
 __all__ = ["Outputs", "warn", "cleanup_note", "committed", "shown", "options_named", "option_of",
@@ -56,7 +57,7 @@ _OPTIONS: contextvars.ContextVar[Mapping[str, str] | None] = contextvars.Context
 
 def warn(message: str) -> None:
     """``poecal: warning: message`` on stderr (shown with ``--quiet`` too), one line."""
-    print(f"poecal: warning: {one_line(message)}", file=sys.stderr)
+    print(f"poecal: warning: {one_line(printable(message))}", file=sys.stderr)
 
 
 def shown(path: str | os.PathLike) -> str:

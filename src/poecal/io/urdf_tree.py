@@ -35,7 +35,7 @@ from poecal.kinematics.joint_errors import Load
 from poecal.lie import so3
 
 __all__ = ["UrdfJoint", "read_urdf_bytes", "parse_urdf", "read_tree", "chain_between",
-           "chain_loads", "line_of", "xacro_hint"]
+           "chain_loads", "line_of", "xacro_hint", "mesh_files"]
 
 
 class UrdfJoint:
@@ -78,6 +78,32 @@ def _expand_xacro(source: str, data: bytes) -> bytes:
     except Exception as e:  # xacro's own errors (a missing include, a bad macro, ...)
         first = (str(e).strip().splitlines() or [type(e).__name__])[0]
         raise ModelError(f"xacro could not expand it: {first}", source=source) from None
+
+
+def mesh_files(data: bytes, folder: str | os.PathLike | None) -> list[str]:
+    """The mesh files the URDF ``data`` names by a plain path or a ``file://`` URL
+    (relative ones in ``folder``, skipped without it); ``package://`` and other URLs need
+    a resolver poecal does not have.  A URDF that does not parse names none."""
+    from urllib.parse import unquote
+
+    try:
+        root = ET.fromstring(data)
+    except ET.ParseError:
+        return []
+    out: list[str] = []
+    for el in root.iter("mesh"):
+        name = el.get("filename") or ""
+        if name.startswith("file://"):
+            name = unquote(name[len("file://"):])
+        elif not name or "://" in name:
+            continue
+        if not os.path.isabs(name):
+            if folder is None:
+                continue
+            name = os.path.join(folder, name)
+        if name not in out:
+            out.append(name)
+    return out
 
 
 def parse_urdf(data: bytes, source: str) -> tuple[ET.Element, str]:

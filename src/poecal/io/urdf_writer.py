@@ -265,12 +265,13 @@ def dropin_problem(model: RobotModel, urdf_name: str | None = None) -> str | Non
     to carry a calibrated tool frame.  And the source must
     be one the writer can edit (module docstring): ASCII-compatible, the edited joints
     and their single ``<origin>`` written in the file, not in an entity.  The message
-    names the URDF ``urdf_name`` (default: its absolute path).
+    names the URDF ``urdf_name`` (default: its absolute path).  A source URDF that is
+    missing or has changed since the model was read raises (:func:`source_urdf`).
     """
     u = model.urdf
     if u is None:
         return None
-    data = u.text if u.text is not None else read_urdf_bytes(u.path)[0]
+    data = source_urdf(model)  # raises if it is missing or changed since it was read
     last = _source_chain(model, data)[2][-1]
     if last.type != "fixed":
         return (f"the tip link {u.tip_link!r} is the child of the moving joint {last.name!r}, "
