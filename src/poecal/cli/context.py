@@ -6,10 +6,14 @@ A command runs inside :func:`session`:
   starts (:meth:`Outputs.add`): a known model format, not an input, the folder
   exists and is writable, not a socket or block device.
 * **Inputs through references.**  Once the models are read, the files they refer to
-  (a model file's ``urdf.file``: the URDF a drop-in ``.urdf`` output is made from)
-  are inputs too (:func:`referenced_inputs`): an output that is one of them is
-  refused before any work, naming the output's option and the input
-  (``convert cal.yaml ur10.urdf`` cannot replace the nominal ``ur10.urdf``).
+  (a model file's ``urdf.file``: the URDF a drop-in ``.urdf`` output is made from;
+  the mesh files that URDF names by a path) are inputs too
+  (:func:`referenced_inputs`): an output that is one of them is refused before any
+  work, naming the output's option and the input (``convert cal.yaml ur10.urdf``
+  cannot replace the nominal ``ur10.urdf``).  A ``.urdf`` output that the drop-in
+  writer could not make from the model's URDF (:func:`poecal.io.dropin_problem`: a
+  UTF-16 source, an ``<origin>`` from an entity, ...) is refused then too, not after
+  the fit.
 * **Inputs read once.**  Each input file is read once, into a
   :class:`poecal.io.Source` (its bytes and their SHA-256), and the loaders get that
   object instead of the path: a pipe (``<(cat data.csv)``, a FIFO) works, the
@@ -199,6 +203,17 @@ def _data_or_joints(path: str | os.PathLike, model: poecal.RobotModel
             raise first from None
 
 
+def _is_its_urdf(spec: str | os.PathLike, model: poecal.RobotModel) -> bool:
+    """Whether the model was read from its URDF itself (``spec`` is that file)."""
+    u = model.urdf
+    if u is None or u.path is None or os.fspath(spec) == STDIO or is_builtin(spec):
+        return False
+    try:
+        return os.path.samefile(spec, u.path)
+    except (OSError, ValueError, TypeError):
+        return False
+
+
 def referenced_inputs(spec: str | os.PathLike, model: poecal.RobotModel
                       ) -> dict[str, str]:
     """The files ``model`` (read from ``spec``) refers to, each with how it is referred
@@ -210,14 +225,9 @@ def referenced_inputs(spec: str | os.PathLike, model: poecal.RobotModel
     u = model.urdf
     if u is None:
         return {}
-    direct = False
-    if os.fspath(spec) == STDIO:
-        named = "the model from standard input"
-    else:
-        with contextlib.suppress(OSError, ValueError, TypeError):
-            direct = u.path is not None and not is_builtin(spec) and \
-                os.path.samefile(spec, u.path)
-        named = f"the model {os.fspath(spec)!r}"
+    direct = _is_its_urdf(spec, model)
+    named = ("the model from standard input" if os.fspath(spec) == STDIO
+             else f"the model {os.fspath(spec)!r}")
     found: dict[str, str] = {}
     if u.path is not None and not direct:
         found[u.path] = f"the URDF {named} refers to (urdf.file)"
@@ -236,11 +246,7 @@ def _check_dropin(spec: str | os.PathLike, model: poecal.RobotModel,
     """A ``.urdf`` output of a model read from a URDF is that URDF edited: what the
     writer cannot edit (:func:`poecal.io.dropin_problem`) is refused now, before any
     work, not after the fit; the URDF named as given when it is the model ``spec``."""
-    u = model.urdf
-    named = None
-    with contextlib.suppress(OSError, ValueError, TypeError):
-        if u is not None and u.path and not is_builtin(spec) and os.path.samefile(spec, u.path):
-            named = os.fspath(spec)
+    named = os.fspath(spec) if _is_its_urdf(spec, model) else None
     for path in outputs:
         if path is None or model.urdf is None:
             continue
