@@ -4,13 +4,21 @@ Every error that bad input can cause is a :class:`PoecalError`; its message is
 one line naming the file, the row or field, and the problem, so the CLI can print
 it as is and exit with status 2.  File names and fields are written with their
 control characters escaped (:func:`one_line`: a newline in a file name is ``\\n``),
-so a message never spans two lines.
+so a message never spans two lines.  A file name that is not UTF-8 (Latin-1 bytes,
+``b'donn\\xe9es.csv'``) reaches Python as a ``str`` with surrogate escapes
+(``os.fsdecode``), which no UTF-8 file can hold: :func:`printable` (and
+:func:`one_line`) write each such byte as ``\\xNN`` (``donn\\xe9es.csv``), the form
+every name takes in a message and in a written file (URDF comments, the JSON summary,
+the HTML report).
 
 :class:`Terminated` is what the command line raises on SIGTERM: a
 ``KeyboardInterrupt``, so every cleanup that runs on Ctrl-C runs on SIGTERM too.
 """
 
 from __future__ import annotations
+
+import os
+import re
 
 __all__ = [
     "PoecalError",
@@ -20,7 +28,25 @@ __all__ = [
     "OutputError",
     "Terminated",
     "one_line",
+    "printable",
 ]
+
+
+#: A lone surrogate: a byte ``os.fsdecode`` could not decode (U+DC80..U+DCFF), or another.
+_SURROGATE = re.compile("[\ud800-\udfff]")
+
+
+def _escaped(m: re.Match) -> str:
+    c = ord(m.group())
+    return f"\\x{c - 0xDC00:02x}" if 0xDC80 <= c <= 0xDCFF else f"\\u{c:04x}"
+
+
+def printable(text: str | os.PathLike) -> str:
+    """``text`` (a path, a message) that any UTF-8 file can hold: a byte of a file name
+    that is not UTF-8 (a surrogate escape) as ``\\xNN``, any other lone surrogate as
+    ``\\uXXXX``; other text unchanged."""
+    s = os.fspath(text)
+    return _SURROGATE.sub(_escaped, s) if _SURROGATE.search(s) else s
 
 
 def _escape(c: str) -> str:

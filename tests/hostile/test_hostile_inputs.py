@@ -232,6 +232,7 @@ def test_calibrate_to_urdf_with_a_latin1_data_name(cli, cell, tmp_path, latin1):
     poecal.load_urdf(tmp_path / "cal.urdf", "base_link", "tool0")  # reads back
     s = json.loads((tmp_path / "s.json").read_bytes().decode("utf-8"))
     assert [i["path"] for i in s["inputs"] if i["role"] == "data"] == [shown]
+    assert s["data"]["calibration"]["source"] == shown
     assert shown in (tmp_path / "r.html").read_bytes().decode("utf-8")
 
 

@@ -37,6 +37,7 @@ from poecal.calibration.schema import (
 from poecal.calibration.solvers import Iteration
 from poecal.calibration.stations import reference_station, register_stations, station_errors
 from poecal.calibration.undetermined import kept_fixed
+from poecal.errors import printable
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["ErrorStats", "DataErrors", "CalibrationResult", "CrossValidation", "geometry",
@@ -125,7 +126,7 @@ class DataErrors:
     def as_dict(self, marker_names: tuple[str, ...]) -> DataBlockDict:
         meas = self.measurements
         d: DataBlockDict = {
-            "source": meas.source, "kind": meas.kind, "rows": meas.rows.tolist(),
+            "source": printable(meas.source), "kind": meas.kind, "rows": meas.rows.tolist(),
             "q": meas.q.tolist(),
             "marker": ([marker_names[i] if i >= 0 else "" for i in meas.marker]
                        if meas.kind == "position" else None),

@@ -9,11 +9,8 @@ name the user gave, so every message still names the user's file, and
 of opening the path again.  ``Source.read("-")`` reads standard input, named
 ``<stdin>`` in messages.
 
-A file name that is not valid UTF-8 (Latin-1 bytes: ``b'donn\\xe9es.csv'``) reaches Python
-as a ``str`` with surrogate escapes (``os.fsdecode``), which no UTF-8 file can hold;
-:func:`printable` writes each such byte as ``\\xNN`` (``donn\\xe9es.csv``), the form
-every name takes in a written file (URDF comments, the JSON summary's ``inputs``, the
-HTML report).
+A file name that is not valid UTF-8 is written by :func:`printable` (of
+:mod:`poecal.errors`, exported here too): each undecodable byte as ``\\xNN``.
 """
 
 from __future__ import annotations
@@ -21,34 +18,16 @@ from __future__ import annotations
 import errno
 import hashlib
 import os
-import re
 import stat
 import sys
 from pathlib import Path
 
-from poecal.errors import PoecalError
+from poecal.errors import PoecalError, printable
 
 __all__ = ["Source", "STDIN", "read_bytes", "printable"]
 
 #: The name standard input has in messages (``-`` on the command line).
 STDIN = "<stdin>"
-
-
-#: A lone surrogate: a byte ``os.fsdecode`` could not decode (U+DC80..U+DCFF), or another.
-_SURROGATE = re.compile("[\ud800-\udfff]")
-
-
-def _escaped(m: re.Match) -> str:
-    c = ord(m.group())
-    return f"\\x{c - 0xDC00:02x}" if 0xDC80 <= c <= 0xDCFF else f"\\u{c:04x}"
-
-
-def printable(text: str | os.PathLike) -> str:
-    """``text`` (a path, a message) that any UTF-8 file can hold: a byte of a file name
-    that is not UTF-8 (a surrogate escape) as ``\\xNN``, any other lone surrogate as
-    ``\\uXXXX``; other text unchanged."""
-    s = os.fspath(text)
-    return _SURROGATE.sub(_escaped, s) if _SURROGATE.search(s) else s
 
 
 class Source(os.PathLike):
