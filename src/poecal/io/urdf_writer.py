@@ -88,7 +88,7 @@ class _Tag:
     end: int  # byte offset just past ">"
 
 
-@dataclass
+@dataclass(frozen=True)
 class _Tags:
     """Where the writer edits: each top-level ``<joint>`` start tag and its ``<origin>``
     children, by joint name; the ``<robot`` start tag; the joints whose start tag or
