@@ -296,6 +296,11 @@ def _variant(cell: Path, tmp_path: Path, kind: str) -> Path:
         text = text[:m.start()] + "&lift;" + text[m.end():]
         data = text.replace(decl, f"{decl}\n<!DOCTYPE robot [<!ENTITY lift '{m.group()}'>]>"
                             ).encode()
+    elif kind == "joint entity":  # the whole <joint> element
+        j = re.search(r'<joint name="shoulder_lift".*?</joint>', text, re.S)
+        text = text[:j.start()] + "&lift;" + text[j.end():]
+        data = text.replace(decl, f"{decl}\n<!DOCTYPE robot [<!ENTITY lift '{j.group()}'>]>"
+                            ).encode()
     else:  # two origins
         data = (text[:m.end()] + '\n    <origin xyz="0 0 0.5" rpy="0 0 0" />'
                 + text[m.end():]).encode()
@@ -308,6 +313,8 @@ REASONS = {"UTF-16": "is UTF-16 or UTF-32 encoded, and a drop-in URDF is the sou
                      "bytes edited; convert it to UTF-8 first",
            "entity": "joint 'shoulder_lift' of the source URDF {src!r} (or its <origin>) comes "
                      "from an XML entity, which a drop-in URDF cannot edit in place",
+           "joint entity": "joint 'shoulder_lift' of the source URDF {src!r} (or its <origin>) "
+                           "comes from an XML entity, which a drop-in URDF cannot edit in place",
            "two origins": "joint 'shoulder_lift' of the source URDF {src!r} has 2 <origin> "
                           "elements (a URDF joint has one; poecal reads the first)"}
 
