@@ -183,7 +183,7 @@ def test_cleanup_leaves_a_file_another_run_rewrote_in_place(tmp_path, how):
         if how == "another size":
             _rewrite_in_place(target, "run B, longer\n")
         else:
-            _rewrite_in_place(target, "run B\n", st.st_mtime_ns + 1_000_000_000)
+            _rewrite_in_place(target, "run B\n", st.st_mtime_ns + 2_000_000_000)
         raise DataError("run A fails")
     assert target.read_text() in ("run B, longer\n", "run B\n")
     assert poecal.cli.context.cleanup_note(e.value) == (
@@ -205,7 +205,7 @@ def test_file_id_is_device_inode_size_and_mtime(tmp_path):
     p.write_text("abc")
     st = os.lstat(p)
     assert atomic.file_id(p) == (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
-    os.utime(p, ns=(st.st_atime_ns, st.st_mtime_ns + 1))
+    os.utime(p, ns=(st.st_atime_ns, st.st_mtime_ns + 2_000_000_000))  # any granularity
     assert atomic.file_id(p) != (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
 
 

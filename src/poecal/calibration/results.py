@@ -126,7 +126,8 @@ class DataErrors:
     def as_dict(self, marker_names: tuple[str, ...]) -> DataBlockDict:
         meas = self.measurements
         d: DataBlockDict = {
-            "source": printable(meas.source), "kind": meas.kind, "rows": meas.rows.tolist(),
+            "source": None if meas.source is None else printable(meas.source),
+            "kind": meas.kind, "rows": meas.rows.tolist(),
             "q": meas.q.tolist(),
             "marker": ([marker_names[i] if i >= 0 else "" for i in meas.marker]
                        if meas.kind == "position" else None),
