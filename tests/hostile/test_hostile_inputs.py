@@ -406,13 +406,15 @@ def test_a_latin1_declared_urdf_keeps_its_encoding(cli, cell, tmp_path):
     assert ET.fromstring(data).get("name") == "Müller Ø"
 
 
-def test_an_export_over_the_models_source_urdf_is_refused_by_the_api(cell, tmp_path):
+@pytest.mark.parametrize("write", ["dump_any_model", "dump_model"])
+def test_an_export_over_the_models_source_urdf_is_refused_by_the_api(cell, tmp_path, write):
     model = poecal.load_model(cell / "cal.yaml")
     out = tmp_path / "x.dh.yaml"
     os.link(cell / "ur10.urdf", out)
     before = (cell / "ur10.urdf").read_bytes()
     with pytest.raises(poecal.errors.OutputError, match=REFUSED):
-        poecal.dump_any_model(model, out)
+        (poecal.dump_any_model if write == "dump_any_model" else poecal.io.dump_model)(model,
+                                                                                      out)
     assert (cell / "ur10.urdf").read_bytes() == before
 
 

@@ -218,8 +218,11 @@ def dump_model(model: RobotModel, path: str | os.PathLike, *,
         ``{"length": "mm", "angle": "deg"}`` to write in those units; SI by default.
         Only SI files round-trip bit for bit.
     inputs : iterable of path-like
-        Files the model came from; overwriting one is refused (OutputError).
+        Files the model came from; overwriting one is refused (OutputError), and so is
+        overwriting the URDF the model refers to (``model.urdf.path``, its ``urdf.file``).
     """
+    if model.urdf is not None and model.urdf.path is not None:
+        inputs = [*inputs, model.urdf.path]
     return write_document(model_to_dict(model, units=units, folder=Path(path).parent), path,
                           inputs=inputs)
 
