@@ -4,7 +4,12 @@ Every error that bad input can cause is a :class:`PoecalError`; its message is
 one line naming the file, the row or field, and the problem, so the CLI can print
 it as is and exit with status 2.  File names and fields are written with their
 control characters escaped (:func:`one_line`: a newline in a file name is ``\\n``),
-so a message never spans two lines.
+so a message never spans two lines.  A file name that is not UTF-8 (Latin-1 bytes,
+``b'donn\\xe9es.csv'``) reaches Python as a ``str`` with surrogate escapes
+(``os.fsdecode``), which no UTF-8 file can hold: :func:`printable` (and
+:func:`one_line`) write each such byte as ``\\xNN`` (``donn\\xe9es.csv``), the form
+every name takes in a message and in a written file (URDF comments, the JSON summary,
+the HTML report).
 
 Warnings (the input is read, but looks suspicious: :class:`poecal.io.JointLimitWarning`,
 :class:`poecal.io.UnitsWarning`, :class:`poecal.io.ExportWarning`, ...) are printed in
@@ -19,6 +24,8 @@ functions inside :func:`one_line_warnings` (the examples do).
 from __future__ import annotations
 
 import contextlib
+import os
+import re
 import sys
 import warnings
 from collections.abc import Iterator
@@ -32,18 +39,44 @@ __all__ = [
     "OutputError",
     "Terminated",
     "one_line",
+    "printable",
     "warning_line",
     "one_line_warnings",
 ]
 
 
+#: A lone surrogate: a byte ``os.fsdecode`` could not decode (U+DC80..U+DCFF), or another.
+_SURROGATE = re.compile("[\ud800-\udfff]")
+
+
+def _escaped(m: re.Match) -> str:
+    c = ord(m.group())
+    return f"\\x{c - 0xDC00:02x}" if 0xDC80 <= c <= 0xDCFF else f"\\u{c:04x}"
+
+
+def printable(text: str | os.PathLike) -> str:
+    """``text`` (a path, a message) that any UTF-8 file can hold: a byte of a file name
+    that is not UTF-8 (a surrogate escape) as ``\\xNN``, any other lone surrogate as
+    ``\\uXXXX``; other text unchanged."""
+    s = os.fspath(text)
+    return _SURROGATE.sub(_escaped, s) if _SURROGATE.search(s) else s
+
+
+def _escape(c: str) -> str:
+    o = ord(c)
+    if 0xDC80 <= o <= 0xDCFF:  # a byte of a file name that is not UTF-8 (os.fsdecode)
+        return f"\\x{o - 0xDC00:02x}"
+    return repr(c)[1:-1]
+
+
 def one_line(text: object) -> str:
     """``text`` with every control character (newline, tab, escape, ...) written as its
-    Python escape (``\\n``, ``\\t``, ``\\x1b``), so it prints as one line."""
+    Python escape (``\\n``, ``\\t``, ``\\x1b``), so it prints as one line; a byte of a
+    file name that is not UTF-8 as ``\\xNN`` (``donn\\xe9es.csv``), the byte itself."""
     s = str(text)
     if s.isprintable():
         return s
-    return "".join(c if c.isprintable() or c == " " else repr(c)[1:-1] for c in s)
+    return "".join(c if c.isprintable() or c == " " else _escape(c) for c in s)
 
 
 def warning_line(message: object) -> str:

@@ -193,7 +193,8 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
     ``d`` or ``a`` exceed the robot's reach (nearly parallel axes: the DH singularity)
     is an :class:`OutputError` naming ``--to hayati``, nothing written; with
     ``allow_beyond_reach`` it is written with a warning (:class:`poecal.io.ExportWarning`).
-    ``inputs``: files the model came from; overwriting one is refused.  Formats other
+    ``inputs``: files the model came from; overwriting one (or the URDF a model read
+    from a URDF remembers, ``model.urdf.path``) is refused.  Formats other
     than the poecal file cannot carry joint errors (compliance, transmission error):
     the geometric part is written, with an :class:`poecal.io.ExportWarning` (and a
     note) giving how far it is from the full model; ``offsets`` are fitted to the
@@ -201,6 +202,8 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
     """
     require_model(model)
     fmt = output_format(path, to)
+    if model.urdf is not None and model.urdf.path is not None:  # its source: an input too
+        inputs = [*inputs, model.urdf.path]
     notes: list[str] = []
     if fmt not in ("model", "offsets") and not model.is_geometric:
         model = _geometric_part(model, path, fmt)  # warns what that costs

@@ -8,6 +8,9 @@ name the user gave, so every message still names the user's file, and
 :func:`read_bytes` (used by every loader) returns the bytes it carries instead
 of opening the path again.  ``Source.read("-")`` reads standard input, named
 ``<stdin>`` in messages.
+
+A file name that is not valid UTF-8 is written by :func:`printable` (of
+:mod:`poecal.errors`, exported here too): each undecodable byte as ``\\xNN``.
 """
 
 from __future__ import annotations
@@ -19,9 +22,9 @@ import stat
 import sys
 from pathlib import Path
 
-from poecal.errors import PoecalError
+from poecal.errors import PoecalError, printable
 
-__all__ = ["Source", "STDIN", "read_bytes"]
+__all__ = ["Source", "STDIN", "read_bytes", "printable"]
 
 #: The name standard input has in messages (``-`` on the command line).
 STDIN = "<stdin>"
