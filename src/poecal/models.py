@@ -204,6 +204,8 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
     fmt = output_format(path, to)
     if model.urdf is not None and model.urdf.path is not None:  # its source: an input too
         inputs = [*inputs, model.urdf.path]
+    inputs = list(inputs)
+    atomic.check_output_path(path, inputs)  # before any work: an input is never a target
     notes: list[str] = []
     if fmt not in ("model", "offsets") and not model.is_geometric:
         model = _geometric_part(model, path, fmt)  # warns what that costs
