@@ -82,6 +82,7 @@ from poecal.calibration.simulate import random_configurations
 from poecal.calibration.spec import ParameterSpec
 from poecal.errors import IdentifiabilityError, ModelError
 from poecal.io.urdf_writer import moving_link_frames
+from poecal.kinematics.checks import require_path
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.frames import onto_axis
 from poecal.kinematics.model import RobotModel
@@ -184,6 +185,7 @@ def _pose_doc(T: np.ndarray) -> dict:
 def dump_offsets(export: OffsetsExport, path: str | os.PathLike, *,
                  inputs: Iterable[str | os.PathLike] = ()) -> Path:
     """Write an :class:`OffsetsExport` (format in the module docstring) atomically."""
+    require_path(path)
     joints = []
     for j, o in zip(export.nominal.joints, export.offsets):
         row = {"name": j.name, "type": j.type, "offset": float(o) + 0.0}
@@ -253,6 +255,7 @@ def ur_kinematics(model: RobotModel) -> UrKinematics:
 def dump_ur_kinematics(model: RobotModel, path: str | os.PathLike, *,
                        inputs: Iterable[str | os.PathLike] = ()) -> tuple[Path, UrKinematics]:
     """Write :func:`ur_kinematics` of ``model`` (with a header comment) atomically."""
+    require_path(path)
     import yaml
 
     uk = ur_kinematics(model)

@@ -33,6 +33,7 @@ from poecal.calibration.measurements import require_model
 from poecal.calibration.simulate import random_configurations
 from poecal.errors import ModelError, OutputError, PoecalError
 from poecal.io import atomic
+from poecal.kinematics.checks import require_path
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
@@ -200,6 +201,7 @@ def dump_any_model(model: RobotModel, path: str | os.PathLike, *, to: str = "aut
     note) giving how far it is from the full model; ``offsets`` are fitted to the
     full model.
     """
+    require_path(path)
     require_model(model)
     fmt = output_format(path, to)
     if model.urdf is not None and model.urdf.path is not None:  # its source: an input too

@@ -392,3 +392,20 @@ def test_plan_prints_consistent_candidate_counts(cli, tmp_path):
     assert lines[1] == (f"candidates: {drawn} drawn, {limits} within the joint limits less the "
                         f"margin, {in_range} with every point 1.5-2.5 m from the tracker, 200 "
                         "kept (the pool size)")
+
+
+@pytest.mark.parametrize("path", [None, 5, "", b"m.yaml"], ids=["None", "int", "empty", "bytes"])
+@pytest.mark.parametrize("writer", ["dump_model", "dump_any_model", "dump_urdf", "dump_poses"])
+def test_an_output_path_that_is_not_a_file_name_is_a_type_error_naming_it(writer, path, ur10,
+                                                                           tmp_path,
+                                                                           monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    call = {"dump_model": lambda: poecal.io.dump_model(ur10, path),
+            "dump_any_model": lambda: poecal.dump_any_model(ur10, path),
+            "dump_urdf": lambda: poecal.io.dump_urdf(ur10, path),
+            "dump_poses": lambda: poecal.io.dump_poses(ur10, np.zeros((2, 6)), path)}[writer]
+    with pytest.raises(TypeError) as e:  # before: Python's "expected str, bytes or os.PathLike"
+        call()
+    assert str(e.value).startswith(
+        f"path: expected a file name (str or os.PathLike, not empty), got {type(path).__name__}")
+    assert list(tmp_path.iterdir()) == []

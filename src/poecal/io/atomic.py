@@ -59,6 +59,7 @@ from pathlib import Path
 
 from poecal.errors import OutputError
 from poecal.io.source import printable
+from poecal.kinematics.checks import require_path
 
 __all__ = ["atomic_write_text", "atomic_write_bytes", "check_output_path", "input_at",
            "is_stream", "check_writable", "recording", "verifying", "capturing", "file_id",
@@ -226,6 +227,7 @@ def check_output_path(path: PathLike, inputs: Iterable[PathLike | None] = ()) ->
     folder does not exist.  A stream (:func:`is_stream`) is returned as given, not
     resolved (``/dev/stdout`` must stay that, not become where it points now).
     """
+    require_path(path, "path")
     if is_stream(path):
         return Path(os.path.expanduser(os.fspath(path)))
     out = Path(path).expanduser().resolve()

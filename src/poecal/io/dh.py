@@ -84,6 +84,7 @@ from poecal.io._schema import (
     write_document,
 )
 from poecal.io.names import joint_name_problem
+from poecal.kinematics.checks import require_path
 from poecal.kinematics.model import Joint, Marker, RobotModel
 from poecal.lie import se3
 
@@ -291,6 +292,7 @@ def load_dh(path: str | os.PathLike) -> DHTable:
 def dump_dh(table: DHTable, path: str | os.PathLike, *, units: Mapping[str, str] | None = None,
             inputs: Iterable[str | os.PathLike] = ()) -> Path:
     """Write a DH table file atomically (JSON if ``.json``, else YAML)."""
+    require_path(path)
     return write_document(table_to_dict(table, units=units), path, inputs=inputs)
 
 

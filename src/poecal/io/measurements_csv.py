@@ -90,6 +90,7 @@ from poecal.io.csv_values import (
     sigma_column,
     station_labels,
 )
+from poecal.kinematics.checks import require_path
 from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.lie import so3
@@ -166,6 +167,7 @@ def dump_measurements(meas: Measurements, model: RobotModel, path: str | os.Path
     DataError
         Joint count differs from the model's; a station label with spaces at its ends.
     """
+    require_path(path)
     require_measurements(meas)
     require_model(model)
     if meas.q.shape[1] != model.n_joints:
@@ -218,6 +220,7 @@ def dump_poses(model: RobotModel, q: ArrayLike, path: str | os.PathLike, *,
 
     The file is itself a measurement file (:func:`load_measurements` reads it).
     """
+    require_path(path)
     return atomic_write_text(path, poses_csv(model, q, kind=kind, frame=frame), inputs=inputs)
 
 

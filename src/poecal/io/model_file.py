@@ -173,7 +173,7 @@ from poecal.io._schema import (
     write_document,
 )
 from poecal.io.names import joint_name_problem
-from poecal.kinematics.checks import require_model
+from poecal.kinematics.checks import require_model, require_path
 from poecal.kinematics.model import Joint, RobotModel, Station, UrdfSource
 
 __all__ = ["load_model", "dump_model", "model_from_dict", "model_to_dict", "FORMAT_VERSION"]
@@ -228,6 +228,7 @@ def dump_model(model: RobotModel, path: str | os.PathLike, *,
         Files the model came from; overwriting one is refused (OutputError), and so is
         overwriting the URDF the model refers to (``model.urdf.path``, its ``urdf.file``).
     """
+    require_path(path)
     require_model(model)
     if model.urdf is not None and model.urdf.path is not None:
         inputs = [*inputs, model.urdf.path]

@@ -55,6 +55,7 @@ from poecal.io.atomic import atomic_write_text
 from poecal.io.csv_columns import Columns, classify, from_si
 from poecal.io.csv_table import Table, csv_text, read_table
 from poecal.io.csv_values import joint_matrix, positions, rotations
+from poecal.kinematics.checks import require_path
 from poecal.kinematics.ik import IKResult
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value
@@ -146,4 +147,5 @@ def compensation_csv(targets: Targets, result: IKResult) -> str:
 def dump_compensation(targets: Targets, result: IKResult, path: str | os.PathLike, *,
                       inputs: Iterable[str | os.PathLike] = ()) -> Path:
     """Write :func:`compensation_csv` to ``path`` atomically."""
+    require_path(path)
     return atomic_write_text(path, compensation_csv(targets, result), inputs=inputs)

@@ -79,7 +79,7 @@ from poecal.io.source import printable
 from poecal.io.urdf import load_urdf, model_to_urdf_string, origin_attrs, warn_loads_dropped
 from poecal.io.urdf_stored_chain import StoredChain, chain_edit
 from poecal.io.urdf_tree import UrdfJoint, chain_between, parse_urdf, read_tree, read_urdf_bytes
-from poecal.kinematics.checks import require_model
+from poecal.kinematics.checks import require_model, require_path
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.frames import onto_axis
 from poecal.kinematics.model import RobotModel
@@ -414,6 +414,7 @@ def dump_urdf(model: RobotModel, path: str | os.PathLike, *, inputs: Iterable = 
     SHA-256) and is an input: writing over it is refused.  Any other model is written by
     :func:`model_to_urdf_string` (``**kw``).
     """
+    require_path(path)
     require_model(model)
     if model.urdf is None:
         return atomic_write_text(path, model_to_urdf_string(model, **kw), inputs=inputs)

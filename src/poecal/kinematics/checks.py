@@ -78,6 +78,14 @@ def require_type(obj: object, cls: type | tuple[type, ...], arg: str, expected: 
     raise type_error(obj, arg, expected, hint)
 
 
+def require_path(obj: object, arg: str = "path") -> str | os.PathLike:
+    """``obj`` if it is a file name (a non-empty ``str`` or an ``os.PathLike``), else a
+    TypeError naming ``arg`` (an output path of None or a number is a slip, never a file)."""
+    if isinstance(obj, os.PathLike) or (isinstance(obj, str) and obj):
+        return obj
+    raise type_error(obj, arg, "a file name (str or os.PathLike, not empty)")
+
+
 def require_model(obj: object, arg: str = "model") -> RobotModel:
     """``obj`` if it is a :class:`RobotModel`, else a TypeError saying how to get one (for a
     string or path: the ``load_any_model`` call that loads it; a bare name such as
