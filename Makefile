@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 
 .PHONY: demo test lint bench clean
 
-# The runtime install (numpy, scipy, PyYAML, matplotlib, tqdm) is all the demo needs;
+# The runtime install (numpy, scipy, PyYAML, matplotlib, tqdm, orjson) is all the demo needs;
 # the test extras (pytest, ruff, hypothesis, modern_robotics, pinocchio, URDFs) come on top.
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)

@@ -10,12 +10,15 @@ run:
   bulk path leaves to the cell-by-cell reader);
 * ``poecal.calibrate`` in process on the loaded measurements (the fit alone);
 * the whole ``poecal -q calibrate builtin:puma560 FILE -o OUT.yaml`` process (start-up,
-  imports, reading, fit, writing), wall time, and ``python -c "import poecal"`` for
+  imports, reading, fit, writing), wall time, and the same with ``--json SUMMARY.json``
+  (the summary holds every reading's joints and errors: 1.2 million numbers), and
+  ``python -c "import poecal"`` for
   the start-up part -- as an installed copy runs, with a bytecode cache (written by
   one untimed warm-up run into a temporary ``PYTHONPYCACHEPREFIX``; this machine sets
   ``PYTHONDONTWRITEBYTECODE=1``), and also without one, as a source checkout runs here.
 
-Medians over repeats.  The target: the whole process within 6x ``numpy.loadtxt``.
+Medians over repeats.  The target: the whole process, with and without ``--json``,
+within 6x ``numpy.loadtxt``.
 A full run also reads 1,000,000 position readings (333,334 configurations x 3
 reflectors) in a fresh process and records its peak memory (``VmHWM``) and time.
 """
@@ -127,6 +130,10 @@ def run(quick: bool = False) -> dict:
                "-o", os.path.join(tmp, "out.yaml")]
         env = _installed_env(os.path.join(tmp, "pycache"))
         out["process_s"], out["process_runs_s"] = _wall(cmd, 3, env, warm_up=True)
+        summary = os.path.join(tmp, "summary.json")
+        out["process_json_s"], out["process_json_runs_s"] = _wall(
+            [*cmd, "--json", summary], 3, env)
+        out["summary_bytes"] = os.path.getsize(summary)
         out["import_s"], _ = _wall([sys.executable, "-c", "import poecal"], 3, env)
         # as this machine runs a source checkout: no bytecode cache, every module compiled
         out["process_no_bytecode_s"], _ = _wall(cmd, 3)
@@ -135,6 +142,7 @@ def run(quick: bool = False) -> dict:
             out["million"] = _reader_memory(big)
     out["load_over_loadtxt"] = out["load_s"] / out["loadtxt_s"]
     out["process_over_loadtxt"] = out["process_s"] / out["loadtxt_s"]
+    out["process_json_over_loadtxt"] = out["process_json_s"] / out["loadtxt_s"]
     out["cell_by_cell_over_bulk"] = out["load_cell_by_cell_s"] / out["load_s"]
     return out
 

@@ -215,7 +215,7 @@ def _single_section(kin) -> list[str]:
 def _csv_targets(cs: dict) -> list[tuple[str, str, str]]:
     if "process_s" not in cs:
         return []
-    return [(f"{cs['poses']:,} poses: whole process within {cs['target_ratio']:g}x "
+    rows = [(f"{cs['poses']:,} poses: whole process within {cs['target_ratio']:g}x "
              "np.loadtxt",
              f"{cs['process_over_loadtxt']:.1f}x ({fmt_time(cs['process_s'])} vs "
              f"{fmt_time(cs['loadtxt_s'])}, installed copy with bytecode cache"
@@ -223,6 +223,14 @@ def _csv_targets(cs: dict) -> list[tuple[str, str, str]]:
                 if "process_no_bytecode_s" in cs else "")
              + f"); reading alone {cs['load_over_loadtxt']:.2f}x",
              _ok(cs["process_over_loadtxt"] <= cs["target_ratio"]))]
+    if "process_json_s" in cs:  # issue 18 section 7: the summary at scale
+        rows.append((f"{cs['poses']:,} poses: whole process with `--json` within "
+                     f"{cs['target_ratio']:g}x np.loadtxt",
+                     f"{cs['process_json_over_loadtxt']:.1f}x ({fmt_time(cs['process_json_s'])} "
+                     f"vs {fmt_time(cs['loadtxt_s'])}; a {cs['summary_bytes'] / 2**20:.0f} MiB "
+                     f"summary; {cs['process_over_loadtxt']:.1f}x without `--json`)",
+                     _ok(cs["process_json_over_loadtxt"] <= cs["target_ratio"])))
+    return rows
 
 
 def _csv_reading(cs: dict) -> list[str]:
@@ -253,6 +261,9 @@ def _csv_reading(cs: dict) -> list[str]:
                   f"{cs['import_s'] / cs['loadtxt_s']:.2f}x"],
                  ["whole `poecal calibrate` process", fmt_time(cs["process_s"]),
                   f"{cs['process_over_loadtxt']:.2f}x"]]
+                + ([["same, with `--json SUMMARY.json` (every reading's joints and errors)",
+                     fmt_time(cs["process_json_s"]), f"{cs['process_json_over_loadtxt']:.2f}x"]]
+                   if "process_json_s" in cs else [])
                 + ([["same, without a bytecode cache (every module compiled at start)",
                      fmt_time(cs["process_no_bytecode_s"]),
                      f"{cs['process_no_bytecode_s'] / cs['loadtxt_s']:.2f}x"]]

@@ -352,14 +352,29 @@ def predicted_position_std(model: RobotModel, blocks: tuple[Block, ...], covaria
     own estimated coordinates then count too.
     """
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    N = q.shape[0]
-    st = chain_state(model, q)
     mk = -1
     if marker is not None:
         mk = marker if isinstance(marker, int) else model.marker_names.index(marker)
         pt = model.marker_positions[mk]
     else:
         pt = np.zeros(3) if point is None else np.asarray(point, float)
+    C = np.asarray(covariance, dtype=float)
+    var = np.empty(q.shape[0])
+    for lo in range(0, q.shape[0], _STD_CHUNK):  # (chunk, 3, p) at a time: in cache
+        var[lo:lo + _STD_CHUNK] = _position_variance(model, blocks, C, q[lo:lo + _STD_CHUNK],
+                                                     pt, mk)
+    return np.sqrt(np.maximum(var, 0.0))
+
+
+#: Configurations per block of :func:`predicted_position_std`.
+_STD_CHUNK = 1024
+
+
+def _position_variance(model: RobotModel, blocks: tuple[Block, ...], C: np.ndarray,
+                       q: np.ndarray, pt: np.ndarray, mk: int) -> np.ndarray:
+    """``trace(J_p C J_p^T)`` per configuration of ``q`` (see :func:`predicted_position_std`)."""
+    N = q.shape[0]
+    st = chain_state(model, q)
     x = np.einsum("ikn,k->in", st.T[:, :3], pt) + st.T[:, 3]
     cols = []
     for b in blocks:
@@ -369,5 +384,4 @@ def predicted_position_std(model: RobotModel, blocks: tuple[Block, ...], covaria
             continue
         cols.append(tw[3:] + cross(tw[:3], x[:, None]))
     Jp = np.moveaxis(np.concatenate(cols, axis=1), -1, 0)  # (N, 3, p)
-    var = np.einsum("nip,pq,niq->n", Jp, covariance, Jp)
-    return np.sqrt(np.maximum(var, 0.0))
+    return np.einsum("nip,nip->n", Jp @ C, Jp)

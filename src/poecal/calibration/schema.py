@@ -6,6 +6,14 @@ The result types of :mod:`poecal.calibration.results` and
 and writes them.  Every value is SI (metres, radians) unless its key says
 otherwise; arrays are lists; a number that is not finite is written as ``null``.
 Keys of a ``total=False`` part appear only when they apply (noted at each).
+
+The text (:func:`poecal.report.json_text`) is strict JSON in UTF-8 with only ASCII
+characters (others escaped as ``\\uXXXX``), indented by two spaces, one array element
+per line.  Every float is written as the shortest decimal that reads back to the same
+double, so ``json.loads`` gives the computed values bit for bit.  Every list of
+numbers (the per-reading arrays of ``data`` above all) is written by orjson, whose
+spelling of a few numbers differs from Python's ``repr`` (``0.00001`` for ``1e-05``,
+``1.5e-7`` for ``1.5e-07``): the same values.
 """
 
 from __future__ import annotations

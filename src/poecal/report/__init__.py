@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-import json
-
+from poecal.report import jsontext
 from poecal.report.html import render_html
 from poecal.report.summary import (
     Header,
@@ -19,5 +18,9 @@ __all__ = ["calibration_summary", "validation_summary", "render_html", "json_tex
 
 
 def json_text(summary: dict) -> str:
-    """The summary as strict JSON text (``allow_nan=False``), indented, with a final newline."""
-    return json.dumps(to_jsonable(summary), indent=2, allow_nan=False) + "\n"
+    """The summary as strict JSON text (``allow_nan=False``), indented, with a final newline.
+
+    Written in bulk (:func:`poecal.report.jsontext.dumps`): the layout, strings and
+    values of ``json.dumps(to_jsonable(summary), indent=2, allow_nan=False)``, its
+    number lists written whole by orjson."""
+    return jsontext.dumps(summary) + "\n"

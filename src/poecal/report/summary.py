@@ -11,14 +11,12 @@ are SI (metres, radians); non-finite numbers become ``null`` (strict JSON).
 from __future__ import annotations
 
 import datetime as _dt
-import math
 from collections.abc import Sequence
 from typing import Any, TypedDict
 
-import numpy as np
-
 import poecal
 from poecal.calibration.results import DataErrors, registration_dict, validation_as_dict
+from poecal.report.jsontext import to_jsonable
 
 __all__ = ["Header", "InputRecord", "header", "calibration_summary", "validation_summary",
            "to_jsonable", "lookup"]
@@ -40,23 +38,6 @@ class Header(TypedDict):
     created: str  #: ISO 8601, UTC, seconds
     inputs: list[InputRecord]
     cli_options: dict  #: the command's options as given
-
-
-def to_jsonable(x: Any) -> Any:
-    """Plain Python types; NaN and infinity become ``None``."""
-    if isinstance(x, dict):
-        return {str(k): to_jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [to_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return to_jsonable(x.tolist())
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        return float(x) if math.isfinite(x) else None
-    return x
 
 
 def lookup(summary: dict, key: str) -> Any:
