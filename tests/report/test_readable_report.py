@@ -94,7 +94,9 @@ def test_round_off_and_float_noise_are_not_shown(demo):
     assert "(452.1, 0, 431.8) mm" in text     # j5's nominal point, round-off gone
     assert "(0, -1, 0)" in text              # j2's nominal axis
     assert "1.341×10⁷" in text and "123 µm" in text
-    assert "sigma_position_m\n10 µm" in text and "1×10⁻⁶" in text
+    # the setting in a user's words (issue 18: no internal key), 9.99...e-06 m as 10 µm
+    assert "a priori position sigma (rows without a sigma_position column)\n10 µm" in text
+    assert "sigma_position_m" not in text and "1×10⁻⁶" in text
     assert "< 1 nrad" in text                  # the base's rotation change (round-off)
 
 

@@ -6,8 +6,9 @@ import argparse
 
 import poecal
 from poecal.cli import arguments
-from poecal.cli.context import Console, model_path, session, shown, warn
+from poecal.cli.context import Console, model_path, session, warn
 from poecal.cli.options import FitOptions, ModelSource, TermOptions
+from poecal.cli.outputs import written
 from poecal.cli.text import calibration_table, selection_table
 from poecal.errors import OutputError
 from poecal.models import output_format
@@ -67,5 +68,7 @@ def run(args: argparse.Namespace) -> int:
     for text in result.warnings:
         warn(text)
     console.echo(*([selection_table(selection)] if selection is not None else []),
-                 calibration_table(result), f"wrote {shown(args.output)}")
+                 calibration_table(result), written([(args.output, "calibrated model"),
+                                                     (args.json, "JSON summary"),
+                                                     (args.report, "HTML report")]))
     return 0

@@ -35,7 +35,7 @@ from poecal.errors import OutputError, PoecalError, one_line
 from poecal.io import atomic
 from poecal.models import is_builtin, output_format
 
-__all__ = ["Outputs", "warn", "cleanup_note", "committed", "shown", "STDIO"]
+__all__ = ["Outputs", "warn", "cleanup_note", "committed", "shown", "written", "STDIO"]
 
 #: The file name that means standard output (outputs) or standard input (inputs).
 STDIO = "-"
@@ -53,6 +53,12 @@ def warn(message: str) -> None:
 def shown(path: str | os.PathLike) -> str:
     """An output's name in a message: ``-`` is ``standard output``."""
     return "standard output" if os.fspath(path) == STDIO else os.fspath(path)
+
+
+def written(outputs: Iterable[tuple[str | os.PathLike | None, str]]) -> str:
+    """The line that lists every output a run wrote: ``wrote cal.yaml (calibrated model),
+    s.json (JSON summary)``; ``outputs`` is ``(path or None if not asked for, what)``."""
+    return "wrote " + ", ".join(f"{shown(p)} ({what})" for p, what in outputs if p is not None)
 
 
 def cleanup_note(exc: BaseException) -> str | None:

@@ -15,6 +15,7 @@ import html
 import re
 
 from poecal.report import numbers, plots
+from poecal.report.settings import settings_rows
 from poecal.report.summary import lookup
 
 __all__ = ["render_html", "UNIT_SCALE"]
@@ -68,29 +69,6 @@ def parameter_label(label: str) -> str:
         return ")" if m.group(0).startswith(",") else ""
 
     return _SI_IN_LABEL.sub(keep, _NEGATIVE_ZERO.sub("+0.00", label))
-
-
-def option_text(key: str, value) -> str:
-    """An option's value for a reader: ``sigma_position_m=1e-05`` -> ``10 µm``.
-
-    >>> option_text("sigma_position_m", 1e-05), option_text("rtol", 1e-06)
-    ('10 µm', '1×10⁻⁶')
-    >>> option_text("sigma_joint", None), option_text("terms", []), option_text("loss", "soft")
-    ('–', 'none', 'soft')
-    """
-    if value is None:
-        return "–"
-    if isinstance(value, list | tuple):
-        return ", ".join(option_text(key, v) for v in value) if value else "none"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if not isinstance(value, int | float):
-        return str(value)
-    if key.endswith("_m"):
-        return numbers.length(value)
-    if key.endswith("_rad"):
-        return numbers.angle(value)
-    return numbers.significant(value) if isinstance(value, float) else str(value)
 
 
 class _Page:
@@ -153,6 +131,11 @@ def _data_figures(p: _Page, key: str, title: str) -> None:
     names = [j["name"] for j in joints] or [f"q{i + 1}" for i in range(len(block["q"][0]))]
     p.img(plots.error_histograms(block, title), f"{title} error histograms")
     p.img(plots.per_pose_errors(block, title), f"{title} per-measurement errors")
+    if plots.has_rotation(block):  # pose data: the rotation errors too
+        p.img(plots.error_histograms(block, title, "rotation"),
+              f"{title} rotation error histograms")
+        p.img(plots.per_pose_errors(block, title, "rotation"),
+              f"{title} per-measurement rotation errors")
     p.img(plots.errors_vs_joints(block, names, title, [j["type"] for j in joints]),
           f"{title} errors against joints")
 
@@ -160,16 +143,20 @@ def _data_figures(p: _Page, key: str, title: str) -> None:
 def _identifiability(p: _Page) -> None:
     s = p.s
     p.add("<h2>Identifiability</h2><table>")
-    for label, key, unit in (("parameters estimated", "identifiability.parameters", ""),
-                             ("numerical rank", "identifiability.rank", ""),
-                             ("rank with generic data", "identifiability.expected_rank", ""),
-                             ("condition number (scaled)", "identifiability.condition_number",
-                              "")):
-        p.add(f"<tr><td class=l>{label}</td><td>{p.num(key, unit)}</td></tr>")
+    for label, key in (("parameters estimated", "identifiability.parameters"),
+                       ("numerical rank", "identifiability.rank"),
+                       ("rank with generic data", "identifiability.expected_rank")):
+        p.add(f"<tr><td class=l>{label}</td><td>{p.num(key)}</td></tr>")
+    p.add("<tr><td class=l>condition number (scaled)</td>"
+          f"<td>{p.num('identifiability.condition_number', digits=4)}</td></tr>")
     for o in ("O1", "O2", "O3", "O4", "O5"):
-        p.add(f"<tr><td class=l>observability index {o}</td>"
+        p.add(f"<tr><td class=l>observability index {o}"
+              f"{' (1 / the condition number)' if o == 'O2' else ''}</td>"
               f"<td>{p.num(f'identifiability.observability.{o}')}</td></tr>")
-    p.add("</table>")
+    p.add("</table><p class=muted>The one condition number: largest over smallest nonzero "
+          "singular value of the scaled identification Jacobian at the calibrated model. "
+          "<code>poecal analyze</code> prints it at the model it is given (the nominal, "
+          "before any fit), so its figure differs slightly; O2 is its inverse.</p>")
     dirs = s["identifiability"].get("unidentifiable_directions", [])
     if dirs:
         p.add("<p>Unidentifiable directions (kept at their starting value):</p><ul>"
@@ -358,10 +345,9 @@ def _inputs(p: _Page) -> None:
     p.add("</table><table>")
     p.add(f"<tr><td class=l>poecal version</td><td class=l>{_esc(s['poecal_version'])}</td></tr>"
           f"<tr><td class=l>created</td><td class=l>{_esc(s['created'])}</td></tr>")
-    opts = {**s.get("options", {}), **s.get("cli_options", {})}
-    for k, v in opts.items():
-        p.add(f"<tr><td class=l>{_esc(k)}</td><td class=l><code>{_esc(option_text(k, v))}"
-              "</code></td></tr>")
+    p.add("</table><h2>Settings</h2><table>")
+    for label, text in settings_rows(s):
+        p.add(f"<tr><td class=l>{_esc(label)}</td><td class=l>{_esc(text)}</td></tr>")
     p.add("</table>")
 
 

@@ -12,7 +12,7 @@ import io
 import numpy as np
 
 __all__ = ["error_histograms", "per_pose_errors", "errors_vs_joints", "singular_values",
-           "convergence", "length_unit", "FONT", "DPI"]
+           "convergence", "length_unit", "angle_unit", "has_rotation", "FONT", "DPI"]
 
 _BEFORE, _AFTER = "#c0504d", "#4f81bd"
 
@@ -54,40 +54,59 @@ def length_unit(e_mm: np.ndarray) -> tuple[str, float]:
     return ("µm", 1e3) if big < 1.0 else ("mm", 1.0)
 
 
-def _pairs(block: dict) -> list[tuple[str, str, np.ndarray]]:
-    """``(label, colour, errors in mm)`` for the error sets of a data block."""
+def angle_unit(e_mrad: np.ndarray) -> tuple[str, float]:
+    """``("µrad", 1e3)`` for errors (mrad) all below 1 mrad, else ``("mrad", 1.0)``."""
+    unit, f = length_unit(e_mrad)
+    return ("µrad" if unit == "µm" else "mrad"), f
+
+
+def has_rotation(block: dict) -> bool:
+    """Whether a data block has rotation errors (pose data)."""
+    return any(block.get(k, {}).get("rotation") is not None for k in ("before", "after", "errors"))
+
+
+def _pairs(block: dict, quantity: str = "position") -> list[tuple[str, str, np.ndarray]]:
+    """``(label, colour, errors in mm or mrad)`` for the error sets of a data block;
+    ``quantity`` ``"position"`` or ``"rotation"`` (pose data)."""
     out = []
     for key, label, colour in (("before", "nominal", _BEFORE), ("after", "calibrated", _AFTER),
                                ("errors", "model", _AFTER)):
-        if key in block:
-            out.append((label, colour, np.asarray(block[key]["position"], float) * 1e3))
+        if key in block and block[key].get(quantity) is not None:
+            e = np.asarray([np.nan if v is None else v for v in block[key][quantity]], float)
+            out.append((label, colour, e * 1e3))
     return out
 
 
-def error_histograms(block: dict, title: str) -> str:
-    sets = _pairs(block)
+def _unit(quantity: str, e: np.ndarray) -> tuple[str, float]:
+    return length_unit(e) if quantity == "position" else angle_unit(e)
+
+
+def error_histograms(block: dict, title: str, quantity: str = "position") -> str:
+    """Histograms of the position (or, for pose data, rotation) errors of each set."""
+    sets = _pairs(block, quantity)
     plt, fig = _figure(4.2 * len(sets), 2.8)
     for k, (label, colour, e) in enumerate(sets):
         ax = fig.add_subplot(1, len(sets), k + 1)
-        unit, f = length_unit(e)
+        unit, f = _unit(quantity, e)
         ax.hist(e * f, bins=min(30, max(5, len(e) // 4)), color=colour)
-        ax.set_xlabel(f"position error ({unit})")
+        ax.set_xlabel(f"{quantity} error ({unit})")
         ax.set_ylabel("measurements")
         _integer_ticks(ax.yaxis)
         ax.set_title(f"{title}: {label}")
     return _png(plt, fig)
 
 
-def per_pose_errors(block: dict, title: str) -> str:
-    sets = _pairs(block)
+def per_pose_errors(block: dict, title: str, quantity: str = "position") -> str:
+    """The position (or rotation) error of each measurement, in file order."""
+    sets = _pairs(block, quantity)
     plt, fig = _figure(9, 1.7 * len(sets) + 0.5)
     for k, (label, colour, e) in enumerate(sets):
         ax = fig.add_subplot(len(sets), 1, k + 1)
-        unit, f = length_unit(e)
+        unit, f = _unit(quantity, e)
         ax.fill_between(np.arange(len(e) + 1) - 0.5, np.append(e, e[-1:]) * f, step="post",
                         color=colour, linewidth=0)
         ax.set_ylabel(f"error ({unit})")
-        ax.set_title(f"{title}: {label}, per measurement")
+        ax.set_title(f"{title}: {label}, {quantity} error per measurement")
         ax.set_xlim(-0.5, len(e) - 0.5)
         _integer_ticks(ax.xaxis)
     fig.axes[-1].set_xlabel("measurement (file order)")
