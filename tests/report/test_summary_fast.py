@@ -158,3 +158,21 @@ def _errors_block(n: int) -> dict:
     return {"source": "data.csv", "rows": list(range(2, n + 2)), "q": rng.standard_normal((n, 6)),
             "before": {"position": rng.random(n).tolist(), "rotation": rng.random(n).tolist()},
             "after": {"position": rng.random(n), "rotation": rng.random(n)}}
+
+
+def test_predicted_accuracy_in_blocks_is_that_of_one_block(monkeypatch, pose_summary):
+    """The summary's predicted accuracy is computed in blocks of configurations (speed at
+    100,000 poses); the block size changes nothing but the last bits."""
+    from poecal.calibration import analysis
+
+    result, _ = pose_summary
+    q = np.random.default_rng(3).uniform(-2, 2, (50, result.model.n_joints))
+    monkeypatch.setattr(analysis, "_STD_CHUNK", 10**9)
+    whole = result.predicted_accuracy(q)
+    marker_whole = result.predicted_accuracy(q, point=np.array([0.01, 0.02, 0.03]))
+    monkeypatch.setattr(analysis, "_STD_CHUNK", 7)  # 8 blocks, the last one short
+    np.testing.assert_allclose(result.predicted_accuracy(q), whole, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(result.predicted_accuracy(q, point=np.array([0.01, 0.02, 0.03])),
+                               marker_whole, rtol=1e-12, atol=0)
+    assert whole.shape == (50,) and np.all(whole > 0)
+    assert not np.allclose(whole, marker_whole, rtol=1e-6)  # the point matters

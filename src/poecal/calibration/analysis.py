@@ -367,7 +367,7 @@ def predicted_position_std(model: RobotModel, blocks: tuple[Block, ...], covaria
 
 
 #: Configurations per block of :func:`predicted_position_std`.
-_STD_CHUNK = 1024
+_STD_CHUNK = 8192
 
 
 def _position_variance(model: RobotModel, blocks: tuple[Block, ...], C: np.ndarray,
@@ -383,5 +383,5 @@ def _position_variance(model: RobotModel, blocks: tuple[Block, ...], C: np.ndarr
             cols.append(b.marker_columns(st, np.full(N, mk)))
             continue
         cols.append(tw[3:] + cross(tw[:3], x[:, None]))
-    Jp = np.moveaxis(np.concatenate(cols, axis=1), -1, 0)  # (N, 3, p)
-    return np.einsum("nip,nip->n", Jp @ C, Jp)
+    J = np.concatenate(cols, axis=1)  # (3, p, N): batch-last, as built
+    return np.einsum("ipn,ipn->n", C @ J, J)  # one (p, p) @ (p, N) product per axis
