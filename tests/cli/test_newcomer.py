@@ -267,7 +267,10 @@ def test_make_demo_says_how_poecal_gets_on_the_path(root):
     make = shutil.which("make")
     if make is None:
         pytest.skip("needs make")
-    r = subprocess.run([make, "-n", "demo"], cwd=root, capture_output=True, text=True)
+    # a sub-make of `make test` would print its "Entering directory" lines: not inherited
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
+    r = subprocess.run([make, "-n", "--no-print-directory", "demo"], cwd=root,
+                       capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr
     hint = r.stdout.splitlines()[-1]
     assert "'. .venv/bin/activate' puts it there" in hint

@@ -257,7 +257,7 @@ def test_printed_lines_name_a_latin1_file_on_a_strict_utf8_terminal(cell, tmp_pa
     p = subprocess.run(run, capture_output=True, env=env, timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stdout.decode("utf-8").splitlines()[-1] == \
-        f"wrote {tmp_path}/r\\xe9sultat.yaml"
+        f"wrote {tmp_path}/r\\xe9sultat.yaml (calibrated model)"
     assert os.path.exists(out)
     run[5] = os.path.join(os.fsencode(tmp_path), b"absent\xe9.csv")
     p = subprocess.run(run, capture_output=True, env=env, timeout=120)

@@ -94,7 +94,7 @@ def test_extreme_numbers_read_as_numbers(summary, no_figures):
     assert not NEGATIVE_ZERO.findall(text)
     assert "1×10³¹¹ mm" in text                   # 1e308 m, in mm
     assert "< 1 nm" in text                        # 5e-324 m
-    assert "1.8×10³⁰⁸" in text and "1.23×10⁸" in text and "(0, 0, 1)" in text
+    assert "1.798×10³⁰⁸" in text and "1.23×10⁸" in text and "(0, 0, 1)" in text
 
 
 def test_missing_and_non_finite_values_do_not_break_the_page(summary, no_figures):
