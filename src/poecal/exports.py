@@ -159,7 +159,7 @@ def controller_offsets(calibrated: RobotModel, nominal: RobotModel,
     if meas.n_residuals < need:
         k = len(q)
         raise IdentifiabilityError(
-            f"{k} distinct configuration{'s' if k != 1 else ''} give {meas.n_residuals} pose "
+            f"{k} distinct configuration{'s give' if k != 1 else ' gives'} {meas.n_residuals} pose "
             f"equations, fewer than the {need} parameters the offsets fit determines (joint "
             f"offsets, base and tool frames): give at least {-(-need // 6)} distinct "
             "configurations", where="configurations")

@@ -288,7 +288,7 @@ def test_python_offsets_with_too_few_configurations_say_so(calibrated_puma):
     with pytest.raises(poecal.IdentifiabilityError) as e:
         controller_offsets(cal, poecal.robots.load("puma560"), np.zeros((1, 6)))
     assert e.value.where == "configurations"
-    assert str(e.value).startswith("configurations: 1 distinct configuration give 6 pose "
+    assert str(e.value).startswith("configurations: 1 distinct configuration gives 6 pose "
                                    "equations, fewer than the 16 parameters")
 
 
