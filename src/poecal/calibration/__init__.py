@@ -4,7 +4,8 @@ Modules, in the order data flows through them: ``measurements`` (the data), ``pa
 and ``spec`` (what is estimated), ``residuals`` (errors and their Jacobian), ``svd``
 (the rank-revealing factorization), ``solvers``, ``analysis`` (identifiability),
 ``results`` (what a calibration returns, and its JSON form, keys in ``schema``),
-``calibrate`` (the API verbs), ``selection`` (which non-geometric terms, by
+``settings`` (how to fit, typed once), ``calibrate`` (the API verbs, in stages;
+``assess`` and ``baseline`` its last stage), ``selection`` (which non-geometric terms, by
 cross-validation); beside them ``registration``, ``simulate`` and ``nongeometric``
 (the compliance and transmission-error blocks); ``workspace`` and ``planning``
 (which configurations to measure).
@@ -42,6 +43,7 @@ from poecal.calibration.residuals import (
 )
 from poecal.calibration.results import CalibrationResult, CrossValidation, DataErrors, ErrorStats
 from poecal.calibration.selection import CANDIDATES, Candidate, Selection, select_terms
+from poecal.calibration.settings import FitSettings
 from poecal.calibration.simulate import (
     Perturbation,
     Simulation,
@@ -57,6 +59,7 @@ from poecal.calibration.workspace import Tracker, planned_measurements
 
 __all__ = [
     "calibrate", "validate", "refit_base", "cross_validate", "analyze", "expected_rank",
+    "FitSettings",
     "CalibrationResult", "CrossValidation", "DataErrors", "ErrorStats", "Identifiability",
     "Measurements", "MeasurementErrors", "measurement_errors",
     "Block", "JointOffsets", "JointAxes", "RawScrews", "ToolFrame", "BaseFrame", "Markers",

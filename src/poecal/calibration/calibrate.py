@@ -12,21 +12,25 @@ A typical session::
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.analysis import (
-    data_hints,
-    expected_rank,
-    identifiability_from_svd,
-    term_hints,
+from poecal.calibration.analysis import expected_rank
+from poecal.calibration.assess import (
+    MAX_FIT_ERROR,
+    assess_identifiability,
+    fit_statistics,
+    outlier_scale,
+    reach_m,
 )
+from poecal.calibration.baseline import Baseline
 from poecal.calibration.measurements import (
     Measurements,
     finite_errors,
     require_folds,
+    require_measurements,
     require_options,
     takes_measurements,
 )
@@ -43,21 +47,21 @@ from poecal.calibration.results import (
     VARIANCE_FACTOR_RANGE,
     CalibrationResult,
     CrossValidation,
-    DataErrors,
     ErrorStats,
 )
-from poecal.calibration.simulate import random_configurations
-from poecal.calibration.solvers import Iteration, solve
+from poecal.calibration.settings import FitSettings
+from poecal.calibration.solvers import Iteration, SolveOutput, solve
 from poecal.calibration.spec import ParameterSpec
 from poecal.calibration.stations import register_setup, register_stations
-from poecal.calibration.svd import DEFAULT_RTOL, free_covariance, svd_from_gram
-from poecal.errors import DataError, IdentifiabilityError, PoecalError
-from poecal.kinematics.checks import require_rng
-from poecal.kinematics.fk import marker_positions
+from poecal.calibration.svd import DEFAULT_RTOL, free_covariance
+from poecal.errors import IdentifiabilityError, PoecalError
+from poecal.kinematics.checks import require_rng, type_error
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["calibrate", "validate", "refit_base", "cross_validate", "configuration_folds",
-           "reach_m", "outlier_scale", "MAX_FIT_ERROR", "VARIANCE_FACTOR_RANGE"]
+           "FitSettings", "Problem", "Registration", "prepare", "solve_problem", "assess",
+           "fit_settings", "reach_m", "outlier_scale", "MAX_FIT_ERROR",
+           "VARIANCE_FACTOR_RANGE"]
 
 
 @takes_measurements
@@ -101,39 +105,44 @@ def refit_base(model: RobotModel, meas: Measurements, *, sigmas: Sigmas = Sigmas
         raise type(e)(e.message, source=e.source or meas.source, where=e.where) from None
 
 
-def _registration(model: RobotModel, meas: Measurements, register: bool | str,
-                  before: MeasurementErrors
-                  ) -> tuple[RobotModel, MeasurementErrors] | tuple[None, None]:
-    """The registered model and its errors on ``meas`` if registration is asked for (or,
-    for "auto", pays), else ``(None, None)``.
+@dataclass(frozen=True, eq=False)
+class Registration:
+    """Where a fit starts: ``model``, the registered model (None: the model as given), and
+    the errors on the data of that start (``before``) and of the model as given
+    (``raw``); both None when the fit's first evaluation gives them."""
 
-    Registration fits the base (and every station but the reference) in closed form.
-    For "auto", data that cannot be registered (points on one line) are not.
-    """
-    if register == "auto":
-        try:
-            registered = register_setup(model, meas)
-        except IdentifiabilityError:
-            return None, None
-        rms = ErrorStats.of(before).position_rms
-        errors = measurement_errors(registered, meas)
-        if ErrorStats.of(errors).position_rms < 0.5 * rms:
-            return registered, errors
-        return None, None
+    model: RobotModel | None
+    before: MeasurementErrors | None = None
+    raw: MeasurementErrors | None = None
+
+
+def _registration(model: RobotModel, meas: Measurements, register: bool | str
+                  ) -> Registration:
+    """Registration (the base, and every station but the reference, in closed form) if it
+    is asked for or, for "auto", pays: at least halves the position RMS.  For "auto",
+    data that cannot be registered (points on one line) are not."""
+    raw = measurement_errors(model, meas)
     if not register:
-        return None, None
-    registered = register_setup(model, meas)
-    return registered, measurement_errors(registered, meas)
+        return Registration(None, raw, raw)
+    try:
+        registered = register_setup(model, meas)
+    except IdentifiabilityError:
+        if register != "auto":
+            raise
+        return Registration(None, raw, raw)
+    errors = measurement_errors(registered, meas)
+    if register == "auto" and not (ErrorStats.of(errors).position_rms
+                                   < 0.5 * ErrorStats.of(raw).position_rms):
+        return Registration(None, raw, raw)
+    return Registration(registered, errors, raw)
 
 
-def _auto_registration(model: RobotModel, meas: Measurements
-                       ) -> tuple[RobotModel | None] | None:
+def _auto_registration(model: RobotModel, meas: Measurements) -> Registration | None:
     """``register="auto"`` for readings from one station, decided on the position errors
     of the registration's own points (:func:`register_base_errors`), so that neither
     model's errors need a chain evaluation of their own (the fit's first one gives
-    them): ``(the registered model, or None if it does not pay,)``.  None when it
-    cannot be decided so (points on one line, non-finite predictions): the caller
-    takes :func:`_registration`'s path, which says why."""
+    them).  None when it cannot be decided so (points on one line, non-finite
+    predictions): the caller takes :func:`_registration`'s path, which says why."""
     try:
         registered, reg, raw = register_base_errors(model, meas)
     except IdentifiabilityError:
@@ -141,76 +150,138 @@ def _auto_registration(model: RobotModel, meas: Measurements
     raw_rms, reg_rms = (float(np.sqrt(np.mean(e ** 2))) for e in (raw, reg))
     if not (np.isfinite(raw_rms) and np.isfinite(reg_rms)):
         return None
-    return (registered if reg_rms < 0.5 * raw_rms else None,)
+    return Registration(registered if reg_rms < 0.5 * raw_rms else None)
 
 
-#: The largest median position error a calibrated model may leave, as a fraction of
-#: the robot's reach (a calibration brings a robot to well under 0.1 %).
-MAX_FIT_ERROR = 0.01
+def _register(model: RobotModel, meas: Measurements, settings: FitSettings) -> Registration:
+    """The registration stage: :func:`_auto_registration` where it can decide (one
+    station, exact joint readings), else :func:`_registration`."""
+    if (settings.register == "auto" and meas.station is None
+            and settings.sigmas.joint is None):
+        quick = _auto_registration(model, meas)
+        if quick is not None:
+            return quick
+    return _registration(model, meas, settings.register)
 
 
-def outlier_scale(scaled: np.ndarray, rows: int, n_free: int, threshold: float = 3.0,
-                  max_rounds: int = 20) -> float:
-    """The a posteriori sigma unit ``s0`` outliers are judged against (1 = the a priori).
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A calibration problem made ready to solve (:func:`prepare`).
 
-    ``s0^2`` is the variance factor ``r'Wr / (m - rank)`` of the measurements that
-    are not outliers: starting from all of them, the ones beyond ``threshold * s0``
-    are set aside and ``s0`` recomputed until the set stops changing (so a few
-    gross errors do not inflate the scale that should expose them).
-
-    Parameters
-    ----------
-    scaled : ndarray, shape (N,)
-        RMS scaled residual per row of each measurement (a priori sigmas).
-    rows : int
-        Residual rows per measurement (6 for poses, 3 for positions).
-    n_free : int
-        Parameters solved for (the rank).
+    ``nominal`` is the model as given; ``model`` that model ready for the data (the
+    unit load for compliance, the stations the model has no pose for located);
+    ``spec`` the parameter set fitted, ``expected_rank`` its generic rank on such data;
+    ``registration`` where the fit starts.
     """
-    e2 = rows * np.asarray(scaled, float) ** 2  # each measurement's r'Wr
-    keep = np.ones(e2.size, dtype=bool)
-    s0 = 1.0
-    for _ in range(max_rounds):
-        dof = rows * int(keep.sum()) - n_free
-        if dof <= 0:
-            break
-        s0 = float(np.sqrt(e2[keep].sum() / dof))
-        if s0 <= 0:
-            return 1.0
-        new = scaled <= threshold * s0
-        if np.array_equal(new, keep):
-            break
-        keep = new
-    return s0 if s0 > 0 and np.isfinite(s0) else 1.0
+
+    nominal: RobotModel
+    model: RobotModel
+    spec: ParameterSpec
+    expected_rank: int
+    registration: Registration
+
+    @property
+    def start(self) -> RobotModel:
+        """The model the fit starts from (registered if it was)."""
+        reg = self.registration.model
+        return self.model if reg is None else reg
 
 
-def reach_m(model: RobotModel) -> float:
-    """The robot's reach (m): the farthest tool point or marker from the base origin over
-    256 configurations within the joint limits (a fixed seed: repeatable)."""
-    q = random_configurations(model, 256, np.random.default_rng(0))
-    pts = None if not model.markers else model.marker_positions
-    x = marker_positions(model, q, pts if pts is not None else np.zeros((1, 3)))
-    return float(np.linalg.norm(x, axis=-1).max())
+def _require_equations(model: RobotModel, meas: Measurements, spec: ParameterSpec,
+                       settings: FitSettings) -> int:
+    """The expected rank of ``spec`` on ``meas``, if the data give as many equations."""
+    n_par = sum(b.size for b in spec.build(model, meas))
+    exp_rank = expected_rank(model, meas, spec, settings.sigmas, settings.rtol)
+    rows = meas.n_residuals
+    if rows < exp_rank:
+        raise IdentifiabilityError(
+            f"{len(meas)} measurements give {rows} equations, fewer than the {exp_rank} "
+            f"identifiable parameters ({n_par} in the '{settings.parameters}' set); "
+            "measure more configurations",
+            source=meas.source,
+        )
+    return exp_rank
 
 
-def _check_fit(model: RobotModel, meas: Measurements, after: MeasurementErrors) -> None:
-    """Refuse ``after`` (the fit's errors) if beyond :data:`MAX_FIT_ERROR` of ``model``'s reach."""
-    # The median, so that a few gross outliers (a robust loss's business) do not trip it.
-    median = float(np.median(after.position))
-    rms = float(np.sqrt(np.mean(after.position ** 2)))
-    reach = reach_m(model)
-    if median <= MAX_FIT_ERROR * reach:
-        return
-    seen = ("from one place" if meas.station is None
-            else f"from these {meas.n_stations} stations")
-    fix = ("if the tracker was moved during the campaign, give each reading its station in "
-           "a 'station' column; else " if meas.station is None else "")
-    raise DataError(
-        f"the calibrated model still misses the data by {rms * 1e3:.3g} mm RMS (median "
-        f"{median * 1e3:.3g} mm), more than {MAX_FIT_ERROR:.0%} of the robot's reach "
-        f"({reach:.3g} m): these data cannot come "
-        f"from the robot {model.name!r} measured {seen}; {fix}check the units, the joint "
-        "order and the model", source=meas.source)
+def prepare(nominal: RobotModel, meas: Measurements, settings: FitSettings) -> Problem:
+    """Stage 1: the parameter set, the start model and its registration."""
+    model, spec = settings.spec().for_data(nominal, meas)
+    exp_rank = _require_equations(model, meas, spec, settings)
+    # Stations the model has no pose for are located in closed form in any case.
+    model = register_stations(model, meas)
+    return Problem(nominal, model, spec, exp_rank, _register(model, meas, settings))
+
+
+def solve_problem(problem: Problem, meas: Measurements, settings: FitSettings,
+                  callback: Callable[[Iteration], None] | None = None) -> SolveOutput:
+    """Stage 2: the solver from the start model; its errors name the data."""
+    s = settings
+    try:
+        return solve(problem.start, meas, problem.spec, method=s.method, sigmas=s.sigmas,
+                     loss=s.loss, f_scale=s.f_scale, rtol=s.rtol,
+                     max_iterations=s.max_iterations, ftol=s.ftol, xtol=s.xtol,
+                     callback=callback)
+    except PoecalError as e:  # e.g. "no parameter is identifiable": name the data
+        if e.source is not None or meas.source is None:
+            raise
+        raise type(e)(e.message, source=meas.source, where=e.where) from None
+
+
+def _before(problem: Problem, meas: Measurements, sigmas: Sigmas, out: SolveOutput
+            ) -> tuple[MeasurementErrors, MeasurementErrors | None]:
+    """The start's errors on ``meas`` and, if registered, the given model's: from the
+    registration stage or else from the fit's first evaluation."""
+    reg = problem.registration
+    if reg.before is not None:
+        return reg.before, None if reg.model is None else reg.raw
+    before = finite_errors(errors_from_residuals(out.initial_r, meas, sigmas), meas,
+                           problem.start)
+    return before, None if reg.model is None else measurement_errors(problem.model, meas)
+
+
+def assess(problem: Problem, meas: Measurements, settings: FitSettings,
+           out: SolveOutput) -> CalibrationResult:
+    """Stage 3: the errors before and after, the identifiability (and the fit check),
+    the statistics and outliers, the held-out errors; what was kept fixed is the
+    result's :attr:`~CalibrationResult.kept_fixed`."""
+    sigmas = settings.sigmas
+    before, unregistered = _before(problem, meas, sigmas, out)
+    # The residuals give the errors without a new FK, unless they are whitened.
+    after = finite_errors(errors_from_residuals(out.r, meas, sigmas) if sigmas.joint is None
+                          else measurement_errors(out.model, meas), meas, out.model)
+    ident = assess_identifiability(out, problem.start, meas, problem.spec,
+                                   problem.expected_rank, settings.rtol,
+                                   fit_checked=settings.check_fit, after=after)
+    stats = fit_statistics(out, settings.outlier_threshold)
+    registered = problem.registration.model is not None
+    baseline = Baseline.of(meas, before, unregistered, problem.start,
+                           problem.model if registered else None, settings.holdout)
+    return CalibrationResult(
+        model=out.model, nominal=problem.nominal, start=problem.start, registered=registered,
+        data=baseline.data(after), holdout=baseline.held_out(out.model),
+        identifiability=ident, blocks=out.blocks,
+        # At the solution, over the parameters solved for (held ones have none),
+        # with the final robust weights if any.
+        covariance=free_covariance(out.gram, out.free, settings.rtol),
+        variance_factor=stats.variance_factor, change=out.total_step, history=out.history,
+        converged=out.converged, message=out.message, outliers=stats.outliers,
+        scaled_errors=stats.scaled, measurement_weights=out.measurement_weights,
+        outlier_scale=stats.scale, settings=settings,
+        variance_components=stats.components)
+
+
+def fit_settings(settings: FitSettings | None, **keywords) -> FitSettings:
+    """``settings`` if given (then no keyword may leave its default: one or the other),
+    else the settings of ``keywords``."""
+    given = FitSettings(**keywords)
+    if settings is None:
+        return given
+    if not isinstance(settings, FitSettings):
+        raise type_error(settings, "settings", "FitSettings")
+    both = given.differs_from_default()
+    if both:
+        raise TypeError(f"give the settings or the keywords {', '.join(both)}, not both")
+    return settings
 
 
 @takes_measurements
@@ -221,9 +292,12 @@ def calibrate(model: RobotModel, meas: Measurements, *,
               rtol: float = DEFAULT_RTOL, max_iterations: int = 50, ftol: float = 1e-12,
               xtol: float = 1e-12, outlier_threshold: float = 3.0,
               holdout: Measurements | None = None, terms: str | tuple[str, ...] = (),
-              check_fit: bool = True,
+              check_fit: bool = True, settings: FitSettings | None = None,
               callback: Callable[[Iteration], None] | None = None) -> CalibrationResult:
     """Calibrate ``model`` on ``meas``.
+
+    In three stages: :func:`prepare` (the parameter set, the start model and its
+    registration), :func:`solve_problem`, :func:`assess`.
 
     Parameters
     ----------
@@ -266,6 +340,8 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         position error): such data cannot come from this robot measured from the
         given stations (a moved tracker without a ``station`` column, wrong
         units, joint order or robot).
+    settings : FitSettings, optional
+        All of the above at once, instead of the keywords (not with them).
     callback : callable, optional
         Called with each solver :class:`Iteration` (a progress bar).
 
@@ -273,114 +349,17 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     -------
     CalibrationResult
     """
-    require_options(register=register, max_iterations=max_iterations)
-    require_sigmas(sigmas)
-    if isinstance(parameters, ParameterSpec):
-        spec = parameters
-    else:
-        spec = ParameterSpec.named(parameters, markers=estimate_markers)
-    if terms:
-        spec = spec.with_terms(terms)
-    nominal = model
-    model, spec = spec.for_data(model, meas)
-    n_par = sum(b.size for b in spec.build(model, meas))
-    exp_rank = expected_rank(model, meas, spec, sigmas, rtol)
-    rows = meas.n_residuals
-    if rows < exp_rank:
-        raise IdentifiabilityError(
-            f"{len(meas)} measurements give {rows} equations, fewer than the {exp_rank} "
-            f"identifiable parameters ({n_par} in the '{parameters}' set); "
-            "measure more configurations",
-            source=meas.source,
-        )
-    # Stations the model has no pose for are located in closed form in any case.
-    model = register_stations(model, meas)
-    quick = (_auto_registration(model, meas) if register == "auto" and meas.station is None
-             and sigmas.joint is None else None)
-    if quick is None:
-        raw = measurement_errors(model, meas)
-        reg, reg_errors = _registration(model, meas, register, raw)
-        # "before" is the model the fit starts from: the nominal with its base registered
-        # when it was (the raw figure of an instrument frame metres away says nothing).
-        before: MeasurementErrors | None = raw if reg_errors is None else reg_errors
-    else:  # "before" (and "raw" if not registered): from the fit's first evaluation
-        reg, raw, before = quick[0], None, None
-    start = model if reg is None else reg
-    try:
-        out = solve(start, meas, spec, method=method, sigmas=sigmas, loss=loss,
-                    f_scale=f_scale, rtol=rtol, max_iterations=max_iterations, ftol=ftol,
-                    xtol=xtol, callback=callback)
-    except PoecalError as e:  # e.g. "no parameter is identifiable": name the data
-        if e.source is not None or meas.source is None:
-            raise
-        raise type(e)(e.message, source=meas.source, where=e.where) from None
-    if before is None:
-        before = finite_errors(errors_from_residuals(out.initial_r, meas, sigmas), meas, start)
-        raw = before if reg is None else measurement_errors(model, meas)
-    # The residuals give the errors without a new FK, unless they are whitened.
-    after = finite_errors(errors_from_residuals(out.r, meas, sigmas) if sigmas.joint is None
-                          else measurement_errors(out.model, meas), meas, out.model)
-    svd = svd_from_gram(out.gram, rtol)
-    if svd.rank == 0:
-        raise IdentifiabilityError("no parameter is identifiable from these data",
-                                   source=meas.source)
-    ident = identifiability_from_svd(svd, out.blocks, meas, exp_rank)
-    ident = dataclasses.replace(ident, unidentifiable=~out.free)
-    # Deficient data have a reason of their own to fit badly, said by their hints.
-    if check_fit and not ident.data_deficient:
-        _check_fit(start, meas, after)
-    hints = data_hints(out.model, meas) if svd.rank < exp_rank else ()
-    ident = dataclasses.replace(ident, hints=hints + term_hints(
-        start, meas, spec, ident.unidentifiable_labels))
-    r = out.r
-    dof = max(r.size - int(out.free.sum()), 1)
-    k = out.rows_per_measurement
-    scaled = np.sqrt(np.sum(r.reshape(-1, k) ** 2, axis=1) / k)
-    scale = outlier_scale(scaled, k, int(out.free.sum()), outlier_threshold)
-    # Position rows (the last 3 of a measurement) and rotation rows apart.
-    rr = r.reshape(-1, k) ** 2 * (r.size / dof)
-    components = {"position": float(np.mean(rr[:, -3:])),
-                  "rotation": float(np.mean(rr[:, :3])) if k == 6 else None}
-    held = None
-    if holdout is not None:
-        held = DataErrors(holdout, after=measurement_errors(out.model, holdout),
-                          before=measurement_errors(start, holdout),
-                          unregistered=None if reg is None
-                          else measurement_errors(model, holdout))
-    return CalibrationResult(
-        model=out.model,
-        nominal=nominal,
-        start=start,
-        registered=reg is not None,
-        data=DataErrors(meas, after=after, before=before,
-                        unregistered=None if reg is None else raw),
-        holdout=held,
-        identifiability=ident,
-        blocks=out.blocks,
-        # At the solution, over the parameters solved for (held ones have none),
-        # with the final robust weights if any.
-        covariance=free_covariance(out.gram, out.free, rtol),
-        variance_factor=float(r @ r) / dof,
-        change=out.total_step,
-        history=out.history,
-        converged=out.converged,
-        message=out.message,
-        outliers=np.flatnonzero(scaled > outlier_threshold * scale),
-        scaled_errors=scaled,
-        measurement_weights=out.measurement_weights,
-        outlier_scale=scale,
-        sigmas=sigmas,
-        variance_components=components,
-        options={"parameters": parameters if isinstance(parameters, str) else "custom",
-                 "method": method, "loss": loss, "f_scale": f_scale,
-                 "sigma_position_m": sigmas.position_m,
-                 "sigma_rotation_rad": sigmas.rotation_rad,
-                 "sigma_joint": (None if sigmas.joint is None
-                                 else sigmas.joint_sigmas(model.n_joints).tolist()),
-                 "rtol": rtol, "outlier_threshold": outlier_threshold,
-                 "register": register, "estimate_markers": estimate_markers,
-                 "terms": list(spec.terms)},
-    )
+    settings = fit_settings(
+        settings, parameters=parameters, method=method, loss=loss, f_scale=f_scale,
+        sigmas=sigmas, register=register, estimate_markers=estimate_markers, rtol=rtol,
+        max_iterations=max_iterations, ftol=ftol, xtol=xtol,
+        outlier_threshold=outlier_threshold, holdout=holdout, terms=terms,
+        check_fit=check_fit)
+    if settings.holdout is not None:  # given in the settings, not checked on the way in
+        require_measurements(settings.holdout, "holdout", model)
+    problem = prepare(model, meas, settings)
+    out = solve_problem(problem, meas, settings, callback)
+    return assess(problem, meas, settings, out)
 
 
 def configuration_folds(meas: Measurements, k: int, rng: np.random.Generator | None = None
@@ -400,8 +379,12 @@ def configuration_folds(meas: Measurements, k: int, rng: np.random.Generator | N
 
 @takes_measurements
 def cross_validate(model: RobotModel, meas: Measurements, k: int = 5,
-                   rng: np.random.Generator | None = None, **options) -> CrossValidation:
-    """k-fold cross-validation of :func:`calibrate` with ``options``.
+                   rng: np.random.Generator | None = None, *,
+                   settings: FitSettings | None = None,
+                   callback: Callable[[Iteration], None] | None = None,
+                   **keywords) -> CrossValidation:
+    """k-fold cross-validation of :func:`calibrate` with ``settings`` (or the keywords
+    of :func:`calibrate` that make them).
 
     Measurements are shuffled with ``rng`` (default: a fixed seed) and split in
     ``k`` folds; each fold is predicted by the calibration on the other ``k - 1``.
@@ -409,10 +392,12 @@ def cross_validate(model: RobotModel, meas: Measurements, k: int = 5,
     """
     k = require_folds(meas, k)
     fold_of, _ = configuration_folds(meas, k, rng)
+    settings = fit_settings(settings, **keywords)
     position, rotation, folds = [], [], []
     for f in range(k):
         test = fold_of == f
-        res = calibrate(model, meas.subset(np.flatnonzero(~test)), **options)
+        res = calibrate(model, meas.subset(np.flatnonzero(~test)), settings=settings,
+                        callback=callback)
         e = measurement_errors(res.model, meas.subset(np.flatnonzero(test)))
         folds.append(ErrorStats.of(e))
         position.append(e.position)

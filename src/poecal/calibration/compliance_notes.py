@@ -73,7 +73,7 @@ class ComplianceJoint:
 def compliance_of(result) -> tuple[ComplianceJoint, ...]:
     """Every joint of ``result`` (a :class:`~poecal.calibration.results.CalibrationResult`)
     when it was fitted with the compliance term; ``()`` otherwise."""
-    if "compliance" not in result.options.get("terms", ()):
+    if "compliance" not in result.settings.spec().terms:
         return ()
     model = result.model
     je = model.joint_errors

@@ -34,6 +34,7 @@ from poecal.calibration.schema import (
     StationDict,
     ValidationDict,
 )
+from poecal.calibration.settings import FitSettings
 from poecal.calibration.solvers import Iteration
 from poecal.calibration.stations import reference_station, register_stations, station_errors
 from poecal.calibration.undetermined import kept_fixed
@@ -208,12 +209,12 @@ class CalibrationResult:
         RMS scaled residual per row of each measurement, in a priori sigmas.
     measurement_weights : ndarray
         Final robust-loss weights (all 1 for the linear loss).
-    options : dict
     outlier_scale : float
         The a posteriori sigma unit (1 = the a priori sigmas):
         :func:`~poecal.calibration.calibrate.outlier_scale`.
-    sigmas : Sigmas
-        The a priori sigmas of the fit.
+    settings : FitSettings
+        How the fit was made; :attr:`sigmas` (the a priori sigmas) and :attr:`options`
+        (the JSON summary's record) come from them.
     variance_components : dict
         The variance factor of the position rows and of the rotation rows alone
         (``"position"``, ``"rotation"``; None for position data).
@@ -236,10 +237,19 @@ class CalibrationResult:
     outliers: np.ndarray
     scaled_errors: np.ndarray
     measurement_weights: np.ndarray
-    options: dict = field(default_factory=dict)
     outlier_scale: float = 1.0
-    sigmas: Sigmas = Sigmas()
+    settings: FitSettings = FitSettings()
     variance_components: dict = field(default_factory=dict)
+
+    @property
+    def sigmas(self) -> Sigmas:
+        """The a priori sigmas of the fit."""
+        return self.settings.sigmas
+
+    @property
+    def options(self) -> dict:
+        """The settings as the JSON summary records them (:meth:`FitSettings.as_dict`)."""
+        return self.settings.as_dict(self.model.n_joints)
 
     @property
     def before(self) -> ErrorStats:
@@ -275,9 +285,8 @@ class CalibrationResult:
         return kept_fixed(self.model, self.data.measurements, self.blocks,
                           ~np.asarray(ident.unidentifiable, bool), sigmas=self.sigmas,
                           weights=self.measurement_weights,
-                          parameter_set=str(self.options.get("parameters", "custom")),
-                          registered=self.registered,
-                          rtol=float(self.options.get("rtol", 1e-6)))
+                          parameter_set=self.settings.parameter_set,
+                          registered=self.registered, rtol=self.settings.rtol)
 
     @property
     def labels(self) -> tuple[str, ...]:

@@ -41,7 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from poecal.calibration.analysis import expected_rank
-from poecal.calibration.calibrate import calibrate, configuration_folds
+from poecal.calibration.baseline import Baseline
+from poecal.calibration.calibrate import calibrate, configuration_folds, fit_settings
 from poecal.calibration.measurements import Measurements, require_folds, takes_measurements
 from poecal.calibration.nongeometric import (
     Compliance,
@@ -53,14 +54,13 @@ from poecal.calibration.parameters import Block, apply_step, hold_priorities
 from poecal.calibration.residuals import (
     Sigmas,
     measurement_errors,
-    require_sigmas,
     residual_blocks,
 )
-from poecal.calibration.results import CalibrationResult, DataErrors
+from poecal.calibration.results import CalibrationResult
 from poecal.calibration.schema import CandidateDict, SelectionDict
+from poecal.calibration.settings import FitSettings
 from poecal.calibration.spec import ParameterSpec
 from poecal.calibration.svd import (
-    DEFAULT_RTOL,
     full_rank_columns,
     gram_batch_last,
     svd_from_gram,
@@ -201,7 +201,7 @@ class _Context:
     fold_of: np.ndarray
     config: np.ndarray
     k: int
-    options: dict
+    settings: FitSettings  #: of every fold's fit (no held-out data, no terms)
 
     @property
     def folds(self) -> list[np.ndarray]:
@@ -254,7 +254,7 @@ class _Superset:
         harm = Harmonics.build(start, hj, order) if order and hj else None
         blocks = geometric.blocks + tuple(b for b in (comp, harm) if b is not None)
         grams = _fold_grams(start, blocks, ctx.meas, ctx.folds, geometric.measurement_weights,
-                            ctx.options.get("sigmas", Sigmas()))
+                            ctx.settings.sigmas)
         return cls(start, geometric.blocks, comp, harm, grams)
 
     def columns(self, spec: ParameterSpec) -> tuple[tuple[Block, ...], np.ndarray]:
@@ -280,8 +280,7 @@ class _Superset:
 def _linearized(ctx: _Context, terms: tuple[str, ...], spec: ParameterSpec, sup: _Superset,
                 result: CalibrationResult | None = None) -> Candidate:
     """A candidate cross-validated by one-step fits from the geometric solution."""
-    sigmas = ctx.options.get("sigmas", Sigmas())
-    rtol = ctx.options.get("rtol", DEFAULT_RTOL)
+    sigmas, rtol = ctx.settings.sigmas, ctx.settings.rtol
     blocks, cols = sup.columns(spec)
     idx = np.append(cols, sup.grams[0].shape[0] - 1)  # and the residual column
     grams = [G[np.ix_(idx, idx)] for G in sup.grams]
@@ -308,9 +307,9 @@ def _linearized(ctx: _Context, terms: tuple[str, ...], spec: ParameterSpec, sup:
 def _refitted(ctx: _Context, terms: tuple[str, ...], spec: ParameterSpec,
               res: CalibrationResult) -> Candidate:
     """A candidate cross-validated by fits to convergence from its all-data solution."""
-    opts = {**ctx.options, "register": False}
+    settings = ctx.settings.replace(parameters=spec, register=False)
     fits = [calibrate(res.model, ctx.meas.subset(np.flatnonzero(ctx.fold_of != f)),
-                      parameters=spec, **opts).model for f in range(ctx.k)]
+                      settings=settings).model for f in range(ctx.k)]
     pos, rot = ctx.errors(fits)
     ident = res.identifiability
     return ctx.candidate(terms, pos, rot, ident.n_parameters, ident.rank, ident.expected_rank,
@@ -318,19 +317,18 @@ def _refitted(ctx: _Context, terms: tuple[str, ...], spec: ParameterSpec,
 
 
 def _extension_fit(model: RobotModel, meas: Measurements, spec: ParameterSpec,
-                   geometric: CalibrationResult, options: dict) -> CalibrationResult:
+                   geometric: CalibrationResult, settings: FitSettings) -> CalibrationResult:
     """Calibrate an extension from the geometric solution.
 
     Its "before" figures (calibration and held-out data, registered and as given) are
-    the geometric calibration's, so ``--select`` and ``calibrate`` on the same data
-    report the same starting model: the nominal, base registered if it was."""
+    the geometric calibration's (:meth:`Baseline.of_result`), so ``--select`` and
+    ``calibrate`` on the same data report the same starting model: the nominal, base
+    registered if it was.  The held-out errors are added to the chosen one only."""
     start = with_unit_load(geometric.model) if spec.compliance else geometric.model
-    res = calibrate(start, meas, parameters=spec, **{**options, "register": False})
+    res = calibrate(start, meas, settings=settings.replace(parameters=spec, register=False))
     return dataclasses.replace(res, nominal=model, start=geometric.start,
                                registered=geometric.registered,
-                               data=dataclasses.replace(
-                                   res.data, before=geometric.data.before,
-                                   unregistered=geometric.data.unregistered))
+                               data=Baseline.of_result(geometric).data(res.data.after))
 
 
 @takes_measurements
@@ -338,7 +336,7 @@ def select_terms(model: RobotModel, meas: Measurements, *,
                  candidates: tuple[tuple[str, ...], ...] = CANDIDATES, k: int = 5,
                  parameters: str = "full", refit: bool = False,
                  rng: np.random.Generator | None = None, holdout: Measurements | None = None,
-                 **options) -> Selection:
+                 settings: FitSettings | None = None, **keywords) -> Selection:
     """Cross-validate every candidate term set and keep the one the data support (module doc).
 
     Parameters
@@ -354,18 +352,22 @@ def select_terms(model: RobotModel, meas: Measurements, *,
         geometric solution.
     holdout : Measurements, optional
         Held-out data, never used to choose: the chosen result carries its errors.
-    options :
-        Passed to :func:`~poecal.calibration.calibrate.calibrate`.
+    settings : FitSettings, optional
+        Of the fits (their ``parameters`` and ``holdout`` for the two above, their
+        ``terms`` unused), instead of ``parameters``, ``holdout`` and the keywords.
+    keywords :
+        Those of :func:`~poecal.calibration.calibrate.calibrate` that make the
+        settings (``terms`` and ``callback`` are not used).
     """
     k = require_folds(meas, k)
-    if "sigmas" in options:
-        require_sigmas(options["sigmas"])
+    keywords = {key: v for key, v in keywords.items() if key not in ("terms", "callback")}
+    settings = fit_settings(settings, parameters=parameters, holdout=holdout, **keywords)
     fold_of, config = configuration_folds(meas, k, rng)
-    options = {key: v for key, v in options.items()
-               if key not in ("terms", "holdout", "parameters", "callback")}
-    ctx = _Context(meas, fold_of, config, k, options)
+    holdout = settings.holdout
+    settings = settings.replace(holdout=None, terms=())
+    ctx = _Context(meas, fold_of, config, k, settings)
     cands = tuple(dict.fromkeys(((),) + tuple(tuple(c) for c in candidates)))
-    base = ParameterSpec.named(parameters, markers=options.get("estimate_markers", True))
+    base = settings.spec()
     specs = {t: base.with_terms(t) for t in cands}
     joints: tuple[int, ...] = ()
     compliant = [s for s in specs.values() if s.compliance]
@@ -375,13 +377,14 @@ def select_terms(model: RobotModel, meas: Measurements, *,
                  for t, s in specs.items()}
     # The held-out data go to the geometric fit only for their "before" errors (of its
     # start, registered or not): the chosen result reports those, as calibrate does.
-    geometric = calibrate(model, meas, parameters=specs[()], holdout=holdout, **options)
+    geometric = calibrate(model, meas, settings=settings.replace(parameters=specs[()],
+                                                                 holdout=holdout))
     sup = None if refit else _Superset.build(ctx, list(specs.values()), geometric, joints)
     fitted: list[Candidate] = []
     for terms in cands:
         if sup is None:
             res = geometric if not terms else _extension_fit(model, meas, specs[terms],
-                                                             geometric, options)
+                                                             geometric, settings)
             fitted.append(_refitted(ctx, terms, specs[terms], res))
         else:
             fitted.append(_linearized(ctx, terms, specs[terms], sup,
@@ -398,13 +401,9 @@ def select_terms(model: RobotModel, meas: Measurements, *,
     chosen = int(min(within, key=lambda i: (fitted[i].n_parameters, scores[i])))
     c = fitted[chosen]
     res = c.result if c.result is not None else _extension_fit(model, meas, specs[c.terms],
-                                                               geometric, options)
+                                                               geometric, settings)
     if holdout is not None and res is not geometric:
-        ref = geometric.holdout
-        assert ref is not None  # the geometric fit was given the held-out data
-        res = dataclasses.replace(res, holdout=DataErrors(
-            holdout, after=measurement_errors(res.model, holdout), before=ref.before,
-            unregistered=ref.unregistered))
+        res = dataclasses.replace(res, holdout=Baseline.of_result(geometric).held_out(res.model))
     fitted[chosen] = dataclasses.replace(c, result=res)
     return Selection(tuple(fitted), chosen, best, gain, gain_se, supported, diff, se, k, refit)
 

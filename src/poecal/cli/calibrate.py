@@ -43,16 +43,16 @@ def run(args: argparse.Namespace) -> int:
     with session(source, data=args.data, holdout=args.holdout, model_outputs=[args.output],
                  outputs=[args.json, args.report]) as (inputs, out):
         model = terms.prepare(inputs.model)
-        kwargs = terms.calibrate_kwargs(fit)
+        settings = terms.settings(fit, inputs.holdout)
         selection = None
         if terms.select:
             selection = poecal.select_terms(model, inputs.data, k=terms.folds,
-                                            holdout=inputs.holdout, **kwargs)
+                                            settings=settings)
             result = selection.result
         else:
             with console.progress(fit.max_iterations, "calibrating") as callback:
-                result = poecal.calibrate(model, inputs.data, holdout=inputs.holdout,
-                                          callback=callback, **kwargs)
+                result = poecal.calibrate(model, inputs.data, settings=settings,
+                                          callback=callback)
         fit.check_identifiable(result, inputs.data)
         if args.strict and not result.converged:
             raise poecal.PoecalError(result.warnings[0], source=args.data, where="--strict")

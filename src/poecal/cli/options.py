@@ -136,17 +136,16 @@ class TermOptions:
         """The options as given, for the summary's ``cli_options``."""
         return asdict(self)
 
-    def calibrate_kwargs(self, fit: FitOptions) -> dict:
-        """``fit``'s keyword arguments of :func:`poecal.calibrate` with the terms and the
-        joint sigmas (SI: rad, m)."""
-        kw = fit.calibrate_kwargs()
+    def settings(self, fit: FitOptions, holdout: poecal.Measurements | None = None
+                 ) -> poecal.FitSettings:
+        """``fit``'s settings (:meth:`FitOptions.settings`) with the terms and the joint
+        sigmas (SI: rad, m)."""
+        settings = fit.settings(holdout)
         if self.sigma_joint_urad is not None:
             joint = tuple(x * 1e-6 for x in self.sigma_joint_urad)
-            kw["sigmas"] = dataclasses.replace(kw["sigmas"],
-                                               joint=joint[0] if len(joint) == 1 else joint)
-        if self.terms:
-            kw["terms"] = self.terms
-        return kw
+            settings = settings.replace(sigmas=dataclasses.replace(
+                settings.sigmas, joint=joint[0] if len(joint) == 1 else joint))
+        return settings.replace(terms=self.terms) if self.terms else settings
 
 
 @dataclass(frozen=True)
@@ -193,11 +192,11 @@ class FitOptions:
         return poecal.Sigmas(position_m=self.sigma_position_um * 1e-6,
                              rotation_rad=self.sigma_rotation_urad * 1e-6)
 
-    def calibrate_kwargs(self) -> dict:
-        """Keyword arguments of :func:`poecal.calibrate`."""
-        return {"parameters": self.parameters, "method": self.method, "loss": self.loss,
-                "sigmas": self.sigmas, "register": self.register,
-                "max_iterations": self.max_iterations}
+    def settings(self, holdout: poecal.Measurements | None = None) -> poecal.FitSettings:
+        """The :class:`poecal.FitSettings` these options make (with the held-out data)."""
+        return poecal.FitSettings(parameters=self.parameters, method=self.method,
+                                  loss=self.loss, sigmas=self.sigmas, register=self.register,
+                                  max_iterations=self.max_iterations, holdout=holdout)
 
     def record(self) -> dict:
         """The options as given, for the summary's ``cli_options``."""

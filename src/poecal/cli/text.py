@@ -52,7 +52,7 @@ def calibration_table(result: poecal.CalibrationResult) -> str:
         rows += [(f"held-out {nominal}", result.holdout.before_stats),
                  ("held-out calibrated", result.holdout.after_stats)]
     ident = result.identifiability
-    threshold = result.options.get("outlier_threshold", 3.0)
+    threshold = result.settings.outlier_threshold
     kept = [f"  {k['text']}" for k in result.kept_fixed]
     return "\n".join([
         stats_table(rows),
