@@ -141,3 +141,15 @@ def test_every_module_is_checked():
     packages = {m.split(".")[1] for m in MODULES if m.count(".") >= 1}
     assert packages - {"__main__"} <= set(LAYERS)
     assert {"lie", "kinematics", "calibration", "io", "robots", "report", "cli"} <= packages
+
+
+def test_fit_settings_are_typed_not_an_options_dict():
+    """The fit's settings travel as one FitSettings: no module reads them back from a dict
+    with its own defaults, and only FitSettings.as_dict makes the summary's dict."""
+    bad = []
+    for m, path in MODULES.items():
+        text = path.read_text()
+        for needle in ('options.get("', "options: dict\n", "**options)"):
+            if needle in text:
+                bad.append(f"{m}: {needle.strip()}")
+    assert not bad, "; ".join(bad)
