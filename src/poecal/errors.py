@@ -59,6 +59,8 @@ def printable(text: str | os.PathLike) -> str:
     that is not UTF-8 (a surrogate escape) as ``\\xNN``, any other lone surrogate as
     ``\\uXXXX``; other text unchanged."""
     s = os.fspath(text)
+    if s.isascii():  # the common case, and a whole JSON summary: no scan of megabytes
+        return s
     return _SURROGATE.sub(_escaped, s) if _SURROGATE.search(s) else s
 
 
