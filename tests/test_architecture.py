@@ -8,6 +8,7 @@ translation of its arguments.
 from __future__ import annotations
 
 import ast
+import re
 from collections import defaultdict
 from pathlib import Path
 
@@ -16,8 +17,8 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src" / "poecal"
 
 #: Bottom up; a module may import from its own layer and the layers below.
-LAYERS = ("errors", "lie", "kinematics", "calibration", "io", "robots", "exports", "models",
-          "facade", "report", "cli")
+LAYERS = ("errors", "lie", "kinematics", "data", "io", "calibration", "robots", "exports",
+          "models", "facade", "report", "cli")
 MAX_LINES = 450
 MAX_COMMAND_LINES = 90
 
@@ -81,6 +82,29 @@ def test_imports_point_down_the_layers():
                                                                    for m, t in wrong)
 
 
+def test_file_formats_import_nothing_of_the_calibration():
+    # io sits below calibration: the data types it reads and writes live in poecal.data
+    bad = [f"{m} -> {t}" for m, ts in _graph().items() if m.startswith("poecal.io")
+           for t in ts if t.startswith("poecal.calibration")]
+    assert not bad, "file formats importing the calibration: " + ", ".join(bad)
+
+
+def test_one_configuration_sampler():
+    # every uniform draw of configurations goes through kinematics/sampling.py, within
+    # the joint limits (none draws +-pi on a prismatic joint)
+    bad = [m for m, p in MODULES.items() if m != "poecal.kinematics.sampling"
+           and "uniform(-np.pi, np.pi" in p.read_text()]
+    assert not bad, "configurations drawn outside the sampler: " + ", ".join(bad)
+
+
+def test_one_robot_model_check():
+    # kinematics/checks.py require_model is the only type test of a RobotModel
+    test = re.compile(r"isinstance\([^)]*RobotModel|require_type\([^,]+, RobotModel")
+    bad = [m for m, p in MODULES.items() if m != "poecal.kinematics.checks"
+           and test.search(p.read_text())]
+    assert not bad, "RobotModel checked outside kinematics.checks: " + ", ".join(bad)
+
+
 def test_import_graph_has_no_cycle():
     g = _graph()
     state: dict[str, int] = {}
@@ -140,4 +164,4 @@ def test_every_module_is_checked():
     # the walk sees every package of the layer table, and the table names every package
     packages = {m.split(".")[1] for m in MODULES if m.count(".") >= 1}
     assert packages - {"__main__"} <= set(LAYERS)
-    assert {"lie", "kinematics", "calibration", "io", "robots", "report", "cli"} <= packages
+    assert {"lie", "kinematics", "data", "calibration", "io", "robots", "report", "cli"} <= packages

@@ -56,7 +56,7 @@ from poecal.calibration import (
     with_payload,
     with_unit_load,
 )
-from poecal.calibration.measurements import Measurements
+from poecal.data.measurements import Measurements
 from poecal.errors import (
     DataError,
     IdentifiabilityError,

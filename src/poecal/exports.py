@@ -77,15 +77,15 @@ import numpy as np
 from poecal import io
 from poecal.calibration.analysis import expected_rank
 from poecal.calibration.calibrate import calibrate
-from poecal.calibration.measurements import Measurements
-from poecal.calibration.simulate import random_configurations
 from poecal.calibration.spec import ParameterSpec
+from poecal.data.measurements import Measurements
 from poecal.errors import IdentifiabilityError, ModelError
 from poecal.io.urdf_writer import moving_link_frames
 from poecal.kinematics.checks import require_path
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.frames import onto_axis
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.sampling import random_configurations
 from poecal.lie import se3, so3
 
 __all__ = ["OffsetsExport", "controller_offsets", "dump_offsets", "UrKinematics",

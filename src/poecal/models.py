@@ -29,13 +29,12 @@ from typing import Literal
 import numpy as np
 
 from poecal import exports, io, robots
-from poecal.calibration.measurements import require_model
-from poecal.calibration.simulate import random_configurations
 from poecal.errors import ModelError, OutputError, PoecalError
 from poecal.io import atomic
-from poecal.kinematics.checks import require_path
+from poecal.kinematics.checks import require_model, require_path
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.sampling import random_configurations
 from poecal.lie import se3
 
 __all__ = ["BUILTIN_PREFIX", "MODEL_EXTENSIONS", "is_builtin", "load_any_model",
@@ -160,7 +159,8 @@ class Written:
 
 
 def _q(model: RobotModel) -> np.ndarray:
-    return np.random.default_rng(0).uniform(-np.pi, np.pi, size=(64, model.n_joints))
+    """64 seeded configurations within the joint limits, to judge a written file on."""
+    return random_configurations(model, 64, np.random.default_rng(0))
 
 
 def _geometric_part(model: RobotModel, path: str | os.PathLike, fmt: str) -> RobotModel:

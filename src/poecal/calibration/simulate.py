@@ -22,12 +22,12 @@ from poecal.kinematics.checks import (
     require_count,
     require_model,
     require_names,
-    require_number,
     require_rng,
     require_type,
 )
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.sampling import random_configurations
 from poecal.kinematics.stations import Station
 from poecal.lie import se3, so3
 
@@ -98,25 +98,6 @@ def perturb_model(model: RobotModel, rng: np.random.Generator,
         b = np.concatenate([rng.normal(size=3) * size.base_rad, rng.normal(size=3) * size.base_m])
         true = true.replace(base=se3.exp(b) @ true.base)
     return true
-
-
-def random_configurations(model: RobotModel, n: int, rng: np.random.Generator,
-                          margin: float = 0.0) -> np.ndarray:
-    """``n`` joint configurations uniform within the limits (±pi, ±0.5 m without limits)."""
-    require_model(model)
-    n = require_count(n, "n", 0)
-    require_rng(rng)
-    margin = require_number(margin, "margin", 0.0, 0.5, below=True)
-    lo, hi = [], []
-    for j in model.joints:
-        if j.limits is not None:
-            a, b = j.limits
-        else:
-            a, b = (-0.5, 0.5) if j.type == "prismatic" else (-np.pi, np.pi)
-        pad = margin * (b - a)
-        lo.append(a + pad)
-        hi.append(b - pad)
-    return rng.uniform(lo, hi, size=(n, model.n_joints))
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,7 @@ from poecal.errors import DataError, ModelError
 from poecal.kinematics.checks import require_model, require_names
 from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.sampling import joint_ranges
 
 __all__ = ["Tracker", "Stages", "measured_points", "planned_measurements", "joint_bounds",
            "candidate_configurations"]
@@ -134,17 +135,15 @@ def planned_measurements(model: RobotModel, q: np.ndarray, kind: str | None = No
 
 def joint_bounds(model: RobotModel, margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Joint ranges less ``margin`` (fraction of each range at each end, ``0 <= margin <
-    0.5``); revolute joints without limits span ``±pi``, prismatic ones need limits."""
+    0.5``; :func:`poecal.kinematics.sampling.joint_ranges`); revolute joints without
+    limits span ``±pi``, prismatic ones need limits."""
     if not 0 <= margin < 0.5:
         raise DataError(f"must be at least 0 and below 0.5, got {margin:g}", where="margin")
-    lo, hi = np.empty(model.n_joints), np.empty(model.n_joints)
     for i, j in enumerate(model.joints):
         if j.limits is None and j.type == "prismatic":
             raise ModelError(f"prismatic joint {j.name!r} has no limits: give its limits in "
                              "the model to plan within them", where=f"joints[{i}] ({j.name})")
-        a, b = j.limits if j.limits is not None else (-np.pi, np.pi)
-        lo[i], hi[i] = a + margin * (b - a), b - margin * (b - a)
-    return lo, hi
+    return joint_ranges(model, margin)
 
 
 def candidate_configurations(model: RobotModel, n: int, rng: np.random.Generator, *,

@@ -1,7 +1,8 @@
 """File formats: poecal YAML/JSON models, DH tables, URDF, measurement CSV; atomic output.
 
 One module per format; :mod:`poecal.io._schema` holds what the formats share.
-Imports point down only (io -> calibration/kinematics/lie), never up.  Choosing
+Imports point down only (io -> data/kinematics/lie), never up: nothing of
+:mod:`poecal.calibration`, which sits above.  Choosing
 the format of a file (``builtin:NAME``, ``.urdf``, ``poecal: 1``, ``dh: 1``) is
 :mod:`poecal.models`' job, above this package and :mod:`poecal.robots`.
 """

@@ -18,12 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from poecal.calibration.measurements import MAX_MAGNITUDE as MAX_MEASURED
 from poecal.errors import ModelError, PoecalError
 from poecal.io._parse import parse_json, parse_yaml, yaml_dumper
 from poecal.io.atomic import atomic_write_text
 from poecal.io.source import read_bytes
 from poecal.kinematics.model import Marker
+from poecal.kinematics.values import MAX_MAGNITUDE as MAX_MEASURED
 from poecal.lie import so3
 
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}

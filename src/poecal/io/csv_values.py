@@ -15,7 +15,7 @@ import warnings
 
 import numpy as np
 
-from poecal.calibration.measurements import MAX_MAGNITUDE, Measurements
+from poecal.data.measurements import MAX_MAGNITUDE, Measurements
 from poecal.errors import DataError
 from poecal.io._warnings import UnitsWarning
 from poecal.io.csv_columns import Columns, split_unit, to_si
@@ -93,8 +93,8 @@ def joint_matrix(t: Table, model: RobotModel, cols: Columns, *,
 
 def _check_magnitude(t: Table, cols: Columns, q: np.ndarray) -> None:
     """Refuse (DataError naming the file, line and column) a joint reading beyond
-    :data:`~poecal.calibration.measurements.MAX_MAGNITUDE` (rad or m), the rule of
-    :class:`~poecal.calibration.measurements.Measurements`."""
+    :data:`~poecal.data.measurements.MAX_MAGNITUDE` (rad or m), the rule of
+    :class:`~poecal.data.measurements.Measurements`."""
     bad = ~(np.abs(q) <= MAX_MAGNITUDE)
     if not bad.any():
         return

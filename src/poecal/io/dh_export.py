@@ -37,6 +37,7 @@ from poecal.io._warnings import warn_joint_errors_dropped
 from poecal.io.dh import DHRow, DHTable, dh_forward_kinematics, dh_link_transform
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.sampling import random_configurations
 from poecal.lie import se3, so3
 from poecal.lie.vectors import perpendicular_basis
 
@@ -234,8 +235,8 @@ def _reach(model: RobotModel) -> float:
 def table_deviation(model: RobotModel, table: DHTable, n: int = 64,
                     seed: int = 0) -> tuple[float, float]:
     """Worst position (m) and rotation (rad) difference of the table's FK from the model's
-    (world frame) at ``n`` random configurations."""
-    q = np.random.default_rng(seed).uniform(-np.pi, np.pi, size=(n, model.n_joints))
+    (world frame) at ``n`` random configurations within the joint limits."""
+    q = random_configurations(model, n, np.random.default_rng(seed))
     pos, rot = se3.distance(dh_forward_kinematics(table, q),
                             forward_kinematics(model, q, frame="world"))
     return float(pos.max()), float(rot.max())

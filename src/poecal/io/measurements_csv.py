@@ -77,7 +77,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from poecal.calibration.measurements import Measurements, require_measurements, require_model
+from poecal.data.measurements import Measurements, require_measurements
 from poecal.errors import DataError
 from poecal.io.atomic import atomic_write_text
 from poecal.io.csv_columns import POSITION, QUATERNION, classify
@@ -90,7 +90,7 @@ from poecal.io.csv_values import (
     sigma_column,
     station_labels,
 )
-from poecal.kinematics.checks import require_path
+from poecal.kinematics.checks import require_model, require_path
 from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.lie import so3

@@ -49,13 +49,12 @@ from pathlib import Path
 
 import numpy as np
 
-from poecal.calibration.measurements import require_model
 from poecal.errors import DataError
 from poecal.io.atomic import atomic_write_text
 from poecal.io.csv_columns import Columns, classify, from_si
 from poecal.io.csv_table import Table, csv_text, read_table
 from poecal.io.csv_values import joint_matrix, positions, rotations
-from poecal.kinematics.checks import require_path
+from poecal.kinematics.checks import require_model, require_path
 from poecal.kinematics.ik import IKResult
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value

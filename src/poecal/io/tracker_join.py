@@ -64,7 +64,7 @@ from datetime import datetime, timezone
 
 import numpy as np
 
-from poecal.calibration.measurements import Measurements
+from poecal.data.measurements import Measurements
 from poecal.errors import DataError
 from poecal.io.csv_columns import Columns, classify, to_si
 from poecal.io.csv_table import NUMBER, Table, cell_float, is_number, read_table

@@ -83,6 +83,7 @@ from poecal.kinematics.checks import require_model, require_path
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.frames import onto_axis
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.sampling import random_configurations
 from poecal.lie import se3
 
 __all__ = ["dump_urdf", "calibrated_urdf", "source_urdf", "dropin_problem", "moving_link_frames"]
@@ -394,7 +395,7 @@ def _check(data: bytes, model: RobotModel, source: str) -> None:
     u = model.urdf
     model = model.replace(joint_errors=None)  # what a URDF carries
     back = load_urdf(data, u.base_link, u.tip_link, marker_links=u.marker_links)
-    q = np.random.default_rng(0).uniform(-np.pi, np.pi, size=(64, model.n_joints))
+    q = random_configurations(model, 64, np.random.default_rng(0))
     reach = 1.0 + float(np.abs(model.home[:3, 3]).max())
     err = float(np.abs(forward_kinematics(back, q) - forward_kinematics(model, q)).max())
     if model.markers:

@@ -1,0 +1,281 @@
+"""Measurement sets: joint readings with measured tool poses or marker positions.
+
+All values SI (metres, radians) and in the instrument's (world) frame; the
+model's ``base`` maps the robot base frame into that frame.  Readers for files
+live in :mod:`poecal.io.measurements_csv`, the calibration that uses them in
+:mod:`poecal.calibration`; this module sits below both, so the file formats need
+nothing of the calibration.
+
+Checks
+------
+A :class:`Measurements` refuses, with a :class:`~poecal.errors.DataError` naming the
+row (``line <k>`` of its ``source`` file, else ``row <i>``, the index into the
+arrays) and the column: NaN or infinite values, and joint readings, positions or
+pose entries beyond :data:`MAX_MAGNITUDE` (1e6: a thousand kilometres, or a
+million radians, is no robot's and no instrument's, even in the wrong unit, while
+sums of squares of such numbers stay far from floating-point overflow); sigmas
+outside ``[MIN_SIGMA, MAX_MAGNITUDE]``; marker indices below -1.
+:func:`require_measurements` checks an argument's type (a :class:`TypeError` that
+says what was expected and how to get it) and that the data fit the model (joint
+count, marker indices: a DataError naming the row).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from poecal.errors import DataError
+from poecal.kinematics.checks import file_hint, require_type
+from poecal.kinematics.model import RobotModel
+from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value
+
+__all__ = ["Measurements", "Kind", "MAX_MAGNITUDE", "MIN_SIGMA", "require_measurements"]
+
+Kind = Literal["pose", "position"]
+
+#: The smallest sigma (m or rad): 1e-9, a nanometre (a nanoradian), finer than any
+#: instrument that measures a robot; one picometre row among micrometre rows would
+#: outweigh all the others and make the rank test see too few parameters.
+MIN_SIGMA = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Measurements:
+    """A set of ``m`` measurements (immutable: every array is a read-only copy).
+
+    Attributes
+    ----------
+    q : ndarray, shape (m, n)
+        Joint readings (rad; m for prismatic joints).
+    kind : {"pose", "position"}
+    poses : ndarray, shape (m, 4, 4), or None
+        Measured tool poses (``kind == "pose"``).
+    positions : ndarray, shape (m, 3), or None
+        Measured marker positions (``kind == "position"``).
+    marker : ndarray of int, shape (m,), or None
+        Index into ``model.markers`` of the marker each row measured
+        (``kind == "position"``; ``-1`` means the tool-frame origin).
+    sigma_position : ndarray, shape (m,), or None
+        Per-row position standard deviation (m); ``None`` uses the solver default.
+    sigma_rotation : ndarray, shape (m,), or None
+        Per-row rotation standard deviation (rad), pose data only.
+    source : str or None
+        File the data came from, for messages.
+    rows : ndarray of int, shape (m,)
+        1-based line numbers in ``source`` (header = line 1), for messages.
+    station : ndarray of int, shape (m,), or None
+        Index into ``station_names`` of the instrument station (tracker
+        placement) each row was measured from; None: one station, the frame
+        the model's ``base`` refers to.  Each row's pose or position is in its
+        own station's frame.
+    station_names : tuple of str
+        Station labels (from a file: in order of first appearance).  The
+        reference station, whose frame is the measurement frame, is the first
+        row's (:func:`poecal.calibration.stations.reference_station`).
+    """
+
+    q: np.ndarray
+    kind: Kind
+    poses: np.ndarray | None = None
+    positions: np.ndarray | None = None
+    marker: np.ndarray | None = None
+    sigma_position: np.ndarray | None = None
+    sigma_rotation: np.ndarray | None = None
+    source: str | None = None
+    rows: np.ndarray = field(default=None)  # type: ignore[assignment]
+    station: np.ndarray | None = None
+    station_names: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        q = _numbers(self.q, "q")
+        if q.ndim != 2:
+            raise DataError(f"joint readings must be an (m, n) table, got shape {q.shape}",
+                            source=self.source)
+        m = q.shape[0]
+        rows = np.arange(2, m + 2) if self.rows is None else np.array(self.rows, dtype=int)
+        object.__setattr__(self, "rows", rows)
+        object.__setattr__(self, "q", q)
+        self._check_magnitude(q, "joint reading", "joint")
+        if self.kind == "pose":
+            if self.poses is None or np.shape(self.poses) != (m, 4, 4):
+                raise DataError("pose data need poses of shape (m, 4, 4)", source=self.source)
+            poses = _numbers(self.poses, "poses")
+            self._check_magnitude(poses.reshape(m, 16), "pose entry", "entry")
+            object.__setattr__(self, "poses", poses)
+        elif self.kind == "position":
+            if self.positions is None or np.shape(self.positions) != (m, 3):
+                raise DataError("position data need positions of shape (m, 3)",
+                                source=self.source)
+            positions = _numbers(self.positions, "positions")
+            self._check_magnitude(positions, "position", "xyz")
+            object.__setattr__(self, "positions", positions)
+            marker = np.full(m, -1) if self.marker is None else _numbers(self.marker, "marker")
+            if np.any(marker != np.round(marker)):
+                raise TypeError("Measurements.marker: expected integer indices into "
+                                "model.markers (-1: the tool-frame origin)")
+            marker = marker.astype(int)
+            if marker.shape != (m,):
+                raise DataError(f"marker must be one index per row, shape ({m},), got shape "
+                                f"{marker.shape}", source=self.source)
+            below = np.flatnonzero(marker < -1)
+            if below.size:
+                raise DataError(f"marker index {marker[below[0]]} is not an index into the "
+                                "model's markers (-1: the tool-frame origin)",
+                                source=self.source, where=self.where(int(below[0])))
+            object.__setattr__(self, "marker", marker)
+        else:
+            raise DataError(f"unknown measurement kind {self.kind!r}", source=self.source)
+        for name in ("sigma_position", "sigma_rotation"):
+            val = getattr(self, name)
+            if val is not None:
+                val = np.broadcast_to(_numbers(val, name), (m,)).copy()
+                ok = (val >= MIN_SIGMA) & (val <= MAX_MAGNITUDE)
+                if not np.all(ok):
+                    bad = int(np.flatnonzero(~ok)[0])
+                    raise DataError(f"{name} must be positive, from {MIN_SIGMA:g} to "
+                                    f"{MAX_MAGNITUDE:g}, got {val[bad]:g}", source=self.source,
+                                    where=self.where(bad))
+                object.__setattr__(self, name, val)
+        self._check_stations(m)
+        # Immutable like the model: the arrays are this object's own copies, read-only.
+        for name in ("q", "poses", "positions", "marker", "sigma_position", "sigma_rotation",
+                     "rows", "station"):
+            val = getattr(self, name)
+            if val is not None:
+                val.setflags(write=False)
+
+    def where(self, i: int) -> str:
+        """Where row ``i`` (an index into the arrays) is: ``line <k>`` of the ``source``
+        file, else ``row <i>``."""
+        return f"line {self.rows[i]}" if self.source is not None else f"row {i}"
+
+    def _check_magnitude(self, a: np.ndarray, what: str, column: str) -> None:
+        """Refuse NaN, infinity and magnitudes beyond :data:`MAX_MAGNITUDE` in ``a`` (m, k)."""
+        bad = first_bad_value(a)
+        if bad is None:
+            return
+        i, j, problem = bad
+        label = "xyz"[j] if column == "xyz" else f"{column} {j + 1}"
+        raise DataError(f"{what} ({label}) is {problem}", source=self.source,
+                        where=self.where(i))
+
+    def check_model(self, model: RobotModel) -> None:
+        """Refuse (DataError) data that do not fit ``model``: a joint count other than
+        ``model.n_joints``, a marker index beyond ``model.markers``."""
+        n = self.q.shape[1]
+        if n != model.n_joints:
+            raise DataError(f"the data have {n} joint values per row, the model "
+                            f"{model.name!r} has {model.n_joints} joints", source=self.source)
+        if self.kind == "position" and len(self):
+            beyond = np.flatnonzero(self.marker >= len(model.markers))
+            if beyond.size:
+                i = int(beyond[0])
+                raise DataError(f"marker index {self.marker[i]} is beyond the "
+                                f"{len(model.markers)} markers of the model {model.name!r} "
+                                f"(indices 0 to {len(model.markers) - 1}; -1: the tool-frame "
+                                f"origin; {beyond.size} of the {len(self)} rows)",
+                                source=self.source,
+                                where=self.where(i))
+
+    def _check_stations(self, m: int) -> None:
+        names = self.station_names
+        if not isinstance(names, (tuple, list)) or not all(isinstance(n, str) for n in names):
+            raise DataError(f"station_names must be a tuple of labels, got {names!r}",
+                            source=self.source)
+        object.__setattr__(self, "station_names", tuple(names))
+        if self.station is None:
+            if names:
+                raise DataError("station_names given without a station index per row",
+                                source=self.source)
+            return
+        st = np.asarray(self.station)
+        if st.shape != (m,) or (m and not np.issubdtype(st.dtype, np.integer)):
+            raise DataError(f"station must be one integer index per row, shape ({m},), got "
+                            f"{st.dtype} of shape {st.shape} (labels: use "
+                            "Measurements.station_index)", source=self.source)
+        st = st.astype(int)
+        bad = np.flatnonzero((st < 0) | (st >= len(names)))
+        if bad.size:
+            raise DataError(f"station index {st[bad[0]]} is not one of the {len(names)} "
+                            "station_names", source=self.source,
+                            where=f"row {self.rows[bad[0]]}")
+        if len(set(names)) != len(names):
+            raise DataError(f"station names repeat: {list(names)}", source=self.source)
+        object.__setattr__(self, "station", st)
+
+    @classmethod
+    def station_index(cls, labels: ArrayLike) -> tuple[np.ndarray, tuple[str, ...]]:
+        """``(station, station_names)`` of per-row labels, names in order of first appearance."""
+        labels = [str(x) for x in np.asarray(labels, dtype=object).reshape(-1)]
+        names: dict[str, int] = {}
+        idx = np.array([names.setdefault(x, len(names)) for x in labels], dtype=int)
+        return idx, tuple(names)
+
+    @property
+    def n_stations(self) -> int:
+        """Number of instrument stations (1 without a station column)."""
+        return max(len(self.station_names), 1)
+
+    def __len__(self) -> int:
+        return int(self.q.shape[0])
+
+    @property
+    def n_residuals(self) -> int:
+        """Scalar equations the set contributes: 6 per pose, 3 per position."""
+        return len(self) * (6 if self.kind == "pose" else 3)
+
+    def subset(self, index: ArrayLike | slice) -> Measurements:
+        """The measurements at ``index`` (integer or boolean array, or a slice).
+
+        Rows of checked measurements need no new checks: the subset is made without
+        them, and a slice gives read-only views (no copy), which is how the solvers
+        walk a large data set chunk by chunk.
+        """
+        idx = index if isinstance(index, slice) else np.asarray(index)
+        if not isinstance(idx, slice) and idx.ndim != 1:
+            raise DataError(f"a subset takes a 1-d index array or a slice, got shape {idx.shape}",
+                            source=self.source)
+        sub = object.__new__(Measurements)
+        for f in fields(self):
+            val = getattr(self, f.name)
+            if isinstance(val, np.ndarray):
+                val = val[idx]
+                val.setflags(write=False)
+            object.__setattr__(sub, f.name, val)
+        return sub
+
+    @classmethod
+    def from_poses(cls, q: ArrayLike, poses: ArrayLike, **kw) -> Measurements:
+        return cls(q=q, kind="pose", poses=poses, **kw)
+
+    @classmethod
+    def from_positions(cls, q: ArrayLike, positions: ArrayLike, marker: ArrayLike | None = None,
+                       **kw) -> Measurements:
+        return cls(q=q, kind="position", positions=positions, marker=marker, **kw)
+
+
+def _numbers(a: ArrayLike, name: str) -> np.ndarray:
+    """``a`` as a float array (a copy), or a TypeError naming ``name``."""
+    try:
+        return np.array(a, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"Measurements.{name}: expected an array of numbers, got "
+                        f"{type(a).__name__}") from None
+
+
+def require_measurements(obj: object, arg: str = "meas",
+                         model: RobotModel | None = None) -> Measurements:
+    """``obj`` if it is :class:`Measurements` (fitting ``model``, if given:
+    :meth:`Measurements.check_model`), else a TypeError saying how to get them (for a
+    file name: the ``load_measurements`` call that reads it)."""
+    hint = (file_hint(obj, "read it with poecal.load_measurements({}, model)") or
+            "read a file with poecal.load_measurements(path, model) or build them with "
+            "poecal.Measurements.from_poses(q, poses) or .from_positions(q, positions, marker)")
+    require_type(obj, Measurements, arg, "Measurements", hint)
+    if model is not None:
+        obj.check_model(model)  # type: ignore[union-attr]
+    return obj  # type: ignore[return-value]
