@@ -105,6 +105,19 @@ def test_one_robot_model_check():
     assert not bad, "RobotModel checked outside kinematics.checks: " + ", ".join(bad)
 
 
+def test_no_arrow_runs_back_up_to_the_launcher():
+    # poecal_cli (the console script) sits above the library; only ``python -m poecal``'s
+    # __main__ hands over to it
+    bad = []
+    for m, p in MODULES.items():
+        for node in ast.walk(ast.parse(p.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            if m != "poecal.__main__" and any(n.split(".")[0] == "poecal_cli" for n in names):
+                bad.append(m)
+    assert not bad, "the library imports the launcher: " + ", ".join(bad)
+
+
 def test_import_graph_has_no_cycle():
     g = _graph()
     state: dict[str, int] = {}
@@ -165,3 +178,25 @@ def test_every_module_is_checked():
     packages = {m.split(".")[1] for m in MODULES if m.count(".") >= 1}
     assert packages - {"__main__"} <= set(LAYERS)
     assert {"lie", "kinematics", "data", "calibration", "io", "robots", "report", "cli"} <= packages
+
+
+def test_the_public_names_are_imported_on_first_use():
+    # ``import poecal`` imports nothing heavy; every public name resolves, from the
+    # module the static (TYPE_CHECKING) imports name for it
+    import subprocess
+    import sys
+
+    code = "import sys, poecal; print(sorted({'numpy', 'poecal_cli'} & set(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+    import poecal
+
+    static = {}
+    for node in ast.walk(ast.parse(MODULES["poecal"].read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module != "importlib" and node.module:
+            for a in node.names:
+                static[a.name] = getattr(__import__(node.module, fromlist=[a.name]), a.name)
+    static.pop("TYPE_CHECKING", None)
+    assert set(static) | {"__version__"} == set(poecal.__all__)
+    for name, value in static.items():
+        assert getattr(poecal, name) is value, name

@@ -5,97 +5,150 @@ Formula".  Twists are ``(omega, v)``; lengths in metres, angles in radians.
 
 This is the public API; the command line (:mod:`poecal.cli`) uses only it.  The
 layers, bottom up: :mod:`poecal.lie` -> :mod:`poecal.kinematics` ->
-:mod:`poecal.calibration` -> :mod:`poecal.io` -> :mod:`poecal.robots` ->
-:mod:`poecal.models` -> this package -> :mod:`poecal.report` -> :mod:`poecal.cli`
-(docs/architecture.md).
+:mod:`poecal.data` -> :mod:`poecal.io` -> :mod:`poecal.calibration` ->
+:mod:`poecal.robots` -> :mod:`poecal.models` -> this package -> :mod:`poecal.report`
+-> :mod:`poecal.cli` (docs/architecture.md).
+
+Each public name is imported when first used (``poecal.calibrate``, ``from poecal
+import calibrate``: PEP 562's module ``__getattr__``), so ``import poecal`` itself
+imports neither numpy nor the launcher above it: ``python -m poecal`` runs
+:mod:`poecal.__main__`, which hands over to the console script's launcher
+(:mod:`poecal_cli`) before any heavy import, and the package knows nothing of it.
 """
 
-import sys as _sys
+from importlib import import_module
+from typing import TYPE_CHECKING
 
-if _sys.argv[:1] == ["-m"]:  # perhaps `python -m poecal`: handle Ctrl-C before the imports
-    import poecal_cli as _launcher
+if TYPE_CHECKING:  # the same names, for readers and type checkers
+    from poecal import io, robots
+    from poecal.calibration import (
+        CRITERIA,
+        LOSSES,
+        METHODS,
+        SUBSETS,
+        TERMS,
+        CalibrationResult,
+        CrossValidation,
+        DataErrors,
+        ErrorStats,
+        Identifiability,
+        MeasurementErrors,
+        ParameterSpec,
+        Perturbation,
+        Plan,
+        Selection,
+        Sigmas,
+        Simulation,
+        Tracker,
+        TrackerNoise,
+        analyze,
+        calibrate,
+        cross_validate,
+        measurement_errors,
+        perturb_model,
+        plan_configurations,
+        planned_measurements,
+        random_configurations,
+        refit_base,
+        select_terms,
+        simulate_calibration,
+        simulate_measurements,
+        validate,
+        with_gravity,
+        with_payload,
+        with_unit_load,
+    )
+    from poecal.data import Measurements
+    from poecal.errors import (
+        DataError,
+        IdentifiabilityError,
+        ModelError,
+        OutputError,
+        PoecalError,
+        one_line_warnings,
+    )
+    from poecal.io import (
+        DHTable,
+        UnitsWarning,
+        dump_measurements,
+        dump_model,
+        dump_poses,
+        dump_urdf,
+        load_dh,
+        load_joints,
+        load_measurements,
+        load_model,
+        load_targets,
+        load_urdf,
+    )
+    from poecal.kinematics import (
+        IKResult,
+        Joint,
+        JointErrors,
+        Load,
+        Marker,
+        RobotModel,
+        compensate,
+        forward_kinematics,
+        forward_kinematics_body,
+        inverse_kinematics,
+        jacobian_body,
+        jacobian_space,
+        marker_positions,
+    )
+    from poecal.lie import se3, so3
+    from poecal.models import dump_any_model, load_any_model
 
-    if _launcher.started_as_module():
-        _launcher.install()
+#: Where each public name lives, by module (imported when first used).
+_PUBLIC: dict[str, tuple[str, ...]] = {
+    "poecal.calibration": (
+        "CRITERIA", "LOSSES", "METHODS", "SUBSETS", "TERMS", "CalibrationResult",
+        "CrossValidation", "DataErrors", "ErrorStats", "Identifiability", "MeasurementErrors",
+        "ParameterSpec", "Perturbation", "Plan", "Selection", "Sigmas", "Simulation", "Tracker",
+        "TrackerNoise", "analyze", "calibrate", "cross_validate", "measurement_errors",
+        "perturb_model", "plan_configurations", "planned_measurements", "random_configurations",
+        "refit_base", "select_terms", "simulate_calibration", "simulate_measurements",
+        "validate", "with_gravity", "with_payload", "with_unit_load",
+    ),
+    "poecal.data": ("Measurements",),
+    "poecal.errors": (
+        "DataError", "IdentifiabilityError", "ModelError", "OutputError", "PoecalError",
+        "one_line_warnings",
+    ),
+    "poecal.io": (
+        "DHTable", "UnitsWarning", "dump_measurements", "dump_model", "dump_poses", "dump_urdf",
+        "load_dh", "load_joints", "load_measurements", "load_model", "load_targets",
+        "load_urdf",
+    ),
+    "poecal.kinematics": (
+        "IKResult", "Joint", "JointErrors", "Load", "Marker", "RobotModel", "compensate",
+        "forward_kinematics", "forward_kinematics_body", "inverse_kinematics", "jacobian_body",
+        "jacobian_space", "marker_positions",
+    ),
+    "poecal.lie": ("se3", "so3"),
+    "poecal.models": ("dump_any_model", "load_any_model"),
+}
+_WHERE = {name: module for module, names in _PUBLIC.items() for name in names}
+#: Subpackages reached as attributes (``poecal.io``, ``poecal.robots``, ...).
+_SUBPACKAGES = ("calibration", "cli", "data", "errors", "exports", "io", "kinematics", "lie",
+                "models", "report", "robots")
 
-from poecal import io, robots  # noqa: E402
-from poecal.calibration import (
-    CRITERIA,
-    LOSSES,
-    METHODS,
-    SUBSETS,
-    TERMS,
-    CalibrationResult,
-    CrossValidation,
-    DataErrors,
-    ErrorStats,
-    Identifiability,
-    MeasurementErrors,
-    ParameterSpec,
-    Perturbation,
-    Plan,
-    Selection,
-    Sigmas,
-    Simulation,
-    Tracker,
-    TrackerNoise,
-    analyze,
-    calibrate,
-    cross_validate,
-    measurement_errors,
-    perturb_model,
-    plan_configurations,
-    planned_measurements,
-    random_configurations,
-    refit_base,
-    select_terms,
-    simulate_calibration,
-    simulate_measurements,
-    validate,
-    with_gravity,
-    with_payload,
-    with_unit_load,
-)
-from poecal.data.measurements import Measurements
-from poecal.errors import (
-    DataError,
-    IdentifiabilityError,
-    ModelError,
-    OutputError,
-    PoecalError,
-    one_line_warnings,
-)
-from poecal.io import (
-    DHTable,
-    UnitsWarning,
-    dump_measurements,
-    dump_model,
-    dump_poses,
-    dump_urdf,
-    load_dh,
-    load_joints,
-    load_measurements,
-    load_model,
-    load_targets,
-    load_urdf,
-)
-from poecal.kinematics import (
-    IKResult,
-    Joint,
-    JointErrors,
-    Load,
-    Marker,
-    RobotModel,
-    compensate,
-    forward_kinematics,
-    forward_kinematics_body,
-    inverse_kinematics,
-    jacobian_body,
-    jacobian_space,
-    marker_positions,
-)
-from poecal.lie import se3, so3
-from poecal.models import dump_any_model, load_any_model
+
+def __getattr__(name: str) -> object:
+    """A public name (or subpackage), imported on first use and then kept."""
+    if name in _WHERE:
+        value = getattr(import_module(_WHERE[name]), name)
+    elif name in _SUBPACKAGES:
+        value = import_module(f"poecal.{name}")
+    else:
+        raise AttributeError(f"module 'poecal' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
 
 __version__ = "0.1.0"
 

@@ -9,8 +9,9 @@ status 130 or 143 -- nothing has been opened yet, so there is nothing to clean u
 ``KeyboardInterrupt`` / :class:`poecal.errors.Terminated`, so an interrupted run
 removes what it had written; once that cleanup is done, a run stopped by a signal
 flushes its streams and leaves with ``os._exit`` (130/143), skipping the interpreter's
-teardown.  ``python -m poecal`` reaches :func:`install` from the first lines of
-``poecal/__init__.py``.
+teardown.  ``python -m poecal`` reaches :func:`main` from ``poecal/__main__.py``;
+``import poecal``, which runs first, imports nothing heavy (its names are imported
+on first use), and the library imports nothing of this launcher.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import os
 import signal
 import sys
 
-__all__ = ["install", "main", "started_as_module"]
+__all__ = ["install", "main"]
 
 _EXITS = {signal.SIGINT: ("interrupted", 130), signal.SIGTERM: ("terminated (SIGTERM)", 143)}
 
@@ -36,19 +37,6 @@ def install() -> None:
     """Handle SIGINT and SIGTERM as "exit now" until the command takes over."""
     for sig in _EXITS:
         signal.signal(sig, _at_startup)
-
-
-def started_as_module() -> bool:
-    """Whether this process is ``python -m poecal`` (checked while poecal is imported)."""
-    argv = getattr(sys, "orig_argv", None) or []
-    if sys.argv[:1] != ["-m"]:
-        return False
-    for i, a in enumerate(argv):
-        if a == "-m":
-            return argv[i + 1:i + 2] == ["poecal"]
-        if a.startswith("-m"):
-            return a == "-mpoecal"
-    return False
 
 
 def _stdout_closed() -> bool:
