@@ -30,7 +30,7 @@ from poecal.calibration.parameters import Block, JointOffsets, RawScrews
 from poecal.calibration.rows import RowMap, fill_prefix_columns, row_maps
 from poecal.errors import DataError, ModelError
 from poecal.kinematics.checks import require_real, require_type
-from poecal.kinematics.data import ChainState, chain_state, scratch
+from poecal.kinematics.data import Buffers, ChainState, chain_state, scratch
 from poecal.kinematics.fk import check_joints
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3, so3
@@ -211,7 +211,7 @@ def marker_points(model: RobotModel, marker: np.ndarray) -> np.ndarray:
 
 
 def measurement_state(model: RobotModel, meas: Measurements,
-                      work: dict | None = None) -> ChainState:
+                      work: Buffers | None = None) -> ChainState:
     """The chain at ``meas``' configurations, each in the frame of its own station.
 
     A station of ``meas`` that ``model`` has no pose for is a :class:`DataError`
@@ -228,7 +228,7 @@ def measurement_state(model: RobotModel, meas: Measurements,
 
 def residual_system(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] = (),
                     sigmas: Sigmas | None = Sigmas(), *, state: ChainState | None = None,
-                    work: dict | None = None) -> np.ndarray:
+                    work: Buffers | None = None) -> np.ndarray:
     """``[J | r]`` of :func:`residual_blocks` as one array ``A`` ``(p + 1, k, N)``.
 
     ``A[:p]`` is the Jacobian parameter-first (``A[c, i, n]`` the derivative of row
@@ -239,8 +239,8 @@ def residual_system(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
     :meth:`~poecal.calibration.parameters.Block.prefix_terms` get their columns
     as one BLAS product each from the row maps of the chain's poses
     (:mod:`poecal.calibration.rows`); others through their twist columns.  With
-    ``work`` (a dict kept between calls) the large arrays, ``A`` included, are
-    reused from the previous call (:func:`~poecal.kinematics.data.scratch`).
+    ``work`` (:class:`~poecal.kinematics.data.Buffers` kept between calls) the large
+    arrays, ``A`` included, are reused from the previous call.
     """
     st = measurement_state(model, meas, work) if state is None else state
     sp, sr = row_sigmas(meas, sigmas)
@@ -379,7 +379,7 @@ ERROR_CHUNK = 1 << 12
 
 
 def _chunked_errors(model: RobotModel, meas: Measurements) -> MeasurementErrors:
-    work: dict = {}  # the chunks' arrays, reused from one chunk to the next
+    work = Buffers()  # the chunks' arrays, reused from one chunk to the next
     parts = []
     for i in range(0, max(len(meas), 1), ERROR_CHUNK):  # once if empty
         part = meas if len(meas) <= ERROR_CHUNK else meas.subset(slice(i, i + ERROR_CHUNK))

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.kinematics.data import ChainState, scratch
+from poecal.kinematics.data import Buffers, ChainState, scratch
 from poecal.lie import numerics
 from poecal.lie.vectors import cross
 
@@ -91,7 +91,7 @@ def _pose(st: ChainState, key: PoseKey) -> np.ndarray:
 
 
 def row_maps(st: ChainState, rows: RowMap, keys: list[PoseKey],
-             work: dict | None = None) -> np.ndarray:
+             work: Buffers | None = None) -> np.ndarray:
     """``(L Ad_P)^T`` of the poses ``keys``, shape ``(K, 6, k, N)``.
 
     Entry ``[m, j, i, n]`` is the derivative of residual row ``i`` of measurement
@@ -126,7 +126,7 @@ def row_maps(st: ChainState, rows: RowMap, keys: list[PoseKey],
 
 
 def fill_prefix_columns(out: np.ndarray, maps: np.ndarray, index: dict[PoseKey, int],
-                        terms, work: dict | None = None) -> None:
+                        terms, work: Buffers | None = None) -> None:
     """Write the rows of ``sum_c coef_c Ad_{P_c} G`` into ``out`` ``(g_total, k, N)``.
 
     ``terms``: ``(start, G, ((coef, key), ...))`` per group of columns starting at

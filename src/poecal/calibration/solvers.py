@@ -28,6 +28,7 @@ from poecal.calibration.residuals import Sigmas, residual_system, rows_per_measu
 from poecal.calibration.spec import ParameterSpec
 from poecal.calibration.svd import DEFAULT_RTOL, ScaledSVD, full_rank_columns, gram_system
 from poecal.errors import PoecalError
+from poecal.kinematics.data import Buffers
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["Iteration", "SolveOutput", "solve", "LOSSES", "METHODS", "robust_weights",
@@ -149,7 +150,7 @@ def weighted_gram(model: RobotModel, meas: Measurements, blocks: tuple[Block, ..
     forms it (never the whole Jacobian); ``weights`` (N,), one per measurement
     (None: 1)."""
     G = 0.0
-    work: dict = {}
+    work = Buffers()  # arrays reused from one chunk to the next
     for sl, part in _chunks(meas, chunk_size(meas, blocks)):
         A = residual_system(model, part, blocks, sigmas, work=work)
         G = G + gram_system(A, None if weights is None else np.sqrt(np.asarray(weights)[sl]))
@@ -166,7 +167,7 @@ def _evaluator(meas: Measurements, spec: ParameterSpec, start: RobotModel, sigma
     and never holds the whole Jacobian.
     """
     k = rows_per_measurement(meas)
-    work: dict = {}  # arrays reused from one chunk and evaluation to the next
+    work = Buffers()  # arrays reused from one chunk and evaluation to the next
 
     def evaluate(m: RobotModel, w_given: np.ndarray) -> _Evaluation:
         blocks = spec.build(m, meas, start)

@@ -21,7 +21,7 @@ from poecal.kinematics.joints import joint_variables
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
 
-__all__ = ["ChainState", "chain_state", "station_poses", "scratch"]
+__all__ = ["ChainState", "Buffers", "chain_state", "station_poses", "scratch"]
 
 _IDENTITY_TWISTS = np.eye(6)
 
@@ -91,14 +91,35 @@ class ChainState:
         return batch.as_poses(self.T if k is None else self.prefix[k])
 
 
-def scratch(work: dict | None, name: str, shape: tuple[int, ...]) -> np.ndarray:
-    """An uninitialized array of ``shape``, kept in ``work`` under ``(name, shape)``
-    and returned again on the next call (a new array when ``work`` is None).
+class Buffers(dict):
+    """The working arrays of a run of evaluations, owned by the one who runs them.
 
-    Repeated evaluations (a solver's) reuse their large arrays instead of allocating
-    them anew: fresh multi-megabyte arrays are fresh pages, whose page faults cost
-    more than the arithmetic at a thousand configurations.
+    As pinocchio's Data owns the buffers of its Model's algorithms, a ``Buffers``
+    owns the large arrays of repeated chain and residual evaluations (a solver's
+    iterations, the chunks of one large data set): the caller makes one
+    (``work = Buffers()``), passes it as ``work=`` to :func:`chain_state`,
+    :func:`~poecal.calibration.residuals.residual_system` and the row maps, and
+    each evaluation writes into the arrays of the previous one instead of
+    allocating them anew (fresh multi-megabyte arrays are fresh pages, whose page
+    faults cost more than the arithmetic at a thousand configurations).  What an
+    evaluation returned is therefore valid only until the next evaluation with the
+    same buffers.  Keyed by ``(name, shape)``: a chunk of another size gets arrays
+    of its own.  (A plain dict works the same; this class names the job.)
     """
+
+    def array(self, name: str, shape: tuple[int, ...]) -> np.ndarray:
+        """The uninitialized array ``name`` of ``shape``, the same one on every call."""
+        return scratch(self, name, shape)
+
+    def holds(self, name: str, shape: tuple[int, ...]) -> bool:
+        """Whether :meth:`array` has made the array ``name`` of ``shape`` already."""
+        return (name, shape) in self
+
+
+def scratch(work: Buffers | None, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """An uninitialized array of ``shape``, kept in ``work`` (:class:`Buffers`) under
+    ``(name, shape)`` and returned again on the next call (a new array when ``work``
+    is None)."""
     if work is None:
         return np.empty(shape)
     a = work.get((name, shape))
@@ -126,14 +147,14 @@ def station_poses(model: RobotModel, station: np.ndarray,
 
 
 def chain_state(model: RobotModel, q: np.ndarray, *, station: np.ndarray | None = None,
-                station_names: tuple[str, ...] = (), work: dict | None = None) -> ChainState:
+                station_names: tuple[str, ...] = (), work: Buffers | None = None) -> ChainState:
     """Evaluate the chain once at configurations ``q`` of shape ``(N, n)``.
 
     With ``station`` (an index into ``station_names`` per configuration) each
     configuration is evaluated in its station's frame (see :class:`ChainState`).
-    With ``work`` (a dict kept between calls) the exponentials and prefixes are
-    written into arrays of the previous call (:func:`scratch`): the state is then
-    valid only until the next call with the same ``work``.
+    With ``work`` (:class:`Buffers` kept between calls) the exponentials and
+    prefixes are written into arrays of the previous call: the state is then valid
+    only until the next call with the same ``work``.
     """
     q = check_joints(model, q)
     t, torques = joint_variables(model, q)
