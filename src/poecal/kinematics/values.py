@@ -2,7 +2,7 @@
 
 1e6 is a thousand kilometres, or a million radians: no robot's joint reading,
 coordinate or pose entry, even in the wrong unit, and its squares stay far from
-overflow.  Measurement files (:mod:`poecal.calibration.measurements`), joint tables
+overflow.  Measurement files (:mod:`poecal.data.measurements`), joint tables
 and IK targets (:mod:`poecal.kinematics.ik`) refuse the same values.
 """
 
