@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -42,7 +43,28 @@ from poecal.kinematics.model import RobotModel
 from poecal.lie.vectors import cross
 
 __all__ = ["Identifiability", "identifiability_from_svd", "analyze", "expected_rank",
-           "data_hints", "term_hints", "predicted_position_std", "accuracy_summary"]
+           "data_hints", "term_hints", "predicted_position_std", "PredictedAccuracy",
+           "accuracy_summary"]
+
+
+@dataclass(frozen=True)
+class PredictedAccuracy:
+    """The predicted 1-sigma position error (m) at ``configurations`` configurations:
+    its RMS and its maximum (:func:`predicted_position_std`)."""
+
+    configurations: int
+    position_std_rms: float
+    position_std_max: float
+
+    @classmethod
+    def of(cls, std: np.ndarray) -> PredictedAccuracy:
+        """RMS and maximum of the predicted position standard deviations ``std`` (m)."""
+        return cls(int(std.size), float(np.sqrt(np.mean(std**2))), float(std.max()))
+
+    def as_dict(self) -> AccuracyDict:
+        return {"configurations": self.configurations,
+                "position_std_rms": self.position_std_rms,
+                "position_std_max": self.position_std_max}
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,6 +137,14 @@ class Identifiability:
         """Labels of the parameters held at their starting value."""
         return [lab for lab, bad in zip(self.labels, self.unidentifiable) if bad]
 
+    @cached_property
+    def accuracy(self) -> PredictedAccuracy | None:
+        """The predicted accuracy at the data's own configurations (set by :func:`analyze`;
+        None without the covariance), computed once."""
+        if self.covariance is None or self.configurations is None:
+            return None
+        return PredictedAccuracy.of(self.predicted_accuracy(self.configurations))
+
     def describe(self) -> list[str]:
         """The unidentifiable directions in words, one line each."""
         return [d.describe() for d in self.null_directions]
@@ -134,16 +164,14 @@ class Identifiability:
             "measurements": self.n_measurements,
             "equations": self.n_equations,
         }
-        if self.covariance is not None and self.configurations is not None:
-            d["predicted_accuracy"] = accuracy_summary(
-                self.predicted_accuracy(self.configurations))
+        if self.accuracy is not None:
+            d["predicted_accuracy"] = self.accuracy.as_dict()
         return d
 
 
 def accuracy_summary(std: np.ndarray) -> AccuracyDict:
-    """RMS and maximum of predicted position standard deviations ``std`` (m)."""
-    return {"configurations": int(std.size), "position_std_rms": float(np.sqrt(np.mean(std**2))),
-            "position_std_max": float(std.max())}
+    """RMS and maximum of predicted position standard deviations ``std`` (m), as JSON."""
+    return PredictedAccuracy.of(std).as_dict()
 
 
 def identifiability_from_svd(svd: ScaledSVD, blocks: tuple[Block, ...], meas: Measurements,

@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 
 import poecal
-from poecal.cli import arguments, plans
+from poecal.cli import arguments, options, plans
 from poecal.cli.context import Console
-from poecal.cli.options import ModelSource, positive, split_names
+from poecal.cli.options import ModelSource, split_names
 from poecal.report import json_text
+from poecal.report.numbers import general
 
 HELP = "identifiability of the parameters from the data's configurations (no fit)"
 
@@ -37,33 +38,31 @@ def register(sub, common) -> None:
     p.set_defaults(func=run)
 
 
-def describe(d: dict, parameter_set: str) -> list[str]:
-    """The analysis in words, from its JSON form."""
-    cond = d["condition_number"]
+def describe(ident: poecal.Identifiability, parameter_set: str) -> list[str]:
+    """The analysis in words."""
     lines = [
-        f"{d['measurements']} measurements ({d['equations']} equations), parameter set "
-        f"'{parameter_set}': {d['parameters']} parameters",
-        f"rank {d['rank']} (expected {d['expected_rank']} with generic data)"
+        f"{ident.n_measurements} measurements ({ident.n_equations} equations), parameter set "
+        f"'{parameter_set}': {ident.n_parameters} parameters",
+        f"rank {ident.rank} (expected {ident.expected_rank} with generic data)"
         + ("  <- the data are deficient: measure more varied configurations"
-           if d["data_deficient"] else ""),
-        f"condition number {cond if cond is None else format(cond, '.4g')}",
-        "observability " + "  ".join(f"{k} {v:.3g}" for k, v in d["observability"].items()),
+           if ident.data_deficient else ""),
+        f"condition number {general(ident.condition_number, digits=4)}",
+        "observability " + "  ".join(f"{k} {general(v)}"
+                                     for k, v in ident.observability.items()),
     ]
-    if d["unidentifiable_directions"]:
-        lines += ["unidentifiable directions:"] + [f"  {s}" for s in
-                                                   d["unidentifiable_directions"]]
-    if d["hints"]:
-        lines += ["why:"] + [f"  {s}" for s in d["hints"]]
-    pa = d["predicted_accuracy"]
-    lines.append(f"predicted accuracy at these configurations: "
-                 f"{pa['position_std_rms'] * 1e6:.3g} µm RMS, "
-                 f"{pa['position_std_max'] * 1e6:.3g} µm max (1 sigma, tool point)")
+    if directions := ident.describe():
+        lines += ["unidentifiable directions:"] + [f"  {s}" for s in directions]
+    if ident.hints:
+        lines += ["why:"] + [f"  {s}" for s in ident.hints]
+    if (pa := ident.accuracy) is not None:  # always, from poecal.analyze
+        lines.append(f"predicted accuracy at these configurations: "
+                     f"{general(pa.position_std_rms, 'um')} RMS, "
+                     f"{general(pa.position_std_max, 'um')} max (1 sigma, tool point)")
     return lines
 
 
 def run(args: argparse.Namespace) -> int:
-    sigmas = poecal.Sigmas(positive(args.sigma_position_um, "--sigma-position-um") * 1e-6,
-                           positive(args.sigma_rotation_urad, "--sigma-rotation-urad") * 1e-6)
+    sigmas = options.sigmas(args.sigma_position_um, args.sigma_rotation_urad)
     to_file = args.json not in (None, "-")
     with plans.measured_or_planned(ModelSource.from_args(args), args.data,
                                    outputs=[args.json if to_file else None], kind=args.kind,
@@ -71,13 +70,13 @@ def run(args: argparse.Namespace) -> int:
                                    ) as (inputs, out, meas, planned):
         terms = split_names(args.terms)
         ident = poecal.analyze(inputs.model, meas, args.parameters, sigmas=sigmas, terms=terms)
-        d = {**ident.as_dict(), "inputs": inputs.records(), "parameter_set": args.parameters,
-             "terms": list(terms), "joints_only": planned}
+        if args.json:
+            d = {**ident.as_dict(), "inputs": inputs.records(),
+                 "parameter_set": args.parameters, "terms": list(terms), "joints_only": planned}
+            out.write_text(args.json, json_text(d))  # '-': in full, however the reader takes it
         if args.json == "-":
-            out.write_text("-", json_text(d))  # in full, however the reader takes it
-            return DEFICIENT if d["data_deficient"] else 0
-        if to_file:
-            out.write_text(args.json, json_text(d))
+            return DEFICIENT if ident.data_deficient else 0
+        lines = describe(ident, args.parameters)
     head = [plans.reading(args.data, inputs.model, meas)] if planned else []
-    Console.from_args(args).echo(*head, *describe(d, args.parameters))
-    return DEFICIENT if d["data_deficient"] else 0
+    Console.from_args(args).echo(*head, *lines)
+    return DEFICIENT if ident.data_deficient else 0

@@ -12,7 +12,8 @@ from poecal.calibration.nongeometric import GRAVITY_RANGE, MIN_LOAD_KG
 from poecal.errors import DataError, IdentifiabilityError
 from poecal.io.csv_table import NUMBER, is_number
 
-__all__ = ["ModelSource", "FitOptions", "TermOptions", "positive", "split_names", "numbers"]
+__all__ = ["ModelSource", "FitOptions", "TermOptions", "positive", "sigmas", "split_names",
+           "numbers"]
 
 def positive(value: float, option: str, *, zero: bool = False) -> float:
     """``value`` if it is a finite number > 0 (>= 0 with ``zero``), else a DataError."""
@@ -20,6 +21,13 @@ def positive(value: float, option: str, *, zero: bool = False) -> float:
         raise DataError(f"must be a {'non-negative' if zero else 'positive'} number, got "
                         f"{value}", where=option)
     return value
+
+
+def sigmas(position_um: float, rotation_urad: float) -> poecal.Sigmas:
+    """The a priori sigmas of ``--sigma-position-um`` and ``--sigma-rotation-urad`` (µm,
+    µrad) in SI: each a positive number, else a DataError naming its option."""
+    return poecal.Sigmas(position_m=positive(position_um, "--sigma-position-um") * 1e-6,
+                         rotation_rad=positive(rotation_urad, "--sigma-rotation-urad") * 1e-6)
 
 
 #: ``--sigma-joint-urad``: 0 (exact readings) or this range, µrad (µm for prismatic
@@ -190,8 +198,7 @@ class FitOptions:
 
     @property
     def sigmas(self) -> poecal.Sigmas:
-        return poecal.Sigmas(position_m=self.sigma_position_um * 1e-6,
-                             rotation_rad=self.sigma_rotation_urad * 1e-6)
+        return sigmas(self.sigma_position_um, self.sigma_rotation_urad)
 
     def calibrate_kwargs(self) -> dict:
         """Keyword arguments of :func:`poecal.calibrate`."""

@@ -67,11 +67,11 @@ def run(args: argparse.Namespace) -> int:
         with plans.option_errors(inputs.model, args.model, args.candidates):
             plan = poecal.plan_configurations(inputs.model, opts.n, candidates=inputs.joints,
                                               **opts.kwargs())
-        d = plan.as_dict()
         out.write_text(args.output, plans.joints_csv(inputs.model, plan.q, opts.degrees))
         if args.json:
-            out.write_text(args.json, json_text({**d, "parameter_set": opts.parameters,
+            out.write_text(args.json, json_text({**plan.as_dict(),
+                                                 "parameter_set": opts.parameters,
                                                  "inputs": inputs.records(),
                                                  "options": opts.record()}))
-    Console.from_args(args).echo(*plans.describe(d, args.output))
+    Console.from_args(args).echo(*plans.describe(plan, args.output))
     return 0

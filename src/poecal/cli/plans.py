@@ -17,9 +17,10 @@ import numpy as np
 
 import poecal
 from poecal.cli.context import Inputs, Outputs, session, shown
-from poecal.cli.options import ModelSource, numbers, positive, split_names
+from poecal.cli.options import ModelSource, numbers, positive, sigmas, split_names
 from poecal.errors import DataError
 from poecal.io.csv_table import csv_text
+from poecal.report.numbers import general
 
 __all__ = ["OPTIONS", "CANDIDATE_STAGES", "option_errors", "add_measured", "PlanOptions",
            "joints_csv", "measured_or_planned", "reading", "describe", "MAX_POOL", "largest_part"]
@@ -144,8 +145,7 @@ class PlanOptions:
                 "parameters": self.parameters, "criterion": self.criterion,
                 "n_candidates": self.pool, "margin": self.margin, "tracker": self.instrument(),
                 "min_distance": np.deg2rad(self.min_distance_deg),
-                "sigmas": poecal.Sigmas(self.sigma_position_um * 1e-6,
-                                        self.sigma_rotation_urad * 1e-6),
+                "sigmas": sigmas(self.sigma_position_um, self.sigma_rotation_urad),
                 "rng": np.random.default_rng(self.seed)}
 
     def record(self) -> dict:
@@ -197,29 +197,27 @@ def reading(path: str, model: poecal.RobotModel, meas: poecal.Measurements) -> s
             f"measuring {_points(model, per)}")
 
 
-def describe(d: dict, output: str) -> list[str]:
-    """The plan in words, from its JSON form."""
-    um = 1e6
-    what = (", ".join(m or "tool origin" for m in d["markers"]) if d["kind"] == "position"
-            else "the tool pose")
-    lines = [f"planned {d['configurations']} configurations ({d['criterion']}-optimal, "
-             f"measuring {what} at each) from {d['candidates']} candidates for "
-             f"{d['rank']} identifiable parameters; wrote {shown(output)}"]
-    if len(d["constraints"]) > 2:
-        lines.append("candidates: " + ", ".join(f"{c['remaining']} {c['description']}"
-                                                for c in d["constraints"]))
-    rnd = d["random_position_std_rms"]
-    every = d["configurations"] >= d["candidates"]  # the only N-subset is the plan's
-    lines.append(f"predicted accuracy (1 sigma, RMS over {d['evaluation_configurations']} "
-                 f"random configurations): {d['position_std_rms'] * um:.3g} µm planned, "
-                 f"{rnd * um:.3g} µm for " + (f"all {d['candidates']} candidates (the plan "
-                                              "takes every one)" if every else
-                                              f"{d['configurations']} random ones (median of "
-                                              f"{d['random_draws']} draws)"))
-    eq = d["random_equivalent"]
+def describe(plan: poecal.Plan, output: str) -> list[str]:
+    """The plan in words."""
+    sp, n = plan.space, len(plan.q)
+    candidates = len(sp.q)
+    what = _points(sp.model, sp.markers) if sp.kind == "position" else "the tool pose"
+    lines = [f"planned {n} configurations ({plan.criterion}-optimal, measuring {what} at "
+             f"each) from {candidates} candidates for {sp.rank} identifiable parameters; "
+             f"wrote {shown(output)}"]
+    if len(plan.stages) > 2:
+        lines.append("candidates: " + ", ".join(f"{remaining} {description}"
+                                                for _, description, remaining in plan.stages))
+    every = n >= candidates  # the only N-subset is the plan's
+    lines.append(f"predicted accuracy (1 sigma, RMS over {plan.n_evaluation} random "
+                 f"configurations): {general(plan.position_std_rms, 'um')} planned, "
+                 f"{general(plan.random_position_std_rms, 'um')} for "
+                 + (f"all {candidates} candidates (the plan takes every one)" if every else
+                    f"{n} random ones (median of {plan.random_draws} draws)"))
+    eq = plan.random_equivalent
     lines.append("random configurations for the same predicted accuracy: "
-                 + (str(eq) if eq is not None else f"more than all {d['candidates']} candidates"))
-    if d["criterion"] != "I":
-        lines.append(f"criterion {d['criterion']}: {d['value']:.4g} planned, "
-                     f"{d['random_value']:.4g} random (median)")
+                 + (str(eq) if eq is not None else f"more than all {candidates} candidates"))
+    if plan.criterion != "I":
+        lines.append(f"criterion {plan.criterion}: {general(plan.value, digits=4)} planned, "
+                     f"{general(plan.random_value, digits=4)} random (median)")
     return lines

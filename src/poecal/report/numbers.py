@@ -38,7 +38,7 @@ from decimal import Decimal
 
 __all__ = ["SCALE", "unit_text", "significant", "decimals", "reading", "in_unit", "length",
            "angle", "vector", "quantity", "signed", "VECTOR_PLACES", "LENGTH_FLOOR_M",
-           "ANGLE_FLOOR_RAD"]
+           "ANGLE_FLOOR_RAD", "general"]
 
 #: Display unit code -> factor from the SI value.
 SCALE = {"": 1.0, "1": 1.0, "m": 1.0, "mm": 1e3, "um": 1e6, "nm": 1e9, "rad": 1.0,
@@ -199,3 +199,14 @@ def vector(values, unit: str, places: int | None = None) -> str:
     body = ", ".join(decimals(float(v) * SCALE[unit], p) for v in values)
     u = unit_text(unit)
     return f"({body}) {u}" if u else f"({body})"
+
+
+def general(x: float, unit: str = "", digits: int = 3) -> str:
+    """``x`` (SI) in ``unit`` as Python's ``%g`` writes it, with the unit's symbol: the
+    compact form of the terminal's one-line summaries of ``plan`` and ``analyze``
+    (``1.15e+04 µm`` and ``-0`` included, unlike :func:`significant`).
+
+    >>> general(1.33e-05, "um"), general(0.0115, "um"), general(34.7912, digits=4)
+    ('13.3 µm', '1.15e+04 µm', '34.79')
+    """
+    return quantity(f"{x * SCALE[unit]:.{digits}g}", unit)
