@@ -123,3 +123,25 @@ def test_compensation_needs_targets_or_the_nominal_model():
     assert compensate(model, np.zeros((1, 6)), targets=T).reached.all()
     with pytest.raises(poecal.DataError, match="shape"):
         inverse_kinematics(model, T[0], np.zeros((1, 6)))
+
+
+def test_compensate_warns_when_the_models_place_the_robot_base_apart():
+    """The base-gap check is the library's: on the result, in the command's words."""
+    model = poecal.robots.load("ur5")
+    q = np.zeros((2, 6)) + 0.3
+    moved = model.replace(base=se3.from_rotation_translation(np.eye(3), [0.05, 0.0, 0.0]))
+    res = compensate(model, q, nominal=moved)
+    assert res.warnings == ("NOMINAL and MODEL place the robot base 0.05 m apart in the "
+                            "measurement frame; --frame base takes their robot base frames "
+                            "as one",)
+    assert compensate(model, q, nominal=moved, frame="base").warnings == ()
+    assert compensate(model, q, nominal=model).warnings == ()
+    T = poecal.forward_kinematics(moved, q, frame="world")
+    assert compensate(model, q, targets=T).warnings == ()  # poses given: nothing to compare
+
+
+def test_prismatic_says_which_joints_slide():
+    scara = poecal.robots.load("scara")
+    assert scara.prismatic.dtype == bool
+    assert scara.prismatic.tolist() == [t == "prismatic" for t in scara.joint_types]
+    assert scara.prismatic.tolist() == [False, False, True, False]

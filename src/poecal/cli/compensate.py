@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-import numpy as np
-
 import poecal
 from poecal.cli import arguments
 from poecal.cli import compensation as comp
@@ -62,13 +60,10 @@ def run(args: argparse.Namespace) -> int:
         if t.poses is None and inputs.nominal is None:
             raise DataError("no desired poses (x, y, z, qx, qy, qz, qw columns): give the model "
                             "the program was planned on with --nominal", source=t.source)
-        if t.poses is None and args.frame == "world":
-            gap = np.linalg.norm(inputs.nominal.base[:3, 3] - model.base[:3, 3])
-            if gap > 0.01:
-                warn(f"NOMINAL and MODEL place the robot base {gap:.3g} m apart in the "
-                     "measurement frame; --frame base takes their robot base frames as one")
         res = comp.compensate_rows(t, model, inputs.nominal, frame=args.frame,
                                    tolerance_m=tol_m, tolerance_rad=tol_rad, unreached="seed")
+        for text in res.warnings:
+            warn(text)
         if res.unreached.size and not args.allow_unreached:
             raise DataError(comp.unreached_words(t, res) + "; use --allow-unreached to write them "
                             "with the program's readings unchanged (compensated 0)",

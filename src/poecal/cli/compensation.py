@@ -86,8 +86,7 @@ def flips_warning(t: poecal.io.Targets, res: poecal.IKResult, model: poecal.Robo
                   limit_deg: float) -> str | None:
     """The warning for reached rows where a revolute (or helical) joint moved more than
     ``limit_deg`` from the program's reading, or None."""
-    turning = np.array([j.type != "prismatic" for j in model.joints])
-    move = np.where(turning, np.abs(res.q - t.q), 0.0)
+    move = np.where(~model.prismatic, np.abs(res.q - t.q), 0.0)
     move[~res.reached] = 0.0
     rows = np.flatnonzero(move.max(axis=1) > np.deg2rad(limit_deg))
     if rows.size == 0:
@@ -111,7 +110,7 @@ def summary_text(t: poecal.io.Targets, res: poecal.IKResult, model: poecal.Robot
     if not ok.any():
         return text
     dq = np.abs(res.q - t.q)[ok].max(axis=0)
-    prismatic = np.array([j.type == "prismatic" for j in model.joints])
+    prismatic = model.prismatic
     moved = [angle(dq[~prismatic].max())] if (~prismatic).any() else []
     moved += [length(dq[prismatic].max())] if prismatic.any() else []
     return (f"{text} (worst {length(res.position_error[ok].max())}, "

@@ -156,7 +156,7 @@ class PlanOptions:
 def joints_csv(model: poecal.RobotModel, q: np.ndarray, degrees: bool = False) -> str:
     """A joints-only CSV of ``q`` ``(N, n)``: the model's joint names (radians / metres, or
     ``_deg`` columns for the revolute joints with ``degrees``); ``load_joints`` reads it."""
-    rev = np.array([j.type != "prismatic" for j in model.joints]) & degrees
+    rev = ~model.prismatic & degrees
     header = [f"{name}_deg" if r else name for name, r in zip(model.joint_names, rev)]
     return csv_text(header, np.where(rev, np.rad2deg(q), q).tolist())
 

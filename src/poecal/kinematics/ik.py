@@ -68,6 +68,9 @@ class IKResult:
     reasons : tuple of str
         Per row, why it was not reached ("" for reached rows).
     iterations : int
+    warnings : tuple of str
+        What :func:`compensate` found doubtful about the request (in the words of
+        ``poecal compensate``: ``MODEL``, ``NOMINAL``, ``--frame``), for the caller to show.
     """
 
     q: np.ndarray
@@ -76,6 +79,7 @@ class IKResult:
     reached: np.ndarray
     reasons: tuple[str, ...]
     iterations: int
+    warnings: tuple[str, ...] = ()
 
     @property
     def unreached(self) -> np.ndarray:
@@ -267,6 +271,20 @@ def _checked_targets(targets: ArrayLike, n: int) -> np.ndarray:
     return goal
 
 
+#: Robot bases further apart than this (m) in the measurement frame make :func:`compensate`
+#: warn when the desired poses are the nominal model's there: the two models then disagree
+#: about where the robot stands, not only about its geometry.
+BASE_GAP_M = 0.01
+
+
+def _base_gap_warnings(model: RobotModel, nominal: RobotModel) -> tuple[str, ...]:
+    gap = np.linalg.norm(nominal.base[:3, 3] - model.base[:3, 3])
+    if not gap > BASE_GAP_M:
+        return ()
+    return (f"NOMINAL and MODEL place the robot base {gap:.3g} m apart in the measurement "
+            "frame; --frame base takes their robot base frames as one",)
+
+
 def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = None,
                targets: ArrayLike | None = None, frame: Frame = "world",
                unreached: Literal["best", "seed"] = "best", **ik_options) -> IKResult:
@@ -300,6 +318,9 @@ def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = 
         how close the best solution came).
     **ik_options
         Passed to :func:`inverse_kinematics` (tolerances, iterations, limits).
+
+    The result's ``warnings`` name robot bases more than :data:`BASE_GAP_M` apart when
+    the desired poses are ``nominal``'s in the measurement frame.
     """
     require_model(model)
     if nominal is not None:
@@ -310,6 +331,7 @@ def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = 
     if q.ndim != 2:
         raise DataError(f"q must be an (N, n) table, got shape {q.shape}")
     check_values(q, "q", "joint value")
+    warnings: tuple[str, ...] = ()
     if targets is None:
         if nominal is None:
             raise ModelError("compensation needs the desired poses: give targets, or the "
@@ -320,9 +342,12 @@ def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = 
                              where="nominal")
         targets = forward_kinematics(nominal, q, frame=frame)
         check_values(targets.reshape(len(q), 16), "nominal pose", "pose entry")
+        if frame == "world":
+            warnings = _base_gap_warnings(model, nominal)
     else:
         targets = _checked_targets(targets, len(q))
-    res = inverse_kinematics(model, targets, q, frame=frame, **ik_options)
+    res = replace(inverse_kinematics(model, targets, q, frame=frame, **ik_options),
+                  warnings=warnings)
     bad = res.unreached
     if unreached == "best" or bad.size == 0:
         return res

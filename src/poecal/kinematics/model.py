@@ -331,6 +331,12 @@ class RobotModel:
         return tuple(j.type for j in self.joints)
 
     @property
+    def prismatic(self) -> np.ndarray:
+        """Which joints slide (values in m), shape ``(n,)`` of bool; the others (revolute,
+        helical) turn (values in rad)."""
+        return np.array([j.type == "prismatic" for j in self.joints], dtype=bool)
+
+    @property
     def marker_names(self) -> tuple[str, ...]:
         return tuple(m.name for m in self.markers)
 
