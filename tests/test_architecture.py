@@ -141,3 +141,65 @@ def test_every_module_is_checked():
     packages = {m.split(".")[1] for m in MODULES if m.count(".") >= 1}
     assert packages - {"__main__"} <= set(LAYERS)
     assert {"lie", "kinematics", "calibration", "io", "robots", "report", "cli"} <= packages
+
+
+def _public_modules() -> dict[str, set[str]]:
+    """The facade and its public subpackages (``poecal.io``, ``poecal.models``...: modules
+    ``poecal.__all__`` names), each with the names its ``__all__`` offers."""
+    import types
+
+    import poecal
+
+    out = {"poecal": set(poecal.__all__) | {"__version__"}}
+    for name in poecal.__all__:
+        mod = getattr(poecal, name)
+        if isinstance(mod, types.ModuleType):  # io, models, robots; se3, so3 (of lie)
+            out[f"poecal.{name}"] = set(getattr(mod, "__all__", None) or
+                                        (n for n in dir(mod) if not n.startswith("_")))
+    return out
+
+
+def _attribute_chains(tree: ast.AST) -> list[tuple[str, ...]]:
+    """Every ``poecal.a.b`` read in ``tree``, as ``("poecal", "a", "b")`` (longest only)."""
+    inner = set()
+    chains = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and id(node) not in inner:
+            parts, cur = [], node
+            while isinstance(cur, ast.Attribute):
+                inner.add(id(cur.value))
+                parts.append(cur.attr)
+                cur = cur.value
+            if isinstance(cur, ast.Name) and cur.id == "poecal":
+                chains.append(("poecal", *reversed(parts)))
+    return chains
+
+
+def test_the_cli_uses_only_the_public_api():
+    """The command line imports the library only through the facade (``poecal``, names in
+    its ``__all__``), the public subpackages it names (``poecal.io``, ``poecal.models``,
+    ``poecal.robots``: names in their ``__all__``), ``poecal.errors`` and ``poecal.report``;
+    and every ``poecal.X.Y`` it reads is such a name."""
+    public = _public_modules()
+    own = ("poecal.cli", "poecal.errors", "poecal.report")
+    bad = []
+    for m in (m for m in MODULES if m.startswith("poecal.cli")):
+        for target, name in _imports(m):
+            if any(target == o or target.startswith(o + ".") for o in own):
+                continue
+            if target in public and (not name or name in public[target]):
+                continue
+            parent, _, last = target.rpartition(".")  # a public module's public submodule
+            if not name and parent in public and last in public[parent]:
+                continue
+            bad.append(f"{m} imports {target}{'.' + name if name else ''}")
+        for chain in _attribute_chains(ast.parse(MODULES[m].read_text())):
+            mod = chain[0]
+            for part in chain[1:]:
+                if mod in own or any(mod.startswith(o + ".") for o in own):
+                    break
+                if mod not in public or part not in public[mod]:
+                    bad.append(f"{m} reads {'.'.join(chain)}")
+                    break
+                mod = f"{mod}.{part}"
+    assert not bad, "the CLI reaches past the public API: " + "; ".join(bad)

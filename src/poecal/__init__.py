@@ -18,7 +18,7 @@ if _sys.argv[:1] == ["-m"]:  # perhaps `python -m poecal`: handle Ctrl-C before 
     if _launcher.started_as_module():
         _launcher.install()
 
-from poecal import io, robots  # noqa: E402
+from poecal import io, models, robots  # noqa: E402
 from poecal.calibration import (
     CRITERIA,
     LOSSES,
@@ -56,7 +56,11 @@ from poecal.calibration import (
     with_payload,
     with_unit_load,
 )
+from poecal.calibration.calibrate import reach_m
+from poecal.calibration.compliance_notes import compliance_lines
 from poecal.calibration.measurements import Measurements
+from poecal.calibration.nongeometric import GRAVITY_RANGE, MIN_LOAD_KG
+from poecal.calibration.redundancy import Redundancy, require_redundancy
 from poecal.errors import (
     DataError,
     IdentifiabilityError,
@@ -174,4 +178,12 @@ __all__ = [
     "IdentifiabilityError",
     "OutputError",
     "one_line_warnings",
+    # what the command line asks of the library beyond the verbs above
+    "models",
+    "reach_m",
+    "compliance_lines",
+    "GRAVITY_RANGE",
+    "MIN_LOAD_KG",
+    "Redundancy",
+    "require_redundancy",
 ]

@@ -13,7 +13,7 @@ from collections.abc import Callable
 
 import poecal
 from poecal.errors import DataError
-from poecal.io.csv_table import NUMBER
+from poecal.io import NUMBER
 
 __all__ = ["add_common", "add_model", "add_sigmas", "add_fit", "add_terms", "add_reports",
            "add_trust", "add_beyond_reach",

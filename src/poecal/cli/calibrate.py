@@ -10,7 +10,7 @@ from poecal.cli.context import Console, session, warn
 from poecal.cli.options import FitOptions, ModelSource, TermOptions
 from poecal.cli.outputs import written
 from poecal.cli.text import calibration_table, selection_table
-from poecal.io.source import printable
+from poecal.io import printable
 from poecal.report import calibration_summary
 
 HELP = "calibrate a model on measurements"

@@ -63,9 +63,7 @@ import poecal
 from poecal.cli.options import ModelSource
 from poecal.cli.outputs import STDIO, Outputs, cleanup_note, committed, option_of, shown, warn
 from poecal.errors import DataError, ModelError, OutputError, PoecalError
-from poecal.io import Source
-from poecal.io.source import printable, read_bytes
-from poecal.io.urdf_tree import mesh_files
+from poecal.io import Source, mesh_files, printable, read_bytes
 from poecal.models import is_builtin, output_format
 from poecal.report import InputRecord
 

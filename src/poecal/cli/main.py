@@ -58,7 +58,7 @@ from poecal.cli.arguments import add_common
 from poecal.cli.context import OUTPUT_OPTIONS, cleanup_note, committed
 from poecal.cli.outputs import options_named
 from poecal.errors import PoecalError, Terminated, one_line
-from poecal.io.source import printable
+from poecal.io import printable
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 

@@ -8,9 +8,9 @@ import math
 from dataclasses import asdict, dataclass
 
 import poecal
-from poecal.calibration.nongeometric import GRAVITY_RANGE, MIN_LOAD_KG
+from poecal import GRAVITY_RANGE, MIN_LOAD_KG
 from poecal.errors import DataError, IdentifiabilityError
-from poecal.io.csv_table import NUMBER, is_number
+from poecal.io import NUMBER, is_number
 
 __all__ = ["ModelSource", "FitOptions", "TermOptions", "positive", "sigmas", "split_names",
            "numbers"]

@@ -19,7 +19,7 @@ import poecal
 from poecal.cli.context import Inputs, Outputs, session, shown
 from poecal.cli.options import ModelSource, numbers, positive, sigmas, split_names
 from poecal.errors import DataError
-from poecal.io.csv_table import csv_text
+from poecal.io import csv_text
 from poecal.report.numbers import general
 
 __all__ = ["OPTIONS", "CANDIDATE_STAGES", "option_errors", "add_measured", "PlanOptions",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 import poecal
-from poecal.calibration.compliance_notes import compliance_lines
+from poecal import compliance_lines
 from poecal.report import numbers
 
 __all__ = ["mm", "length", "angle", "stats_table", "calibration_table", "selection_table",

@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 
 import poecal
-from poecal.calibration.calibrate import reach_m
-from poecal.calibration.redundancy import Redundancy, require_redundancy
+from poecal import Redundancy, reach_m, require_redundancy
 from poecal.cli import arguments
 from poecal.cli.context import Console, session, warn
 from poecal.cli.options import ModelSource

@@ -6,9 +6,11 @@ the format of a file (``builtin:NAME``, ``.urdf``, ``poecal: 1``, ``dh: 1``) is
 :mod:`poecal.models`' job, above this package and :mod:`poecal.robots`.
 """
 
+from poecal.io import atomic
 from poecal.io._schema import read_document, write_document
 from poecal.io._warnings import ExportWarning, UnitsWarning, warn_joint_errors_dropped
 from poecal.io.atomic import atomic_write_bytes, atomic_write_text, check_output_path
+from poecal.io.csv_table import NUMBER, csv_text, is_number
 from poecal.io.csv_values import JointLimitWarning
 from poecal.io.dh import (
     DHRow,
@@ -35,10 +37,11 @@ from poecal.io.model_file import (
     model_from_dict,
     model_to_dict,
 )
-from poecal.io.source import Source
+from poecal.io.source import Source, printable, read_bytes
 from poecal.io.targets_csv import Targets, compensation_csv, dump_compensation, load_targets
 from poecal.io.tracker_join import TrackerJoin, join_tracker
 from poecal.io.urdf import load_urdf, model_to_urdf_string, urdf_links
+from poecal.io.urdf_tree import mesh_files
 from poecal.io.urdf_writer import dropin_problem, dump_urdf
 
 __all__ = [
@@ -84,4 +87,13 @@ __all__ = [
     "dump_compensation",
     "TrackerJoin",
     "join_tracker",
+    # what the command line shares with the file formats: how a name is shown, how a
+    # file is read, the number grammar, CSV text, the files a URDF names; atomic output
+    "atomic",
+    "printable",
+    "read_bytes",
+    "NUMBER",
+    "is_number",
+    "csv_text",
+    "mesh_files",
 ]
