@@ -11,6 +11,8 @@ from poecal.cli.options import ModelSource
 from poecal.report import json_text
 
 HELP = "choose the configurations to measure (optimal experimental design)"
+#: The largest ``--pool``: about 7 minutes and 2.4 GB of candidates (12 kB and 2 ms each).
+MAX_POOL = 200_000
 
 
 def register(sub, common) -> None:
@@ -35,9 +37,9 @@ def register(sub, common) -> None:
     p.add_argument("--candidates", metavar="JOINTS.csv",
                    help="choose among these configurations (joint columns only) instead of "
                         "random ones")
-    p.add_argument("--pool", type=arguments.integer(1, plans.MAX_POOL), default=2000,
+    p.add_argument("--pool", type=arguments.integer(1, MAX_POOL), default=2000,
                    metavar="C", help="random candidate configurations to choose from, 1 to "
-                   f"{plans.MAX_POOL:,} (default 2000; each costs about 2 ms and 12 kB)")
+                   f"{MAX_POOL:,} (default 2000; each costs about 2 ms and 12 kB)")
     p.add_argument("--limits-margin", type=arguments.number(), default=0.05, metavar="F",
                    help="stay F of each joint's range away from each limit, 0 <= F < 0.5 "
                         "(default 0.05; joints without limits: revolute ±180 deg)")

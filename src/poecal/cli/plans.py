@@ -2,8 +2,11 @@
 
 The plan's options as one frozen object (:class:`PlanOptions`), the library's
 argument names translated to option names in errors (:func:`option_errors`), the
-plan's joints-only CSV (:func:`joints_csv`), and reading a DATA file that is either
-a measurement file or a joints-only plan (:func:`measured_or_planned`).
+plan's joints-only CSV (:func:`joints_csv`), reading a DATA file that is either
+a measurement file or a joints-only plan (:func:`measured_or_planned`), and the plan
+in words from the typed :class:`poecal.Plan` (:func:`describe`, numbers through
+:mod:`poecal.report.numbers`).  (``PlanOptions`` is plan's own; it stays here because
+``cli/plan.py``, a command module, is held to 90 lines.)
 """
 
 from __future__ import annotations
@@ -23,10 +26,7 @@ from poecal.io import csv_text
 from poecal.report.numbers import general
 
 __all__ = ["OPTIONS", "CANDIDATE_STAGES", "option_errors", "add_measured", "PlanOptions",
-           "joints_csv", "measured_or_planned", "reading", "describe", "MAX_POOL", "largest_part"]
-
-#: The largest ``--pool``: about 7 minutes and 2.4 GB of candidates (12 kB and 2 ms each).
-MAX_POOL = 200_000
+           "joints_csv", "measured_or_planned", "reading", "describe", "largest_part"]
 
 #: The library's argument names (``PoecalError.where``) -> the options that set them.
 OPTIONS = {"n": "-n", "n_candidates": "--pool", "candidates": "--candidates",
