@@ -20,7 +20,7 @@ from importlib import import_module
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the same names, for readers and type checkers
-    from poecal import io, robots
+    from poecal import io, models, robots
     from poecal.calibration import (
         CRITERIA,
         LOSSES,
@@ -59,6 +59,10 @@ if TYPE_CHECKING:  # the same names, for readers and type checkers
         with_payload,
         with_unit_load,
     )
+    from poecal.calibration.calibrate import reach_m
+    from poecal.calibration.compliance_notes import compliance_lines
+    from poecal.calibration.nongeometric import GRAVITY_RANGE, MIN_LOAD_KG
+    from poecal.calibration.redundancy import Redundancy, require_redundancy
     from poecal.data import Measurements
     from poecal.errors import (
         DataError,
@@ -112,6 +116,10 @@ _PUBLIC: dict[str, tuple[str, ...]] = {
         "refit_base", "select_terms", "simulate_calibration", "simulate_measurements",
         "validate", "with_gravity", "with_payload", "with_unit_load",
     ),
+    "poecal.calibration.calibrate": ("reach_m",),
+    "poecal.calibration.compliance_notes": ("compliance_lines",),
+    "poecal.calibration.nongeometric": ("GRAVITY_RANGE", "MIN_LOAD_KG"),
+    "poecal.calibration.redundancy": ("Redundancy", "require_redundancy"),
     "poecal.data": ("Measurements",),
     "poecal.errors": (
         "DataError", "IdentifiabilityError", "ModelError", "OutputError", "PoecalError",
@@ -230,4 +238,12 @@ __all__ = [
     "IdentifiabilityError",
     "OutputError",
     "one_line_warnings",
+    # what the command line asks of the library beyond the verbs above
+    "models",
+    "reach_m",
+    "compliance_lines",
+    "GRAVITY_RANGE",
+    "MIN_LOAD_KG",
+    "Redundancy",
+    "require_redundancy",
 ]
