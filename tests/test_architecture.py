@@ -141,3 +141,27 @@ def test_every_module_is_checked():
     packages = {m.split(".")[1] for m in MODULES if m.count(".") >= 1}
     assert packages - {"__main__"} <= set(LAYERS)
     assert {"lie", "kinematics", "calibration", "io", "robots", "report", "cli"} <= packages
+
+
+def _module_constants() -> dict[str, list[tuple[str, ast.expr]]]:
+    """``NAME -> [(module, value expression)]`` of every module-level ``MAX_...``/``MIN_...``
+    assignment."""
+    out = defaultdict(list)
+    for m, path in MODULES.items():
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.Assign) and len(node.targets) == 1 \
+                    and isinstance(node.targets[0], ast.Name) \
+                    and node.targets[0].id.startswith(("MAX_", "MIN_")):
+                out[node.targets[0].id].append((m, node.value))
+    return out
+
+
+def test_a_bound_has_one_name_defined_once():
+    # MAX_MAGNITUDE once meant 1e6 in kinematics and 1e9 in io, and 1e6 had three names.
+    consts = _module_constants()
+    defined = {n: [m for m, v in d if not isinstance(v, ast.Name)] for n, d in consts.items()}
+    twice = {n: ms for n, ms in defined.items() if len(ms) > 1}
+    assert not twice, f"bounds defined in more than one module: {twice}"
+    # a second name for a bound is only the former name some caller still imports
+    aliases = {(n, v.id) for n, d in consts.items() for _, v in d if isinstance(v, ast.Name)}
+    assert aliases == {("MAX_MAGNITUDE", "MAX_COORDINATE")}, aliases

@@ -9,10 +9,10 @@ Checks
 A :class:`Measurements` refuses, with a :class:`~poecal.errors.DataError` naming the
 row (``line <k>`` of its ``source`` file, else ``row <i>``, the index into the
 arrays) and the column: NaN or infinite values, and joint readings, positions or
-pose entries beyond :data:`MAX_MAGNITUDE` (1e6: a thousand kilometres, or a
+pose entries beyond :data:`MAX_COORDINATE` (1e6: a thousand kilometres, or a
 million radians, is no robot's and no instrument's, even in the wrong unit, while
 sums of squares of such numbers stay far from floating-point overflow); sigmas
-outside ``[MIN_SIGMA, MAX_MAGNITUDE]``; marker indices below -1.  The public
+outside ``[MIN_SIGMA, MAX_COORDINATE]``; marker indices below -1.  The public
 functions taking a model and measurements check their argument types
 (:func:`require_model`, :func:`require_measurements`: a :class:`TypeError` that
 says what was expected and how to get it) and that the data fit the model (joint
@@ -33,9 +33,9 @@ from numpy.typing import ArrayLike
 from poecal.errors import DataError, IdentifiabilityError, PoecalError
 from poecal.kinematics.checks import file_hint, require_model, require_type
 from poecal.kinematics.model import RobotModel
-from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value
+from poecal.kinematics.values import MAX_COORDINATE, first_bad_value
 
-__all__ = ["Measurements", "MAX_MAGNITUDE", "MIN_SIGMA", "NONFINITE", "require_model",
+__all__ = ["Measurements", "MIN_SIGMA", "NONFINITE", "require_model",
            "require_measurements", "require_folds", "takes_measurements", "finite_errors",
            "require_options"]
 
@@ -45,6 +45,9 @@ Kind = Literal["pose", "position"]
 #: instrument that measures a robot; one picometre row among micrometre rows would
 #: outweigh all the others and make the rank test see too few parameters.
 MIN_SIGMA = 1e-9
+#: The former name of :data:`~poecal.kinematics.values.MAX_COORDINATE` (tests/hostile
+#: import it).
+MAX_MAGNITUDE = MAX_COORDINATE
 #: What a computation that met a NaN or an infinity says (after the row, if known).
 NONFINITE = ("the data or the model hold values too large to compute with; check both for "
              "huge or mistyped numbers")
@@ -140,11 +143,11 @@ class Measurements:
             val = getattr(self, name)
             if val is not None:
                 val = np.broadcast_to(_numbers(val, name), (m,)).copy()
-                ok = (val >= MIN_SIGMA) & (val <= MAX_MAGNITUDE)
+                ok = (val >= MIN_SIGMA) & (val <= MAX_COORDINATE)
                 if not np.all(ok):
                     bad = int(np.flatnonzero(~ok)[0])
                     raise DataError(f"{name} must be positive, from {MIN_SIGMA:g} to "
-                                    f"{MAX_MAGNITUDE:g}, got {val[bad]:g}", source=self.source,
+                                    f"{MAX_COORDINATE:g}, got {val[bad]:g}", source=self.source,
                                     where=self.where(bad))
                 object.__setattr__(self, name, val)
         self._check_stations(m)
@@ -161,7 +164,7 @@ class Measurements:
         return f"line {self.rows[i]}" if self.source is not None else f"row {i}"
 
     def _check_magnitude(self, a: np.ndarray, what: str, column: str) -> None:
-        """Refuse NaN, infinity and magnitudes beyond :data:`MAX_MAGNITUDE` in ``a`` (m, k)."""
+        """Refuse NaN, infinity and magnitudes beyond :data:`MAX_COORDINATE` in ``a`` (m, k)."""
         bad = first_bad_value(a)
         if bad is None:
             return

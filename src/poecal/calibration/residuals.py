@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from poecal.calibration.measurements import (
-    MAX_MAGNITUDE,
+    MAX_COORDINATE,
     MIN_SIGMA,
     Measurements,
     finite_errors,
@@ -62,7 +62,7 @@ class Sigmas:
     ``position_m`` (10 µm) and ``rotation_rad`` (0.1 mrad) are a good laser
     tracker's; per-row ``sigma_*`` columns of the data override them.  Residuals
     are divided by them, so they weigh position against rotation.  Each must be
-    from ``MIN_SIGMA`` to ``MAX_MAGNITUDE`` (1e-9 to 1e6, the range of the sigma
+    from ``MIN_SIGMA`` to ``MAX_COORDINATE`` (1e-9 to 1e6, the range of the sigma
     columns of a measurement file), else a DataError.
 
     ``joint`` (errors in variables): the standard deviation of each joint
@@ -85,9 +85,9 @@ class Sigmas:
     def __post_init__(self) -> None:
         for name in ("position_m", "rotation_rad"):  # the range of the sigma columns
             v = require_real(getattr(self, name), f"Sigmas.{name}")
-            if not MIN_SIGMA <= v <= MAX_MAGNITUDE:  # False for NaN too
+            if not MIN_SIGMA <= v <= MAX_COORDINATE:  # False for NaN too
                 raise DataError(f"Sigmas.{name} must be from {MIN_SIGMA:g} to "
-                                f"{MAX_MAGNITUDE:g} (m or rad), got {v:g}")
+                                f"{MAX_COORDINATE:g} (m or rad), got {v:g}")
             object.__setattr__(self, name, float(v))
         j = self.joint
         if j is None:

@@ -15,12 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.measurements import MAX_MAGNITUDE, Measurements
+from poecal.calibration.measurements import Measurements
 from poecal.calibration.residuals import marker_points
 from poecal.errors import DataError, ModelError
 from poecal.kinematics.checks import require_model, require_names
 from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.values import MAX_COORDINATE
 
 __all__ = ["Tracker", "Stages", "measured_points", "planned_measurements", "joint_bounds",
            "candidate_configurations"]
@@ -57,9 +58,9 @@ class Tracker:
                 raise DataError(f"expected {size or 1} numbers, got shape {a.shape}",
                                 where=name.removesuffix("_m").removesuffix("_axis"))
             # the range may be open (MAX = inf); every other value is a finite coordinate
-            ok = np.abs(a[:1] if name == "range_m" else a) <= MAX_MAGNITUDE
+            ok = np.abs(a[:1] if name == "range_m" else a) <= MAX_COORDINATE
             if not ok.all():
-                raise DataError(f"expected finite numbers within ±{MAX_MAGNITUDE:g}, got "
+                raise DataError(f"expected finite numbers within ±{MAX_COORDINATE:g}, got "
                                 f"{a.tolist()}", where=name.removesuffix("_m")
                                 .removesuffix("_axis").removesuffix("_half_angle"))
         lo, hi = self.range_m

@@ -124,7 +124,7 @@ def add_model(p: argparse.ArgumentParser, name: str = "model") -> None:
 
 
 def add_sigmas(p: argparse.ArgumentParser) -> None:
-    # The bounds of a Measurements sigma (MIN_SIGMA to MAX_MAGNITUDE), in micro-units.
+    # The bounds of a Measurements sigma (MIN_SIGMA to MAX_COORDINATE), in micro-units.
     sigma = number(1e-3, 1e12)
     p.add_argument("--sigma-position-um", type=sigma, default=10.0, metavar="UM",
                    help="a priori position standard deviation for rows without a "

@@ -18,22 +18,22 @@ from typing import Any
 
 import numpy as np
 
-from poecal.calibration.measurements import MAX_MAGNITUDE as MAX_MEASURED
 from poecal.errors import ModelError, PoecalError
 from poecal.io._parse import parse_json, parse_yaml, yaml_dumper
 from poecal.io.atomic import atomic_write_text
 from poecal.io.source import read_bytes
 from poecal.kinematics.model import Marker
+from poecal.kinematics.values import MAX_COORDINATE
 from poecal.lie import so3
 
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 UNIT_TOL = 1e-6
-#: The largest magnitude of any number in a model document (in its own unit): larger
+#: The largest magnitude of any number written in a model document (a model file, a DH
+#: table, a URDF; in the document's own unit, before any conversion to SI): larger
 #: values cannot describe a robot, and squaring them in the kinematics would overflow.
-MAX_MAGNITUDE = 1e9
-#: The largest joint limit (SI): the largest joint reading measurements may hold.
-MAX_READING = MAX_MEASURED
+#: Joint limits are held to :data:`~poecal.kinematics.values.MAX_COORDINATE` (SI) too.
+MAX_MODEL_NUMBER = 1e9
 
 
 @dataclass(frozen=True)
@@ -121,12 +121,12 @@ class Reader:
         try:
             x = float(value)
         except OverflowError:  # an integer of hundreds of digits
-            x = MAX_MAGNITUDE * (2 if value > 0 else -2)
+            x = MAX_MODEL_NUMBER * (2 if value > 0 else -2)
         if not math.isfinite(x):
             raise self.error(f"must be finite, got {_short(value)}", where)
-        if abs(x) > MAX_MAGNITUDE:
+        if abs(x) > MAX_MODEL_NUMBER:
             raise self.error(f"{_short(value)} is too large to be a physical value (a model "
-                             f"takes numbers up to {MAX_MAGNITUDE:g} in magnitude)", where)
+                             f"takes numbers up to {MAX_MODEL_NUMBER:g} in magnitude)", where)
         return x
 
     def vector(self, value: Any, n: int, where: str) -> np.ndarray:
@@ -157,8 +157,8 @@ class Reader:
         if lo > hi:
             raise self.error(f"lower limit {lo:g} is above upper limit {hi:g}", where)
         lo, hi = scale(lo), scale(hi)
-        if max(abs(lo), abs(hi)) > MAX_READING:
-            raise self.error(f"a joint limit beyond {MAX_READING:g} (rad or m) is no robot's; "
+        if max(abs(lo), abs(hi)) > MAX_COORDINATE:
+            raise self.error(f"a joint limit beyond {MAX_COORDINATE:g} (rad or m) is no robot's; "
                              "leave the limits out for an unlimited joint", where)
         return lo, hi
 

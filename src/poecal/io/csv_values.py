@@ -15,12 +15,13 @@ import warnings
 
 import numpy as np
 
-from poecal.calibration.measurements import MAX_MAGNITUDE, Measurements
+from poecal.calibration.measurements import Measurements
 from poecal.errors import DataError
 from poecal.io._warnings import UnitsWarning
 from poecal.io.csv_columns import Columns, split_unit, to_si
 from poecal.io.csv_table import Table, cell_float
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.values import MAX_COORDINATE
 from poecal.lie import so3
 
 __all__ = ["QUAT_TOL", "JointLimitWarning", "joint_matrix", "positions", "rotations",
@@ -93,14 +94,14 @@ def joint_matrix(t: Table, model: RobotModel, cols: Columns, *,
 
 def _check_magnitude(t: Table, cols: Columns, q: np.ndarray) -> None:
     """Refuse (DataError naming the file, line and column) a joint reading beyond
-    :data:`~poecal.calibration.measurements.MAX_MAGNITUDE` (rad or m), the rule of
+    :data:`~poecal.kinematics.values.MAX_COORDINATE` (rad or m), the rule of
     :class:`~poecal.calibration.measurements.Measurements`."""
-    bad = ~(np.abs(q) <= MAX_MAGNITUDE)
+    bad = ~(np.abs(q) <= MAX_COORDINATE)
     if not bad.any():
         return
     r, k = (int(x[0]) for x in np.nonzero(bad))
     raise DataError(f"column {t.header[cols.joints[k]]!r} is {q[r, k]:g} (SI: rad or m), beyond "
-                    f"±{MAX_MAGNITUDE:g}", source=t.source, where=f"line {t.lines[r]}")
+                    f"±{MAX_COORDINATE:g}", source=t.source, where=f"line {t.lines[r]}")
 
 
 def _warn_limits(t: Table, model: RobotModel, cols: Columns, q: np.ndarray) -> None:

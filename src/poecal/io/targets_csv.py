@@ -58,7 +58,7 @@ from poecal.io.csv_values import joint_matrix, positions, rotations
 from poecal.kinematics.checks import require_path
 from poecal.kinematics.ik import IKResult
 from poecal.kinematics.model import RobotModel
-from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value
+from poecal.kinematics.values import MAX_COORDINATE, first_bad_value
 
 __all__ = ["Targets", "load_targets", "compensation_csv", "dump_compensation"]
 
@@ -120,13 +120,13 @@ def load_targets(path: str | os.PathLike, model: RobotModel) -> Targets:
 
 def _check_positions(t: Table, cols: Columns, p: np.ndarray) -> None:
     """Refuse (DataError naming the file, line and column) a desired position beyond
-    :data:`~poecal.kinematics.values.MAX_MAGNITUDE` metres, the rule of the IK's
+    :data:`~poecal.kinematics.values.MAX_COORDINATE` metres, the rule of the IK's
     targets, so that it is named here and not as an IK row."""
     bad = first_bad_value(p)
     if bad is not None:
         r, k, _ = bad
         raise DataError(f"column {t.header[cols.pos[k]]!r} is {t.rows[r][cols.pos[k]]} "
-                        f"({p[r, k]:g} m), beyond ±{MAX_MAGNITUDE:g} m",
+                        f"({p[r, k]:g} m), beyond ±{MAX_COORDINATE:g} m",
                         source=t.source, where=f"line {t.lines[r]}")
 
 

@@ -29,9 +29,10 @@ from pathlib import Path
 import numpy as np
 
 from poecal.errors import ModelError
-from poecal.io._schema import MAX_MAGNITUDE, MAX_READING
+from poecal.io._schema import MAX_MODEL_NUMBER
 from poecal.io.source import Source, read_bytes
 from poecal.kinematics.joint_errors import Load
+from poecal.kinematics.values import MAX_COORDINATE
 from poecal.lie import so3
 
 __all__ = ["UrdfJoint", "read_urdf_bytes", "parse_urdf", "read_tree", "chain_between",
@@ -175,7 +176,7 @@ def line_of(el: ET.Element, what: str) -> str:
 
 
 def _floats(text: str | None, n: int, default: list[float], source: str, where: str, *,
-            limit: float = MAX_MAGNITUDE) -> np.ndarray:
+            limit: float = MAX_MODEL_NUMBER) -> np.ndarray:
     if text is None:
         return np.array(default, float)
     try:
@@ -278,8 +279,8 @@ def _joint(el: ET.Element, known: set[str], links: list[str], source: str) -> Ur
             and lim.get("lower") is not None and lim.get("upper") is not None:
         lo = _floats(lim.get("lower"), 1, [0], source, f"{where} limit lower", limit=np.inf)[0]
         hi = _floats(lim.get("upper"), 1, [0], source, f"{where} limit upper", limit=np.inf)[0]
-        # beyond MAX_READING (URDFs write +-1e16 for "unlimited"): no limits
-        big = max(abs(lo), abs(hi)) > MAX_READING
+        # beyond MAX_COORDINATE (URDFs write +-1e16 for "unlimited"): no limits
+        big = max(abs(lo), abs(hi)) > MAX_COORDINATE
         limits = (float(lo), float(hi)) if lo <= hi and not big else None
     axis_el = el.find("axis")
     return UrdfJoint(name=name, type=jtype, parent=ends["parent"], child=ends["child"],

@@ -31,7 +31,7 @@ import numpy as np
 
 from poecal.errors import DataError
 from poecal.kinematics.model import RobotModel
-from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value
+from poecal.kinematics.values import MAX_COORDINATE, first_bad_value
 
 __all__ = ["example", "file_hint", "type_error", "require_type", "require_model", "require_rng",
            "require_count", "require_real", "require_number", "require_choice", "require_names",
@@ -134,8 +134,8 @@ def require_real(x: object, arg: str, expected: str = "a number") -> float:
     return float(x)
 
 
-def require_number(x: object, arg: str, minimum: float = -MAX_MAGNITUDE,
-                   maximum: float = MAX_MAGNITUDE, *, below: bool = False,
+def require_number(x: object, arg: str, minimum: float = -MAX_COORDINATE,
+                   maximum: float = MAX_COORDINATE, *, below: bool = False,
                    unit: str = "") -> float:
     """``x`` as a float if it is a finite real number from ``minimum`` to ``maximum``
     (below ``maximum`` if ``below``): else a TypeError (not a number) or a DataError

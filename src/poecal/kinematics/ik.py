@@ -35,11 +35,13 @@ from poecal.kinematics.fk import check_joints, forward_kinematics
 from poecal.kinematics.jacobian import space_jacobian_and_pose
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.rigid import first_non_rigid, rigid_rows
-from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value
+from poecal.kinematics.values import MAX_COORDINATE, first_bad_value
 from poecal.lie import se3, so3
 
-__all__ = ["IKResult", "inverse_kinematics", "compensate", "check_values", "check_rigid",
-           "MAX_MAGNITUDE"]
+__all__ = ["IKResult", "inverse_kinematics", "compensate", "check_values", "check_rigid"]
+
+#: The former name of :data:`MAX_COORDINATE` (tests/hostile import it).
+MAX_MAGNITUDE = MAX_COORDINATE
 
 Frame = Literal["base", "world"]
 #: Metres per radian when rotation and position errors share one least-squares step.
@@ -205,7 +207,7 @@ def inverse_kinematics(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike
 
 def check_values(a: np.ndarray, what: str, name: str) -> None:
     """Refuse (DataError naming ``what`` and the row) NaN, infinite values and magnitudes
-    beyond :data:`~poecal.kinematics.values.MAX_MAGNITUDE` in the (N, k) table ``a``."""
+    beyond :data:`~poecal.kinematics.values.MAX_COORDINATE` in the (N, k) table ``a``."""
     bad = first_bad_value(a)
     if bad is not None:
         i, j, problem = bad

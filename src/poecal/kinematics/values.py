@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["MAX_MAGNITUDE", "first_bad_value"]
+__all__ = ["MAX_COORDINATE", "first_bad_value"]
 
-#: The largest magnitude taken (rad, m, or a pose entry).
-MAX_MAGNITUDE = 1e6
+#: The largest magnitude of a coordinate poecal takes (SI): a joint reading (rad or m),
+#: a position (m), a pose entry; and of what is given in them: a sigma, a joint limit.
+MAX_COORDINATE = 1e6
 
 
 def first_bad_value(a: np.ndarray) -> tuple[int, int, str] | None:
@@ -25,10 +26,10 @@ def first_bad_value(a: np.ndarray) -> tuple[int, int, str] | None:
     >>> first_bad_value(np.array([[3e7]]))
     (0, 0, '3e+07, beyond ±1e+06')
     """
-    ok = np.abs(a) <= MAX_MAGNITUDE  # False for NaN too
+    ok = np.abs(a) <= MAX_COORDINATE  # False for NaN too
     if ok.all():
         return None
     i, j = (int(x[0]) for x in np.nonzero(~ok))
     v = a[i, j]
-    problem = "NaN or infinite" if not np.isfinite(v) else f"{v:g}, beyond ±{MAX_MAGNITUDE:g}"
+    problem = "NaN or infinite" if not np.isfinite(v) else f"{v:g}, beyond ±{MAX_COORDINATE:g}"
     return i, j, problem
