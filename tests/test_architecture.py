@@ -16,8 +16,8 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src" / "poecal"
 
 #: Bottom up; a module may import from its own layer and the layers below.
-LAYERS = ("errors", "lie", "kinematics", "calibration", "io", "robots", "exports", "models",
-          "facade", "report", "cli")
+LAYERS = ("errors", "numbers", "lie", "kinematics", "calibration", "io", "robots", "exports",
+          "models", "facade", "report", "cli")
 MAX_LINES = 450
 MAX_COMMAND_LINES = 90
 
@@ -165,3 +165,32 @@ def test_a_bound_has_one_name_defined_once():
     # a second name for a bound is only the former name some caller still imports
     aliases = {(n, v.id) for n, d in consts.items() for _, v in d if isinstance(v, ast.Name)}
     assert aliases == {("MAX_MAGNITUDE", "MAX_COORDINATE")}, aliases
+
+
+#: Modules whose terminal text is being rewritten to format typed results (issue 19 §3).
+_FORMATS_PENDING = {"poecal.cli.plans", "poecal.cli.analyze"}
+
+
+def _scaled_formats(path: Path) -> list[int]:
+    """Lines of the f-string fields that scale a number by hand (``{x * 1e3:.3g}``,
+    ``{np.rad2deg(x):.3g}``) instead of naming a unit of :data:`poecal.numbers.SCALE`."""
+    lines = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not isinstance(node, ast.FormattedValue) or node.format_spec is None:
+            continue
+        for sub in ast.walk(node.value):
+            scaled = (isinstance(sub, ast.BinOp) and isinstance(sub.op, ast.Mult)
+                      and any(isinstance(s, ast.Constant) and s.value in (1e3, 1e6, 1e9)
+                              for s in (sub.left, sub.right)))
+            turned = (isinstance(sub, ast.Call) and isinstance(sub.func, ast.Attribute)
+                      and sub.func.attr in ("rad2deg", "degrees"))
+            if scaled or turned:
+                lines.append(node.lineno)
+    return lines
+
+
+def test_numbers_are_scaled_for_a_reader_in_one_place():
+    hand = {m: ls for m, p in MODULES.items()
+            if m != "poecal.numbers" and m not in _FORMATS_PENDING
+            and (ls := _scaled_formats(p))}
+    assert not hand, f"hand-scaled number formats (use poecal.numbers.short_quantity): {hand}"

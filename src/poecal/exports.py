@@ -87,6 +87,7 @@ from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.frames import onto_axis
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3, so3
+from poecal.numbers import short_quantity
 
 __all__ = ["OffsetsExport", "controller_offsets", "dump_offsets", "UrKinematics",
            "ur_kinematics", "dump_ur_kinematics", "pose_deviation", "UR_KEYS"]
@@ -267,8 +268,9 @@ def dump_ur_kinematics(model: RobotModel, path: str | os.PathLike, *,
         f"(kinematics_parameters_file), {stamp}",
         "chain: base_link -> base_link_inertia (rpy 0 0 pi) -> shoulder ... wrist_3 -> "
         "wrist_3_link = tool0",
-        f"tool: the calibrated tool frame is {np.linalg.norm(tcp_p) * 1e3:.4g} mm and "
-        f"{np.linalg.norm(tcp_r) * 1e3:.4g} mrad from this file's tool0; set the TCP to",
+        f"tool: the calibrated tool frame is {short_quantity(np.linalg.norm(tcp_p), 'mm', 4)} "
+        f"and {short_quantity(np.linalg.norm(tcp_r), 'mrad', 4)} from this file's tool0; set "
+        "the TCP to",
         "  x y z (m) rx ry rz (rad) = " + " ".join(f"{v:.9g}" for v in (*tcp_p, *tcp_r)),
     ]
     text = "".join(f"# {line}\n" for line in head) + yaml.safe_dump(

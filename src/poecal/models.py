@@ -37,6 +37,7 @@ from poecal.kinematics.checks import require_path
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
 from poecal.lie import se3
+from poecal.numbers import short_quantity
 
 __all__ = ["BUILTIN_PREFIX", "MODEL_EXTENSIONS", "is_builtin", "load_any_model",
            "dump_any_model", "output_format", "OutputFormat", "FORMATS", "Written"]
@@ -170,8 +171,8 @@ def _geometric_part(model: RobotModel, path: str | os.PathLike, fmt: str) -> Rob
     d = se3.distance(forward_kinematics(geo, q), forward_kinematics(model, q))[0]
     io.warn_joint_errors_dropped(
         model, f"a {FORMATS[fmt]}", target=os.fspath(path), stacklevel=4,
-        cost=f"the geometric part alone is {np.sqrt(np.mean(d**2)) * 1e3:.3g} mm RMS, "
-             f"{d.max() * 1e3:.3g} mm max from the calibrated model over {len(q)} "
+        cost=f"the geometric part alone is {short_quantity(np.sqrt(np.mean(d**2)), 'mm')} "
+             f"RMS, {short_quantity(d.max(), 'mm')} max from the calibrated model over {len(q)} "
              "configurations within the joint limits (a poecal .yaml keeps them)")
     return geo
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 
 from poecal.calibration.compliance_notes import negative_compliance_warnings
+from poecal.numbers import short
 
 __all__ = ["VARIANCE_FACTOR_RANGE", "fit_warnings", "variance_warning"]
 
@@ -48,9 +49,10 @@ def variance_warning(result) -> str:
     vf = result.variance_factor
     meas = result.data.measurements
     fixes = []
-    for key, column, option, value in (
-            ("position", "sigma_position", "--sigma-position-um", result.sigmas.position_m),
-            ("rotation", "sigma_rotation", "--sigma-rotation-urad",
+    for key, column, option, unit, value in (
+            ("position", "sigma_position", "--sigma-position-um", "um",
+             result.sigmas.position_m),
+            ("rotation", "sigma_rotation", "--sigma-rotation-urad", "urad",
              result.sigmas.rotation_rad)):
         c = result.variance_components.get(key)
         if c is None or not math.isfinite(c):
@@ -59,7 +61,7 @@ def variance_warning(result) -> str:
         if getattr(meas, column) is not None:
             fixes.append(f"the {column} column times {f:.3g}")
         else:
-            fixes.append(f"{option} {value * 1e6 * f:.3g} (now {value * 1e6:.3g})")
+            fixes.append(f"{option} {short(value * f, unit)} (now {short(value, unit)})")
     return (f"the variance factor is {vf:.3g}, far from 1 (expected within "
             f"{VARIANCE_FACTOR_RANGE[0]:g} to {VARIANCE_FACTOR_RANGE[1]:g}): the residuals are "
             f"{math.sqrt(max(vf, 0.0)):.3g} times what the a priori sigmas predict, so the "

@@ -40,6 +40,7 @@ from poecal.kinematics.cache import per_model
 from poecal.kinematics.data import chain_state
 from poecal.kinematics.model import RobotModel
 from poecal.lie.vectors import cross
+from poecal.numbers import short_quantity
 
 __all__ = ["Identifiability", "identifiability_from_svd", "analyze", "expected_rank",
            "data_hints", "term_hints", "predicted_position_std", "accuracy_summary"]
@@ -272,9 +273,10 @@ def data_hints(model: RobotModel, meas: Measurements) -> tuple[str, ...]:
                 on = prefix[:, :3] @ last.point + prefix[:, 3]
                 d = np.linalg.norm(cross(x - on, axis))
                 if d < 1e-3:
-                    hints.append(f"{name} lies {d * 1e3:.2g} mm from joint {last.name}'s axis: "
-                                 f"rotating that joint does not move it, so the axis' "
-                                 "direction cannot be seen; use points off the axis")
+                    hints.append(f"{name} lies {short_quantity(d, 'mm', 2)} from joint "
+                                 f"{last.name}'s axis: rotating that joint does not move it, "
+                                 "so the axis' direction cannot be seen; use points off the "
+                                 "axis")
     return tuple(hints)
 
 

@@ -55,6 +55,7 @@ from poecal.errors import DataError, IdentifiabilityError, PoecalError
 from poecal.kinematics.checks import require_rng
 from poecal.kinematics.fk import marker_positions
 from poecal.kinematics.model import RobotModel
+from poecal.numbers import short_quantity
 
 __all__ = ["calibrate", "validate", "refit_base", "cross_validate", "configuration_folds",
            "reach_m", "outlier_scale", "MAX_FIT_ERROR", "VARIANCE_FACTOR_RANGE"]
@@ -206,9 +207,9 @@ def _check_fit(model: RobotModel, meas: Measurements, after: MeasurementErrors) 
     fix = ("if the tracker was moved during the campaign, give each reading its station in "
            "a 'station' column; else " if meas.station is None else "")
     raise DataError(
-        f"the calibrated model still misses the data by {rms * 1e3:.3g} mm RMS (median "
-        f"{median * 1e3:.3g} mm), more than {MAX_FIT_ERROR:.0%} of the robot's reach "
-        f"({reach:.3g} m): these data cannot come "
+        f"the calibrated model still misses the data by {short_quantity(rms, 'mm')} RMS "
+        f"(median {short_quantity(median, 'mm')}), more than {MAX_FIT_ERROR:.0%} of the "
+        f"robot's reach ({short_quantity(reach, 'm')}): these data cannot come "
         f"from the robot {model.name!r} measured {seen}; {fix}check the units, the joint "
         "order and the model", source=meas.source)
 

@@ -29,6 +29,7 @@ from poecal.calibration.nongeometric import (
     torque_spans,
     with_unit_load,
 )
+from poecal.numbers import short, short_quantity
 
 __all__ = ["NEGATIVE_SIGMAS", "ComplianceJoint", "compliance_of", "compliance_lines",
            "negative_compliance_warnings"]
@@ -64,10 +65,15 @@ class ComplianceJoint:
         """Negative by more than :data:`NEGATIVE_SIGMAS` standard errors."""
         return self.negative and self.value < -NEGATIVE_SIGMAS * self.std_error
 
+    @property
+    def unit(self) -> str:
+        """The unit it is shown in (a :data:`poecal.numbers.SCALE` code)."""
+        return "um/N" if self.prismatic else "urad/(N m)"
+
     def text(self) -> str:
         """``+1.22 ± 0.41 µrad/(N m)`` (µm/N for a prismatic joint)."""
-        unit = "µm/N" if self.prismatic else "µrad/(N m)"
-        return f"{self.value * 1e6:+.3g} ± {self.std_error * 1e6:.2g} {unit}"
+        return (f"{short(self.value, self.unit, sign=True)} ± "
+                f"{short_quantity(self.std_error, self.unit, 2)}")
 
 
 def compliance_of(result) -> tuple[ComplianceJoint, ...]:
@@ -129,7 +135,7 @@ def compliance_lines(result) -> list[str]:
             continue
         if not j.identifiable:
             lines.append(f"  joint {j.name}: not identifiable from these data (kept at "
-                         f"{j.value * 1e6:.3g})")
+                         f"{short(j.value, j.unit)})")
             continue
         mark = ("  NEGATIVE: physically impossible (see the warning)" if j.significant
                 else f"  negative but within {NEGATIVE_SIGMAS:g} standard errors of 0: "

@@ -69,6 +69,7 @@ from poecal.calibration.workspace import (
 from poecal.errors import DataError, IdentifiabilityError
 from poecal.kinematics import checks
 from poecal.kinematics.model import RobotModel
+from poecal.numbers import short
 
 __all__ = ["CRITERIA", "DesignSpace", "Plan", "design_space", "exchange", "update_objectives",
            "plan_configurations"]
@@ -279,7 +280,7 @@ def exchange(space: DesignSpace, n: int, criterion: str = "I", *, min_distance: 
         design = _add(space, design, "D", min_distance, ridge)
         if design is None:
             raise DataError(f"fewer than {n} of the {len(space.q)} candidates are at least "
-                            f"{np.rad2deg(min_distance):g} deg apart", where="min_distance")
+                            f"{short(min_distance, 'deg', 6)} deg apart", where="min_distance")
     if _inverse(space.information(design)) is None:
         reached = np.linalg.matrix_rank(space.information(design), hermitian=True)
         raise DataError(f"{n} configurations determine only {reached} of the {space.rank} "

@@ -22,6 +22,7 @@ from poecal.kinematics.checks import require_model, require_names
 from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.values import MAX_COORDINATE
+from poecal.numbers import short
 
 __all__ = ["Tracker", "Stages", "measured_points", "planned_measurements", "joint_bounds",
            "candidate_configurations"]
@@ -70,7 +71,7 @@ class Tracker:
             raise DataError("the viewing direction has zero length", where="cone")
         if not 0 < self.cone_half_angle <= np.pi:
             raise DataError("the half angle must be above 0 and at most 180 degrees, got "
-                            f"{np.rad2deg(self.cone_half_angle):g}", where="cone")
+                            f"{short(self.cone_half_angle, 'deg', 6)}", where="cone")
 
     def checks(self, points: np.ndarray) -> list[tuple[str, str, np.ndarray]]:
         """``(constraint, description, mask (C,))`` for points ``(C, k, 3)``: all k pass."""
@@ -82,7 +83,7 @@ class Tracker:
         if self.cone_axis is not None:
             u = np.asarray(self.cone_axis, float) / np.linalg.norm(self.cone_axis)
             inside = (d @ u) >= np.cos(self.cone_half_angle) * np.maximum(dist, 1e-12)
-            out.append(("cone", f"with every point within {np.rad2deg(self.cone_half_angle):g} "
+            out.append(("cone", f"with every point within {short(self.cone_half_angle, 'deg', 6)} "
                         "deg of its line of sight", np.all(inside, axis=-1)))
         return out
 

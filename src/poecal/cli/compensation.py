@@ -16,6 +16,7 @@ import numpy as np
 import poecal
 from poecal.cli.text import angle, length
 from poecal.errors import DataError, ModelError
+from poecal.numbers import short_quantity
 
 __all__ = ["DEFAULT_MAX_MOVE_DEG", "entry_words", "compensate_rows", "check_nominal",
            "unreached_words", "flips_warning", "summary_text"]
@@ -94,7 +95,7 @@ def flips_warning(t: poecal.io.Targets, res: poecal.IKResult, model: poecal.Robo
         return None
     worst = move[rows].argmax(axis=1)
     shown = [f"line {t.rows[i]}: joint {model.joints[k].name!r} by "
-             f"{np.rad2deg(move[i, k]):.3g}°" for i, k in zip(rows[:SHOWN], worst[:SHOWN])]
+             f"{short_quantity(move[i, k], 'deg')}" for i, k in zip(rows[:SHOWN], worst[:SHOWN])]
     return (f"{t.source}: {rows.size} of {len(t.q)} compensated rows move a joint more than "
             f"{limit_deg:g}° from the program's reading, probably onto another solution "
             f"branch (check them before running the program; --max-joint-move-deg sets the "

@@ -8,6 +8,7 @@ import poecal
 from poecal.cli import arguments
 from poecal.cli.context import Console, session, shown, warn
 from poecal.cli.options import ModelSource, positive
+from poecal.numbers import short_quantity
 
 HELP = "join a tracker point export with a controller joint log into a measurement file"
 
@@ -56,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
         warn(f"{args.tracker}: left out {joined.dropped.size} tracker rows without a match "
              f"(lines {lines}{more})")
     gap = "" if joined.largest_gap_s is None else \
-        f" (largest time gap {joined.largest_gap_s * 1e3:.3g} ms)"
+        f" (largest time gap {short_quantity(joined.largest_gap_s, 'ms')})"
     Console.from_args(args).echo(
         f"joined {len(meas)} tracker readings with {joined.configurations} joint-log rows by "
         f"{joined.matched_by}{gap}; wrote {shown(args.output)}")

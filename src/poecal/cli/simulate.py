@@ -12,6 +12,7 @@ from poecal.cli.context import Console, session, shown
 from poecal.cli.options import ModelSource, split_names
 from poecal.cli.plans import option_errors
 from poecal.errors import ModelError
+from poecal.numbers import short_quantity
 
 HELP = "simulate tracker measurements of a perturbed copy of a model"
 
@@ -81,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
     nominal = poecal.validate(model.replace(stations=sim.true.stations), meas).position_rms
     Console.from_args(args).echo(
         f"wrote {len(meas)} {kind} measurements at {args.poses} configurations to "
-        f"{shown(args.output)}; nominal error {nominal * 1e3:.3g} mm RMS"
+        f"{shown(args.output)}; nominal error {short_quantity(nominal, 'mm')} RMS"
         + (f" (from {args.stations} stations, each placed where it truly is)"
            if args.stations > 1 else ""))
     return 0

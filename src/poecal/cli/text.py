@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 import poecal
+from poecal import numbers
 from poecal.calibration.compliance_notes import compliance_lines
-from poecal.report import numbers
 
 __all__ = ["mm", "length", "angle", "stats_table", "calibration_table", "selection_table",
            "demo_lines", "station_lines", "registration_line"]

@@ -37,6 +37,7 @@ from poecal.kinematics.model import RobotModel
 from poecal.kinematics.rigid import first_non_rigid, rigid_rows
 from poecal.kinematics.values import MAX_COORDINATE, first_bad_value
 from poecal.lie import se3, so3
+from poecal.numbers import short_quantity
 
 __all__ = ["IKResult", "inverse_kinematics", "compensate", "check_values", "check_rigid"]
 
@@ -236,7 +237,7 @@ def _reasons(model: RobotModel, q, e, A, reached, lo, hi, pe, re) -> tuple[str, 
     # the unconstrained descent direction, to see whether a limit is what stops a row
     grad = np.einsum("kri,kr->ki", A[bad], e[bad])
     for k, i in enumerate(bad):
-        size = f"error {pe[i] * 1e3:.3g} mm, {re[i] * 1e3:.3g} mrad"
+        size = f"error {short_quantity(pe[i], 'mm')}, {short_quantity(re[i], 'mrad')}"
         blocked = [model.joints[j].name for j in range(model.n_joints)
                    if (q[i, j] <= lo[j] + 1e-12 and grad[k, j] < 0)
                    or (q[i, j] >= hi[j] - 1e-12 and grad[k, j] > 0)]

@@ -14,8 +14,9 @@ from __future__ import annotations
 import html
 import re
 
+from poecal import numbers
 from poecal.calibration.compliance_notes import NEGATIVE_SIGMAS
-from poecal.report import numbers, plots
+from poecal.report import plots
 from poecal.report.settings import settings_rows
 from poecal.report.summary import lookup
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from poecal.report import numbers
+from poecal import numbers
 
 __all__ = ["settings_rows"]
 
