@@ -17,8 +17,8 @@ import pytest
 SRC = Path(__file__).resolve().parents[1] / "src" / "poecal"
 
 #: Bottom up; a module may import from its own layer and the layers below.
-LAYERS = ("errors", "lie", "kinematics", "data", "io", "calibration", "robots", "exports",
-          "models", "facade", "report", "cli")
+LAYERS = ("errors", "numbers", "lie", "kinematics", "data", "io", "calibration", "robots",
+          "exports", "models", "facade", "report", "cli")
 MAX_LINES = 450
 MAX_COMMAND_LINES = 90
 
@@ -274,3 +274,56 @@ def test_the_cli_uses_only_the_public_api():
                     break
                 mod = f"{mod}.{part}"
     assert not bad, "the CLI reaches past the public API: " + "; ".join(bad)
+
+
+def _module_constants() -> dict[str, list[tuple[str, ast.expr]]]:
+    """``NAME -> [(module, value expression)]`` of every module-level ``MAX_...``/``MIN_...``
+    assignment."""
+    out = defaultdict(list)
+    for m, path in MODULES.items():
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.Assign) and len(node.targets) == 1 \
+                    and isinstance(node.targets[0], ast.Name) \
+                    and node.targets[0].id.startswith(("MAX_", "MIN_")):
+                out[node.targets[0].id].append((m, node.value))
+    return out
+
+
+def test_a_bound_has_one_name_defined_once():
+    # MAX_MAGNITUDE once meant 1e6 in kinematics and 1e9 in io, and 1e6 had three names.
+    consts = _module_constants()
+    defined = {n: [m for m, v in d if not isinstance(v, ast.Name)] for n, d in consts.items()}
+    twice = {n: ms for n, ms in defined.items() if len(ms) > 1}
+    assert not twice, f"bounds defined in more than one module: {twice}"
+    # a second name for a bound is only the former name some caller still imports
+    aliases = {(n, v.id) for n, d in consts.items() for _, v in d if isinstance(v, ast.Name)}
+    assert aliases == {("MAX_MAGNITUDE", "MAX_COORDINATE")}, aliases
+
+
+#: Modules whose terminal text is being rewritten to format typed results (issue 19 §3).
+_FORMATS_PENDING: set[str] = set()
+
+
+def _scaled_formats(path: Path) -> list[int]:
+    """Lines of the f-string fields that scale a number by hand (``{x * 1e3:.3g}``,
+    ``{np.rad2deg(x):.3g}``) instead of naming a unit of :data:`poecal.numbers.SCALE`."""
+    lines = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not isinstance(node, ast.FormattedValue) or node.format_spec is None:
+            continue
+        for sub in ast.walk(node.value):
+            scaled = (isinstance(sub, ast.BinOp) and isinstance(sub.op, ast.Mult)
+                      and any(isinstance(s, ast.Constant) and s.value in (1e3, 1e6, 1e9)
+                              for s in (sub.left, sub.right)))
+            turned = (isinstance(sub, ast.Call) and isinstance(sub.func, ast.Attribute)
+                      and sub.func.attr in ("rad2deg", "degrees"))
+            if scaled or turned:
+                lines.append(node.lineno)
+    return lines
+
+
+def test_numbers_are_scaled_for_a_reader_in_one_place():
+    hand = {m: ls for m, p in MODULES.items()
+            if m != "poecal.numbers" and m not in _FORMATS_PENDING
+            and (ls := _scaled_formats(p))}
+    assert not hand, f"hand-scaled number formats (use poecal.numbers.short_quantity): {hand}"

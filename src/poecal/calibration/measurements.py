@@ -18,7 +18,6 @@ from typing import Protocol, TypeVar
 import numpy as np
 
 from poecal.data.measurements import (
-    MAX_MAGNITUDE,
     MIN_SIGMA,
     Kind,
     Measurements,
@@ -27,10 +26,15 @@ from poecal.data.measurements import (
 from poecal.errors import DataError, IdentifiabilityError, PoecalError
 from poecal.kinematics.checks import require_model
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.values import MAX_COORDINATE
 
-__all__ = ["Measurements", "Kind", "MAX_MAGNITUDE", "MIN_SIGMA", "NONFINITE", "require_model",
+__all__ = ["Measurements", "Kind", "MIN_SIGMA", "NONFINITE", "require_model",
            "require_measurements", "require_folds", "takes_measurements", "finite_errors",
            "require_options"]
+
+#: The former name of :data:`~poecal.kinematics.values.MAX_COORDINATE` (tests/hostile
+#: import it).
+MAX_MAGNITUDE = MAX_COORDINATE
 
 #: What a computation that met a NaN or an infinity says (after the row, if known).
 NONFINITE = ("the data or the model hold values too large to compute with; check both for "

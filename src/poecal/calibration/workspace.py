@@ -15,13 +15,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.measurements import MAX_MAGNITUDE, Measurements
+from poecal.calibration.measurements import Measurements
 from poecal.calibration.residuals import marker_points
 from poecal.errors import DataError, ModelError
 from poecal.kinematics.checks import require_model, require_names
 from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.sampling import joint_ranges
+from poecal.kinematics.values import MAX_COORDINATE
+from poecal.numbers import short
 
 __all__ = ["Tracker", "Stages", "measured_points", "planned_measurements", "joint_bounds",
            "candidate_configurations"]
@@ -58,9 +60,9 @@ class Tracker:
                 raise DataError(f"expected {size or 1} numbers, got shape {a.shape}",
                                 where=name.removesuffix("_m").removesuffix("_axis"))
             # the range may be open (MAX = inf); every other value is a finite coordinate
-            ok = np.abs(a[:1] if name == "range_m" else a) <= MAX_MAGNITUDE
+            ok = np.abs(a[:1] if name == "range_m" else a) <= MAX_COORDINATE
             if not ok.all():
-                raise DataError(f"expected finite numbers within ±{MAX_MAGNITUDE:g}, got "
+                raise DataError(f"expected finite numbers within ±{MAX_COORDINATE:g}, got "
                                 f"{a.tolist()}", where=name.removesuffix("_m")
                                 .removesuffix("_axis").removesuffix("_half_angle"))
         lo, hi = self.range_m
@@ -70,7 +72,7 @@ class Tracker:
             raise DataError("the viewing direction has zero length", where="cone")
         if not 0 < self.cone_half_angle <= np.pi:
             raise DataError("the half angle must be above 0 and at most 180 degrees, got "
-                            f"{np.rad2deg(self.cone_half_angle):g}", where="cone")
+                            f"{short(self.cone_half_angle, 'deg', 6)}", where="cone")
 
     def checks(self, points: np.ndarray) -> list[tuple[str, str, np.ndarray]]:
         """``(constraint, description, mask (C,))`` for points ``(C, k, 3)``: all k pass."""
@@ -82,7 +84,7 @@ class Tracker:
         if self.cone_axis is not None:
             u = np.asarray(self.cone_axis, float) / np.linalg.norm(self.cone_axis)
             inside = (d @ u) >= np.cos(self.cone_half_angle) * np.maximum(dist, 1e-12)
-            out.append(("cone", f"with every point within {np.rad2deg(self.cone_half_angle):g} "
+            out.append(("cone", f"with every point within {short(self.cone_half_angle, 'deg', 6)} "
                         "deg of its line of sight", np.all(inside, axis=-1)))
         return out
 

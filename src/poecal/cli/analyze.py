@@ -9,7 +9,7 @@ from poecal.cli import arguments, options, plans
 from poecal.cli.context import Console
 from poecal.cli.options import ModelSource, split_names
 from poecal.report import json_text
-from poecal.report.numbers import general
+from poecal.report.numbers import short_quantity
 
 HELP = "identifiability of the parameters from the data's configurations (no fit)"
 
@@ -46,8 +46,8 @@ def describe(ident: poecal.Identifiability, parameter_set: str) -> list[str]:
         f"rank {ident.rank} (expected {ident.expected_rank} with generic data)"
         + ("  <- the data are deficient: measure more varied configurations"
            if ident.data_deficient else ""),
-        f"condition number {general(ident.condition_number, digits=4)}",
-        "observability " + "  ".join(f"{k} {general(v)}"
+        f"condition number {short_quantity(ident.condition_number, digits=4)}",
+        "observability " + "  ".join(f"{k} {short_quantity(v)}"
                                      for k, v in ident.observability.items()),
     ]
     if directions := ident.describe():
@@ -56,8 +56,8 @@ def describe(ident: poecal.Identifiability, parameter_set: str) -> list[str]:
         lines += ["why:"] + [f"  {s}" for s in ident.hints]
     if (pa := ident.accuracy) is not None:  # always, from poecal.analyze
         lines.append(f"predicted accuracy at these configurations: "
-                     f"{general(pa.position_std_rms, 'um')} RMS, "
-                     f"{general(pa.position_std_max, 'um')} max (1 sigma, tool point)")
+                     f"{short_quantity(pa.position_std_rms, 'um')} RMS, "
+                     f"{short_quantity(pa.position_std_max, 'um')} max (1 sigma, tool point)")
     return lines
 
 

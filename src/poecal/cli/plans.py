@@ -23,7 +23,7 @@ from poecal.cli.context import Inputs, Outputs, session, shown
 from poecal.cli.options import ModelSource, numbers, positive, sigmas, split_names
 from poecal.errors import DataError
 from poecal.io import csv_text
-from poecal.report.numbers import general
+from poecal.report.numbers import short_quantity
 
 __all__ = ["OPTIONS", "CANDIDATE_STAGES", "option_errors", "add_measured", "PlanOptions",
            "joints_csv", "measured_or_planned", "reading", "describe", "largest_part"]
@@ -210,14 +210,14 @@ def describe(plan: poecal.Plan, output: str) -> list[str]:
                                                 for _, description, remaining in plan.stages))
     every = n >= candidates  # the only N-subset is the plan's
     lines.append(f"predicted accuracy (1 sigma, RMS over {plan.n_evaluation} random "
-                 f"configurations): {general(plan.position_std_rms, 'um')} planned, "
-                 f"{general(plan.random_position_std_rms, 'um')} for "
+                 f"configurations): {short_quantity(plan.position_std_rms, 'um')} planned, "
+                 f"{short_quantity(plan.random_position_std_rms, 'um')} for "
                  + (f"all {candidates} candidates (the plan takes every one)" if every else
                     f"{n} random ones (median of {plan.random_draws} draws)"))
     eq = plan.random_equivalent
     lines.append("random configurations for the same predicted accuracy: "
                  + (str(eq) if eq is not None else f"more than all {candidates} candidates"))
     if plan.criterion != "I":
-        lines.append(f"criterion {plan.criterion}: {general(plan.value, digits=4)} planned, "
-                     f"{general(plan.random_value, digits=4)} random (median)")
+        lines.append(f"criterion {plan.criterion}: {short_quantity(plan.value, digits=4)} planned, "
+                     f"{short_quantity(plan.random_value, digits=4)} random (median)")
     return lines

@@ -11,10 +11,11 @@ Checks
 A :class:`Measurements` refuses, with a :class:`~poecal.errors.DataError` naming the
 row (``line <k>`` of its ``source`` file, else ``row <i>``, the index into the
 arrays) and the column: NaN or infinite values, and joint readings, positions or
-pose entries beyond :data:`MAX_MAGNITUDE` (1e6: a thousand kilometres, or a
+pose entries beyond :data:`~poecal.kinematics.values.MAX_COORDINATE` (1e6: a thousand
+kilometres, or a
 million radians, is no robot's and no instrument's, even in the wrong unit, while
 sums of squares of such numbers stay far from floating-point overflow); sigmas
-outside ``[MIN_SIGMA, MAX_MAGNITUDE]``; marker indices below -1.
+outside ``[MIN_SIGMA, MAX_COORDINATE]``; marker indices below -1.
 :func:`require_measurements` checks an argument's type (a :class:`TypeError` that
 says what was expected and how to get it) and that the data fit the model (joint
 count, marker indices: a DataError naming the row).
@@ -31,9 +32,9 @@ from numpy.typing import ArrayLike
 from poecal.errors import DataError
 from poecal.kinematics.checks import file_hint, require_type
 from poecal.kinematics.model import RobotModel
-from poecal.kinematics.values import MAX_MAGNITUDE, first_bad_value
+from poecal.kinematics.values import MAX_COORDINATE, first_bad_value
 
-__all__ = ["Measurements", "Kind", "MAX_MAGNITUDE", "MIN_SIGMA", "require_measurements"]
+__all__ = ["Measurements", "Kind", "MIN_SIGMA", "require_measurements"]
 
 Kind = Literal["pose", "position"]
 
@@ -133,11 +134,11 @@ class Measurements:
             val = getattr(self, name)
             if val is not None:
                 val = np.broadcast_to(_numbers(val, name), (m,)).copy()
-                ok = (val >= MIN_SIGMA) & (val <= MAX_MAGNITUDE)
+                ok = (val >= MIN_SIGMA) & (val <= MAX_COORDINATE)
                 if not np.all(ok):
                     bad = int(np.flatnonzero(~ok)[0])
                     raise DataError(f"{name} must be positive, from {MIN_SIGMA:g} to "
-                                    f"{MAX_MAGNITUDE:g}, got {val[bad]:g}", source=self.source,
+                                    f"{MAX_COORDINATE:g}, got {val[bad]:g}", source=self.source,
                                     where=self.where(bad))
                 object.__setattr__(self, name, val)
         self._check_stations(m)
@@ -154,7 +155,8 @@ class Measurements:
         return f"line {self.rows[i]}" if self.source is not None else f"row {i}"
 
     def _check_magnitude(self, a: np.ndarray, what: str, column: str) -> None:
-        """Refuse NaN, infinity and magnitudes beyond :data:`MAX_MAGNITUDE` in ``a`` (m, k)."""
+        """Refuse NaN, infinity and magnitudes beyond
+        :data:`~poecal.kinematics.values.MAX_COORDINATE` in ``a`` (m, k)."""
         bad = first_bad_value(a)
         if bad is None:
             return
