@@ -90,6 +90,8 @@ def require_model(obj: object, arg: str = "model") -> RobotModel:
     """``obj`` if it is a :class:`RobotModel`, else a TypeError saying how to get one (for a
     string or path: the ``load_any_model`` call that loads it; a bare name such as
     ``"ur5"`` as the built-in robot ``"builtin:ur5"``)."""
+    if isinstance(obj, RobotModel):  # first: the os.PathLike ABC check costs a microsecond
+        return obj
     hint = MODEL_HINT
     if isinstance(obj, (str, os.PathLike)):  # a model's name where the model goes
         name = os.fspath(obj)

@@ -46,7 +46,7 @@ def check_joints(model: RobotModel, q: ArrayLike, what: str = "q") -> np.ndarray
     """``q`` as a float array of shape ``(..., n)`` for ``model`` (checked: a RobotModel),
     or a TypeError (a file name where the joint values go) or a :class:`DataError`."""
     require_model(model)
-    if q is None or isinstance(q, (str, bytes, os.PathLike)):
+    if not isinstance(q, np.ndarray) and (q is None or isinstance(q, (str, bytes, os.PathLike))):
         raise type_error(q, what, f"joint values, an array of shape (..., {model.n_joints})",
                          file_hint(q, "read it with poecal.load_joints({}, model)"))
     try:
