@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
 from poecal.errors import ModelError
-from poecal.io.urdf_tree import line_of
+from poecal.io.urdf_tree import line_of, tag_end
 
 __all__ = ["TAG", "StoredChain", "stored_chain", "chain_element", "add_chain_element",
            "chain_edit"]
@@ -142,26 +142,13 @@ def _spans(data: bytes) -> tuple[int, tuple[int, int] | None]:
     depth = [0]
     found: dict[str, int] = {}
 
-    def tag_end(start: int) -> int:
-        quote = None
-        for i in range(start, len(data)):
-            c = data[i:i + 1]
-            if quote:
-                if c == quote:
-                    quote = None
-            elif c in (b'"', b"'"):
-                quote = c
-            elif c == b">":
-                return i + 1
-        return len(data)
-
     def start(name, attrs):
         at = p.CurrentByteIndex
         if depth[0] == 0:
-            found["robot"] = tag_end(at)
+            found["robot"] = tag_end(data, at)
         elif depth[0] == 1 and name == TAG and "chain_start" not in found:
             found["chain_start"] = at
-            found["chain_open_end"] = tag_end(at)
+            found["chain_open_end"] = tag_end(data, at)
         depth[0] += 1
 
     def end(name):
@@ -170,7 +157,7 @@ def _spans(data: bytes) -> tuple[int, tuple[int, int] | None]:
             at = p.CurrentByteIndex
             # a self-closing tag reports its end at its own start: the span is the start tag
             found["chain_end"] = (found["chain_open_end"] if at < found["chain_open_end"]
-                                  else tag_end(at))
+                                  else tag_end(data, at))
 
     p.StartElementHandler = start
     p.EndElementHandler = end

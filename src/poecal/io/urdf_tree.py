@@ -35,7 +35,7 @@ from poecal.kinematics.joint_errors import Load
 from poecal.kinematics.values import MAX_COORDINATE
 from poecal.lie import so3
 
-__all__ = ["UrdfJoint", "read_urdf_bytes", "parse_urdf", "read_tree", "chain_between",
+__all__ = ["UrdfJoint", "tag_end", "read_urdf_bytes", "parse_urdf", "read_tree", "chain_between",
            "chain_loads", "line_of", "xacro_hint", "mesh_files"]
 
 
@@ -167,6 +167,23 @@ def _top_level_lines(data: bytes) -> list[int]:
     except xml.parsers.expat.ExpatError:  # ET read it; nothing to add then
         return []
     return lines
+
+
+def tag_end(data: bytes, start: int) -> int:
+    """The offset just past the ``>`` that closes the tag starting at byte ``start`` of
+    ``data`` (a ``>`` inside a quoted attribute value does not close it); ``len(data)``
+    if none does."""
+    quote = None
+    for i in range(start, len(data)):
+        c = data[i:i + 1]
+        if quote:
+            if c == quote:
+                quote = None
+        elif c in (b'"', b"'"):
+            quote = c
+        elif c == b">":
+            return i + 1
+    return len(data)
 
 
 def line_of(el: ET.Element, what: str) -> str:

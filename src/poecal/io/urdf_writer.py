@@ -78,7 +78,14 @@ from poecal.io.atomic import atomic_write_bytes, atomic_write_text
 from poecal.io.source import printable
 from poecal.io.urdf import load_urdf, model_to_urdf_string, origin_attrs, warn_loads_dropped
 from poecal.io.urdf_stored_chain import StoredChain, chain_edit
-from poecal.io.urdf_tree import UrdfJoint, chain_between, parse_urdf, read_tree, read_urdf_bytes
+from poecal.io.urdf_tree import (
+    UrdfJoint,
+    chain_between,
+    parse_urdf,
+    read_tree,
+    read_urdf_bytes,
+    tag_end,
+)
 from poecal.kinematics.checks import require_model, require_path
 from poecal.kinematics.fk import forward_kinematics, marker_positions
 from poecal.kinematics.frames import onto_axis
@@ -123,30 +130,17 @@ def _start_tags(data: bytes) -> _Tags:
     state = {"robot": -1, "joint": None}
     p = xml.parsers.expat.ParserCreate()
 
-    def tag_end(start: int) -> int:
-        quote = None
-        for i in range(start, len(data)):
-            c = data[i:i + 1]
-            if quote:
-                if c == quote:
-                    quote = None
-            elif c in (b'"', b"'"):
-                quote = c
-            elif c == b">":
-                return i + 1
-        return len(data)
-
     def start(name, attrs):
         at = p.CurrentByteIndex
         if not stack and name == "robot":
             state["robot"] = at
         elif len(stack) == 1 and name == "joint":
             state["joint"] = attrs.get("name")
-            joints[state["joint"]] = _Tag(at, tag_end(at))
+            joints[state["joint"]] = _Tag(at, tag_end(data, at))
             if not _literal(data, at, name):
                 from_entity.add(state["joint"])
         elif len(stack) == 2 and stack[1] == "joint" and name == "origin" and state["joint"]:
-            origins.setdefault(state["joint"], []).append(_Tag(at, tag_end(at)))
+            origins.setdefault(state["joint"], []).append(_Tag(at, tag_end(data, at)))
             if not _literal(data, at, name):
                 from_entity.add(state["joint"])
         stack.append(name)

@@ -149,20 +149,7 @@ def inverse_kinematics(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike
     if q.ndim != 2:
         raise DataError(f"q_seed must be an (N, n) table, got shape {q.shape}")
     check_values(q, "q_seed", "joint value")
-    if T_target is None or isinstance(T_target, (str, bytes, os.PathLike)):
-        raise type_error(T_target, "T_target", "an (N, 4, 4) array of numbers", file_hint(
-            T_target, "read it with poecal.load_targets({}, model).poses"))
-    try:
-        goal = np.asarray(T_target, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"T_target: expected an (N, 4, 4) array of numbers, got "
-                        f"{type(T_target).__name__}") from None
-    if goal.shape != (len(q), 4, 4):
-        raise DataError(f"T_target must have shape ({len(q)}, 4, 4) to match q_seed, got "
-                        f"{goal.shape}")
-    check_values(goal.reshape(len(q), 16), "T_target", "pose entry")
-    check_rigid(goal, "T_target")
-    goal = rigid_rows(goal)
+    goal = rigid_rows(_checked_targets(T_target, len(q), "T_target", "q_seed"))
     if frame not in ("world", "base"):
         raise DataError(f"frame must be 'world' or 'base', got {frame!r}")
     if not (require_real(tolerance_m, "tolerance_m") > 0
@@ -256,21 +243,23 @@ def _reasons(model: RobotModel, q, e, A, reached, lo, hi, pe, re) -> tuple[str, 
     return tuple(out)
 
 
-def _checked_targets(targets: ArrayLike, n: int) -> np.ndarray:
-    """``targets`` of :func:`compensate` as an ``(n, 4, 4)`` array of rigid transforms,
-    or an error naming ``targets`` (its argument) and the row."""
+def _checked_targets(targets: ArrayLike, n: int, arg: str = "targets",
+                     joints: str = "q") -> np.ndarray:
+    """``targets`` (the argument ``arg``) as an ``(n, 4, 4)`` array of rigid transforms,
+    one per row of the joint table ``joints``, or an error naming ``arg`` and the row."""
     if targets is None or isinstance(targets, (str, bytes, os.PathLike)):
-        raise type_error(targets, "targets", "an (N, 4, 4) array of numbers", file_hint(
+        raise type_error(targets, arg, "an (N, 4, 4) array of numbers", file_hint(
             targets, "read it with poecal.load_targets({}, model).poses"))
     try:
         goal = np.asarray(targets, dtype=float)
     except (TypeError, ValueError):
-        raise TypeError(f"targets: expected an (N, 4, 4) array of numbers, got "
+        raise TypeError(f"{arg}: expected an (N, 4, 4) array of numbers, got "
                         f"{type(targets).__name__}") from None
     if goal.shape != (n, 4, 4):
-        raise DataError(f"targets must have shape ({n}, 4, 4) to match q, got {goal.shape}")
-    check_values(goal.reshape(n, 16), "targets", "pose entry")
-    check_rigid(goal, "targets")
+        raise DataError(f"{arg} must have shape ({n}, 4, 4) to match {joints}, got "
+                        f"{goal.shape}")
+    check_values(goal.reshape(n, 16), arg, "pose entry")
+    check_rigid(goal, arg)
     return goal
 
 
