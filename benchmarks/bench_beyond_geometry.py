@@ -25,7 +25,7 @@ import numpy as np
 from _common import median_time
 
 import poecal
-from poecal.calibration.nongeometric import with_unit_load
+from poecal.calibration.identification.nongeometric import with_unit_load
 from poecal.calibration.simulate import (
     Perturbation,
     TrackerNoise,
@@ -199,7 +199,7 @@ def _select_profile(nom, meas) -> dict:
         return sum(v[3] for (f, _, fn), v in st.items()
                    if fn == func and f.replace("\\", "/").endswith(file_end))
 
-    fits = cum("calibration/calibrate.py", "calibrate")  # the geometric and the chosen fit
+    fits = cum("calibration/fit/calibrate.py", "calibrate")  # the geometric and the chosen fit
     cv = cum("calibration/selection.py", "select_terms") - fits  # the linearized folds
     return {"total_profiled_s": total, "fits_share": fits / total if total else None,
             "cross_validation_share": cv / total if total else None}

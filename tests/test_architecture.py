@@ -327,3 +327,23 @@ def test_numbers_are_scaled_for_a_reader_in_one_place():
             if m != "poecal.numbers" and m not in _FORMATS_PENDING
             and (ls := _scaled_formats(p))}
     assert not hand, f"hand-scaled number formats (use poecal.numbers.short_quantity): {hand}"
+
+
+#: The rooms of poecal.calibration, bottom up: a room imports from itself and the rooms
+#: below (a top-level module of the package is a room of its own).
+CALIBRATION_ROOMS = ("measurements", "schema", "identification", "simulate", "identifiability",
+                     "fit", "selection", "workspace", "planning")
+
+
+def test_calibration_rooms_point_down():
+    def room(module: str) -> int | None:
+        parts = module.split(".")
+        if parts[:2] != ["poecal", "calibration"] or len(parts) < 3:
+            return None
+        return CALIBRATION_ROOMS.index(parts[2])
+
+    rooms = {m.split(".")[2] for m in MODULES if m.startswith("poecal.calibration.")}
+    assert rooms <= set(CALIBRATION_ROOMS), rooms - set(CALIBRATION_ROOMS)
+    wrong = [f"{m} -> {t}" for m, ts in _graph().items() for t in ts
+             if room(m) is not None and room(t) is not None and room(t) > room(m)]
+    assert not wrong, "calibration rooms importing upwards: " + ", ".join(wrong)

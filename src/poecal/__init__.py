@@ -59,10 +59,10 @@ if TYPE_CHECKING:  # the same names, for readers and type checkers
         with_payload,
         with_unit_load,
     )
-    from poecal.calibration.calibrate import reach_m
-    from poecal.calibration.compliance_notes import compliance_lines
-    from poecal.calibration.nongeometric import GRAVITY_RANGE, MIN_LOAD_KG
-    from poecal.calibration.redundancy import Redundancy, require_redundancy
+    from poecal.calibration.fit.calibrate import reach_m
+    from poecal.calibration.fit.compliance_notes import compliance_lines
+    from poecal.calibration.identification.nongeometric import GRAVITY_RANGE, MIN_LOAD_KG
+    from poecal.calibration.identification.redundancy import Redundancy, require_redundancy
     from poecal.data import Measurements
     from poecal.errors import (
         DataError,
@@ -116,10 +116,10 @@ _PUBLIC: dict[str, tuple[str, ...]] = {
         "refit_base", "select_terms", "simulate_calibration", "simulate_measurements",
         "validate", "with_gravity", "with_payload", "with_unit_load",
     ),
-    "poecal.calibration.calibrate": ("reach_m",),
-    "poecal.calibration.compliance_notes": ("compliance_lines",),
-    "poecal.calibration.nongeometric": ("GRAVITY_RANGE", "MIN_LOAD_KG"),
-    "poecal.calibration.redundancy": ("Redundancy", "require_redundancy"),
+    "poecal.calibration.fit.calibrate": ("reach_m",),
+    "poecal.calibration.fit.compliance_notes": ("compliance_lines",),
+    "poecal.calibration.identification.nongeometric": ("GRAVITY_RANGE", "MIN_LOAD_KG"),
+    "poecal.calibration.identification.redundancy": ("Redundancy", "require_redundancy"),
     "poecal.data": ("Measurements",),
     "poecal.errors": (
         "DataError", "IdentifiabilityError", "ModelError", "OutputError", "PoecalError",

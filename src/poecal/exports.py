@@ -75,9 +75,9 @@ from pathlib import Path
 import numpy as np
 
 from poecal import io
-from poecal.calibration.analysis import expected_rank
-from poecal.calibration.calibrate import calibrate
-from poecal.calibration.spec import ParameterSpec
+from poecal.calibration.fit.calibrate import calibrate
+from poecal.calibration.identifiability.analysis import expected_rank
+from poecal.calibration.identification.spec import ParameterSpec
 from poecal.data.measurements import Measurements
 from poecal.errors import IdentifiabilityError, ModelError
 from poecal.io.urdf_writer import moving_link_frames

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from poecal import robots
-from poecal.calibration.calibrate import calibrate
+from poecal.calibration.fit.calibrate import calibrate
+from poecal.calibration.identification.registration import register_base, register_base_errors
+from poecal.calibration.identification.residuals import measurement_errors
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.registration import register_base, register_base_errors
-from poecal.calibration.residuals import measurement_errors
 from poecal.calibration.simulate import (
     Perturbation,
     perturb_model,
@@ -28,8 +28,8 @@ from poecal.errors import DataError
 from poecal.lie import se3
 
 # the modules (the package exports functions of the same names)
-C = importlib.import_module("poecal.calibration.calibrate")
-Rz = importlib.import_module("poecal.calibration.residuals")
+C = importlib.import_module("poecal.calibration.fit.calibrate")
+Rz = importlib.import_module("poecal.calibration.identification.residuals")
 MOVED = se3.exp([0.3, -0.2, 0.5, 2.0, -1.0, 0.5])  # an instrument metres away, rotated
 
 

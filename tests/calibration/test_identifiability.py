@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import poecal
+from poecal.calibration.identification.svd import observability_indices, scaled_svd
 from poecal.calibration.simulate import (
     Perturbation,
     TrackerNoise,
@@ -13,7 +14,6 @@ from poecal.calibration.simulate import (
     random_configurations,
     simulate_measurements,
 )
-from poecal.calibration.svd import observability_indices, scaled_svd
 from poecal.errors import IdentifiabilityError
 from poecal.kinematics.model import Marker
 from poecal.lie import se3
@@ -141,7 +141,7 @@ def test_analyze_needs_no_measured_values():
 
 def test_gram_factorization_matches_direct_svd():
     """The solvers' J^T J route agrees with LAPACK's SVD of J itself."""
-    from poecal.calibration.svd import gram, svd_from_gram
+    from poecal.calibration.identification.svd import gram, svd_from_gram
 
     nominal = poecal.robots.load("puma560")
     rng = np.random.default_rng(8)

@@ -14,14 +14,14 @@ import pytest
 
 import poecal
 from poecal.calibration import Compliance, Harmonics, JointAxes, ToolFrame, residuals
-from poecal.calibration.nongeometric import (
+from poecal.calibration.identification.nongeometric import (
     compliance_joints,
     torque_spans,
     with_payload,
     with_unit_load,
     wrist_centre,
 )
-from poecal.calibration.residuals import Sigmas, residual_blocks
+from poecal.calibration.identification.residuals import Sigmas, residual_blocks
 from poecal.calibration.selection import select_terms
 from poecal.calibration.simulate import (
     Perturbation,
@@ -270,7 +270,7 @@ def test_one_step_fold_fits_agree_with_refits(puma_case):
 
 
 def test_folds_group_configurations():
-    from poecal.calibration.calibrate import configuration_folds
+    from poecal.calibration.fit.calibrate import configuration_folds
 
     q = np.repeat(np.random.default_rng(0).normal(size=(12, 3)), 3, axis=0)
     meas = poecal.Measurements.from_positions(q, np.zeros((36, 3)), np.tile([0, 1, 2], 12))

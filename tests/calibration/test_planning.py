@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import poecal
-from poecal.calibration.analysis import predicted_position_std
+from poecal.calibration.identifiability.analysis import predicted_position_std
 from poecal.calibration.planning import design_space, exchange, update_objectives
 from poecal.calibration.simulate import Perturbation, TrackerNoise
 from poecal.calibration.workspace import (

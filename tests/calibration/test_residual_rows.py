@@ -1,4 +1,5 @@
-"""The row maps of poecal.calibration.rows against the twist-column path, and the chunked Gram."""
+"""The row maps of poecal.calibration.identification.rows against the twist-column path, and
+the chunked Gram."""
 
 from __future__ import annotations
 
@@ -6,22 +7,22 @@ import numpy as np
 import pytest
 
 from poecal import robots
-from poecal.calibration import parameters as P
-from poecal.calibration.residuals import (
+from poecal.calibration.identification import parameters as P
+from poecal.calibration.identification.residuals import (
     Sigmas,
     residual_blocks,
     residual_system,
     residuals,
 )
+from poecal.calibration.identification.solvers import solve
+from poecal.calibration.identification.spec import ParameterSpec
+from poecal.calibration.identification.svd import gram, gram_system
 from poecal.calibration.simulate import (
     Perturbation,
     perturb_model,
     random_configurations,
     simulate_measurements,
 )
-from poecal.calibration.solvers import solve
-from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.svd import gram, gram_system
 from poecal.kinematics import Joint, Marker, RobotModel
 from poecal.kinematics.stations import Station
 from poecal.lie import se3
@@ -150,7 +151,7 @@ def test_reused_work_arrays_give_the_same_systems():
 def test_measurement_errors_in_chunks_equal_one_pass(monkeypatch):
     import sys
 
-    residual_module = sys.modules["poecal.calibration.residuals"]
+    residual_module = sys.modules["poecal.calibration.identification.residuals"]
     model = robots.load("puma560")
     rng = np.random.default_rng(9)
     for kind in ("pose", "position"):

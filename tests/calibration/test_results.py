@@ -98,7 +98,7 @@ def test_validation_and_cross_validation_json_forms(fitted):
     nominal, sim, res = fitted
     data = poecal.DataErrors(sim.holdout, after=poecal.measurement_errors(res.model,
                                                                           sim.holdout))
-    from poecal.calibration.results import validation_as_dict
+    from poecal.calibration.fit.results import validation_as_dict
 
     _check(validation_as_dict(res.model, data), schema.ValidationDict, "validation")
     cv = poecal.cross_validate(nominal, sim.measurements, k=3)

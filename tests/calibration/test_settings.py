@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import poecal
-from poecal.calibration.baseline import Baseline
-from poecal.calibration.calibrate import assess, prepare, solve_problem
+from poecal.calibration.fit.baseline import Baseline
+from poecal.calibration.fit.calibrate import assess, prepare, solve_problem
 
 #: The summary's ``options`` keys, in their order (docs and readers rely on them).
 OPTION_KEYS = ["parameters", "method", "loss", "f_scale", "sigma_position_m",

@@ -1,4 +1,4 @@
-"""Several tracker stations in one calibration (poecal.calibration.stations)."""
+"""Several tracker stations in one calibration (poecal.calibration.identification.stations)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 import poecal
-from poecal.calibration.parameters import JointAxes, ToolFrame
-from poecal.calibration.residuals import residuals
+from poecal.calibration.identification.parameters import JointAxes, ToolFrame
+from poecal.calibration.identification.residuals import residuals
+from poecal.calibration.identification.stations import Stations, register_setup, register_stations
 from poecal.calibration.simulate import (
     Perturbation,
     nearest_station,
@@ -17,7 +18,6 @@ from poecal.calibration.simulate import (
     simulate_calibration,
     simulate_measurements,
 )
-from poecal.calibration.stations import Stations, register_setup, register_stations
 from poecal.errors import DataError
 from poecal.lie import se3, so3
 

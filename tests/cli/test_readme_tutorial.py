@@ -12,7 +12,7 @@ import sys
 import numpy as np
 
 import poecal
-from poecal.calibration.registration import register_base
+from poecal.calibration.identification.registration import register_base
 from poecal.cli.main import main
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import poecal
-from poecal.calibration.nongeometric import with_unit_load
+from poecal.calibration.identification.nongeometric import with_unit_load
 
 
 @pytest.fixture(scope="module")

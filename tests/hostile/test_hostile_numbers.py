@@ -209,7 +209,7 @@ def test_pose_data_determine_the_tool_frame():
 def test_large_data_are_analysed_on_a_sample_with_the_same_answer(monkeypatch):
     """Above MAX_ROWS readings the null spaces come from evenly spaced readings; the
     answer is the one the whole data give (it cost 5 s on 100k poses before)."""
-    from poecal.calibration import undetermined
+    from poecal.calibration.identifiability import undetermined
 
     nominal = poecal.robots.load("ur5")
     sim = poecal.simulate_calibration(nominal, 1500, np.random.default_rng(5),

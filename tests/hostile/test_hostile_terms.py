@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import poecal
-from poecal.calibration.nongeometric import with_unit_load
+from poecal.calibration.identification.nongeometric import with_unit_load
 from poecal.calibration.simulate import random_configurations, simulate_measurements
 from poecal.lie import se3, so3
 
@@ -223,7 +223,7 @@ def test_a_negative_compliance_is_flagged_in_output_summary_and_report(cli, tmp_
 
 
 def test_a_compliance_negative_within_noise_is_marked_not_warned():
-    from poecal.calibration.compliance_notes import compliance_lines, compliance_of
+    from poecal.calibration.fit.compliance_notes import compliance_lines, compliance_of
     rng = np.random.default_rng(2)  # j2 fits at -0.45 ± 0.99 µrad/(N m)
     nominal = poecal.robots.load("puma560")  # no compliance at all: both fit near 0
     meas = simulate_measurements(with_unit_load(nominal), random_configurations(nominal, 60,

@@ -451,7 +451,7 @@ def test_dump_refuses_stations_a_file_cannot_keep(tmp_path, puma):
 
 def test_a_subset_written_and_read_back_keeps_its_reference_station(tmp_path, puma):
     """The reference station is the first row's, in memory and in a file alike."""
-    from poecal.calibration.stations import reference_station
+    from poecal.calibration.identification.stations import reference_station
 
     q = np.zeros((4, 6))
     P = poecal.marker_positions(puma, q)[:, 0]

@@ -163,7 +163,7 @@ def _errors_block(n: int) -> dict:
 def test_predicted_accuracy_in_blocks_is_that_of_one_block(monkeypatch, pose_summary):
     """The summary's predicted accuracy is computed in blocks of configurations (speed at
     100,000 poses); the block size changes nothing but the last bits."""
-    from poecal.calibration import analysis
+    from poecal.calibration.identifiability import analysis
 
     result, _ = pose_summary
     q = np.random.default_rng(3).uniform(-2, 2, (50, result.model.n_joints))

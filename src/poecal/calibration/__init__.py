@@ -11,10 +11,15 @@ cross-validation); beside them ``registration``, ``simulate`` and ``nongeometric
 (which configurations to measure).
 """
 
-from poecal.calibration.analysis import Identifiability, analyze, expected_rank
-from poecal.calibration.calibrate import calibrate, cross_validate, refit_base, validate
-from poecal.calibration.measurements import Measurements
-from poecal.calibration.nongeometric import (
+from poecal.calibration.fit.calibrate import calibrate, cross_validate, refit_base, validate
+from poecal.calibration.fit.results import (
+    CalibrationResult,
+    CrossValidation,
+    DataErrors,
+    ErrorStats,
+)
+from poecal.calibration.identifiability.analysis import Identifiability, analyze, expected_rank
+from poecal.calibration.identification.nongeometric import (
     TERMS,
     Compliance,
     Harmonics,
@@ -22,7 +27,7 @@ from poecal.calibration.nongeometric import (
     with_payload,
     with_unit_load,
 )
-from poecal.calibration.parameters import (
+from poecal.calibration.identification.parameters import (
     BaseFrame,
     Block,
     JointAxes,
@@ -31,9 +36,8 @@ from poecal.calibration.parameters import (
     RawScrews,
     ToolFrame,
 )
-from poecal.calibration.planning import CRITERIA, Plan, plan_configurations
-from poecal.calibration.registration import kabsch, register_base
-from poecal.calibration.residuals import (
+from poecal.calibration.identification.registration import kabsch, register_base
+from poecal.calibration.identification.residuals import (
     MeasurementErrors,
     Sigmas,
     identification_jacobian,
@@ -41,9 +45,12 @@ from poecal.calibration.residuals import (
     pose_error_twist,
     residuals,
 )
-from poecal.calibration.results import CalibrationResult, CrossValidation, DataErrors, ErrorStats
+from poecal.calibration.identification.settings import FitSettings
+from poecal.calibration.identification.solvers import LOSSES, METHODS
+from poecal.calibration.identification.spec import SUBSETS, ParameterSpec
+from poecal.calibration.measurements import Measurements
+from poecal.calibration.planning import CRITERIA, Plan, plan_configurations
 from poecal.calibration.selection import CANDIDATES, Candidate, Selection, select_terms
-from poecal.calibration.settings import FitSettings
 from poecal.calibration.simulate import (
     Perturbation,
     Simulation,
@@ -53,8 +60,6 @@ from poecal.calibration.simulate import (
     simulate_calibration,
     simulate_measurements,
 )
-from poecal.calibration.solvers import LOSSES, METHODS
-from poecal.calibration.spec import SUBSETS, ParameterSpec
 from poecal.calibration.workspace import Tracker, planned_measurements
 
 __all__ = [

@@ -2,16 +2,18 @@
 
 The calibration is linearized at the nominal model.  Configuration ``i`` gives the
 scaled Jacobian rows ``A_i`` (``k x p``, the rows of
-:func:`~poecal.calibration.residuals.residual_blocks` divided by their sigmas; ``k``
+:func:`~poecal.calibration.identification.residuals.residual_blocks` divided by their sigmas; ``k``
 is 6 for a pose, 3 per measured marker), a design ``X`` the information
 ``sum_{i in X} A_i^T A_i``.  Columns are scaled by ``D``, 1 / their RMS norm over the
 candidates (one scaling for every design, so criteria compare), and the information
 is restricted to the identifiable subspace: ``P`` (``p x r``), the right singular
 vectors of the scaled candidate pool above the rank threshold, ``r`` checked against
-:func:`~poecal.calibration.analysis.expected_rank`.  With ``B_i = A_i D P`` (``k x r``)
+:func:`~poecal.calibration.identifiability.analysis.expected_rank`.
+With ``B_i = A_i D P`` (``k x r``)
 a design has the information ``M = sum B_i^T B_i`` and the parameter covariance
 ``D P M^-1 P^T D`` (for an estimable quantity such as a predicted position, the same
-as :func:`~poecal.calibration.analysis.analyze`'s, which holds redundant parameters).
+as :func:`~poecal.calibration.identifiability.analysis.analyze`'s,
+which holds redundant parameters).
 
 Criteria (:data:`CRITERIA`):
 
@@ -20,7 +22,7 @@ Criteria (:data:`CRITERIA`):
   ``mean_e trace(K_e M^-1 K_e^T) = trace(M^-1 W)``, ``K_e = J_p(e) D P`` the point
   Jacobian at evaluation point ``e`` (random configurations within the joint limits;
   the measured markers, or the tool point for poses), ``W = mean_e K_e^T K_e``: the
-  mean of :func:`~poecal.calibration.analysis.predicted_position_std` squared (m^2).
+  mean of :func:`~poecal.calibration.identifiability.analysis.predicted_position_std` squared (m^2).
 * ``D`` (Kiefer & Wolfowitz 1959): ``log det M``.
 * ``O1`` (Borm & Menq 1991): ``(s_1 ... s_r)^(1/r) / sqrt(m)``, the singular values of
   the column-scaled Jacobian in the identifiable subspace (columns of unit RMS norm
@@ -51,13 +53,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.analysis import expected_rank
+from poecal.calibration.identifiability.analysis import expected_rank
+from poecal.calibration.identification.parameters import Block
+from poecal.calibration.identification.residuals import Sigmas, require_sigmas, residual_blocks
+from poecal.calibration.identification.spec import ParameterSpec
+from poecal.calibration.identification.svd import DEFAULT_RTOL
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.parameters import Block
-from poecal.calibration.residuals import Sigmas, require_sigmas, residual_blocks
 from poecal.calibration.schema import PlanDict
-from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.svd import DEFAULT_RTOL
 from poecal.calibration.workspace import (
     Stages,
     Tracker,

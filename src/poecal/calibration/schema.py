@@ -1,7 +1,7 @@
 """The keys of the JSON summaries, as ``TypedDict`` s: the contract of ``--json``.
 
-The result types of :mod:`poecal.calibration.results` and
-:mod:`poecal.calibration.analysis` build these dictionaries (``as_dict()``);
+The result types of :mod:`poecal.calibration.fit.results` and
+:mod:`poecal.calibration.identifiability.analysis` build these dictionaries (``as_dict()``);
 :mod:`poecal.report` adds the run header (:class:`poecal.report.summary.Header`)
 and writes them.  Every value is SI (metres, radians) unless its key says
 otherwise; arrays are lists; a number that is not finite is written as ``null``.
@@ -121,7 +121,8 @@ class _Identifiability(TypedDict):
 
 
 class IdentifiabilityDict(_Identifiability, total=False):
-    """What the data determine (:class:`~poecal.calibration.analysis.Identifiability`)."""
+    """What the data determine
+    (:class:`~poecal.calibration.identifiability.analysis.Identifiability`)."""
 
     predicted_accuracy: AccuracyDict  #: from :func:`poecal.analyze` only
 
@@ -158,7 +159,7 @@ class OutlierDict(TypedDict):
 
 class KeptFixedDict(TypedDict):
     """A frame or marker the calibration left where it started
-    (:func:`poecal.calibration.undetermined.kept_fixed`)."""
+    (:func:`poecal.calibration.identifiability.undetermined.kept_fixed`)."""
 
     frame: str  #: "tool", "base" or "marker NAME"
     estimated: bool  #: in the parameter set (kept only where its parameters were held)
@@ -224,7 +225,8 @@ class GeometryDict(TypedDict):
 
 
 class StationDict(TypedDict):
-    """One instrument station of a calibration (:mod:`poecal.calibration.stations`)."""
+    """One instrument station of a calibration
+    (:mod:`poecal.calibration.identification.stations`)."""
 
     name: str  #: the label of the data's ``station`` column
     reference: bool  #: its pose was held (the measurement frame's own station)

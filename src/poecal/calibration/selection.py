@@ -4,7 +4,7 @@
 every candidate extension (:data:`CANDIDATES`: compliance, harmonics of order 1
 and 2, and their combinations) by k-fold cross-validation **grouped by
 configuration** (all readings of one configuration fall in the same fold,
-:func:`~poecal.calibration.calibrate.configuration_folds`), decides, and
+:func:`~poecal.calibration.fit.calibrate.configuration_folds`), decides, and
 calibrates the chosen candidate on all the data.
 
 Held-out fits.  By default (``refit=False``) the geometric model is calibrated
@@ -40,32 +40,32 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.analysis import expected_rank
-from poecal.calibration.baseline import Baseline
-from poecal.calibration.calibrate import calibrate, configuration_folds, fit_settings
-from poecal.calibration.measurements import Measurements, require_folds, takes_measurements
-from poecal.calibration.nongeometric import (
+from poecal.calibration.fit.baseline import Baseline
+from poecal.calibration.fit.calibrate import calibrate, configuration_folds, fit_settings
+from poecal.calibration.fit.results import CalibrationResult
+from poecal.calibration.identifiability.analysis import expected_rank
+from poecal.calibration.identification.nongeometric import (
     Compliance,
     Harmonics,
     harmonic_joints,
     with_unit_load,
 )
-from poecal.calibration.parameters import Block, apply_step, hold_priorities
-from poecal.calibration.residuals import (
+from poecal.calibration.identification.parameters import Block, apply_step, hold_priorities
+from poecal.calibration.identification.residuals import (
     Sigmas,
     measurement_errors,
     residual_blocks,
 )
-from poecal.calibration.results import CalibrationResult
-from poecal.calibration.schema import CandidateDict, SelectionDict
-from poecal.calibration.settings import FitSettings
-from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.svd import (
+from poecal.calibration.identification.settings import FitSettings
+from poecal.calibration.identification.spec import ParameterSpec
+from poecal.calibration.identification.svd import (
     full_rank_columns,
     gram_batch_last,
     svd_from_gram,
     svd_from_gram_columns,
 )
+from poecal.calibration.measurements import Measurements, require_folds, takes_measurements
+from poecal.calibration.schema import CandidateDict, SelectionDict
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["CANDIDATES", "Candidate", "Selection", "select_terms"]
@@ -356,7 +356,7 @@ def select_terms(model: RobotModel, meas: Measurements, *,
         Of the fits (their ``parameters`` and ``holdout`` for the two above, their
         ``terms`` unused), instead of ``parameters``, ``holdout`` and the keywords.
     keywords :
-        Those of :func:`~poecal.calibration.calibrate.calibrate` that make the
+        Those of :func:`~poecal.calibration.fit.calibrate.calibrate` that make the
         settings (``terms`` and ``callback`` are not used).
     """
     k = require_folds(meas, k)

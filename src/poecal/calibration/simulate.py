@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from poecal.calibration.identification.parameters import JointAxes
+from poecal.calibration.identification.residuals import marker_points
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.parameters import JointAxes
-from poecal.calibration.residuals import marker_points
 from poecal.errors import DataError
 from poecal.kinematics.checks import (
     file_hint,

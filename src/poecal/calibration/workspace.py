@@ -6,7 +6,7 @@ range (:func:`joint_bounds`; revolute joints without limits span ``±pi``, prism
 ones must have limits), and every measured point (the markers, or the tool point of
 pose data) within the tracker's range and line-of-sight cone (:class:`Tracker`).
 :func:`planned_measurements` turns a plan into the measurements it will give, as
-the nominal model predicts them, for :func:`~poecal.calibration.analysis.analyze`.
+the nominal model predicts them, for :func:`~poecal.calibration.identifiability.analysis.analyze`.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from poecal.calibration.identification.residuals import marker_points
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.residuals import marker_points
 from poecal.errors import DataError, ModelError
 from poecal.kinematics.checks import require_model, require_names
 from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
@@ -120,7 +120,8 @@ def planned_measurements(model: RobotModel, q: np.ndarray, kind: str | None = No
 
     ``kind`` defaults to ``"position"`` when the model has markers (every
     configuration measures ``markers``, default all of the model's, one row each),
-    else ``"pose"``.  What :func:`~poecal.calibration.analysis.analyze` needs of a plan.
+    else ``"pose"``.  What :func:`~poecal.calibration.identifiability.analysis.analyze` needs
+    of a plan.
     """
     require_model(model)
     q = check_joints(model, q)

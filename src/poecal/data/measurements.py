@@ -76,7 +76,7 @@ class Measurements:
     station_names : tuple of str
         Station labels (from a file: in order of first appearance).  The
         reference station, whose frame is the measurement frame, is the first
-        row's (:func:`poecal.calibration.stations.reference_station`).
+        row's (:func:`poecal.calibration.identification.stations.reference_station`).
     """
 
     q: np.ndarray

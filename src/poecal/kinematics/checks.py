@@ -16,7 +16,7 @@ a plausible answer (``sigmas=None`` once planned as if the noise were 1 m):
 
 The checks of poecal's own classes live beside them and use :func:`require_type`:
 ``require_measurements`` (:mod:`poecal.data.measurements`) and
-``require_sigmas`` (:mod:`poecal.calibration.residuals`).  Joint tables are
+``require_sigmas`` (:mod:`poecal.calibration.identification.residuals`).  Joint tables are
 :func:`~poecal.kinematics.fk.check_joints` (shape) and
 :func:`~poecal.kinematics.values.first_bad_value` (finite, at most 1e6).
 """

@@ -98,7 +98,7 @@ class Buffers(dict):
     owns the large arrays of repeated chain and residual evaluations (a solver's
     iterations, the chunks of one large data set): the caller makes one
     (``work = Buffers()``), passes it as ``work=`` to :func:`chain_state`,
-    :func:`~poecal.calibration.residuals.residual_system` and the row maps, and
+    :func:`~poecal.calibration.identification.residuals.residual_system` and the row maps, and
     each evaluation writes into the arrays of the previous one instead of
     allocating them anew (fresh multi-megabyte arrays are fresh pages, whose page
     faults cost more than the arithmetic at a thousand configurations).  What an

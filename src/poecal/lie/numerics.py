@@ -3,7 +3,7 @@
 This module owns every small-angle and near-pi branch (STYLE.md, convention 6).
 Every other module calls these functions instead of writing ``sin(t)/t`` itself
 (:mod:`poecal.lie.so3`, :mod:`poecal.lie.se3`, and the batch-last residual Jacobian in
-:mod:`poecal.calibration.residuals`).
+:mod:`poecal.calibration.identification.residuals`).
 
 Each coefficient is an even function of the angle ``t`` and is evaluated from the
 squared angle ``t2 = t**2``.  Below ``_SERIES_T2`` a Taylor series is used; above,

@@ -15,7 +15,7 @@ import html
 import re
 
 from poecal import numbers
-from poecal.calibration.compliance_notes import NEGATIVE_SIGMAS
+from poecal.calibration.fit.compliance_notes import NEGATIVE_SIGMAS
 from poecal.report import plots
 from poecal.report.settings import settings_rows
 from poecal.report.summary import lookup

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from typing import Any, TypedDict
 
 import poecal
-from poecal.calibration.results import DataErrors, registration_dict, validation_as_dict
+from poecal.calibration.fit.results import DataErrors, registration_dict, validation_as_dict
 from poecal.report.jsontext import to_jsonable
 
 __all__ = ["Header", "InputRecord", "header", "calibration_summary", "validation_summary",

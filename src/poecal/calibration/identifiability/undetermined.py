@@ -5,8 +5,8 @@ started -- and a report that then says "tool moved 0 mm" reads as if the tool ha
 been checked.  :func:`kept_fixed` says which frames were kept, and why, derived
 from the identifiability of the fit rather than from known cases:
 
-* a frame the fit estimated (a :class:`~poecal.calibration.parameters.ToolFrame`
-  or :class:`~poecal.calibration.parameters.BaseFrame` block) is kept where its
+* a frame the fit estimated (a :class:`~poecal.calibration.identification.parameters.ToolFrame`
+  or :class:`~poecal.calibration.identification.parameters.BaseFrame` block) is kept where its
   parameters were held as unidentifiable;
 * a frame the parameter set does not contain is added to the fit's identifiable
   parameters, and the null space of that augmented scaled Jacobian says which
@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from poecal.calibration.identification.parameters import BaseFrame, Block, Markers, ToolFrame
+from poecal.calibration.identification.residuals import Sigmas
+from poecal.calibration.identification.solvers import weighted_gram
+from poecal.calibration.identification.svd import DEFAULT_RTOL, svd_from_gram_columns
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.parameters import BaseFrame, Block, Markers, ToolFrame
-from poecal.calibration.residuals import Sigmas
 from poecal.calibration.schema import KeptFixedDict
-from poecal.calibration.solvers import weighted_gram
-from poecal.calibration.svd import DEFAULT_RTOL, svd_from_gram_columns
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["kept_fixed"]

@@ -10,7 +10,7 @@ parameter) and :meth:`Block.apply`.
 
 Columns are world-frame spatial twists ``dT T^{-1}`` per unit parameter,
 ``(6, size, N)`` (batch-last, see :mod:`poecal.kinematics.batch`), ordered
-``(omega, v)``; :mod:`poecal.calibration.residuals`
+``(omega, v)``; :mod:`poecal.calibration.identification.residuals`
 turns them into rotation and position rows.
 
 Blocks
@@ -140,7 +140,7 @@ class Block:
 
         ``(start, G, ((coef, key), ...))`` per group of columns from ``start``
         (within the block), ``G`` ``(6, g)`` and ``key`` a pose of the chain: a
-        prefix index, ``"tool"`` or ``"world"`` (:mod:`poecal.calibration.rows`).
+        prefix index, ``"tool"`` or ``"world"`` (:mod:`poecal.calibration.identification.rows`).
         Must equal :meth:`twist_columns` at ``model``; None: use that instead.
         """
         return None

@@ -22,9 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from poecal.calibration.identification.parameters import Block
+from poecal.calibration.identification.registration import (
+    corresponding_points,
+    kabsch,
+    register_base,
+)
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.parameters import Block
-from poecal.calibration.registration import corresponding_points, kabsch, register_base
 from poecal.errors import DataError, IdentifiabilityError
 from poecal.kinematics.data import ChainState
 from poecal.kinematics.model import RobotModel

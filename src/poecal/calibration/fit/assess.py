@@ -1,6 +1,7 @@
 """The assessment stage of a calibration: what the solution says about itself.
 
-After :func:`~poecal.calibration.solvers.solve`, :func:`~poecal.calibration.calibrate.calibrate`
+After :func:`~poecal.calibration.identification.solvers.solve`,
+:func:`~poecal.calibration.fit.calibrate.calibrate`
 judges its output here: the fit statistics (variance factor and its position and
 rotation components, the a posteriori sigma unit, the outliers,
 :func:`fit_statistics`), the identifiability at the solution with the hints that
@@ -15,18 +16,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.analysis import (
+from poecal.calibration.identifiability.analysis import (
     Identifiability,
     data_hints,
     identifiability_from_svd,
     term_hints,
 )
+from poecal.calibration.identification.residuals import MeasurementErrors
+from poecal.calibration.identification.solvers import SolveOutput
+from poecal.calibration.identification.spec import ParameterSpec
+from poecal.calibration.identification.svd import svd_from_gram
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.residuals import MeasurementErrors
 from poecal.calibration.simulate import random_configurations
-from poecal.calibration.solvers import SolveOutput
-from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.svd import svd_from_gram
 from poecal.errors import DataError, IdentifiabilityError
 from poecal.kinematics.fk import marker_positions
 from poecal.kinematics.model import RobotModel

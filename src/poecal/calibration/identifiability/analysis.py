@@ -18,14 +18,12 @@ from functools import cached_property
 
 import numpy as np
 
-from poecal.calibration.measurements import Measurements, takes_measurements
-from poecal.calibration.nongeometric import compliance_joints, torque_spans
-from poecal.calibration.parameters import Block, hold_priorities
-from poecal.calibration.residuals import Sigmas, require_sigmas, residuals
-from poecal.calibration.schema import AccuracyDict, IdentifiabilityDict
-from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.stations import estimated_stations, register_stations
-from poecal.calibration.svd import (
+from poecal.calibration.identification.nongeometric import compliance_joints, torque_spans
+from poecal.calibration.identification.parameters import Block, hold_priorities
+from poecal.calibration.identification.residuals import Sigmas, require_sigmas, residuals
+from poecal.calibration.identification.spec import ParameterSpec
+from poecal.calibration.identification.stations import estimated_stations, register_stations
+from poecal.calibration.identification.svd import (
     DEFAULT_RTOL,
     NullDirection,
     ScaledSVD,
@@ -36,6 +34,8 @@ from poecal.calibration.svd import (
     observability_indices,
     svd_from_gram,
 )
+from poecal.calibration.measurements import Measurements, takes_measurements
+from poecal.calibration.schema import AccuracyDict, IdentifiabilityDict
 from poecal.errors import IdentifiabilityError
 from poecal.kinematics.cache import per_model
 from poecal.kinematics.data import chain_state

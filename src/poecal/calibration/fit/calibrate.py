@@ -17,15 +17,35 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.analysis import expected_rank
-from poecal.calibration.assess import (
+from poecal.calibration.fit.assess import (
     MAX_FIT_ERROR,
     assess_identifiability,
     fit_statistics,
     outlier_scale,
     reach_m,
 )
-from poecal.calibration.baseline import Baseline
+from poecal.calibration.fit.baseline import Baseline
+from poecal.calibration.fit.results import (
+    VARIANCE_FACTOR_RANGE,
+    CalibrationResult,
+    CrossValidation,
+    ErrorStats,
+)
+from poecal.calibration.identifiability.analysis import expected_rank
+from poecal.calibration.identification.redundancy import require_redundancy
+from poecal.calibration.identification.registration import register_base_errors
+from poecal.calibration.identification.residuals import (
+    MeasurementErrors,
+    Sigmas,
+    errors_from_residuals,
+    measurement_errors,
+    require_sigmas,
+)
+from poecal.calibration.identification.settings import FitSettings
+from poecal.calibration.identification.solvers import Iteration, SolveOutput, solve
+from poecal.calibration.identification.spec import ParameterSpec
+from poecal.calibration.identification.stations import register_setup, register_stations
+from poecal.calibration.identification.svd import DEFAULT_RTOL, free_covariance
 from poecal.calibration.measurements import (
     Measurements,
     finite_errors,
@@ -34,26 +54,6 @@ from poecal.calibration.measurements import (
     require_options,
     takes_measurements,
 )
-from poecal.calibration.redundancy import require_redundancy
-from poecal.calibration.registration import register_base_errors
-from poecal.calibration.residuals import (
-    MeasurementErrors,
-    Sigmas,
-    errors_from_residuals,
-    measurement_errors,
-    require_sigmas,
-)
-from poecal.calibration.results import (
-    VARIANCE_FACTOR_RANGE,
-    CalibrationResult,
-    CrossValidation,
-    ErrorStats,
-)
-from poecal.calibration.settings import FitSettings
-from poecal.calibration.solvers import Iteration, SolveOutput, solve
-from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.stations import register_setup, register_stations
-from poecal.calibration.svd import DEFAULT_RTOL, free_covariance
 from poecal.errors import IdentifiabilityError, PoecalError
 from poecal.kinematics.checks import require_rng, type_error
 from poecal.kinematics.model import RobotModel
@@ -75,7 +75,7 @@ def validate(model: RobotModel, meas: Measurements, *, register: bool = False) -
     since the calibration, the robot did not.  Registering needs redundancy: data
     whose equations (6 per pose, 3 per position, per station) do not exceed the 6
     parameters of the frame fitted to them are an IdentifiabilityError
-    (:func:`~poecal.calibration.redundancy.require_redundancy`).
+    (:func:`~poecal.calibration.identification.redundancy.require_redundancy`).
     """
     require_options(register=register)
     if register:
@@ -90,7 +90,8 @@ def refit_base(model: RobotModel, meas: Measurements, *, sigmas: Sigmas = Sigmas
     """``model`` with its base frame -- and the pose of every station of ``meas`` but the
     reference -- fitted to ``meas``; nothing else changes.
 
-    In closed form first (Kabsch/Horn, :func:`~poecal.calibration.stations.register_setup`),
+    In closed form first (Kabsch/Horn,
+    :func:`~poecal.calibration.identification.stations.register_setup`),
     then by least squares of the sigma-scaled errors over those 6 (+ 6 per other
     station) parameters alone.  What ``poecal validate --register`` checks a
     calibrated model with when the tracker was moved.
@@ -332,7 +333,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     terms : str or tuple of str
         Non-geometric terms on top of ``parameters``: ``"compliance"``,
         ``"harmonics1"``, ``"harmonics2"`` (a tuple or a comma list; see
-        :mod:`poecal.calibration.nongeometric`).  Compliance without loads in the
+        :mod:`poecal.calibration.identification.nongeometric`).  Compliance without loads in the
         model uses a unit load at the wrist centre.
     check_fit : bool
         Refuse (:class:`~poecal.errors.DataError`) a fit that still misses the

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from poecal.calibration.identification.stations import reference_station
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.stations import reference_station
 from poecal.errors import IdentifiabilityError
 
 __all__ = ["Redundancy", "registration_redundancy", "require_redundancy"]

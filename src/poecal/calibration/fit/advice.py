@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from poecal.calibration.compliance_notes import negative_compliance_warnings
+from poecal.calibration.fit.compliance_notes import negative_compliance_warnings
 from poecal.numbers import short
 
 __all__ = ["VARIANCE_FACTOR_RANGE", "fit_warnings", "variance_warning"]
@@ -27,9 +27,9 @@ def fit_warnings(result) -> list[str]:
     """Not converged; else a variance factor outside :data:`VARIANCE_FACTOR_RANGE` (the
     variance factor of a fit short of its minimum says nothing about the sigmas) and
     every compliance that came out negative, with its likely cause
-    (:func:`~poecal.calibration.compliance_notes.negative_compliance_warnings`).
+    (:func:`~poecal.calibration.fit.compliance_notes.negative_compliance_warnings`).
 
-    ``result``: a :class:`~poecal.calibration.results.CalibrationResult` (which calls
+    ``result``: a :class:`~poecal.calibration.fit.results.CalibrationResult` (which calls
     this for its ``warnings``; not imported here, so there is no import cycle).
     """
     if not result.converged:

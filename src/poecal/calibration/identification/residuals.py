@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from poecal.calibration.identification.parameters import Block, JointOffsets, RawScrews
+from poecal.calibration.identification.rows import RowMap, fill_prefix_columns, row_maps
 from poecal.calibration.measurements import (
     MAX_COORDINATE,
     MIN_SIGMA,
@@ -26,8 +28,6 @@ from poecal.calibration.measurements import (
     finite_errors,
     takes_measurements,
 )
-from poecal.calibration.parameters import Block, JointOffsets, RawScrews
-from poecal.calibration.rows import RowMap, fill_prefix_columns, row_maps
 from poecal.errors import DataError, ModelError
 from poecal.kinematics.checks import require_real, require_type
 from poecal.kinematics.data import Buffers, ChainState, chain_state, scratch
@@ -235,10 +235,10 @@ def residual_system(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
     ``i`` of measurement ``n`` by parameter ``c``), ``A[p]`` the scaled residual:
     contiguous, so the Gram matrix of all rows is one product of
     ``A.reshape(p + 1, -1)`` with its transpose
-    (:func:`~poecal.calibration.svd.gram_system`).  Blocks with
-    :meth:`~poecal.calibration.parameters.Block.prefix_terms` get their columns
+    (:func:`~poecal.calibration.identification.svd.gram_system`).  Blocks with
+    :meth:`~poecal.calibration.identification.parameters.Block.prefix_terms` get their columns
     as one BLAS product each from the row maps of the chain's poses
-    (:mod:`poecal.calibration.rows`); others through their twist columns.  With
+    (:mod:`poecal.calibration.identification.rows`); others through their twist columns.  With
     ``work`` (:class:`~poecal.kinematics.data.Buffers` kept between calls) the large
     arrays, ``A`` included, are reused from the previous call.
     """

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.nongeometric import (
+from poecal.calibration.identification.nongeometric import (
     TORQUE_SPAN_RTOL,
     Compliance,
     torque_spans,
@@ -77,7 +77,7 @@ class ComplianceJoint:
 
 
 def compliance_of(result) -> tuple[ComplianceJoint, ...]:
-    """Every joint of ``result`` (a :class:`~poecal.calibration.results.CalibrationResult`)
+    """Every joint of ``result`` (a :class:`~poecal.calibration.fit.results.CalibrationResult`)
     when it was fitted with the compliance term; ``()`` otherwise."""
     if "compliance" not in result.settings.spec().terms:
         return ()

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from poecal.calibration.identification.residuals import marker_points
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.residuals import marker_points
 from poecal.errors import IdentifiabilityError
 from poecal.kinematics.data import station_poses
 from poecal.kinematics.fk import forward_kinematics
@@ -86,7 +86,7 @@ def register_base_errors(model: RobotModel, meas: Measurements, *, arm_m: float 
     """:func:`register_base` and the position error of each reading ``(m,)`` (m) of the
     registered model and of ``model``, from the points the fit used: no other
     evaluation of the chain.  Equal to those of
-    :func:`~poecal.calibration.residuals.measurement_errors` to round-off.  Readings
+    :func:`~poecal.calibration.identification.residuals.measurement_errors` to round-off.  Readings
     from one station only (``meas.station`` None)."""
     if meas.station is not None:
         raise ValueError("register_base_errors: readings from one station only")

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.parameters import Block
+from poecal.calibration.identification.parameters import Block
 from poecal.errors import ModelError
 from poecal.kinematics.checks import require_model
 from poecal.kinematics.data import ChainState

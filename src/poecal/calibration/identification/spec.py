@@ -9,7 +9,7 @@ following screws and ``M``; ``base exp(A_i x) = exp(Ad_base A_i x) base`` moves
 the base into every screw and ``M``.  With marker (position-only) data, the free
 markers take the place of the tool frame.
 
-Non-geometric terms (:mod:`poecal.calibration.nongeometric`) are added on top
+Non-geometric terms (:mod:`poecal.calibration.identification.nongeometric`) are added on top
 of any set with :meth:`ParameterSpec.with_terms`: ``compliance`` (joints whose
 gravity torque varies over the data), ``harmonics1`` (first harmonic of every
 revolute joint's transmission error) and ``harmonics2`` (first and second).
@@ -22,8 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poecal.calibration.measurements import Measurements
-from poecal.calibration.nongeometric import (
+from poecal.calibration.identification.nongeometric import (
     TERMS,
     Compliance,
     Harmonics,
@@ -33,7 +32,7 @@ from poecal.calibration.nongeometric import (
     require_loads,
     with_unit_load,
 )
-from poecal.calibration.parameters import (
+from poecal.calibration.identification.parameters import (
     BaseFrame,
     Block,
     JointAxes,
@@ -42,7 +41,8 @@ from poecal.calibration.parameters import (
     RawScrews,
     ToolFrame,
 )
-from poecal.calibration.stations import Stations, estimated_stations
+from poecal.calibration.identification.stations import Stations, estimated_stations
+from poecal.calibration.measurements import Measurements
 from poecal.errors import PoecalError
 from poecal.kinematics.checks import type_error
 from poecal.kinematics.model import RobotModel
@@ -66,12 +66,12 @@ class ParameterSpec:
     compliance_joints : tuple of int or None
         The joints given a compliance; None: those whose gravity torque varies
         over the data at the starting model
-        (:func:`~poecal.calibration.nongeometric.compliance_joints`).
+        (:func:`~poecal.calibration.identification.nongeometric.compliance_joints`).
     harmonics : {0, 1, 2}
         Orders of transmission-error harmonics.
     stations : bool
         Estimate the poses of the data's instrument stations other than the
-        reference (:mod:`poecal.calibration.stations`).
+        reference (:mod:`poecal.calibration.identification.stations`).
     """
 
     offsets: bool = False

@@ -5,7 +5,7 @@ rotation error ``phi`` by ``J_l^{-1}(phi) w`` (eq 6); divided by the row sigmas
 this is a linear map ``L`` (per measurement) from twists to residual rows
 (:class:`RowMap`).  Most parameter blocks' columns are ``Ad_P G`` for a pose ``P``
 of the chain (a prefix ``base E_1 ... E_k``, the tool pose, the world frame) and a
-constant ``(6, g)`` generator ``G`` (:meth:`~poecal.calibration.parameters.Block.
+constant ``(6, g)`` generator ``G`` (:meth:`~poecal.calibration.identification.parameters.Block.
 prefix_terms`); for them the rows are ``(L Ad_P) G``, so :func:`row_maps` forms the
 ``6 x k`` map ``L Ad_P`` of every pose once per configuration and each block's
 columns are then one BLAS product (:func:`fill_prefix_columns`).  All arrays are
@@ -130,7 +130,7 @@ def fill_prefix_columns(out: np.ndarray, maps: np.ndarray, index: dict[PoseKey, 
     """Write the rows of ``sum_c coef_c Ad_{P_c} G`` into ``out`` ``(g_total, k, N)``.
 
     ``terms``: ``(start, G, ((coef, key), ...))`` per group of columns starting at
-    ``start`` (:meth:`~poecal.calibration.parameters.Block.prefix_terms`).
+    ``start`` (:meth:`~poecal.calibration.identification.parameters.Block.prefix_terms`).
     """
     k, N = maps.shape[2], maps.shape[3]
     for start, G, combo in terms:

@@ -5,7 +5,7 @@ the measurement standard deviations and whose columns are scaled to unit norm
 (so radians and metres compare, and the rank decision does not depend on units),
 from the Gram matrix of ``[J | r]`` (so the Jacobian of a large data set is never
 held whole).  The pseudo-inverse truncated at the rank is what the solvers use,
-so a direction reported as unidentifiable (:mod:`poecal.calibration.analysis`) is
+so a direction reported as unidentifiable (:mod:`poecal.calibration.identifiability.analysis`) is
 exactly a direction the solvers never move.  Also here: the observability indices
 O1-O5 of the singular values and the null directions in words.
 """
@@ -187,7 +187,8 @@ def gram_batch_last(J: np.ndarray, r: np.ndarray, sqrt_w: np.ndarray) -> np.ndar
 
 def gram_system(A: np.ndarray, sqrt_w: np.ndarray | None = None) -> np.ndarray:
     """:func:`gram` of a residual system ``A`` ``(p + 1, k, N)`` (``[J | r]`` parameter-first,
-    :func:`~poecal.calibration.residuals.residual_system`), each measurement weighted by
+    :func:`~poecal.calibration.identification.residuals.residual_system`), each measurement
+    weighted by
     ``sqrt_w`` ``(N,)`` (None: 1): one symmetric BLAS product over all rows.
 
     ``A`` is scaled in place by the weights."""

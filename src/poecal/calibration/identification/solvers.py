@@ -2,12 +2,12 @@
 
 Both iterate on the model itself: at each iteration the parameter blocks are
 rebuilt at the current model, the step is found in the identifiable subspace of
-the scaled Jacobian (see :mod:`poecal.calibration.svd`) and applied through each
+the scaled Jacobian (see :mod:`poecal.calibration.identification.svd`) and applied through each
 block's retraction (``P' = P + p`` of eq 25, with the revolute/prismatic
 constraints kept exactly).  When the data cannot determine some directions, one
 parameter per unidentifiable direction (the pivot of
-:func:`~poecal.calibration.svd.null_pivots`) is held at its starting value and
-the rest is solved in full rank (:func:`~poecal.calibration.svd.full_rank_columns`),
+:func:`~poecal.calibration.identification.svd.null_pivots`) is held at its starting value and
+the rest is solved in full rank (:func:`~poecal.calibration.identification.svd.full_rank_columns`),
 so nothing drifts.
 
 Robust losses (Huber, soft-L1, Cauchy) are applied by iteratively reweighting
@@ -22,11 +22,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from poecal.calibration.identification.parameters import Block, apply_step, hold_priorities
+from poecal.calibration.identification.residuals import (
+    Sigmas,
+    residual_system,
+    rows_per_measurement,
+)
+from poecal.calibration.identification.spec import ParameterSpec
+from poecal.calibration.identification.svd import (
+    DEFAULT_RTOL,
+    ScaledSVD,
+    full_rank_columns,
+    gram_system,
+)
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.parameters import Block, apply_step, hold_priorities
-from poecal.calibration.residuals import Sigmas, residual_system, rows_per_measurement
-from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.svd import DEFAULT_RTOL, ScaledSVD, full_rank_columns, gram_system
 from poecal.errors import PoecalError
 from poecal.kinematics.data import Buffers
 from poecal.kinematics.model import RobotModel
@@ -162,7 +171,7 @@ def _evaluator(meas: Measurements, spec: ParameterSpec, start: RobotModel, sigma
     """The residual evaluation of :func:`solve`: chunks folded into ``[J | r]^T [J | r]``.
 
     ``[J | r]`` of a chunk is one contiguous array
-    (:func:`~poecal.calibration.residuals.residual_system`) and its Gram matrix one
+    (:func:`~poecal.calibration.identification.residuals.residual_system`) and its Gram matrix one
     symmetric BLAS product, so each evaluation runs the chain once per measurement
     and never holds the whole Jacobian.
     """

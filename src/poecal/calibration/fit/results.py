@@ -12,16 +12,28 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from poecal.calibration.advice import VARIANCE_FACTOR_RANGE, fit_warnings
-from poecal.calibration.analysis import (
+from poecal.calibration.fit.advice import VARIANCE_FACTOR_RANGE, fit_warnings
+from poecal.calibration.fit.changes import frame_change, geometry
+from poecal.calibration.identifiability.analysis import (
     Identifiability,
     accuracy_summary,
     predicted_position_std,
 )
-from poecal.calibration.changes import frame_change, geometry
+from poecal.calibration.identifiability.undetermined import kept_fixed
+from poecal.calibration.identification.parameters import Block
+from poecal.calibration.identification.residuals import (
+    MeasurementErrors,
+    Sigmas,
+    measurement_errors,
+)
+from poecal.calibration.identification.settings import FitSettings
+from poecal.calibration.identification.solvers import Iteration
+from poecal.calibration.identification.stations import (
+    reference_station,
+    register_stations,
+    station_errors,
+)
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.parameters import Block
-from poecal.calibration.residuals import MeasurementErrors, Sigmas, measurement_errors
 from poecal.calibration.schema import (
     CalibrationDict,
     CrossValidationDict,
@@ -34,10 +46,6 @@ from poecal.calibration.schema import (
     StationDict,
     ValidationDict,
 )
-from poecal.calibration.settings import FitSettings
-from poecal.calibration.solvers import Iteration
-from poecal.calibration.stations import reference_station, register_stations, station_errors
-from poecal.calibration.undetermined import kept_fixed
 from poecal.errors import printable
 from poecal.kinematics.model import RobotModel
 
@@ -157,7 +165,7 @@ def validation_as_dict(model: RobotModel, data: DataErrors,
 
 def registration_dict(given: RobotModel, registered: RobotModel,
                       meas: Measurements) -> RegistrationDict:
-    """How :func:`~poecal.calibration.calibrate.refit_base` moved ``given`` onto ``meas``:
+    """How :func:`~poecal.calibration.fit.calibrate.refit_base` moved ``given`` onto ``meas``:
     the base frame's shift and turn, the stations refitted, the errors before."""
     ref = reference_station(meas)
     names = [] if meas.station is None else [
@@ -211,7 +219,7 @@ class CalibrationResult:
         Final robust-loss weights (all 1 for the linear loss).
     outlier_scale : float
         The a posteriori sigma unit (1 = the a priori sigmas):
-        :func:`~poecal.calibration.calibrate.outlier_scale`.
+        :func:`~poecal.calibration.fit.calibrate.outlier_scale`.
     settings : FitSettings
         How the fit was made; :attr:`sigmas` (the a priori sigmas) and :attr:`options`
         (the JSON summary's record) come from them.
@@ -274,13 +282,13 @@ class CalibrationResult:
     @property
     def warnings(self) -> list[str]:
         """What the user of this fit must know, in words
-        (:func:`~poecal.calibration.advice.fit_warnings`)."""
+        (:func:`~poecal.calibration.fit.advice.fit_warnings`)."""
         return fit_warnings(self)
 
     @functools.cached_property
     def kept_fixed(self) -> list[KeptFixedDict]:
         """The frames and markers the fit left where they started, and why
-        (:func:`~poecal.calibration.undetermined.kept_fixed`)."""
+        (:func:`~poecal.calibration.identifiability.undetermined.kept_fixed`)."""
         ident = self.identifiability
         return kept_fixed(self.model, self.data.measurements, self.blocks,
                           ~np.asarray(ident.unidentifiable, bool), sigmas=self.sigmas,

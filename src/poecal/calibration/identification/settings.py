@@ -1,9 +1,9 @@
 """The settings of one calibration problem, typed once.
 
-:class:`FitSettings` is what :func:`~poecal.calibration.calibrate.calibrate`,
+:class:`FitSettings` is what :func:`~poecal.calibration.fit.calibrate.calibrate`,
 :func:`~poecal.calibration.selection.select_terms` and
-:func:`~poecal.calibration.calibrate.cross_validate` take (built from their keywords
-when not given whole), what a :class:`~poecal.calibration.results.CalibrationResult`
+:func:`~poecal.calibration.fit.calibrate.cross_validate` take (built from their keywords
+when not given whole), what a :class:`~poecal.calibration.fit.results.CalibrationResult`
 records, and what ``poecal calibrate``'s options build (``cli/options.py``).  No
 options dict is passed around: the only dict is the JSON summary's ``options``,
 made in one place, :meth:`FitSettings.as_dict`.
@@ -14,10 +14,10 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, fields
 
+from poecal.calibration.identification.residuals import Sigmas, require_sigmas
+from poecal.calibration.identification.spec import ParameterSpec
+from poecal.calibration.identification.svd import DEFAULT_RTOL
 from poecal.calibration.measurements import Measurements, require_options
-from poecal.calibration.residuals import Sigmas, require_sigmas
-from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.svd import DEFAULT_RTOL
 
 __all__ = ["FitSettings"]
 
@@ -53,7 +53,7 @@ class FitSettings:
         Refuse a fit that misses the data by more than the reach allows.
 
     Building one checks ``register``, ``max_iterations`` and ``sigmas`` (in that order)
-    as :func:`~poecal.calibration.calibrate.calibrate` always has.
+    as :func:`~poecal.calibration.fit.calibrate.calibrate` always has.
     """
 
     parameters: str | ParameterSpec = "full"

@@ -4,8 +4,8 @@
 was (the raw figure of an instrument frame metres away says nothing); the errors of
 the model as given are kept as ``unregistered`` when they differ.  A
 :class:`Baseline` holds those of the calibration data and of the held-out data,
-and makes every :class:`~poecal.calibration.results.DataErrors` of a result from
-them, so :func:`~poecal.calibration.calibrate.calibrate` and
+and makes every :class:`~poecal.calibration.fit.results.DataErrors` of a result from
+them, so :func:`~poecal.calibration.fit.calibrate.calibrate` and
 :func:`~poecal.calibration.selection.select_terms` (whose extensions start from the
 geometric solution but report the geometric fit's "before") cannot disagree on it.
 """
@@ -14,9 +14,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from poecal.calibration.fit.results import CalibrationResult, DataErrors
+from poecal.calibration.identification.residuals import MeasurementErrors, measurement_errors
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.residuals import MeasurementErrors, measurement_errors
-from poecal.calibration.results import CalibrationResult, DataErrors
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["Baseline"]
