@@ -1,12 +1,11 @@
 """What ``poecal plan`` and ``poecal analyze`` share about measurement plans.
 
-The plan's options as one frozen object (:class:`PlanOptions`), the library's
-argument names translated to option names in errors (:func:`option_errors`), the
-plan's joints-only CSV (:func:`joints_csv`), reading a DATA file that is either
-a measurement file or a joints-only plan (:func:`measured_or_planned`), and the plan
-in words from the typed :class:`poecal.Plan` (:func:`describe`, numbers through
-:mod:`poecal.report.numbers`).  (``PlanOptions`` is plan's own; it stays here because
-``cli/plan.py``, a command module, is held to 90 lines.)
+The library's argument names translated to option names in errors
+(:func:`option_errors`), the plan's joints-only CSV (:func:`joints_csv`), reading a
+DATA file that is either a measurement file or a joints-only plan
+(:func:`measured_or_planned`), and the plan in words from the typed
+:class:`poecal.Plan` (:func:`describe`, numbers through :mod:`poecal.report.numbers`).
+Plan's own options are :class:`poecal.cli.plan.options.PlanOptions`.
 """
 
 from __future__ import annotations
@@ -14,18 +13,17 @@ from __future__ import annotations
 import argparse
 import contextlib
 from collections.abc import Iterable, Iterator
-from dataclasses import asdict, dataclass
 
 import numpy as np
 
 import poecal
 from poecal.cli.context import Inputs, Outputs, session, shown
-from poecal.cli.options import ModelSource, numbers, positive, sigmas, split_names
+from poecal.cli.options import ModelSource
 from poecal.errors import DataError
 from poecal.io import csv_text
 from poecal.report.numbers import short_quantity
 
-__all__ = ["OPTIONS", "CANDIDATE_STAGES", "option_errors", "add_measured", "PlanOptions",
+__all__ = ["OPTIONS", "CANDIDATE_STAGES", "option_errors", "add_measured",
            "joints_csv", "measured_or_planned", "reading", "describe", "largest_part"]
 
 #: The library's argument names (``PoecalError.where``) -> the options that set them.
@@ -85,72 +83,6 @@ def add_measured(p: argparse.ArgumentParser) -> None:
     p.add_argument("--markers", metavar="A,B,C",
                    help="markers measured at each configuration (default: all of the "
                         "model's)")
-
-
-@dataclass(frozen=True)
-class PlanOptions:
-    """The options of ``poecal plan`` (SI where the library takes SI)."""
-
-    n: int
-    criterion: str = "I"
-    parameters: str = "full"
-    kind: str | None = None
-    markers: tuple[str, ...] = ()
-    margin: float = 0.05
-    tracker: tuple[float, ...] | None = None
-    range_m: tuple[float, ...] | None = None
-    cone: tuple[float, ...] | None = None
-    min_distance_deg: float = 0.0
-    pool: int = 2000
-    seed: int = 0
-    degrees: bool = False
-    sigma_position_um: float = 10.0
-    sigma_rotation_urad: float = 100.0
-
-    @classmethod
-    def from_args(cls, args: argparse.Namespace) -> PlanOptions:
-        def vector(text: str | None, option: str, count: int) -> tuple[float, ...] | None:
-            return None if text is None else numbers(text, option, count)
-
-        if args.seed < 0:
-            raise DataError(f"must be 0 or more, got {args.seed}", where="--seed")
-        if not 0 <= args.limits_margin < 0.5:
-            raise DataError(f"must be at least 0 and below 0.5, got {args.limits_margin:g}",
-                            where="--limits-margin")
-        opts = cls(args.configurations, args.criterion, args.parameters, args.kind,
-                   split_names(args.markers, "--markers"), args.limits_margin,
-                   vector(args.tracker, "--tracker", 3), vector(args.range, "--range", 2),
-                   vector(args.cone, "--cone", 4),
-                   positive(args.min_distance_deg, "--min-distance-deg", zero=True),
-                   args.pool, args.seed, args.degrees,
-                   positive(args.sigma_position_um, "--sigma-position-um"),
-                   positive(args.sigma_rotation_urad, "--sigma-rotation-urad"))
-        opts.instrument()  # a bad --range or --cone fails here, before any work
-        return opts
-
-    def instrument(self) -> poecal.Tracker | None:
-        """The tracker constraints (at the measurement-frame origin unless --tracker)."""
-        if self.range_m is None and self.cone is None:
-            return None
-        with option_errors():
-            return poecal.Tracker(
-                position=self.tracker or (0.0, 0.0, 0.0),
-                range_m=self.range_m or (0.0, float("inf")),
-                cone_axis=None if self.cone is None else self.cone[:3],
-                cone_half_angle=np.pi if self.cone is None else np.deg2rad(self.cone[3]))
-
-    def kwargs(self) -> dict:
-        """Keyword arguments of :func:`poecal.plan_configurations` (but the candidates)."""
-        return {"kind": self.kind, "markers": self.markers or None,
-                "parameters": self.parameters, "criterion": self.criterion,
-                "n_candidates": self.pool, "margin": self.margin, "tracker": self.instrument(),
-                "min_distance": np.deg2rad(self.min_distance_deg),
-                "sigmas": sigmas(self.sigma_position_um, self.sigma_rotation_urad),
-                "rng": np.random.default_rng(self.seed)}
-
-    def record(self) -> dict:
-        """The options as given, for the JSON's ``options``."""
-        return asdict(self)
 
 
 def joints_csv(model: poecal.RobotModel, q: np.ndarray, degrees: bool = False) -> str:

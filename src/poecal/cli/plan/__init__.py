@@ -1,4 +1,8 @@
-"""``poecal plan``: the configurations to measure, chosen for the accuracy after calibration."""
+"""``poecal plan``: the configurations to measure, chosen for the accuracy after calibration.
+
+The command (:func:`register`, :func:`run`); its options, checked once, are
+:class:`~poecal.cli.plan.options.PlanOptions`.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +12,7 @@ import poecal
 from poecal.cli import arguments, plans
 from poecal.cli.context import Console, session
 from poecal.cli.options import ModelSource
+from poecal.cli.plan.options import PlanOptions
 from poecal.report import json_text
 
 HELP = "choose the configurations to measure (optimal experimental design)"
@@ -63,7 +68,7 @@ def register(sub, common) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    opts = plans.PlanOptions.from_args(args)
+    opts = PlanOptions.from_args(args)
     with session(ModelSource.from_args(args), joints=args.candidates,
                  outputs=[args.output, args.json]) as (inputs, out):
         with plans.option_errors(inputs.model, args.model, args.candidates):

@@ -1,0 +1,83 @@
+"""The options of ``poecal plan`` as one frozen object (:class:`PlanOptions`): checked once
+from the command line, in SI where the library takes SI, and handed to
+:func:`poecal.plan_configurations` as its keyword arguments."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+import poecal
+from poecal.cli.options import numbers, positive, sigmas, split_names
+from poecal.cli.plans import option_errors
+from poecal.errors import DataError
+
+__all__ = ["PlanOptions"]
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """The options of ``poecal plan`` (SI where the library takes SI)."""
+
+    n: int
+    criterion: str = "I"
+    parameters: str = "full"
+    kind: str | None = None
+    markers: tuple[str, ...] = ()
+    margin: float = 0.05
+    tracker: tuple[float, ...] | None = None
+    range_m: tuple[float, ...] | None = None
+    cone: tuple[float, ...] | None = None
+    min_distance_deg: float = 0.0
+    pool: int = 2000
+    seed: int = 0
+    degrees: bool = False
+    sigma_position_um: float = 10.0
+    sigma_rotation_urad: float = 100.0
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> PlanOptions:
+        def vector(text: str | None, option: str, count: int) -> tuple[float, ...] | None:
+            return None if text is None else numbers(text, option, count)
+
+        if args.seed < 0:
+            raise DataError(f"must be 0 or more, got {args.seed}", where="--seed")
+        if not 0 <= args.limits_margin < 0.5:
+            raise DataError(f"must be at least 0 and below 0.5, got {args.limits_margin:g}",
+                            where="--limits-margin")
+        opts = cls(args.configurations, args.criterion, args.parameters, args.kind,
+                   split_names(args.markers, "--markers"), args.limits_margin,
+                   vector(args.tracker, "--tracker", 3), vector(args.range, "--range", 2),
+                   vector(args.cone, "--cone", 4),
+                   positive(args.min_distance_deg, "--min-distance-deg", zero=True),
+                   args.pool, args.seed, args.degrees,
+                   positive(args.sigma_position_um, "--sigma-position-um"),
+                   positive(args.sigma_rotation_urad, "--sigma-rotation-urad"))
+        opts.instrument()  # a bad --range or --cone fails here, before any work
+        return opts
+
+    def instrument(self) -> poecal.Tracker | None:
+        """The tracker constraints (at the measurement-frame origin unless --tracker)."""
+        if self.range_m is None and self.cone is None:
+            return None
+        with option_errors():
+            return poecal.Tracker(
+                position=self.tracker or (0.0, 0.0, 0.0),
+                range_m=self.range_m or (0.0, float("inf")),
+                cone_axis=None if self.cone is None else self.cone[:3],
+                cone_half_angle=np.pi if self.cone is None else np.deg2rad(self.cone[3]))
+
+    def kwargs(self) -> dict:
+        """Keyword arguments of :func:`poecal.plan_configurations` (but the candidates)."""
+        return {"kind": self.kind, "markers": self.markers or None,
+                "parameters": self.parameters, "criterion": self.criterion,
+                "n_candidates": self.pool, "margin": self.margin, "tracker": self.instrument(),
+                "min_distance": np.deg2rad(self.min_distance_deg),
+                "sigmas": sigmas(self.sigma_position_um, self.sigma_rotation_urad),
+                "rng": np.random.default_rng(self.seed)}
+
+    def record(self) -> dict:
+        """The options as given, for the JSON's ``options``."""
+        return asdict(self)
