@@ -1,8 +1,8 @@
 """The house rules of docs/architecture.md, checked on the source itself.
 
 Imports point down the layers and form no cycle, no private name crosses a module
-boundary, no source file outgrows one job, and every command module stays a thin
-translation of its arguments.
+boundary, no source file outgrows one job, no function outgrows one screen, and every
+command module stays a thin translation of its arguments.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ LAYERS = ("errors", "numbers", "lie", "kinematics", "data", "io", "calibration",
           "exports", "models", "facade", "report", "cli")
 MAX_LINES = 450
 MAX_COMMAND_LINES = 90
+MAX_FUNCTION_LINES = 90
 
 
 def _modules() -> dict[str, Path]:
@@ -171,6 +172,36 @@ def test_command_modules_are_short():
         path = Path(mod.__file__)
         n = len(path.read_text().splitlines())
         assert n <= MAX_COMMAND_LINES, f"{path.name} has {n} lines (limit {MAX_COMMAND_LINES})"
+
+
+#: Functions over MAX_FUNCTION_LINES that another branch shortens (``module.qualname``).
+_LONG_FUNCTIONS_PENDING = {
+    "poecal.io.csv_columns.classify",  # issue 19: shortened on branch kinds
+}
+
+
+def _functions(tree: ast.AST, prefix: str = "") -> list[tuple[str, int]]:
+    """``(qualified name, lines)`` of every function and method in ``tree``, nested ones
+    too: from the ``def`` line to the end of the body (decorators excluded)."""
+    out = []
+    for node in ast.iter_child_nodes(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            out.append((prefix + node.name, node.end_lineno - node.lineno + 1))
+            out += _functions(node, f"{prefix}{node.name}.<locals>.")
+        elif isinstance(node, ast.ClassDef):
+            out += _functions(node, f"{prefix}{node.name}.")
+        else:
+            out += _functions(node, prefix)
+    return out
+
+
+def test_no_function_outgrows_one_screen():
+    long = {f"{m}.{name}": n for m, path in MODULES.items()
+            for name, n in _functions(ast.parse(path.read_text()))
+            if n > MAX_FUNCTION_LINES}
+    unexpected = {k: n for k, n in long.items() if k not in _LONG_FUNCTIONS_PENDING}
+    assert not unexpected, (f"functions over {MAX_FUNCTION_LINES} lines (def to the end "
+                            f"of the body): {unexpected}")
 
 
 def test_every_module_is_checked():
