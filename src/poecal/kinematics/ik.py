@@ -145,6 +145,37 @@ def inverse_kinematics(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike
     -------
     IKResult
     """
+    q, goal, lo, hi = _checked_request(model, T_target, q_seed, frame, tolerance_m,
+                                       tolerance_rad, max_iterations, respect_limits)
+    max_step = np.array([_MAX_STEP[j.type] for j in model.joints])
+    e, A, _ = _errors(model, q, goal)
+    damping = np.full(len(q), 1e-6)
+    active = np.ones(len(q), dtype=bool)
+    iterations = 0
+    for iterations in range(1, max_iterations + 1):  # noqa: B007 - reported below
+        pe, re = _sizes(e)
+        active &= ~((pe <= tolerance_m) & (re <= tolerance_rad))
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        rejected = _damped_step(model, idx, q, e, A, damping, goal, lo, hi, max_step)
+        # a row whose damping has run away makes no progress: stop trying it
+        active[rejected[damping[rejected] > 1e6]] = False
+    pe, re = _sizes(e)
+    reached = (pe <= tolerance_m) & (re <= tolerance_rad)
+    reasons = _reasons(model, q, e, A, reached, lo, hi, pe, re)
+    return IKResult(q=q, position_error=pe, rotation_error=re, reached=reached,
+                    reasons=reasons, iterations=iterations)
+
+
+def _checked_request(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike, frame: Frame,
+                     tolerance_m: float, tolerance_rad: float, max_iterations: int,
+                     respect_limits: bool
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The arguments of :func:`inverse_kinematics` checked (a DataError naming the first
+    bad one): the seed clipped into the limits ``(N, n)``, the targets in the robot base
+    frame ``(N, 4, 4)``, and the lower and upper limits ``(n,)`` (infinite without
+    ``respect_limits`` and for joints without limits)."""
     q = check_joints(model, q_seed, "q_seed")
     if q.ndim != 2:
         raise DataError(f"q_seed must be an (N, n) table, got shape {q.shape}")
@@ -160,41 +191,37 @@ def inverse_kinematics(model: RobotModel, T_target: ArrayLike, q_seed: ArrayLike
         goal = se3.inverse(model.base) @ goal
     lo, hi = _limits(model) if respect_limits else (np.full(model.n_joints, -np.inf),
                                                       np.full(model.n_joints, np.inf))
-    q = np.clip(q, lo, hi)
-    N, n = q.shape
-    max_step = np.array([_MAX_STEP[j.type] for j in model.joints])
-    e, A, _ = _errors(model, q, goal)
-    damping = np.full(N, 1e-6)
-    active = np.ones(N, dtype=bool)
-    iterations = 0
-    for iterations in range(1, max_iterations + 1):  # noqa: B007 - reported below
-        pe, re = _sizes(e)
-        active &= ~((pe <= tolerance_m) & (re <= tolerance_rad))
-        idx = np.flatnonzero(active)
-        if idx.size == 0:
-            break
-        Ai, ei, lam = A[idx], e[idx], damping[idx]
-        H = np.einsum("kri,krj->kij", Ai, Ai)
-        H[:, range(n), range(n)] += lam[:, None]
-        g = np.einsum("kri,kr->ki", Ai, ei)
-        step = np.linalg.solve(H, g[..., None])[..., 0]
-        scale = np.min(max_step / np.maximum(np.abs(step), 1e-300), axis=1)
-        step *= np.minimum(1.0, scale)[:, None]
-        cand = np.clip(q[idx] + step, lo, hi)
-        e2, A2, _ = _errors(model, cand, goal[idx])
-        better = np.sum(e2 * e2, axis=1) < np.sum(ei * ei, axis=1)
-        take = idx[better]
-        q[take], e[take], A[take] = cand[better], e2[better], A2[better]
-        damping[take] = np.maximum(damping[take] / 3.0, 1e-12)
-        rejected = idx[~better]
-        damping[rejected] *= 10.0
-        # a row whose damping has run away makes no progress: stop trying it
-        active[rejected[damping[rejected] > 1e6]] = False
-    pe, re = _sizes(e)
-    reached = (pe <= tolerance_m) & (re <= tolerance_rad)
-    reasons = _reasons(model, q, e, A, reached, lo, hi, pe, re)
-    return IKResult(q=q, position_error=pe, rotation_error=re, reached=reached,
-                    reasons=reasons, iterations=iterations)
+    return np.clip(q, lo, hi), goal, lo, hi
+
+
+def _damped_step(model: RobotModel, idx: np.ndarray, q: np.ndarray, e: np.ndarray,
+                 A: np.ndarray, damping: np.ndarray, goal: np.ndarray, lo: np.ndarray,
+                 hi: np.ndarray, max_step: np.ndarray) -> np.ndarray:
+    """One damped least-squares (Levenberg-Marquardt) step of the rows ``idx``, in place.
+
+    The step solves ``(A^T A + lambda I) dq = A^T e`` per row (``A`` the tool-point
+    Jacobian of :func:`_errors`, from the space Jacobian of eq 12), is shortened so that
+    no joint moves more than ``max_step`` and is clipped into ``[lo, hi]``; a row takes it
+    (its ``q``, ``e``, ``A`` updated, its damping divided by 3, at least 1e-12) when it
+    lowers the squared error, else its damping grows tenfold.  Returns the rows that
+    rejected their step."""
+    n = q.shape[1]
+    Ai, ei, lam = A[idx], e[idx], damping[idx]
+    H = np.einsum("kri,krj->kij", Ai, Ai)
+    H[:, range(n), range(n)] += lam[:, None]
+    g = np.einsum("kri,kr->ki", Ai, ei)
+    step = np.linalg.solve(H, g[..., None])[..., 0]
+    scale = np.min(max_step / np.maximum(np.abs(step), 1e-300), axis=1)
+    step *= np.minimum(1.0, scale)[:, None]
+    cand = np.clip(q[idx] + step, lo, hi)
+    e2, A2, _ = _errors(model, cand, goal[idx])
+    better = np.sum(e2 * e2, axis=1) < np.sum(ei * ei, axis=1)
+    take = idx[better]
+    q[take], e[take], A[take] = cand[better], e2[better], A2[better]
+    damping[take] = np.maximum(damping[take] / 3.0, 1e-12)
+    rejected = idx[~better]
+    damping[rejected] *= 10.0
+    return rejected
 
 
 def check_values(a: np.ndarray, what: str, name: str) -> None:
