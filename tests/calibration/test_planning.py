@@ -7,14 +7,16 @@ import pytest
 
 import poecal
 from poecal.calibration.analysis import predicted_position_std
-from poecal.calibration.planning import design_space, exchange, update_objectives
-from poecal.calibration.simulate import Perturbation, TrackerNoise
-from poecal.calibration.workspace import (
+from poecal.calibration.planning import (
     Tracker,
     candidate_configurations,
+    design_space,
+    exchange,
     joint_bounds,
     planned_measurements,
+    update_objectives,
 )
+from poecal.calibration.simulate import Perturbation, TrackerNoise
 from poecal.errors import DataError, ModelError
 from poecal.kinematics.model import Joint
 

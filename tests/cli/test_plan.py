@@ -10,8 +10,8 @@ import pytest
 
 import poecal
 from poecal import io as pio
+from poecal.calibration.planning import joint_bounds
 from poecal.calibration.schema import PlanDict
-from poecal.calibration.workspace import joint_bounds
 
 FAST = ("--pool", "200")
 

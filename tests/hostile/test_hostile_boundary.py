@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 import poecal
-from poecal.calibration import planning
-from poecal.calibration.workspace import candidate_configurations
+from poecal.calibration.planning import candidate_configurations
+from poecal.calibration.planning import plan as planning
 from poecal.cli.plans import joints_csv
 from poecal.kinematics import checks
 

@@ -31,7 +31,13 @@ from poecal.calibration.parameters import (
     RawScrews,
     ToolFrame,
 )
-from poecal.calibration.planning import CRITERIA, Plan, plan_configurations
+from poecal.calibration.planning import (
+    CRITERIA,
+    Plan,
+    Tracker,
+    plan_configurations,
+    planned_measurements,
+)
 from poecal.calibration.registration import kabsch, register_base
 from poecal.calibration.residuals import (
     MeasurementErrors,
@@ -55,7 +61,6 @@ from poecal.calibration.simulate import (
 )
 from poecal.calibration.solvers import LOSSES, METHODS
 from poecal.calibration.spec import SUBSETS, ParameterSpec
-from poecal.calibration.workspace import Tracker, planned_measurements
 
 __all__ = [
     "calibrate", "validate", "refit_base", "cross_validate", "analyze", "expected_rank",

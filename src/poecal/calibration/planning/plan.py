@@ -54,11 +54,7 @@ import numpy as np
 from poecal.calibration.analysis import expected_rank
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.parameters import Block
-from poecal.calibration.residuals import Sigmas, require_sigmas, residual_blocks
-from poecal.calibration.schema import PlanDict
-from poecal.calibration.spec import ParameterSpec
-from poecal.calibration.svd import DEFAULT_RTOL
-from poecal.calibration.workspace import (
+from poecal.calibration.planning.workspace import (
     Stages,
     Tracker,
     candidate_configurations,
@@ -66,6 +62,10 @@ from poecal.calibration.workspace import (
     measured_points,
     planned_measurements,
 )
+from poecal.calibration.residuals import Sigmas, require_sigmas, residual_blocks
+from poecal.calibration.schema import PlanDict
+from poecal.calibration.spec import ParameterSpec
+from poecal.calibration.svd import DEFAULT_RTOL
 from poecal.errors import DataError, IdentifiabilityError
 from poecal.kinematics import checks
 from poecal.kinematics.model import RobotModel
