@@ -1,19 +1,21 @@
 """Planning: which configurations to measure (optimal experimental design).
 
-Modules: ``workspace`` (where a plan may go: joint ranges, candidate configurations,
-the measurements a plan gives) and ``plan`` (the design space, criteria, DETMAX
-exchange and :func:`plan_configurations`).
+Modules, in the order a plan is made: ``constraints`` (pluggable checks on candidate
+configurations and on the moves between them: the joint limits, the tracker's range
+and cone), ``workspace`` (where a plan may go: joint ranges, the candidates the
+constraints leave, the measurements a plan gives), ``design`` (the linearized
+calibration at the candidates and the I, D, O1, O3 criteria), ``exchange`` (DETMAX)
+and ``plan`` (:func:`plan_configurations` -> :class:`Plan`).
 """
 
-from poecal.calibration.planning.plan import (
+from poecal.calibration.planning.design import (
     CRITERIA,
     DesignSpace,
-    Plan,
     design_space,
-    exchange,
-    plan_configurations,
     update_objectives,
 )
+from poecal.calibration.planning.exchange import exchange
+from poecal.calibration.planning.plan import Plan, plan_configurations
 from poecal.calibration.planning.workspace import (
     Stages,
     Tracker,
