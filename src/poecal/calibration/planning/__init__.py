@@ -8,6 +8,15 @@ calibration at the candidates and the I, D, O1, O3 criteria), ``exchange`` (DETM
 and ``plan`` (:func:`plan_configurations` -> :class:`Plan`).
 """
 
+from poecal.calibration.planning.constraints import (
+    Check,
+    Condition,
+    Constraint,
+    Constraints,
+    JointLimits,
+    TrackerCone,
+    TrackerRange,
+)
 from poecal.calibration.planning.design import (
     CRITERIA,
     DesignSpace,
@@ -20,6 +29,7 @@ from poecal.calibration.planning.workspace import (
     Stages,
     Tracker,
     candidate_configurations,
+    default_constraints,
     joint_bounds,
     measured_points,
     planned_measurements,
@@ -27,4 +37,5 @@ from poecal.calibration.planning.workspace import (
 
 __all__ = ["CRITERIA", "DesignSpace", "Plan", "design_space", "exchange", "update_objectives",
            "plan_configurations", "Tracker", "Stages", "measured_points", "planned_measurements",
-           "joint_bounds", "candidate_configurations"]
+           "joint_bounds", "candidate_configurations", "default_constraints", "Check",
+           "Constraint", "Constraints", "JointLimits", "TrackerRange", "TrackerCone", "Condition"]

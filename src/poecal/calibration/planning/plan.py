@@ -10,17 +10,19 @@ and compares the plan with random ``N``-subsets of the same candidates (:class:`
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
+from poecal.calibration.planning.constraints import Check, Constraint, Constraints
 from poecal.calibration.planning.design import CRITERIA, DesignSpace, design_space
 from poecal.calibration.planning.exchange import exchange
 from poecal.calibration.planning.workspace import (
     Stages,
     Tracker,
     candidate_configurations,
-    joint_bounds,
+    default_constraints,
 )
 from poecal.calibration.residuals import Sigmas, require_sigmas
 from poecal.calibration.schema import PlanDict
@@ -28,6 +30,7 @@ from poecal.calibration.spec import ParameterSpec
 from poecal.errors import DataError
 from poecal.kinematics import checks
 from poecal.kinematics.model import RobotModel
+from poecal.kinematics.sampling import random_configurations
 
 __all__ = ["Plan", "plan_configurations"]
 
@@ -60,6 +63,9 @@ class Plan:
     n_evaluation : int
         Configurations the I-criterion averages over.
     space : DesignSpace
+    moves : tuple of Check
+        The constraints' verdicts on the moves between consecutive configurations of
+        ``q`` (:meth:`Constraints.check_moves`; none of today's checks moves).
     """
 
     q: np.ndarray
@@ -74,6 +80,7 @@ class Plan:
     excursions: int
     n_evaluation: int
     space: DesignSpace
+    moves: tuple[Check, ...] = ()
 
     def as_dict(self) -> PlanDict:
         sp = self.space
@@ -132,13 +139,17 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
                         margin: float = 0.05, tracker: Tracker | None = None,
                         min_distance: float = 0.0, sigmas: Sigmas = Sigmas(),
                         n_evaluation: int = 500, random_draws: int = 20,
-                        rng: np.random.Generator | None = None) -> Plan:
+                        rng: np.random.Generator | None = None,
+                        constraints: Iterable[Constraint] = ()) -> Plan:
     """``n`` configurations to measure to calibrate ``parameters`` (the design and
     exchange modules).
 
     The candidates are ``candidates`` ``(C, n_joints)`` or ``n_candidates`` random
-    draws, kept if a ``margin`` (fraction of each range) inside the joint limits and
-    visible to the ``tracker``; chosen ones are ``min_distance`` (rad) apart.  ``I``
+    draws, kept if a ``margin`` (fraction of each range) inside the joint limits,
+    visible to the ``tracker`` and allowed by the ``constraints`` (more
+    :class:`~poecal.calibration.planning.constraints.Constraint`, in order, after those);
+    chosen ones are ``min_distance`` (rad) apart, and every constraint's verdict on the
+    moves between them is in :attr:`Plan.moves`.  ``I``
     averages over ``n_evaluation`` random configurations within the limits.  ``kind``
     and ``markers`` as in :func:`planned_measurements`; ``rng`` defaults to seed 0.
     Errors name the argument at fault in ``where``.
@@ -161,16 +172,18 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     if criterion not in CRITERIA:
         raise DataError(f"unknown criterion {criterion!r}; choose {', '.join(CRITERIA)}",
                         where="criterion")
+    more = Constraints(tuple(checks.require_type(
+        constraints, Iterable, "constraints", "a sequence of Constraint",
+        "e.g. [poecal.calibration.planning.Condition(...)]")))
     q, stages = candidate_configurations(model, n_candidates, rng, margin=margin,
                                          tracker=tracker, kind=kind, markers=markers,
-                                         given=candidates)
+                                         given=candidates, constraints=more)
     for name, _, left in stages:
         if left < n:
             told = ", ".join(f"{c} {d}" for _, d, c in stages)
             raise DataError(f"only {stages[-1][2]} candidate configurations are left ({told}); "
                             f"{n} are needed", where=name)
-    lo, hi = joint_bounds(model)
-    space = design_space(model, q, evaluation=rng.uniform(lo, hi, (n_evaluation, len(lo))),
+    space = design_space(model, q, evaluation=random_configurations(model, n_evaluation, rng),
                          kind=kind, markers=markers, parameters=parameters, sigmas=sigmas)
     k = space.rows.shape[1]
     if n * k < space.rank:
@@ -182,7 +195,11 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     random_acc = float(np.sqrt(_random_median(space, n, rand, random_draws, "I")))
     random_value = (random_acc**2 if criterion == "I" else
                     _random_median(space, n, rand, random_draws, criterion))
-    return Plan(space.q[design], criterion, space.value(design, criterion), acc, random_value,
+    allowed = default_constraints(model, margin=margin, tracker=tracker, kind=kind,
+                                  markers=markers) + more
+    chosen = space.q[design]
+    return Plan(chosen, criterion, space.value(design, criterion), acc, random_value,
                 random_acc, random_draws if n < len(space.q) else 1,
                 _random_equivalent(space, n, acc, rand, random_draws),
-                stages, accepted, n_evaluation, space)
+                stages, accepted, n_evaluation, space,
+                allowed.check_moves(model, chosen[:-1], chosen[1:]))
