@@ -7,8 +7,8 @@ and ``spec`` (what is estimated), ``residuals`` (errors and their Jacobian), ``s
 ``settings`` (how to fit, typed once), ``calibrate`` (the API verbs, in stages;
 ``assess`` and ``baseline`` its last stage), ``selection`` (which non-geometric terms, by
 cross-validation); beside them ``registration``, ``simulate`` and ``nongeometric``
-(the compliance and transmission-error blocks); ``workspace`` and ``planning``
-(which configurations to measure).
+(the compliance and transmission-error blocks); ``planning/`` (which configurations
+to measure: constraints, candidates, design, exchange).
 """
 
 from poecal.calibration.analysis import Identifiability, analyze, expected_rank
