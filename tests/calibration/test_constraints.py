@@ -191,6 +191,11 @@ def test_what_is_not_a_constraint_is_told(puma):
         Constraints((short,)).check(puma, np.zeros((5, 6)))
     with pytest.raises(TypeError, match="expected a 1-D boolean mask"):
         Check("x", "x", np.zeros(3))
+    with pytest.raises(TypeError, match="2 details for 3 rows"):
+        Check("x", "x", np.ones(3, dtype=bool), detail=["", ""])
+    with pytest.raises(DataError, match=r"expected \(k, 3\) points") as e:
+        TrackerRange(Tracker(), np.zeros(3))
+    assert e.value.where == "points"
 
 
 def test_the_planner_draws_through_the_one_sampler():

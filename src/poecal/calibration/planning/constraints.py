@@ -70,6 +70,12 @@ class Check:
             raise TypeError(f"check {self.name!r}: expected a 1-D boolean mask, got "
                             f"{passed.dtype} of shape {passed.shape}")
         object.__setattr__(self, "passed", passed)
+        if self.detail is not None:
+            detail = np.asarray(self.detail, dtype=str)
+            if detail.shape != passed.shape:
+                raise TypeError(f"check {self.name!r}: {detail.size} details for "
+                                f"{passed.size} rows")
+            object.__setattr__(self, "detail", detail)
 
 
 @runtime_checkable
@@ -179,6 +185,15 @@ class Tracker:
         return [(c.name, c.description, c.passed) for c in out]
 
 
+def _tool_frame_points(points: np.ndarray) -> np.ndarray:
+    """``points`` as a float ``(k, 3)`` array (the measured points in the tool frame)."""
+    p = np.array(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or not len(p):
+        raise DataError(f"expected (k, 3) points in the tool frame, got shape {p.shape}",
+                        where="points")
+    return p
+
+
 @dataclass(frozen=True, eq=False)
 class TrackerRange(Constraint):
     """Every measured point (``points`` ``(k, 3)`` in the tool frame) within the
@@ -187,6 +202,9 @@ class TrackerRange(Constraint):
     tracker: Tracker
     points: np.ndarray
     name: ClassVar[str] = "range"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "points", _tool_frame_points(self.points))
 
     def check(self, model: RobotModel, q: np.ndarray) -> tuple[Check, ...]:
         return (self.tracker.range_check(marker_positions(model, q, self.points,
@@ -201,6 +219,9 @@ class TrackerCone(Constraint):
     tracker: Tracker
     points: np.ndarray
     name: ClassVar[str] = "cone"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "points", _tool_frame_points(self.points))
 
     def check(self, model: RobotModel, q: np.ndarray) -> tuple[Check, ...]:
         return (self.tracker.cone_check(marker_positions(model, q, self.points,
