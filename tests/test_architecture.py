@@ -363,7 +363,7 @@ def test_numbers_are_scaled_for_a_reader_in_one_place():
 #: The rooms of poecal.calibration, bottom up: a room imports from itself and the rooms
 #: below (a top-level module of the package is a room of its own).
 CALIBRATION_ROOMS = ("measurements", "schema", "identification", "simulate", "identifiability",
-                     "fit", "selection", "workspace", "planning")
+                     "fit", "selection", "planning")
 
 
 def test_calibration_rooms_point_down():

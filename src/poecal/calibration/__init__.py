@@ -7,8 +7,8 @@ and ``spec`` (what is estimated), ``residuals`` (errors and their Jacobian), ``s
 ``settings`` (how to fit, typed once), ``calibrate`` (the API verbs, in stages;
 ``assess`` and ``baseline`` its last stage), ``selection`` (which non-geometric terms, by
 cross-validation); beside them ``registration``, ``simulate`` and ``nongeometric``
-(the compliance and transmission-error blocks); ``workspace`` and ``planning``
-(which configurations to measure).
+(the compliance and transmission-error blocks); ``planning/`` (which configurations
+to measure: constraints, candidates, design, exchange).
 """
 
 from poecal.calibration.fit.calibrate import calibrate, cross_validate, refit_base, validate
@@ -49,7 +49,13 @@ from poecal.calibration.identification.settings import FitSettings
 from poecal.calibration.identification.solvers import LOSSES, METHODS
 from poecal.calibration.identification.spec import SUBSETS, ParameterSpec
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.planning import CRITERIA, Plan, plan_configurations
+from poecal.calibration.planning import (
+    CRITERIA,
+    Plan,
+    Tracker,
+    plan_configurations,
+    planned_measurements,
+)
 from poecal.calibration.selection import CANDIDATES, Candidate, Selection, select_terms
 from poecal.calibration.simulate import (
     Perturbation,
@@ -60,7 +66,6 @@ from poecal.calibration.simulate import (
     simulate_calibration,
     simulate_measurements,
 )
-from poecal.calibration.workspace import Tracker, planned_measurements
 
 __all__ = [
     "calibrate", "validate", "refit_base", "cross_validate", "analyze", "expected_rank",

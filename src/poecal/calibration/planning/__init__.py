@@ -1,0 +1,41 @@
+"""Planning: which configurations to measure (optimal experimental design).
+
+Modules, in the order a plan is made: ``constraints`` (pluggable checks on candidate
+configurations and on the moves between them: the joint limits, the tracker's range
+and cone), ``workspace`` (where a plan may go: joint ranges, the candidates the
+constraints leave, the measurements a plan gives), ``design`` (the linearized
+calibration at the candidates and the I, D, O1, O3 criteria), ``exchange`` (DETMAX)
+and ``plan`` (:func:`plan_configurations` -> :class:`Plan`).
+"""
+
+from poecal.calibration.planning.constraints import (
+    Check,
+    Condition,
+    Constraint,
+    Constraints,
+    JointLimits,
+    TrackerCone,
+    TrackerRange,
+)
+from poecal.calibration.planning.design import (
+    CRITERIA,
+    DesignSpace,
+    design_space,
+    update_objectives,
+)
+from poecal.calibration.planning.exchange import exchange
+from poecal.calibration.planning.plan import Plan, plan_configurations
+from poecal.calibration.planning.workspace import (
+    Stages,
+    Tracker,
+    candidate_configurations,
+    default_constraints,
+    joint_bounds,
+    measured_points,
+    planned_measurements,
+)
+
+__all__ = ["CRITERIA", "DesignSpace", "Plan", "design_space", "exchange", "update_objectives",
+           "plan_configurations", "Tracker", "Stages", "measured_points", "planned_measurements",
+           "joint_bounds", "candidate_configurations", "default_constraints", "Check",
+           "Constraint", "Constraints", "JointLimits", "TrackerRange", "TrackerCone", "Condition"]

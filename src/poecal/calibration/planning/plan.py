@@ -1,0 +1,205 @@
+"""Measurement planning: which N configurations to measure (optimal experimental design).
+
+:func:`plan_configurations` draws candidate configurations and keeps those the
+constraints allow (:mod:`~poecal.calibration.planning.workspace`,
+:mod:`~poecal.calibration.planning.constraints`), linearizes the calibration at them
+(:mod:`~poecal.calibration.planning.design`: the identifiable subspace and the I, D,
+O1, O3 criteria), chooses ``N`` by DETMAX (:mod:`~poecal.calibration.planning.exchange`)
+and compares the plan with random ``N``-subsets of the same candidates (:class:`Plan`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from poecal.calibration.identification.residuals import Sigmas, require_sigmas
+from poecal.calibration.identification.spec import ParameterSpec
+from poecal.calibration.planning.constraints import Check, Constraint, Constraints
+from poecal.calibration.planning.design import CRITERIA, DesignSpace, design_space
+from poecal.calibration.planning.exchange import exchange
+from poecal.calibration.planning.workspace import (
+    Stages,
+    Tracker,
+    candidate_configurations,
+    default_constraints,
+)
+from poecal.calibration.schema import PlanDict
+from poecal.errors import DataError
+from poecal.kinematics import checks
+from poecal.kinematics.model import RobotModel
+from poecal.kinematics.sampling import random_configurations
+
+__all__ = ["Plan", "plan_configurations"]
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """A measurement plan and what it is predicted to achieve (:func:`plan_configurations`).
+
+    Attributes
+    ----------
+    q : ndarray, shape (N, n)
+        The configurations to measure (rad; m for prismatic joints).
+    criterion : str
+    value : float
+        The plan's criterion (:meth:`DesignSpace.value`).
+    position_std_rms : float
+        ``sqrt(I)``: the RMS predicted 1-sigma position error over the workspace (m).
+    random_value, random_position_std_rms : float
+        The same, median over ``random_draws`` random N-subsets of the candidates.
+    random_draws : int
+        Subsets drawn per count: ``random_draws``, or 1 when the plan takes every candidate
+        (then the only N-subset is the plan's).
+    random_equivalent : int or None
+        The fewest random candidates whose median ``sqrt(I)`` reaches
+        ``position_std_rms``; None if not even all of them do.
+    stages : tuple of (constraint, description, remaining)
+        The candidates left after each constraint.
+    excursions : int
+        DETMAX excursions that improved the design.
+    n_evaluation : int
+        Configurations the I-criterion averages over.
+    space : DesignSpace
+    moves : tuple of Check
+        The constraints' verdicts on the moves between consecutive configurations of
+        ``q`` (:meth:`Constraints.check_moves`; none of today's checks moves).
+    """
+
+    q: np.ndarray
+    criterion: str
+    value: float
+    position_std_rms: float
+    random_value: float
+    random_position_std_rms: float
+    random_draws: int
+    random_equivalent: int | None
+    stages: Stages
+    excursions: int
+    n_evaluation: int
+    space: DesignSpace
+    moves: tuple[Check, ...] = ()
+
+    def as_dict(self) -> PlanDict:
+        sp = self.space
+        return {
+            "kind": sp.kind, "markers": ["" if k < 0 else sp.model.marker_names[k]
+                                         for k in sp.markers],
+            "configurations": len(self.q), "parameters": int(sp.basis.shape[0]),
+            "rank": sp.rank, "expected_rank": sp.expected_rank, "candidates": len(sp.q),
+            "constraints": [{"constraint": a, "description": b, "remaining": c}
+                            for a, b, c in self.stages],
+            "criterion": self.criterion, "value": self.value,
+            "position_std_rms": self.position_std_rms, "random_value": self.random_value,
+            "random_position_std_rms": self.random_position_std_rms,
+            "random_draws": self.random_draws, "random_equivalent": self.random_equivalent,
+            "evaluation_configurations": self.n_evaluation, "excursions": self.excursions,
+            "q": self.q.tolist()}
+
+
+def _random_median(space: DesignSpace, n: int, rng: np.random.Generator, draws: int,
+                   criterion: str) -> float:
+    """Median criterion of ``draws`` random ``n``-subsets of the candidates."""
+    C = len(space.q)
+    return float(np.median([space.value(rng.choice(C, n, replace=False), criterion)
+                            for _ in range(draws if n < C else 1)]))
+
+
+#: Relative tolerance of "reaches the plan's accuracy": the same configurations in another
+#: order sum to another last bit (all the candidates when the plan takes them all).
+REACH_RTOL = 1e-9
+
+
+def _random_equivalent(space: DesignSpace, n: int, accuracy: float, rng: np.random.Generator,
+                       draws: int) -> int | None:
+    """Fewest random candidates (>= n) whose median ``sqrt(I)`` reaches ``accuracy``
+    (within :data:`REACH_RTOL`): doubling, then bisection; None if all the candidates
+    do not."""
+    C = len(space.q)
+
+    def good(m: int) -> bool:
+        return np.sqrt(_random_median(space, m, rng, draws, "I")) <= accuracy * (1 + REACH_RTOL)
+
+    lo, hi = n - 1, n
+    while not good(hi):
+        if hi == C:
+            return None
+        lo, hi = hi, min(2 * hi, C)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if good(mid) else (mid, hi)
+    return hi
+
+
+def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, markers=None,
+                        parameters: str | ParameterSpec = "full", criterion: str = "I",
+                        candidates: np.ndarray | None = None, n_candidates: int = 2000,
+                        margin: float = 0.05, tracker: Tracker | None = None,
+                        min_distance: float = 0.0, sigmas: Sigmas = Sigmas(),
+                        n_evaluation: int = 500, random_draws: int = 20,
+                        rng: np.random.Generator | None = None,
+                        constraints: Iterable[Constraint] = ()) -> Plan:
+    """``n`` configurations to measure to calibrate ``parameters`` (the design and
+    exchange modules).
+
+    The candidates are ``candidates`` ``(C, n_joints)`` or ``n_candidates`` random
+    draws, kept if a ``margin`` (fraction of each range) inside the joint limits,
+    visible to the ``tracker`` and allowed by the ``constraints`` (more
+    :class:`~poecal.calibration.planning.constraints.Constraint`, in order, after those);
+    chosen ones are ``min_distance`` (rad) apart, and every constraint's verdict on the
+    moves between them is in :attr:`Plan.moves`.  ``I``
+    averages over ``n_evaluation`` random configurations within the limits.  ``kind``
+    and ``markers`` as in :func:`planned_measurements`; ``rng`` defaults to seed 0.
+    Errors name the argument at fault in ``where``.
+    """
+    checks.require_model(model)
+    n = checks.require_count(n, "n")
+    if candidates is not None:
+        candidates = checks.require_array(
+            candidates, "candidates", (None, model.n_joints), what="joint values",
+            hint=checks.file_hint(candidates, "read it with poecal.load_joints({}, model)"))
+    n_candidates = checks.require_count(n_candidates, "n_candidates")
+    margin = checks.require_number(margin, "margin", 0.0, 0.5, below=True)
+    checks.require_type(tracker, Tracker, "tracker", "a Tracker or None", "e.g. poecal."
+                        "Tracker(position=(2.5, 0, 0.8), range_m=(1.5, 6))", optional=True)
+    min_distance = checks.require_number(min_distance, "min_distance", 0.0, unit="rad")
+    require_sigmas(sigmas)
+    n_evaluation = checks.require_count(n_evaluation, "n_evaluation")
+    random_draws = checks.require_count(random_draws, "random_draws")
+    rng = checks.require_rng(rng, default_seed=0)
+    if criterion not in CRITERIA:
+        raise DataError(f"unknown criterion {criterion!r}; choose {', '.join(CRITERIA)}",
+                        where="criterion")
+    more = Constraints(tuple(checks.require_type(
+        constraints, Iterable, "constraints", "a sequence of Constraint",
+        "e.g. [poecal.calibration.planning.Condition(...)]")))
+    q, stages = candidate_configurations(model, n_candidates, rng, margin=margin,
+                                         tracker=tracker, kind=kind, markers=markers,
+                                         given=candidates, constraints=more)
+    for name, _, left in stages:
+        if left < n:
+            told = ", ".join(f"{c} {d}" for _, d, c in stages)
+            raise DataError(f"only {stages[-1][2]} candidate configurations are left ({told}); "
+                            f"{n} are needed", where=name)
+    space = design_space(model, q, evaluation=random_configurations(model, n_evaluation, rng),
+                         kind=kind, markers=markers, parameters=parameters, sigmas=sigmas)
+    k = space.rows.shape[1]
+    if n * k < space.rank:
+        raise DataError(f"{n} configurations give {n * k} equations for {space.rank} "
+                        f"identifiable parameters; plan at least {-(-space.rank // k)}", where="n")
+    design, accepted = exchange(space, n, criterion, min_distance=min_distance)
+    acc = float(np.sqrt(space.value(design, "I")))
+    rand = np.random.default_rng(rng.integers(2**63))
+    random_acc = float(np.sqrt(_random_median(space, n, rand, random_draws, "I")))
+    random_value = (random_acc**2 if criterion == "I" else
+                    _random_median(space, n, rand, random_draws, criterion))
+    allowed = default_constraints(model, margin=margin, tracker=tracker, kind=kind,
+                                  markers=markers) + more
+    chosen = space.q[design]
+    return Plan(chosen, criterion, space.value(design, criterion), acc, random_value,
+                random_acc, random_draws if n < len(space.q) else 1,
+                _random_equivalent(space, n, acc, rand, random_draws),
+                stages, accepted, n_evaluation, space,
+                allowed.check_moves(model, chosen[:-1], chosen[1:]))

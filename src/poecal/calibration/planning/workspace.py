@@ -1,0 +1,154 @@
+"""Where a measurement plan may go: joint ranges, the candidate configurations.
+
+The candidates :mod:`poecal.calibration.planning` chooses among are drawn by the one
+sampler (:func:`~poecal.kinematics.sampling.random_configurations`) or given, and
+kept where the constraints (:mod:`~poecal.calibration.planning.constraints`) allow
+them: today's (:func:`default_constraints`) a margin inside each joint's range
+(:func:`joint_bounds`; revolute joints without limits span ``±pi``, prismatic ones
+must have limits), and every measured point (the markers, or the tool point of pose
+data) within the tracker's range and line-of-sight cone (:class:`Tracker`), then any
+more a caller plugs in.  :func:`planned_measurements` turns a plan into the
+measurements it will give, as the nominal model predicts them, for
+:func:`~poecal.calibration.identifiability.analysis.analyze`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+from poecal.calibration.identification.residuals import marker_points
+from poecal.calibration.measurements import Measurements
+from poecal.calibration.planning.constraints import (
+    Constraint,
+    Constraints,
+    JointLimits,
+    Stages,
+    Tracker,
+    TrackerCone,
+    TrackerRange,
+)
+from poecal.errors import DataError, ModelError
+from poecal.kinematics.checks import require_model, require_names
+from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
+from poecal.kinematics.model import RobotModel
+from poecal.kinematics.sampling import joint_ranges, random_configurations
+
+__all__ = ["Tracker", "Stages", "measured_points", "planned_measurements", "joint_bounds",
+           "default_constraints", "candidate_configurations"]
+
+def measured_points(model: RobotModel, kind: str | None, markers) -> tuple[str, np.ndarray]:
+    """The data kind (default: positions if the model has markers) and the measured
+    points' indices (``[]`` for poses; ``[-1]``: the tool origin of a model without
+    markers); ``markers`` are names, default all of the model's."""
+    markers = require_names(markers)
+    kind = kind or ("position" if model.markers else "pose")
+    if kind not in ("pose", "position"):
+        raise DataError(f"kind must be 'pose' or 'position', got {kind!r}", where="kind")
+    if kind == "pose":
+        if markers:
+            raise DataError("markers go with position data, not poses", where="markers")
+        return kind, np.zeros(0, dtype=int)
+    names = list(markers or model.marker_names)
+    for m in names:
+        if m not in model.marker_names:
+            raise DataError(f"the model has no marker {m!r} (it has "
+                            f"{', '.join(model.marker_names) or 'none'})", where="markers")
+    return kind, np.array([model.marker_names.index(m) for m in names] or [-1], dtype=int)
+
+
+def _tool_points(model: RobotModel, idx: np.ndarray) -> np.ndarray:
+    """Tool-frame points ``(k, 3)`` of point indices (``-1``, or none: the tool origin)."""
+    return marker_points(model, idx if idx.size else np.array([-1])).T
+
+
+def planned_measurements(model: RobotModel, q: np.ndarray, kind: str | None = None,
+                         markers=None) -> Measurements:
+    """The measurements a plan ``q`` ``(N, n)`` gives, as the nominal ``model`` predicts.
+
+    ``kind`` defaults to ``"position"`` when the model has markers (every
+    configuration measures ``markers``, default all of the model's, one row each),
+    else ``"pose"``.  What :func:`~poecal.calibration.identifiability.analysis.analyze` needs
+    of a plan.
+    """
+    require_model(model)
+    q = check_joints(model, q)
+    if q.ndim > 2:
+        raise DataError(f"expected an (N, {model.n_joints}) table of joint values (or one "
+                        f"configuration), got shape {q.shape}", where="q")
+    q = np.atleast_2d(q)
+    kind, idx = measured_points(model, kind, markers)
+    if kind == "pose":
+        return Measurements.from_poses(q, forward_kinematics(model, q, frame="world"))
+    x = marker_positions(model, q, _tool_points(model, idx), frame="world").reshape(-1, 3)
+    return Measurements.from_positions(np.repeat(q, idx.size, axis=0), x, np.tile(idx, len(q)))
+
+
+def joint_bounds(model: RobotModel, margin: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Joint ranges less ``margin`` (fraction of each range at each end, ``0 <= margin <
+    0.5``; :func:`poecal.kinematics.sampling.joint_ranges`); revolute joints without
+    limits span ``±pi``, prismatic ones need limits."""
+    if not 0 <= margin < 0.5:
+        raise DataError(f"must be at least 0 and below 0.5, got {margin:g}", where="margin")
+    for i, j in enumerate(model.joints):
+        if j.limits is None and j.type == "prismatic":
+            raise ModelError(f"prismatic joint {j.name!r} has no limits: give its limits in "
+                             "the model to plan within them", where=f"joints[{i}] ({j.name})")
+    return joint_ranges(model, margin)
+
+
+def default_constraints(model: RobotModel, *, margin: float = 0.0,
+                        tracker: Tracker | None = None, kind: str | None = None,
+                        markers=None) -> Constraints:
+    """Today's constraints of a plan: :class:`JointLimits` less ``margin``; with a
+    ``tracker``, :class:`TrackerRange` and (given its ``cone_axis``) :class:`TrackerCone`
+    on the measured points (``kind`` and ``markers`` as in :func:`measured_points`)."""
+    _, idx = measured_points(model, kind, markers)
+    items: list[Constraint] = [JointLimits(margin)]
+    if tracker is not None:
+        points = _tool_points(model, idx)
+        items.append(TrackerRange(tracker, points))
+        if tracker.cone_axis is not None:
+            items.append(TrackerCone(tracker, points))
+    return Constraints(tuple(items))
+
+
+def candidate_configurations(model: RobotModel, n: int, rng: np.random.Generator, *,
+                             margin: float = 0.05, tracker: Tracker | None = None,
+                             kind: str | None = None, markers=None,
+                             given: np.ndarray | None = None,
+                             constraints: Iterable[Constraint] = ()) -> tuple[np.ndarray, Stages]:
+    """Candidates ``(C, n_joints)`` and ``(constraint, description, remaining)`` per stage.
+
+    ``given`` candidates are filtered; else batches of ``n`` draws of the sampler within
+    the limits less ``margin`` (at most 10) are filtered until ``n`` survive, by the
+    :func:`default_constraints` and then ``constraints``, in order
+    (:meth:`Constraints.select`).  The counts are totals over the batches (``"drawn"``
+    can be a multiple of ``n``); when more than ``n`` survive, a last stage ``("pool",
+    ..., n)`` says that the first ``n`` are kept, so the last count is always the
+    number of candidates returned.
+    """
+    measured_points(model, kind, markers)
+    joint_bounds(model, margin)
+    allowed = default_constraints(model, margin=margin, tracker=tracker, kind=kind,
+                                  markers=markers) + Constraints(tuple(constraints))
+    kept: list[np.ndarray] = []
+    counts: np.ndarray | None = None
+    for _ in range(1 if given is not None else 10):
+        q = (np.asarray(given, float) if given is not None else
+             random_configurations(model, n, rng, margin))
+        ok, checked = allowed.select(model, q)
+        stages = (("n_candidates", "drawn", len(q)) if given is None else
+                  ("candidates", "given", len(q)),) + checked
+        now = np.array([c for _, _, c in stages])  # the same stages in every batch
+        counts = now if counts is None else counts + now
+        kept.append(q[ok])
+        if sum(map(len, kept)) >= n:
+            break
+    q = np.concatenate(kept)
+    out = tuple((a, b, int(c)) for (a, b, _), c in zip(stages, counts))
+    if given is None and len(q) > n:  # the last batch overshot: the first n are the pool
+        q = q[:n]
+        out += (("pool", "kept (the pool size)", n),)
+    return q, out
