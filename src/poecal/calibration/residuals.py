@@ -28,12 +28,13 @@ from poecal.calibration.measurements import (
 )
 from poecal.calibration.parameters import Block, JointOffsets, RawScrews
 from poecal.calibration.rows import RowMap, fill_prefix_columns, row_maps
+from poecal.data.kinds.position import marker_points
 from poecal.errors import DataError, ModelError
 from poecal.kinematics.checks import require_real, require_type
 from poecal.kinematics.data import Buffers, ChainState, chain_state, scratch
 from poecal.kinematics.fk import check_joints
 from poecal.kinematics.model import RobotModel
-from poecal.lie import se3, so3
+from poecal.lie import se3
 
 __all__ = [
     "require_sigmas",
@@ -185,8 +186,9 @@ class Residuals:
 
 
 def rows_per_measurement(meas: Measurements) -> int:
-    """Residual rows of one measurement: 6 for a pose (rotation, position), 3 for a point."""
-    return 6 if meas.kind == "pose" else 3
+    """Residual rows of one measurement: 6 for a pose (rotation, position), 3 for a point
+    (:attr:`~poecal.data.kinds.base.MeasurementKind.rows`)."""
+    return meas.measurement_kind.rows
 
 
 def row_sigmas(meas: Measurements, sigmas: Sigmas | None) -> tuple[np.ndarray, np.ndarray]:
@@ -198,16 +200,6 @@ def row_sigmas(meas: Measurements, sigmas: Sigmas | None) -> tuple[np.ndarray, n
     sr = meas.sigma_rotation
     return (np.full(m, sigmas.position_m) if sp is None else sp,
             np.full(m, sigmas.rotation_rad) if sr is None else sr)
-
-
-def marker_points(model: RobotModel, marker: np.ndarray) -> np.ndarray:
-    """Tool-frame point of each row's marker index, batch-last ``(3, N)`` (origin for ``-1``)."""
-    pts = np.zeros((3, len(marker)))
-    if model.markers:
-        mp = model.marker_positions
-        has = marker >= 0
-        pts[:, has] = mp[marker[has]].T
-    return pts
 
 
 def measurement_state(model: RobotModel, meas: Measurements,
@@ -244,24 +236,11 @@ def residual_system(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
     """
     st = measurement_state(model, meas, work) if state is None else state
     sp, sr = row_sigmas(meas, sigmas)
-    N = len(meas)
-    k = rows_per_measurement(meas)
+    kind = meas.measurement_kind
     p = sum(b.size for b in blocks)
-    A = scratch(work, "system", (p + 1, k, N))
-    T = st.T
-    R = T[:, :3]
-    if meas.kind == "pose":
-        rot = so3.log(_rotation_errors(R, meas.poses)).T  # (3, N)
-        x = T[:, 3]
-        np.divide(rot, sr, out=A[p, :3])
-        np.divide(x - meas.poses[:, :3, 3].T, sp, out=A[p, 3:])
-    else:
-        rot = None
-        pts = marker_points(st.model, meas.marker)
-        x = np.einsum("ikn,kn->in", R, pts) + T[:, 3]
-        np.divide(x - meas.positions.T, sp, out=A[p])
+    A = scratch(work, "system", (p + 1, kind.rows, len(meas)))
+    rows = kind.residual(st, meas, sp, sr, A[p])
     joint_sigma = None if sigmas is None else sigmas.joint_sigmas(st.model.n_joints)
-    rows = RowMap(meas.kind, x, rot, 1.0 / sp, 1.0 / sr)
     terms = [b.prefix_terms(st.model) for b in blocks]
     keys = sorted({key for t in terms if t is not None for _, _, combo in t
                    for _, key in combo}, key=str)
@@ -278,29 +257,12 @@ def residual_system(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
         if tw is not None:
             out[...] = rows.map(tw).transpose(1, 0, 2)
             continue
-        direct = b.marker_columns(st, meas.marker) * rows.inv_sp
-        if meas.kind == "pose":
-            out[:, :3] = 0.0
-            out[:, 3:] = direct.transpose(1, 0, 2)
-        else:
-            out[...] = direct.transpose(1, 0, 2)
+        kind.place_point_columns(out, b.marker_columns(st, meas.marker) * rows.inv_sp)
     if joint_sigma is not None:
         r, J = _whiten(st, rows, joint_sigma, A[p], A[:p].transpose(1, 0, 2))
         A[p] = r
         A[:p] = J.transpose(1, 0, 2)
     return A
-
-
-def _rotation_errors(R: np.ndarray, poses: np.ndarray) -> np.ndarray:
-    """``R_model R_meas^T`` ``(N, 3, 3)`` of batch-last ``R`` ``(3, 3, N)`` and ``poses``
-    ``(N, 4, 4)``: nine three-term sums over contiguous rows (an einsum of the two
-    layouts is four times slower)."""
-    Rm = poses[:, :3, :3].transpose(1, 2, 0)  # [j, k, n]
-    out = np.empty((R.shape[-1], 3, 3))
-    for i in range(3):
-        for j in range(3):
-            out[:, i, j] = R[i, 0] * Rm[j, 0] + R[i, 1] * Rm[j, 1] + R[i, 2] * Rm[j, 2]
-    return out
 
 
 def residual_blocks(model: RobotModel, meas: Measurements, blocks: tuple[Block, ...] = (),
@@ -356,11 +318,9 @@ def errors_from_residuals(r: np.ndarray, meas: Measurements,
     so the result is in metres and radians; ``sigmas=None`` for unscaled ``r``.
     """
     sp, sr = row_sigmas(meas, sigmas)
-    e = r.reshape(len(meas), rows_per_measurement(meas))
-    if meas.kind == "pose":
-        return MeasurementErrors(position=np.linalg.norm(e[:, 3:], axis=1) * sp,
-                                 rotation=np.linalg.norm(e[:, :3], axis=1) * sr)
-    return MeasurementErrors(position=np.linalg.norm(e, axis=1) * sp)
+    kind = meas.measurement_kind
+    position, rotation = kind.error_sizes(r.reshape(len(meas), kind.rows), sp, sr)
+    return MeasurementErrors(position=position, rotation=rotation)
 
 
 @takes_measurements

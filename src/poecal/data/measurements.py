@@ -29,10 +29,12 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from poecal.data.kinds import KINDS, MeasurementKind, kind_of
+from poecal.data.kinds.base import as_numbers, check_magnitude
 from poecal.errors import DataError
 from poecal.kinematics.checks import file_hint, require_type
 from poecal.kinematics.model import RobotModel
-from poecal.kinematics.values import MAX_COORDINATE, first_bad_value
+from poecal.kinematics.values import MAX_COORDINATE
 
 __all__ = ["Measurements", "Kind", "MIN_SIGMA", "require_measurements"]
 
@@ -92,7 +94,7 @@ class Measurements:
     station_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        q = _numbers(self.q, "q")
+        q = as_numbers(self.q, "q")
         if q.ndim != 2:
             raise DataError(f"joint readings must be an (m, n) table, got shape {q.shape}",
                             source=self.source)
@@ -101,39 +103,11 @@ class Measurements:
         object.__setattr__(self, "rows", rows)
         object.__setattr__(self, "q", q)
         self._check_magnitude(q, "joint reading", "joint")
-        if self.kind == "pose":
-            if self.poses is None or np.shape(self.poses) != (m, 4, 4):
-                raise DataError("pose data need poses of shape (m, 4, 4)", source=self.source)
-            poses = _numbers(self.poses, "poses")
-            self._check_magnitude(poses.reshape(m, 16), "pose entry", "entry")
-            object.__setattr__(self, "poses", poses)
-        elif self.kind == "position":
-            if self.positions is None or np.shape(self.positions) != (m, 3):
-                raise DataError("position data need positions of shape (m, 3)",
-                                source=self.source)
-            positions = _numbers(self.positions, "positions")
-            self._check_magnitude(positions, "position", "xyz")
-            object.__setattr__(self, "positions", positions)
-            marker = np.full(m, -1) if self.marker is None else _numbers(self.marker, "marker")
-            if np.any(marker != np.round(marker)):
-                raise TypeError("Measurements.marker: expected integer indices into "
-                                "model.markers (-1: the tool-frame origin)")
-            marker = marker.astype(int)
-            if marker.shape != (m,):
-                raise DataError(f"marker must be one index per row, shape ({m},), got shape "
-                                f"{marker.shape}", source=self.source)
-            below = np.flatnonzero(marker < -1)
-            if below.size:
-                raise DataError(f"marker index {marker[below[0]]} is not an index into the "
-                                "model's markers (-1: the tool-frame origin)",
-                                source=self.source, where=self.where(int(below[0])))
-            object.__setattr__(self, "marker", marker)
-        else:
-            raise DataError(f"unknown measurement kind {self.kind!r}", source=self.source)
+        kind_of(self.kind, self.source).check_fields(self, m)
         for name in ("sigma_position", "sigma_rotation"):
             val = getattr(self, name)
             if val is not None:
-                val = np.broadcast_to(_numbers(val, name), (m,)).copy()
+                val = np.broadcast_to(as_numbers(val, name), (m,)).copy()
                 ok = (val >= MIN_SIGMA) & (val <= MAX_COORDINATE)
                 if not np.all(ok):
                     bad = int(np.flatnonzero(~ok)[0])
@@ -157,13 +131,7 @@ class Measurements:
     def _check_magnitude(self, a: np.ndarray, what: str, column: str) -> None:
         """Refuse NaN, infinity and magnitudes beyond
         :data:`~poecal.kinematics.values.MAX_COORDINATE` in ``a`` (m, k)."""
-        bad = first_bad_value(a)
-        if bad is None:
-            return
-        i, j, problem = bad
-        label = "xyz"[j] if column == "xyz" else f"{column} {j + 1}"
-        raise DataError(f"{what} ({label}) is {problem}", source=self.source,
-                        where=self.where(i))
+        check_magnitude(self, a, what, column)
 
     def check_model(self, model: RobotModel) -> None:
         """Refuse (DataError) data that do not fit ``model``: a joint count other than
@@ -172,16 +140,7 @@ class Measurements:
         if n != model.n_joints:
             raise DataError(f"the data have {n} joint values per row, the model "
                             f"{model.name!r} has {model.n_joints} joints", source=self.source)
-        if self.kind == "position" and len(self):
-            beyond = np.flatnonzero(self.marker >= len(model.markers))
-            if beyond.size:
-                i = int(beyond[0])
-                raise DataError(f"marker index {self.marker[i]} is beyond the "
-                                f"{len(model.markers)} markers of the model {model.name!r} "
-                                f"(indices 0 to {len(model.markers) - 1}; -1: the tool-frame "
-                                f"origin; {beyond.size} of the {len(self)} rows)",
-                                source=self.source,
-                                where=self.where(i))
+        self.measurement_kind.check_model(self, model)
 
     def _check_stations(self, m: int) -> None:
         names = self.station_names
@@ -226,9 +185,15 @@ class Measurements:
         return int(self.q.shape[0])
 
     @property
+    def measurement_kind(self) -> MeasurementKind:
+        """What :attr:`kind` names (:mod:`poecal.data.kinds`): its residual rows, its
+        Jacobian map, its file columns."""
+        return KINDS[self.kind]
+
+    @property
     def n_residuals(self) -> int:
         """Scalar equations the set contributes: 6 per pose, 3 per position."""
-        return len(self) * (6 if self.kind == "pose" else 3)
+        return len(self) * self.measurement_kind.rows
 
     def subset(self, index: ArrayLike | slice) -> Measurements:
         """The measurements at ``index`` (integer or boolean array, or a slice).
@@ -258,15 +223,6 @@ class Measurements:
     def from_positions(cls, q: ArrayLike, positions: ArrayLike, marker: ArrayLike | None = None,
                        **kw) -> Measurements:
         return cls(q=q, kind="position", positions=positions, marker=marker, **kw)
-
-
-def _numbers(a: ArrayLike, name: str) -> np.ndarray:
-    """``a`` as a float array (a copy), or a TypeError naming ``name``."""
-    try:
-        return np.array(a, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"Measurements.{name}: expected an array of numbers, got "
-                        f"{type(a).__name__}") from None
 
 
 def require_measurements(obj: object, arg: str = "meas",
