@@ -38,11 +38,16 @@ the file (:data:`Mode`); any other column is an error.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
+from poecal.data.kinds import KINDS, POSE
+from poecal.data.kinds import POSITION as POSITION_KIND
+from poecal.data.kinds.base import POINT, CsvColumn
+from poecal.data.kinds.pose import QUATERNION
 from poecal.errors import DataError
 from poecal.io.csv_table import Table
 from poecal.kinematics.model import RobotModel
@@ -50,31 +55,33 @@ from poecal.kinematics.model import RobotModel
 __all__ = ["POSITION", "QUATERNION", "ALIASES", "Columns", "Mode", "classify", "split_unit",
            "to_si", "from_si", "RESERVED_NAMES", "normalize_name"]
 
-POSITION = ("x", "y", "z")
-QUATERNION = ("qx", "qy", "qz", "qw")
+POSITION = POINT
+#: Every column a measurement kind reads (:attr:`~poecal.data.kinds.base.MeasurementKind.
+#: csv_columns`), by name: the kinds' own data, not repeated here.
+_KIND_COLUMNS: dict[str, CsvColumn] = {}
+for _kind in KINDS.values():
+    for _c in _kind.csv_columns:
+        _KIND_COLUMNS.setdefault(_c.name, _c)
 #: The names of the quantities that have more than one (normalized: lower case, ``_``).
 ALIASES: dict[str, tuple[str, ...]] = {
-    "marker": ("marker", "marker_name", "point", "point_name", "pointname", "name", "target",
-               "target_name", "smr"),
+    **{c.name: c.aliases for c in _KIND_COLUMNS.values() if c.aliases},
     "station": ("station", "station_name"),
     "time": ("time", "timestamp", "time_stamp", "t", "stamp", "datetime", "date_time"),
     "seq": ("seq", "sequence", "index", "idx", "n", "no", "nr", "sample"),
 }
 _QUANTITY = {name: q for q, names in ALIASES.items() for name in names}
-_QUANTITY.update({p: p for p in POSITION + QUATERNION + ("sigma_position", "sigma_rotation")})
+_QUANTITY.update({c: c for c in _KIND_COLUMNS if c not in ALIASES})
 #: Every column name with a meaning of its own (normalized: lower case, ``_``); a joint
 #: may not be named so (:mod:`poecal.io.names`).
 RESERVED_NAMES: frozenset[str] = frozenset(_QUANTITY)
-# kind of quantity -> (SI unit, the other unit); units as written -> as stored (None = SI)
-_KINDS = {"length": ("m", "mm"), "angle": ("rad", "deg"), "time": ("s", "ms")}
-_UNIT_OK = {kind: {None: None, si: None, other: other} for kind, (si, other) in _KINDS.items()}
+# class of a unit -> (SI unit, the other unit); units as written -> as stored (None = SI)
+_UNIT_CLASSES = {"length": ("m", "mm"), "angle": ("rad", "deg"), "time": ("s", "ms")}
+_UNIT_OK = {uc: {None: None, si: None, other: other} for uc, (si, other) in _UNIT_CLASSES.items()}
 _UNIT_OK[None] = {None: None}
-_KIND = {**{p: "length" for p in POSITION}, "sigma_position": "length",
-         "sigma_rotation": "angle", "time": "time"}
-_WHAT = {**{p: f"coordinate {p!r}" for p in POSITION},
-         **{p: f"quaternion component {p!r}" for p in QUATERNION},
-         "marker": "marker (point name)", "station": "station", "time": "time stamp",
-         "seq": "sequence number"}
+_UNIT_CLASS = {**{c.name: c.quantity for c in _KIND_COLUMNS.values() if c.quantity},
+               "time": "time"}
+_WHAT = {**{c.name: c.meaning for c in _KIND_COLUMNS.values()},
+         "station": "station", "time": "time stamp", "seq": "sequence number"}
 _UNIT_SPELLINGS = {"mm": "mm", "m": "m", "deg": "deg", "°": "deg", "rad": "rad", "s": "s",
                    "ms": "ms"}
 _BRACKETED = re.compile(r"^(?P<name>.*?\S)\s*(?:\[(?P<b>[^\[\]]*)\]|\((?P<p>[^()]*)\))$")
@@ -85,10 +92,9 @@ Mode = Literal["joints", "measurements", "targets", "tracker", "joint_log"]
 _JOINT = "joint"
 _ALLOWED: dict[str, set[str]] = {
     "joints": {_JOINT},
-    "targets": {_JOINT, *POSITION, *QUATERNION},
-    "measurements": {_JOINT, *POSITION, *QUATERNION, "marker", "station", "sigma_position",
-                     "sigma_rotation"},
-    "tracker": {*POSITION, "marker", "station", "sigma_position", "time", "seq"},
+    "targets": {_JOINT, *(c.name for c in POSE.csv_columns if c.required)},  # a whole pose
+    "measurements": {_JOINT, *_KIND_COLUMNS, "station"},
+    "tracker": {*(c.name for c in POSITION_KIND.csv_columns), "station", "time", "seq"},
     "joint_log": {_JOINT, "time", "seq"},
 }
 
@@ -137,6 +143,7 @@ class Columns:
     time: int | None = None
     time_unit: str | None = None   # "ms" or None (s)
     seq: int | None = None
+    kind: str | None = None        # measurements: the kind the columns hold (poecal.data.kinds)
 
     @property
     def text_columns(self) -> list[int]:
@@ -160,14 +167,15 @@ def _joint(h: str, base: str, names: list[str], by_lower: dict[str, int],
     return None
 
 
-def _unit_problem(h: str, q: str | None, kind: str | None) -> str:
+def _unit_problem(h: str, q: str | None, unit_class: str | None) -> str:
     """What is wrong with the unit of column ``h`` (quantity ``q`` or a joint)."""
     base = split_unit(h)[0]
-    if kind is None:
+    if unit_class is None:
         return f"column {h!r}: the {_WHAT.get(q, q)} has no unit; name the column {base}"
-    si, other = _KINDS[kind]
-    article = "an" if kind == "angle" else "a"
-    return f"column {h!r}: {base} is {article} {kind}; use {base} ({si}) or {base}_{other}"
+    si, other = _UNIT_CLASSES[unit_class]
+    article = "an" if unit_class == "angle" else "a"
+    return (f"column {h!r}: {base} is {article} {unit_class}; use {base} ({si}) or "
+            f"{base}_{other}")
 
 
 def classify(t: Table, model: RobotModel, *, mode: Mode) -> Columns:
@@ -201,21 +209,21 @@ def classify(t: Table, model: RobotModel, *, mode: Mode) -> Columns:
             base = base if has_unit else h
             styles.add(style)
             jt = model.joints[k].type
-            kind = "length" if jt == "prismatic" else "angle"
-            if unit not in _UNIT_OK[kind]:
-                si, other = _KINDS[kind]
+            uc = "length" if jt == "prismatic" else "angle"
+            if unit not in _UNIT_OK[uc]:
+                si, other = _UNIT_CLASSES[uc]
                 raise err(f"column {h!r}: joint {names[k]!r} is {jt}; use {base} ({si}) or "
                           f"{base}_{other}")
             if k in joints:
                 raise err(f"column {h!r} and column {t.header[joints[k][0]]!r} are the same "
                           f"joint {names[k]!r}")
-            joints[k] = (c, _UNIT_OK[kind][unit])
+            joints[k] = (c, _UNIT_OK[uc][unit])
             continue
         q = _QUANTITY.get(_norm(base))
         if q in allowed:
-            units = _UNIT_OK[_KIND.get(q)]
+            units = _UNIT_OK[_UNIT_CLASS.get(q)]
             if unit not in units:
-                raise err(_unit_problem(h, q, _KIND.get(q)))
+                raise err(_unit_problem(h, q, _UNIT_CLASS.get(q)))
             if q in found:
                 raise err(f"column {h!r} and column {t.header[found[q][0]]!r} are the same "
                           f"{_WHAT.get(q, q)}; keep one of them")
@@ -239,10 +247,21 @@ def classify(t: Table, model: RobotModel, *, mode: Mode) -> Columns:
                    None, None, None, col("marker"), col("sigma_position"),
                    unit_of("sigma_position"), col("sigma_rotation"), unit_of("sigma_rotation"),
                    col("station"), col("time"), unit_of("time"), col("seq"))
+    if mode in ("joints", "joint_log") or (mode == "targets" and not
+                                          any(c in found for c in POSITION + QUATERNION)):
+        return cols
+    _pose_columns(cols, found, mode, err)
+    if mode == "measurements":
+        cols.kind = _measured_kind(found, err)
+    return cols
+
+
+def _pose_columns(cols: Columns, found: dict[str, tuple[int, str | None]], mode: Mode,
+                  err: Callable[[str], DataError]) -> None:
+    """Set the position (all of x, y, z in one unit) and quaternion (all or none of qx, qy,
+    qz, qw) columns of ``cols``; a target pose needs both."""
     pos = {p: found[p] for p in POSITION if p in found}
     quat = {p: found[p][0] for p in QUATERNION if p in found}
-    if mode in ("joints", "joint_log") or (mode == "targets" and not pos and not quat):
-        return cols
     if mode == "targets" and (len(pos) != 3 or len(quat) != 4):
         miss = [c for c in POSITION + QUATERNION if c not in pos and c not in quat]
         raise err(f"incomplete target pose: missing {', '.join(miss)} (give all of x, y, z, qx, "
@@ -259,11 +278,20 @@ def classify(t: Table, model: RobotModel, *, mode: Mode) -> Columns:
             miss = ", ".join(q for q in QUATERNION if q not in quat)
             raise err(f"incomplete quaternion: missing {miss}")
         cols.quat = [quat[q] for q in QUATERNION]
-        if cols.marker is not None:
-            raise err("a marker column goes with position data (x, y, z), not with poses")
-    elif cols.sigma_r is not None:
-        raise err("sigma_rotation needs pose data (qx, qy, qz, qw columns)")
-    return cols
+
+
+def _measured_kind(found: dict[str, tuple[int, str | None]],
+                   err: Callable[[str], DataError]) -> str:
+    """The measurement kind of a file's columns ``found``: the first whose ``csv_selects``
+    columns it has, else the kind without such columns; a column of another kind only
+    is that column's ``misplaced`` error."""
+    kind = next((k for k in KINDS.values() if any(c in found for c in k.csv_selects)),
+                next(k for k in KINDS.values() if not k.csv_selects))
+    own = {c.name for c in kind.csv_columns}
+    for name, c in _KIND_COLUMNS.items():
+        if name in found and name not in own:
+            raise err(c.misplaced)
+    return kind.name
 
 
 def _unknown(h: str, base: str, model: RobotModel, mode: Mode) -> str:

@@ -80,8 +80,8 @@ from numpy.typing import ArrayLike
 from poecal.data.measurements import Measurements, require_measurements
 from poecal.errors import DataError
 from poecal.io.atomic import atomic_write_text
-from poecal.io.csv_columns import POSITION, QUATERNION, classify
-from poecal.io.csv_table import csv_text, read_table
+from poecal.io.csv_columns import POSITION, QUATERNION, Columns, classify
+from poecal.io.csv_table import Table, csv_text, read_table
 from poecal.io.csv_values import (
     joint_matrix,
     marker_index,
@@ -133,15 +133,26 @@ def load_measurements(path: str | os.PathLike, model: RobotModel) -> Measurement
     station, names = station_labels(t, cols.station)
     common = dict(sigma_position=sp, sigma_rotation=sr, source=t.source,
                   rows=np.array(t.lines), station=station, station_names=names)
-    if cols.quat is None:
-        marker = marker_index(t, cols.marker, model)
-        del t  # the text and the bulk block: not kept while the measurements are built
-        return Measurements.from_positions(q, pos, marker, **common)
-    poses = np.tile(np.eye(4), (len(q), 1, 1))
+    fields = _READERS[cols.kind](t, cols, model, pos)
+    del t  # the text and the bulk block: not kept while the measurements are built
+    return Measurements(q=q, kind=cols.kind, **fields, **common)
+
+
+def _position_fields(t: Table, cols: Columns, model: RobotModel, pos: np.ndarray) -> dict:
+    """The fields of position data: ``positions``, ``marker`` (index per row)."""
+    return {"positions": pos, "marker": marker_index(t, cols.marker, model)}
+
+
+def _pose_fields(t: Table, cols: Columns, model: RobotModel, pos: np.ndarray) -> dict:
+    """The fields of pose data: ``poses`` of the quaternion and position columns."""
+    poses = np.tile(np.eye(4), (len(pos), 1, 1))
     poses[:, :3, :3] = rotations(t, cols)
-    del t
     poses[:, :3, 3] = pos
-    return Measurements.from_poses(q, poses, **common)
+    return {"poses": poses}
+
+
+#: The reader of each measurement kind's rows (:mod:`poecal.data.kinds`), by its name.
+_READERS = {"pose": _pose_fields, "position": _position_fields}
 
 
 # -- writers ----------------------------------------------------------------------------
@@ -173,21 +184,7 @@ def dump_measurements(meas: Measurements, model: RobotModel, path: str | os.Path
     if meas.q.shape[1] != model.n_joints:
         raise DataError(f"measurements have {meas.q.shape[1]} joints, the model "
                         f"{model.name!r} has {model.n_joints}", source=meas.source)
-    header = _joint_header(model) + list(POSITION)
-    if meas.kind == "pose":
-        header += list(QUATERNION)
-        quat = so3.as_quaternion_xyzw(meas.poses[:, :3, :3])
-        data = [list(meas.q[i]) + list(meas.poses[i, :3, 3]) + list(quat[i])
-                for i in range(len(meas))]
-    else:
-        data = [list(meas.q[i]) + list(meas.positions[i]) for i in range(len(meas))]
-        if np.any(meas.marker >= 0):
-            if meas.marker.max() >= len(model.markers):
-                raise DataError("marker index beyond the model's markers", source=meas.source)
-            header.append("marker")
-            for i in range(len(meas)):
-                k = int(meas.marker[i])
-                data[i].append(model.markers[k].name if k >= 0 else "")
+    header, data = _WRITERS[meas.kind](meas, model)
     for name, val in (("sigma_position", meas.sigma_position),
                       ("sigma_rotation", meas.sigma_rotation)):
         if val is not None:
@@ -199,6 +196,33 @@ def dump_measurements(meas: Measurements, model: RobotModel, path: str | os.Path
         for i, label in enumerate(_station_cells(meas)):
             data[i].append(label)
     return _write_csv(path, header, data, inputs)
+
+
+def _pose_rows(meas: Measurements, model: RobotModel) -> tuple[list[str], list[list]]:
+    """Header and rows of pose data: joints, ``x, y, z, qx, qy, qz, qw``."""
+    quat = so3.as_quaternion_xyzw(meas.poses[:, :3, :3])
+    data = [list(meas.q[i]) + list(meas.poses[i, :3, 3]) + list(quat[i])
+            for i in range(len(meas))]
+    return _joint_header(model) + list(POSITION) + list(QUATERNION), data
+
+
+def _position_rows(meas: Measurements, model: RobotModel) -> tuple[list[str], list[list]]:
+    """Header and rows of position data: joints, ``x, y, z`` and, when a row measured a
+    marker, ``marker`` (its name; empty for the tool origin)."""
+    header = _joint_header(model) + list(POSITION)
+    data = [list(meas.q[i]) + list(meas.positions[i]) for i in range(len(meas))]
+    if np.any(meas.marker >= 0):
+        if meas.marker.max() >= len(model.markers):
+            raise DataError("marker index beyond the model's markers", source=meas.source)
+        header.append("marker")
+        for i in range(len(meas)):
+            k = int(meas.marker[i])
+            data[i].append(model.markers[k].name if k >= 0 else "")
+    return header, data
+
+
+#: The writer of each measurement kind's columns (:mod:`poecal.data.kinds`), by its name.
+_WRITERS = {"pose": _pose_rows, "position": _position_rows}
 
 
 def _station_cells(meas: Measurements) -> list[str]:
