@@ -327,3 +327,76 @@ def test_numbers_are_scaled_for_a_reader_in_one_place():
             if m != "poecal.numbers" and m not in _FORMATS_PENDING
             and (ls := _scaled_formats(p))}
     assert not hand, f"hand-scaled number formats (use poecal.numbers.short_quantity): {hand}"
+
+
+#: The solver's modules (issue 19 §5): they ask the measurement kind object, never its name.
+_SOLVER_MODULES = ("residuals", "rows", "solvers", "svd")
+
+
+def _kind_comparisons(tree: ast.AST, names: set[str]) -> list[int]:
+    """Lines comparing a measurement kind's name: ``x.kind == ...`` or a kind's name as a
+    constant (``== "pose"``, ``in ("pose", "position")``)."""
+    def named(e: ast.expr) -> bool:
+        if isinstance(e, ast.Constant):
+            return e.value in names
+        if isinstance(e, (ast.Tuple, ast.List, ast.Set)):
+            return any(named(x) for x in e.elts)
+        return isinstance(e, ast.Attribute) and e.attr == "kind"
+
+    return [node.lineno for node in ast.walk(tree) if isinstance(node, ast.Compare)
+            and any(named(e) for e in (node.left, *node.comparators))]
+
+
+def test_the_solver_compares_no_measurement_kind():
+    from poecal.data.kinds import KINDS
+
+    solver = [m for m in MODULES if m.startswith("poecal.calibration.")
+              and m.rsplit(".", 1)[1] in _SOLVER_MODULES]
+    assert len(solver) == len(_SOLVER_MODULES), solver
+    bad = {m: ls for m in solver
+           if (ls := _kind_comparisons(ast.parse(MODULES[m].read_text()), set(KINDS)))}
+    assert not bad, f"the solver branches on a measurement kind's name (ask the kind): {bad}"
+    # the check sees such a branch where there is one
+    assert _kind_comparisons(ast.parse('if meas.kind == "pose": pass'), set(KINDS)) == [1]
+
+
+def test_every_kind_is_read_and_written_by_its_columns(tmp_path):
+    """Every registered kind's CSV columns classify to that kind, with its required columns
+    alone and with all of its own; a file of each is read as that kind and written back."""
+    import numpy as np
+
+    import poecal
+    from poecal.data.kinds import KINDS, kind_of
+    from poecal.io.csv_columns import classify
+    from poecal.io.csv_table import read_table
+
+    model = poecal.robots.load("ur10")
+    cells = {"qx": "0", "qy": "0", "qz": "0", "qw": "1", "marker": "", "sigma_position": "1e-5",
+             "sigma_rotation": "1e-4"}
+    assert KINDS and all(kind_of(name) is k and k.name == name for name, k in KINDS.items())
+    for name, kind in KINDS.items():
+        assert kind.rows > 0 and kind.csv_columns
+        required = [c.name for c in kind.csv_columns if c.required]
+        for header in (required, [c.name for c in kind.csv_columns]):
+            path = tmp_path / f"{name}-{len(header)}.csv"
+            path.write_text(",".join([*model.joint_names, *header]) + "\n" + ",".join(
+                ["0.1"] * model.n_joints + [cells.get(h, "0.5") for h in header]) + "\n")
+            assert classify(read_table(path), model, mode="measurements").kind == name, header
+            meas = poecal.load_measurements(path, model)
+            assert meas.kind == name and meas.measurement_kind is kind
+            assert meas.n_residuals == kind.rows
+            back = poecal.load_measurements(poecal.dump_measurements(meas, model, path), model)
+            assert back.kind == name and np.array_equal(back.q, meas.q)
+        # a column of another kind only is refused with that column's own message
+        others = {c.name: c for k in KINDS.values() if k is not kind for c in k.csv_columns}
+        for c in others.values():
+            if c.name in {d.name for d in kind.csv_columns} or c.name in kind.csv_selects:
+                continue
+            if any(c.name in k.csv_selects for k in KINDS.values()):
+                continue
+            path = tmp_path / f"{name}-{c.name}.csv"
+            header = [*required, c.name]
+            path.write_text(",".join([*model.joint_names, *header]) + "\n" + ",".join(
+                ["0.1"] * model.n_joints + [cells.get(h, "0.5") for h in header]) + "\n")
+            with pytest.raises(poecal.DataError, match=re.escape(c.misplaced)):
+                classify(read_table(path), model, mode="measurements")
