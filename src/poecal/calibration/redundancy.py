@@ -70,7 +70,7 @@ class Redundancy:
 
 def registration_redundancy(meas: Measurements) -> Redundancy:
     """The :class:`Redundancy` of registering a model to ``meas``."""
-    per = 6 if meas.kind == "pose" else 3
+    per = meas.measurement_kind.rows  # equations per reading: 6 for a pose, 3 for a point
     if meas.station is None:
         return Redundancy(("",), (len(meas),), (per * len(meas),), per)
     counts = np.bincount(meas.station, minlength=len(meas.station_names))

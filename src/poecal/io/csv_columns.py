@@ -33,6 +33,13 @@ A unit the quantity does not take (``q1 [mm]`` on a revolute joint, ``x [deg]``,
 ``x [in]``) is an error, and so are two columns for one quantity (``x`` and
 ``X [mm]``, ``marker`` and ``point``).  Which quantities a file may hold depends on
 the file (:data:`Mode`); any other column is an error.
+
+The position, quaternion, marker and sigma columns of a measurement file are the
+measurement kinds' own (:attr:`~poecal.data.kinds.base.MeasurementKind.csv_columns`
+of :mod:`poecal.data.kinds`: name, aliases, unit class, whether required, meaning);
+:func:`classify` reads them from there and names the file's kind (:attr:`Columns.kind`):
+the first kind whose ``csv_selects`` columns the file has (pose: the quaternion), else
+the kind without such columns (position).
 """
 
 from __future__ import annotations
