@@ -77,6 +77,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
+from poecal.data.kinds import POSE
+from poecal.data.kinds import POSITION as POSITION_KIND
 from poecal.data.measurements import Measurements, require_measurements
 from poecal.errors import DataError
 from poecal.io.atomic import atomic_write_text
@@ -152,7 +154,7 @@ def _pose_fields(t: Table, cols: Columns, model: RobotModel, pos: np.ndarray) ->
 
 
 #: The reader of each measurement kind's rows (:mod:`poecal.data.kinds`), by its name.
-_READERS = {"pose": _pose_fields, "position": _position_fields}
+_READERS = {POSE.name: _pose_fields, POSITION_KIND.name: _position_fields}
 
 
 # -- writers ----------------------------------------------------------------------------
@@ -222,7 +224,7 @@ def _position_rows(meas: Measurements, model: RobotModel) -> tuple[list[str], li
 
 
 #: The writer of each measurement kind's columns (:mod:`poecal.data.kinds`), by its name.
-_WRITERS = {"pose": _pose_rows, "position": _position_rows}
+_WRITERS = {POSE.name: _pose_rows, POSITION_KIND.name: _position_rows}
 
 
 def _station_cells(meas: Measurements) -> list[str]:

@@ -36,10 +36,10 @@ if TYPE_CHECKING:
     from poecal.kinematics.data import ChainState
     from poecal.kinematics.model import RobotModel
 
-__all__ = ["MeasurementKind", "RowMap", "CsvColumn", "Measurements", "POINT", "as_numbers",
+__all__ = ["MeasurementKind", "RowMap", "CsvColumn", "MeasurementFields", "POINT", "as_numbers",
            "check_magnitude", "point_twist_rows", "point_pose_maps"]
 
-class Measurements(Protocol):
+class MeasurementFields(Protocol):
     """What a kind reads of :class:`poecal.data.measurements.Measurements` (which imports
     the kinds, so they name it by this protocol)."""
 
@@ -117,15 +117,15 @@ class MeasurementKind:
     csv_selects: tuple[str, ...] = ()
 
     # -- Measurements ---------------------------------------------------------------
-    def check_fields(self, meas: Measurements, m: int) -> None:
+    def check_fields(self, meas: MeasurementFields, m: int) -> None:
         """Check and set (read-only copies) the fields of ``m`` measurements of this kind."""
         raise NotImplementedError
 
-    def check_model(self, meas: Measurements, model: RobotModel) -> None:
+    def check_model(self, meas: MeasurementFields, model: RobotModel) -> None:
         """Refuse (DataError) rows that do not fit ``model`` beyond the joint count."""
 
     # -- residual and Jacobian --------------------------------------------------------
-    def residual(self, st: ChainState, meas: Measurements, sp: np.ndarray, sr: np.ndarray,
+    def residual(self, st: ChainState, meas: MeasurementFields, sp: np.ndarray, sr: np.ndarray,
                  out: np.ndarray) -> RowMap:
         """Write the scaled residual rows ``(k, N)`` into ``out``; the row map at ``st``."""
         raise NotImplementedError
@@ -162,7 +162,7 @@ def as_numbers(a: ArrayLike, name: str) -> np.ndarray:
                         f"{type(a).__name__}") from None
 
 
-def check_magnitude(meas: Measurements, a: np.ndarray, what: str, column: str) -> None:
+def check_magnitude(meas: MeasurementFields, a: np.ndarray, what: str, column: str) -> None:
     """Refuse NaN, infinity and magnitudes beyond
     :data:`~poecal.kinematics.values.MAX_COORDINATE` in ``a`` (m, k) of ``meas``."""
     bad = first_bad_value(a)

@@ -17,8 +17,8 @@ import numpy as np
 from poecal.data.kinds.base import (
     POINT,
     CsvColumn,
+    MeasurementFields,
     MeasurementKind,
-    Measurements,
     RowMap,
     as_numbers,
     check_magnitude,
@@ -50,14 +50,14 @@ _COLUMNS = (
 class PoseKind(MeasurementKind):
     """Measured tool poses (:attr:`Measurements.poses`)."""
 
-    def check_fields(self, meas: Measurements, m: int) -> None:
+    def check_fields(self, meas: MeasurementFields, m: int) -> None:
         if meas.poses is None or np.shape(meas.poses) != (m, 4, 4):
             raise DataError("pose data need poses of shape (m, 4, 4)", source=meas.source)
         poses = as_numbers(meas.poses, "poses")
         check_magnitude(meas, poses.reshape(m, 16), "pose entry", "entry")
         object.__setattr__(meas, "poses", poses)
 
-    def residual(self, st: ChainState, meas: Measurements, sp: np.ndarray, sr: np.ndarray,
+    def residual(self, st: ChainState, meas: MeasurementFields, sp: np.ndarray, sr: np.ndarray,
                  out: np.ndarray) -> RowMap:
         T = st.T
         rot = so3.log(rotation_errors(T[:, :3], meas.poses)).T  # (3, N)

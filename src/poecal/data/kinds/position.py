@@ -17,8 +17,8 @@ import numpy as np
 from poecal.data.kinds.base import (
     POINT,
     CsvColumn,
+    MeasurementFields,
     MeasurementKind,
-    Measurements,
     RowMap,
     as_numbers,
     check_magnitude,
@@ -60,7 +60,7 @@ def marker_points(model: RobotModel, marker: np.ndarray) -> np.ndarray:
 class PositionKind(MeasurementKind):
     """Measured marker positions (:attr:`Measurements.positions`, :attr:`Measurements.marker`)."""
 
-    def check_fields(self, meas: Measurements, m: int) -> None:
+    def check_fields(self, meas: MeasurementFields, m: int) -> None:
         if meas.positions is None or np.shape(meas.positions) != (m, 3):
             raise DataError("position data need positions of shape (m, 3)",
                             source=meas.source)
@@ -82,7 +82,7 @@ class PositionKind(MeasurementKind):
                             source=meas.source, where=meas.where(int(below[0])))
         object.__setattr__(meas, "marker", marker)
 
-    def check_model(self, meas: Measurements, model: RobotModel) -> None:
+    def check_model(self, meas: MeasurementFields, model: RobotModel) -> None:
         if not len(meas):
             return
         beyond = np.flatnonzero(meas.marker >= len(model.markers))
@@ -94,7 +94,7 @@ class PositionKind(MeasurementKind):
                             f"origin; {beyond.size} of the {len(meas)} rows)",
                             source=meas.source, where=meas.where(i))
 
-    def residual(self, st: ChainState, meas: Measurements, sp: np.ndarray, sr: np.ndarray,
+    def residual(self, st: ChainState, meas: MeasurementFields, sp: np.ndarray, sr: np.ndarray,
                  out: np.ndarray) -> RowMap:
         T = st.T
         pts = marker_points(st.model, meas.marker)
