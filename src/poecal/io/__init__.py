@@ -11,6 +11,7 @@ from poecal.io import atomic
 from poecal.io._schema import read_document, write_document
 from poecal.io._warnings import ExportWarning, UnitsWarning, warn_joint_errors_dropped
 from poecal.io.atomic import atomic_write_bytes, atomic_write_text, check_output_path
+from poecal.io.cell import cell_from_dict, load_cell
 from poecal.io.csv_table import NUMBER, csv_text, is_number
 from poecal.io.csv_values import JointLimitWarning
 from poecal.io.dh import (
@@ -38,10 +39,12 @@ from poecal.io.model_file import (
     model_from_dict,
     model_to_dict,
 )
+from poecal.io.packages import parse_package_dirs
 from poecal.io.source import Source, printable, read_bytes
 from poecal.io.targets_csv import Targets, compensation_csv, dump_compensation, load_targets
 from poecal.io.tracker_join import TrackerJoin, join_tracker
 from poecal.io.urdf import load_urdf, model_to_urdf_string, urdf_links
+from poecal.io.urdf_collision import model_collision_geometry, urdf_collision_geometry
 from poecal.io.urdf_tree import mesh_files
 from poecal.io.urdf_writer import dropin_problem, dump_urdf
 
@@ -88,6 +91,12 @@ __all__ = [
     "dump_compensation",
     "TrackerJoin",
     "join_tracker",
+    # the cell and the robot's collision geometry (issue 20; the cell extra for meshes)
+    "load_cell",
+    "cell_from_dict",
+    "urdf_collision_geometry",
+    "model_collision_geometry",
+    "parse_package_dirs",
     # what the command line shares with the file formats: how a name is shown, how a
     # file is read, the number grammar, CSV text, the files a URDF names; atomic output
     "atomic",

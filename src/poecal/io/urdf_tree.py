@@ -36,7 +36,7 @@ from poecal.kinematics.values import MAX_COORDINATE
 from poecal.lie import so3
 
 __all__ = ["UrdfJoint", "tag_end", "read_urdf_bytes", "parse_urdf", "read_tree", "chain_between",
-           "chain_loads", "line_of", "xacro_hint", "mesh_files"]
+           "chain_loads", "line_of", "xacro_hint", "mesh_files", "read_floats", "read_origin"]
 
 
 class UrdfJoint:
@@ -224,6 +224,12 @@ def _origin(el: ET.Element | None, source: str, where: str) -> np.ndarray:
     T[:3, :3] = so3.from_rpy_radians(rpy)
     T[:3, 3] = xyz
     return T
+
+
+#: The checked reading of a number attribute and of an ``<origin>`` (for
+#: :mod:`poecal.io.urdf_collision`).
+read_floats = _floats
+read_origin = _origin
 
 
 def read_tree(root: ET.Element, source: str) -> tuple[list[str], dict[str, UrdfJoint]]:
