@@ -184,3 +184,34 @@ def test_a_world_cell_is_moved_into_the_base_frame():
         cell.in_base()
     same, f = Cell("base", None, ()).in_base(base)
     assert same == () and f is None
+
+
+def test_capsules_along_the_links_of_a_model_without_shapes():
+    from poecal.geometry import capsule_geometry
+
+    m = robots.load("elbow3r")  # axes: z and -y at the origin, -y at x = 1; tool at x = 2
+    g = capsule_geometry(m, 0.1)
+    assert g.names == ("j1", "j2", "j3") and g.source == "capsules of radius 0.1 m"
+    assert [lk.shapes[0].length for lk in g.links] == pytest.approx([0.0, 1.0, 1.0])
+    np.testing.assert_allclose(g.links[2].shapes[0].pose[:3, 3], [1.5, 0, 0], atol=1e-12)
+    scene = CollisionScene(g)
+    assert scene.pair_names == (("j1", "j3"),)
+    F = link_frames(g, m, [[0.3, 0.2, 0.0], [0.0, 0.0, np.pi]])
+    np.testing.assert_allclose(scene.distances(F)[:, 0], [0.8, -0.2], atol=1e-9)
+    assert scene.check(F, 0.05).colliding.tolist() == [False, True]
+    with pytest.raises(ModelError, match="link radius"):
+        capsule_geometry(m, 0.0)
+    ur = capsule_geometry(robots.load("ur10"), 0.06)
+    assert len(ur.links) == 6 and all(lk.shapes[0].length >= 0 for lk in ur.links)
+
+
+def test_a_tool_shape_rides_on_the_tool_frame():
+    m, g = _two_link_arm()
+    with_tool = g.with_tool(m, [Box((0.1, 0.1, 0.3), at(z=0.2))], name="nest")
+    assert with_tool.names[-1] == "nest" and with_tool.links[-1].joint == 2
+    q = np.array([[0.2, 0.4, -0.3]])
+    F = link_frames(with_tool, m, q)
+    np.testing.assert_allclose(F[0, -1], forward_kinematics(m, q[0]), atol=1e-12)
+    scene = CollisionScene(with_tool, floor=Halfspace(offset=0.0))
+    assert ("nest", "floor") in scene.pair_names
+    assert scene.check(link_frames(with_tool, m, [[0.0, -0.3, 0.0]])).first(0) is not None

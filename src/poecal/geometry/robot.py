@@ -21,11 +21,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from poecal.errors import ModelError
-from poecal.geometry.shapes import Shape, pose_matrix
+from poecal.geometry.shapes import Capsule, Shape, axis_pose, pose_matrix
 from poecal.kinematics.fk import link_poses
 from poecal.kinematics.model import RobotModel
 
-__all__ = ["LinkGeometry", "RobotGeometry", "link_frames"]
+__all__ = ["LinkGeometry", "RobotGeometry", "link_frames", "capsule_geometry"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,6 +72,13 @@ class RobotGeometry:
         """The fewest chain joints a model needs to place these links."""
         return max((lk.joint for lk in self.links), default=-1) + 1
 
+    def with_tool(self, model: RobotModel, shapes: Iterable[Shape], name: str = "tool"
+                  ) -> RobotGeometry:
+        """These links and one more, ``name``, holding ``shapes`` posed in the tool frame
+        (a reflector nest, a camera, a gripper): moved by the last joint, at home ``M``."""
+        tool = LinkGeometry(name, model.n_joints - 1, model.home, tuple(shapes))
+        return RobotGeometry(self.links + (tool,), self.source)
+
     def self_pairs(self, skip: Iterable[tuple[str, str]] = ()) -> tuple[tuple[int, int], ...]:
         """Index pairs ``(i, j)``, ``i < j``, of links to check against each other: not
         adjacent (module docstring), and not named in ``skip`` (either order)."""
@@ -107,3 +114,40 @@ def link_frames(geometry: RobotGeometry, model: RobotModel, q: ArrayLike) -> np.
     for i, lk in enumerate(geometry.links):
         out[:, i] = lk.home if lk.joint < 0 else partial[:, lk.joint] @ lk.home
     return out
+
+
+def _anchors(model: RobotModel) -> np.ndarray:
+    """A point on each joint's axis at ``q = 0`` (the point nearest the previous one; the
+    first nearest the base origin) and the tool origin last: ``(n + 1, 3)``."""
+    points = []
+    prev = np.zeros(3)
+    for j in model.joints:
+        w, v = j.screw[:3], j.screw[3:]
+        if j.type == "prismatic":
+            points.append(prev)  # the axis has a direction, no place: through the last
+            continue
+        foot = np.cross(w, v) / float(w @ w)  # the axis' point nearest the origin
+        u = w / np.linalg.norm(w)
+        prev = foot + u * float(u @ (prev - foot))
+        points.append(prev)
+    points.append(np.asarray(model.home[:3, 3], float))
+    return np.array(points)
+
+
+def capsule_geometry(model: RobotModel, radius: float) -> RobotGeometry:
+    """Capsules of ``radius`` along the links of a model without link shapes (poecal YAML,
+    DH): link ``i`` (moved by joint ``i``) is the segment from a point on joint ``i``'s axis
+    to one on joint ``i + 1``'s (the last link to the tool origin), each point the nearest
+    on its axis to the one before, at ``q = 0``; a zero-length link is a ball."""
+    if not isinstance(radius, (int, float, np.floating)) or not radius > 0:
+        raise ModelError(f"a link radius must be a positive number of metres, got {radius!r}")
+    p = _anchors(model)
+    links = []
+    for i, joint in enumerate(model.joints):
+        a, b = p[i], p[i + 1]
+        d = b - a
+        length = float(np.linalg.norm(d))
+        pose = axis_pose((a + b) / 2, d if length > 1e-12 else [0.0, 0.0, 1.0])
+        links.append(LinkGeometry(joint.name, i, np.eye(4),
+                                  (Capsule(float(radius), length, pose),)))
+    return RobotGeometry(tuple(links), source=f"capsules of radius {float(radius):g} m")

@@ -41,6 +41,7 @@ from poecal.io.model_file import (
 )
 from poecal.io.packages import parse_package_dirs
 from poecal.io.source import Source, printable, read_bytes
+from poecal.io.srdf import srdf_disabled_pairs
 from poecal.io.targets_csv import Targets, compensation_csv, dump_compensation, load_targets
 from poecal.io.tracker_join import TrackerJoin, join_tracker
 from poecal.io.urdf import load_urdf, model_to_urdf_string, urdf_links
@@ -97,6 +98,7 @@ __all__ = [
     "urdf_collision_geometry",
     "model_collision_geometry",
     "parse_package_dirs",
+    "srdf_disabled_pairs",
     # what the command line shares with the file formats: how a name is shown, how a
     # file is read, the number grammar, CSV text, the files a URDF names; atomic output
     "atomic",
