@@ -215,3 +215,14 @@ def test_a_tool_shape_rides_on_the_tool_frame():
     scene = CollisionScene(with_tool, floor=Halfspace(offset=0.0))
     assert ("nest", "floor") in scene.pair_names
     assert scene.check(link_frames(with_tool, m, [[0.0, -0.3, 0.0]])).first(0) is not None
+
+
+def test_without_coal_the_queries_say_what_to_install(monkeypatch):
+    import sys
+
+    from poecal.errors import PoecalError
+
+    _, g = _two_link_arm()
+    monkeypatch.setitem(sys.modules, "coal", None)
+    with pytest.raises(PoecalError, match=r"need the coal package: pip install 'poecal\[cell\]'"):
+        CollisionScene(g)

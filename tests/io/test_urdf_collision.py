@@ -232,3 +232,32 @@ def test_distances_and_collisions_agree_with_pinocchio(erd_robots, urdf, base, t
     assert 0 < sum(hits) < len(q)  # both kinds of configuration were asked
     for k in np.flatnonzero(check.colliding):
         assert D[k][scene.pair_names.index((check.first(k).first, check.first(k).second))] <= 0
+
+
+def test_dae_and_obj_meshes_read_and_a_missing_reader_is_one_line(erd_robots, tmp_path,
+                                                                   monkeypatch):
+    from poecal.errors import DataError
+    from poecal.io.meshes import read_mesh
+
+    dae = erd_robots / "ur_description" / "meshes" / "ur5" / "visual" / "base.dae"
+    mesh = read_mesh(dae, error=ModelError, source="x", where="y")
+    assert len(mesh.faces) > 100 and np.ptp(mesh.vertices, axis=0).max() < 0.2  # metres
+    trimesh.creation.icosphere().export(tmp_path / "ball.obj")
+    ball = read_mesh(tmp_path / "ball.obj", [2.0, 1.0, 1.0], error=DataError, source="c",
+                     where="w")
+    np.testing.assert_allclose(np.ptp(ball.vertices, axis=0), [4.0, 2.0, 2.0], atol=1e-9)
+    monkeypatch.setitem(__import__("sys").modules, "trimesh", None)
+    with pytest.raises(DataError, match=r"^c: w: reading the mesh file .*ball.obj needs "
+                                        r"trimesh: pip install 'poecal\[cell\]'"):
+        read_mesh(tmp_path / "ball.obj", error=DataError, source="c", where="w")
+
+
+def test_the_file_formats_import_no_collision_library():
+    import subprocess
+    import sys
+
+    code = ("import sys, poecal.io, poecal.geometry; "
+            "print(sorted({'coal', 'trimesh', 'collada'} & set(sys.modules)))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "[]"
