@@ -226,3 +226,20 @@ def test_without_coal_the_queries_say_what_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "coal", None)
     with pytest.raises(PoecalError, match=r"need the coal package: pip install 'poecal\[cell\]'"):
         CollisionScene(g)
+
+
+def test_bounding_boxes_hold_their_solids():
+    from poecal.geometry.bounds import bounds, corners, overlap
+
+    turn = axis_pose([0.1, 0.2, 0.3], [1, 1, 0])
+    for shape, extent in [(Box((0.2, 0.4, 0.6)), [0.2, 0.4, 0.6]),
+                          (Sphere(0.1), [0.2] * 3), (Cylinder(0.1, 0.5), [0.2, 0.2, 0.5]),
+                          (Capsule(0.1, 0.5), [0.2, 0.2, 0.7]),
+                          (cube_mesh(0.3), [0.3] * 3)]:
+        np.testing.assert_allclose(np.ptp(corners(shape), axis=0), extent, atol=1e-12)
+        moved = corners(shape.placed(turn))
+        np.testing.assert_allclose(moved.mean(axis=0), [0.1, 0.2, 0.3], atol=1e-12)
+    lo, hi = bounds(corners(Box((2.0, 2.0, 2.0))), np.stack([np.eye(4), at(x=5.0)]))
+    np.testing.assert_allclose(lo, [[-1, -1, -1], [4, -1, -1]])
+    assert overlap(lo, hi, np.array([2.5, 0, 0]), np.array([3.0, 0, 0]), 1.0).tolist() == [
+        False, True]

@@ -232,6 +232,12 @@ def test_distances_and_collisions_agree_with_pinocchio(erd_robots, urdf, base, t
     assert 0 < sum(hits) < len(q)  # both kinds of configuration were asked
     for k in np.flatnonzero(check.colliding):
         assert D[k][scene.pair_names.index((check.first(k).first, check.first(k).second))] <= 0
+    # with a clearance: every pair closer than it, and no other (the bounding-box test
+    # before coal's drops none)
+    every = scene.check(link_frames(g, model, q), 0.05, all_hits=True).hits
+    for k in range(len(q)):
+        close = {scene.pair_names[p] for p in np.flatnonzero(D[k] < 0.05)}
+        assert {(h.first, h.second) for h in every[k]} == close
 
 
 def test_dae_and_obj_meshes_read_and_a_missing_reader_is_one_line(erd_robots, tmp_path,

@@ -15,7 +15,9 @@ boxes, spheres, cylinders, capsules and half-spaces as coal's primitives.
 :meth:`CollisionScene.check` says per configuration whether a pair is closer than a
 clearance (coal's ``security_margin``: two solids closer than it collide) and names it;
 :meth:`CollisionScene.distances` gives every pair's distance (the smallest over the two
-links' shapes; zero or negative where they touch or overlap).  Both take the link frames
+links' shapes; zero or negative where they touch or overlap).  ``check`` asks coal only
+of the pairs whose bounding boxes come within the clearance, found for all configurations
+at once with numpy (:mod:`poecal.geometry.bounds`).  Both take the link frames
 of many configurations at once, ``(N, L, 4, 4)`` (:func:`~poecal.geometry.robot.
 link_frames`), and loop over them inside: coal answers one pair at one placement per call.
 """
@@ -29,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from poecal.errors import ModelError, PoecalError
+from poecal.geometry.bounds import bounds, corners, overlap
 from poecal.geometry.robot import RobotGeometry
 from poecal.geometry.shapes import Box, Capsule, Cylinder, Halfspace, Mesh, Shape, Sphere
 
@@ -143,6 +146,11 @@ class CollisionScene:
         self.world_pairs = tuple((i, w) for i in moving for w in range(len(world)))
         self.self_pairs = tuple((i, j) for i, j in robot.self_pairs(skip)
                                 if robot.links[i].shapes and robot.links[j].shapes)
+        # the bounding-box corners of each link (in its frame) and each obstacle
+        self._link_corners = [np.concatenate([corners(s) for s in lk.shapes])
+                              if lk.shapes else np.zeros((0, 3)) for lk in robot.links]
+        self._world_bounds = [(c.min(axis=0), c.max(axis=0))
+                              for c in (corners(s) for s in obstacles)]
 
     @property
     def pair_names(self) -> tuple[tuple[str, str], ...]:
@@ -165,6 +173,26 @@ class CollisionScene:
         """The coal transform of every link shape at the link frames ``F`` (L, 4, 4)."""
         return [[_transform(F[i] @ pose) for _, pose in shapes]
                 for i, shapes in enumerate(self._link_geoms)]
+
+    def _candidates(self, F: np.ndarray, clearance: float) -> np.ndarray:
+        """``(N, P)``: the pairs (in :attr:`pair_names` order) whose bounding boxes come
+        within ``clearance`` (:mod:`poecal.geometry.bounds`); the others are farther."""
+        boxes = {}
+        for i, pts in enumerate(self._link_corners):
+            if len(pts):
+                boxes[i] = bounds(pts, F[:, i])
+        out = np.empty((len(F), len(self.world_pairs) + len(self.self_pairs)), bool)
+        for p, (i, w) in enumerate(self.world_pairs):
+            if w < len(self._world_bounds):
+                out[:, p] = overlap(*boxes[i], *self._world_bounds[w], clearance)
+            else:  # the floor: some corner of the link's box within clearance above it
+                n = np.asarray(self.floor.normal)
+                moved = np.einsum("nij,kj->nki", F[:, i, :3, :3], self._link_corners[i]) \
+                    + F[:, i, None, :3, 3]
+                out[:, p] = (moved @ n).min(axis=1) <= self.floor.offset + clearance
+        for p, (i, j) in enumerate(self.self_pairs, start=len(self.world_pairs)):
+            out[:, p] = overlap(*boxes[i], *boxes[j], clearance)
+        return out
 
     def _pairs(self):
         """``(first name, second name, [(geometry, which transform), ...] per side)``."""
@@ -194,10 +222,13 @@ class CollisionScene:
         request.security_margin = clearance
         colliding = np.zeros(len(F), bool)
         hits = []
+        pairs = list(self._pairs())
+        near = self._candidates(F, clearance)
         for c in range(len(F)):
-            placed = self._placed(F[c])
+            placed = self._placed(F[c]) if near[c].any() else None
             found: list[Hit] = []
-            for a_name, b_name, a, b in self._pairs():
+            for p in np.flatnonzero(near[c]):
+                a_name, b_name, a, b = pairs[p]
                 d = self._collide(coal, request, self._sides(a, placed), self._sides(b, placed))
                 if d is not None:
                     found.append(Hit(a_name, b_name, d))
