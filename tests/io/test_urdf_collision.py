@@ -5,6 +5,7 @@ but its own URDF parser, mesh loader and kinematics)."""
 from __future__ import annotations
 
 import importlib
+import re
 from pathlib import Path
 
 import numpy as np
@@ -163,6 +164,24 @@ def test_bad_collision_elements_are_one_line_naming_the_link(two, edit, message)
         urdf_collision_geometry(path, environ=env)
     assert str(e.value).startswith(f"{path}: line ") and "\n" not in str(e.value)
     assert message in str(e.value), str(e.value)
+
+
+def test_a_model_names_its_urdf_file_and_a_written_urdf_its_chain(two, erd_robots,
+                                                                   tmp_path):
+    path, env = two
+    m = load_urdf(path)
+    (path.parent / "meshes" / "part.stl").unlink()
+    with pytest.raises(ModelError, match=re.escape(f"{path}: line 11: link 'tool' collision[0] "
+                                                   "mesh: mesh file meshes/part.stl not found "
+                                                   "(looked for")):
+        model_collision_geometry(m, environ=env)
+    from poecal.io.urdf_writer import dump_urdf
+
+    ur5 = load_urdf(erd_robots / "ur_description/urdf/ur5_robot.urdf", "world", "tool0")
+    written = dump_urdf(ur5, tmp_path / "ur5-calibrated.urdf")
+    prefix = {"AMENT_PREFIX_PATH": str(erd_robots.parents[2])}
+    g = urdf_collision_geometry(written, environ=prefix)  # no chain given: the stored one
+    assert g.names == model_collision_geometry(ur5, environ=prefix).names
 
 
 def test_a_model_without_a_urdf_has_no_collision_geometry():

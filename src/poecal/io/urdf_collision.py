@@ -11,7 +11,8 @@ environment passed in.  A mesh that cannot be found or read is a one-line
 :class:`~poecal.errors.ModelError` naming the URI and the link.
 
 The chain is the one :func:`poecal.io.urdf.load_urdf` reads (the same ``base_link`` and
-``tip_link``; a model read from a URDF remembers them): each link's frame at ``q = 0`` is
+``tip_link``, found the same way, from a ``<poecal_chain>`` too; a model read from a URDF
+remembers them): each link's frame at ``q = 0`` is
 taken in the ``base_link`` frame with every joint at zero, and its ``joint`` is the index
 of the last moving joint of the chain on its path from the root (links behind joints off
 the chain, gripper fingers, count as fixed at their zero position; links no chain joint
@@ -20,6 +21,7 @@ moves, ``base_link`` and what is above or fixed to it, have ``joint = -1``).
 
 from __future__ import annotations
 
+import hashlib
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
@@ -33,6 +35,7 @@ from poecal.geometry.shapes import Box, Cylinder, Shape, Sphere
 from poecal.io.meshes import read_mesh
 from poecal.io.packages import UnresolvedURI, resolve_uri
 from poecal.io.urdf_chain import chain_ends
+from poecal.io.urdf_stored_chain import stored_chain
 from poecal.io.urdf_tree import (
     UrdfJoint,
     chain_between,
@@ -78,6 +81,10 @@ def urdf_collision_geometry(path_or_string: str | os.PathLike | bytes,
         folder = os.path.dirname(path)
     root, _ = parse_urdf(data, source)
     links, by_child = read_tree(root, source)
+    if base_link is None and tip_link is None:
+        stored = stored_chain(root, source)  # a URDF poecal wrote remembers its chain
+        if stored is not None:
+            base_link, tip_link = stored.base_link, stored.tip_link
     base_link, tip_link = chain_ends(links, by_child, base_link, tip_link, (), source)
     chain = chain_between(links, by_child, base_link, tip_link, source)
     moving = {id(j): k for k, j in enumerate(j for j in chain if j.type != "fixed")}
@@ -107,7 +114,10 @@ def model_collision_geometry(model: RobotModel, *,
                          "collision geometry (give its links a radius instead)")
     if origin.text is None and origin.path is None:
         raise ModelError(f"the URDF of the model {model.name!r} is neither kept nor on disk")
-    urdf = origin.text if origin.text is not None else origin.path
+    urdf: str | bytes | None = origin.text
+    if origin.path and os.path.isfile(origin.path) and (urdf is None or hashlib.sha256(
+            Path(origin.path).read_bytes()).hexdigest() == origin.sha256):
+        urdf = origin.path  # the file itself: its name in the messages
     folder = os.path.dirname(origin.path) if origin.path else None
     return urdf_collision_geometry(urdf, origin.base_link, origin.tip_link,
                                    package_dirs=package_dirs, environ=environ, folder=folder)
