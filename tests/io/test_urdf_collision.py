@@ -140,6 +140,11 @@ def test_a_shorter_chain_fixes_the_links_below_it(two):
     path, env = two
     g = urdf_collision_geometry(path, "base", "upper", environ=env)
     assert [lk.joint for lk in g.links] == [-1, 0, 0, 0]  # lower and tool: joint j2 held
+    loose = '<link name="loose"><collision><geometry><sphere radius="1"/></geometry>' \
+        "</collision></link>\n</robot>"
+    path.write_text(URDF.replace("</robot>", loose))
+    g = urdf_collision_geometry(path, "base", "tool", environ=env)
+    assert g.names == ("base", "upper", "lower", "tool")  # not a link of this robot
 
 
 @pytest.mark.parametrize(("edit", "message"), [

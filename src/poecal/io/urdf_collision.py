@@ -16,7 +16,8 @@ remembers them): each link's frame at ``q = 0`` is
 taken in the ``base_link`` frame with every joint at zero, and its ``joint`` is the index
 of the last moving joint of the chain on its path from the root (links behind joints off
 the chain, gripper fingers, count as fixed at their zero position; links no chain joint
-moves, ``base_link`` and what is above or fixed to it, have ``joint = -1``).
+moves, ``base_link`` and what is above or fixed to it, have ``joint = -1``).  Links of
+another tree of the file (not connected to ``base_link``) are left out.
 """
 
 from __future__ import annotations
@@ -91,8 +92,11 @@ def urdf_collision_geometry(path_or_string: str | os.PathLike | bytes,
     frames = _zero_frames(links, by_child)
     to_base = se3.inverse(frames[base_link])
     out = []
+    tree = _root(base_link, by_child)
     for el in root.findall("link"):
         name = el.get("name") or "?"
+        if _root(name, by_child) != tree:  # another tree of the file: nowhere on this robot
+            continue
         shapes = tuple(_shape(c, k, line_of(el, f"link {name!r}"), source, folder,
                               package_dirs, environ)
                        for k, c in enumerate(el.findall("collision")))
@@ -130,6 +134,11 @@ def _path(link: str, by_child: dict[str, UrdfJoint]) -> list[UrdfJoint]:
         out.append(by_child[link])
         link = by_child[link].parent
     return out[::-1]
+
+
+def _root(link: str, by_child: dict[str, UrdfJoint]) -> str:
+    path = _path(link, by_child)
+    return path[0].parent if path else link
 
 
 def _zero_frames(links: list[str], by_child: dict[str, UrdfJoint]) -> dict[str, np.ndarray]:
