@@ -82,8 +82,7 @@ def _one_robot(kind, batches, loop_cap, quick, rng):
     import pinocchio as pin
 
     import poecal
-    from poecal.calibration import ParameterSpec
-    from poecal.calibration.identification import residuals
+    from poecal.calibration import ParameterSpec, residuals
 
     rtb_r = _rtb_robot(kind)
     model = _poecal_model(rtb_r)
