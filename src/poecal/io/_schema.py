@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -213,7 +213,8 @@ class Reader:
 
 
 def markers_from_spec(r: Reader, spec: Any, units: Units) -> tuple[Marker, ...]:
-    """``markers:`` of a model or DH file: ``name: [x, y, z]`` or ``name: {position, fixed}``."""
+    """``markers:`` of a model or DH file: ``name: [x, y, z]`` or ``name: {position, fixed,
+    normal}`` (``normal`` a direction in the tool frame, not all zero, normalized here)."""
     if spec is None:
         return ()
     d = r.mapping(spec, "markers")
@@ -224,15 +225,31 @@ def markers_from_spec(r: Reader, spec: Any, units: Units) -> tuple[Marker, ...]:
         if problem:
             raise r.error(problem, where)
         if isinstance(val, Mapping):
-            r.keys(val, where, required=("position",), optional=("fixed",))
+            r.keys(val, where, required=("position",), optional=("fixed", "normal"))
             pos = r.vector(val["position"], 3, f"{where}.position")
             fixed = val.get("fixed", False)
             if not isinstance(fixed, bool):
                 raise r.error(f"expected true or false, got {fixed!r}", f"{where}.fixed")
+            normal = r.vector(val["normal"], 3, f"{where}.normal") if "normal" in val else None
+            if normal is not None and not np.linalg.norm(normal) > 1e-12:
+                raise r.error("the normal has zero length: give the direction the marker "
+                              "faces", f"{where}.normal")
         else:
-            pos, fixed = r.vector(val, 3, where), False
-        out.append(Marker(str(name), units.to_length(pos), fixed))
+            pos, fixed, normal = r.vector(val, 3, where), False, None
+        out.append(Marker(str(name), units.to_length(pos), fixed, normal))
     return tuple(out)
+
+
+def max_speed_from_spec(r: Reader, d: Mapping, where: str,
+                        scale: Callable[[float], float]) -> float | None:
+    """``max_speed`` of a joint spec: positive, in the joint's unit per second; None if absent."""
+    if "max_speed" not in d:
+        return None
+    v = float(scale(r.number(d["max_speed"], where)))
+    if not v > 0:
+        raise r.error(f"must be positive (leave max_speed out when unknown), got "
+                      f"{d['max_speed']!r}", where)
+    return v
 
 
 def marker_name_problem(name: str) -> str | None:
@@ -246,10 +263,17 @@ def marker_name_problem(name: str) -> str | None:
 
 
 def markers_to_spec(markers: Iterable[Marker], units: Units) -> dict[str, Any]:
-    """The ``markers:`` mapping of :func:`markers_from_spec` (``fixed`` written only if true)."""
-    return {m.name: ({"position": floats(units.from_length(m.position)), "fixed": True}
-                     if m.fixed else floats(units.from_length(m.position)))
-            for m in markers}
+    """The ``markers:`` mapping of :func:`markers_from_spec` (``fixed`` written only if true,
+    ``normal`` only if known)."""
+    out: dict[str, Any] = {}
+    for m in markers:
+        spec: dict[str, Any] = {"position": floats(units.from_length(m.position))}
+        if m.fixed:
+            spec["fixed"] = True
+        if m.normal is not None:
+            spec["normal"] = floats(m.normal)
+        out[m.name] = spec if len(spec) > 1 else spec["position"]
+    return out
 
 
 def pose_to_spec(T: np.ndarray, units: Units) -> dict[str, Any]:

@@ -50,7 +50,9 @@ YAML (or ``.json``) with this schema::
 Row keys: ``a``, ``alpha``, ``d`` required; ``name`` (default ``j<i>``), ``type``
 (``revolute`` default, or ``prismatic``), ``theta_offset`` (default 0), ``limits``
 (of the reading: angle units for revolute rows, length units for prismatic rows),
-``beta`` (standard convention only: the Hayati rotation about ``y``, angle unit).
+``beta`` (standard convention only: the Hayati rotation about ``y``, angle unit),
+``max_speed`` (the joint's speed limit, positive: angle or length unit per second, as
+``max_speed`` of the poecal model file; omit when unknown).
 ``a``, ``d``, positions in the length unit; ``alpha``, ``theta_offset``, ``beta``,
 ``rpy`` and revolute limits in the angle unit.  Poses take ``position`` plus one of
 ``quaternion`` (x, y, z, w), ``rpy`` or ``matrix`` exactly as in the poecal model
@@ -79,6 +81,7 @@ from poecal.io._schema import (
     Units,
     markers_from_spec,
     markers_to_spec,
+    max_speed_from_spec,
     pose_to_spec,
     read_document,
     write_document,
@@ -102,7 +105,8 @@ __all__ = [
 
 Convention = Literal["standard", "modified"]
 _CONVENTIONS = ("standard", "modified")
-_ROW_KEYS = ("name", "type", "a", "alpha", "d", "theta_offset", "limits", "beta")
+_ROW_KEYS = ("name", "type", "a", "alpha", "d", "theta_offset", "limits", "beta",
+             "max_speed")
 _TOP_KEYS = ("dh", "name", "convention", "units", "rows", "base", "tool", "markers")
 
 
@@ -118,6 +122,7 @@ class DHRow:
     name: str | None = None
     limits: tuple[float, float] | None = None
     beta: float | None = None  #: Hayati rotation about y (standard convention), rad
+    max_speed: float | None = None  #: the joint's speed limit, rad/s (m/s prismatic)
 
     def __post_init__(self) -> None:
         if self.type not in ("revolute", "prismatic"):
@@ -276,7 +281,7 @@ def dh_to_model(table: DHTable, *, name: str | None = None) -> RobotModel:
         jname = table.joint_names[i]
         if row.type == "revolute":
             S[3:] -= S[:3] * (S[:3] @ S[3:])  # clear round-off pitch (|w.v| ~ 1e-17)
-        joints.append(Joint(jname, row.type, S, 0.0, row.limits))
+        joints.append(Joint(jname, row.type, S, 0.0, row.limits, row.max_speed))
         T = T @ dh_link_transform(row, 0.0, table.convention)
     return RobotModel(tuple(joints), T @ table.tool, name=name or table.name,
                       markers=table.markers)
@@ -328,7 +333,8 @@ def table_from_dict(doc: Any, *, source: str = "<dh>", default_name: str = "robo
             theta_offset=units.to_angle(r.number(s.get("theta_offset", 0.0),
                                                  f"{w}.theta_offset")),
             type=jtype, name=name, limits=lim,
-            beta=units.to_angle(r.number(s["beta"], f"{w}.beta")) if "beta" in s else None))
+            beta=units.to_angle(r.number(s["beta"], f"{w}.beta")) if "beta" in s else None,
+            max_speed=max_speed_from_spec(r, s, f"{w}.max_speed", scale)))
     names = [rw.name or f"j{i + 1}" for i, rw in enumerate(rows)]  # DHTable.joint_names
     for i, n in enumerate(names):
         w = f"rows[{i}].name"
@@ -370,6 +376,8 @@ def table_to_dict(table: DHTable, *, units: Mapping[str, str] | None = None) -> 
         if row.limits is not None:
             spec["limits"] = [u.from_si(x, prismatic=row.type == "prismatic")
                               for x in row.limits]
+        if row.max_speed is not None:
+            spec["max_speed"] = u.from_si(row.max_speed, prismatic=row.type == "prismatic")
         rows.append(spec)
     out["rows"] = rows
     if not np.array_equal(table.base, np.eye(4)):

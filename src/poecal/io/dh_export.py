@@ -184,7 +184,7 @@ def model_to_dh(model: RobotModel, *, convention: Style = "modified", tol: float
         for j, prev, cur in zip(m.joints, [F[0]] + F[:-1], F):
             a, alpha, d, theta = _mdh_row(se3.inverse(prev) @ cur)
             rows.append(DHRow(_clean(a), _clean(alpha), _clean(d), _clean(theta), j.type,
-                              j.name, j.limits))
+                              j.name, j.limits, max_speed=j.max_speed))
         last = F[-1]
     else:
         z, pts = _axes(m)
@@ -205,12 +205,12 @@ def model_to_dh(model: RobotModel, *, convention: Style = "modified", tol: float
             if parallel:
                 a, alpha, beta, theta = _hayati_row(P, z[i + 1], pts[i + 1])
                 row = DHRow(_clean(a), _clean(alpha), 0.0, _clean(theta), j.type, j.name,
-                            j.limits, beta=_clean(beta))
+                            j.limits, beta=_clean(beta), max_speed=j.max_speed)
                 P = P @ dh_link_transform(row, 0.0, "standard")
             else:
                 a, alpha, d, theta = _sdh_row(se3.inverse(P) @ S[i + 1])
                 row = DHRow(_clean(a), _clean(alpha), _clean(d), _clean(theta), j.type, j.name,
-                            j.limits)
+                            j.limits, max_speed=j.max_speed)
                 P = S[i + 1]
             rows.append(row)
         base, last = S[0], P

@@ -7,7 +7,7 @@ Schema (``poecal: 1``)::
     units: {length: m, angle: rad}       # optional; length m | mm, angle rad | deg
     joints:
       - {name: j1, type: revolute,  axis: [0, 0, 1], point: [0, 0, 0], offset: 0.0,
-         limits: [-2.87, 2.87]}
+         limits: [-2.87, 2.87], max_speed: 4.36}   # max_speed optional: rad/s
       - {name: j2, type: prismatic, axis: [0, 1, 0]}
       - {name: j3, type: helical,   axis: [0, 0, 1], point: [0, 0, 0.3], pitch: 0.01}
       - {name: j4, type: revolute,  screw: [0, 0, 1, 0, -0.3, 0]}   # raw (omega, v)
@@ -18,6 +18,7 @@ Schema (``poecal: 1``)::
     markers:                             # optional, tool-frame coordinates
       smr1: [0.0, 0.01, 0.05]
       smr2: {position: [0.02, 0.0, 0.05], fixed: true}
+      smr3: {position: [-0.02, 0.0, 0.05], normal: [0, 0, 1]}   # normal: optional
     base: {position: [...], quaternion: [...]}   # optional: robot base in measurement frame
     stations:                            # optional: instrument stations (tracker places)
       S1: {position: [0, 0, 0]}          # the reference station: the measurement frame
@@ -43,6 +44,17 @@ Meaning (eq 10 of Okamura & Park): joint ``i`` has the screw
 default the origin) or ``(0, axis)`` for a prismatic joint, and
 ``f(q) = exp([S_1](q_1 + offset_1)) ... exp([S_n](q_n + offset_n)) M``.
 ``screw: [wx, wy, wz, vx, vy, vz]`` may replace ``axis``/``point``/``pitch``.
+
+``max_speed`` (optional, per joint) is the joint's speed limit, the largest
+``|dq/dt|`` of its reading: rad/s for revolute and helical joints, m/s for
+prismatic ones (deg/s, mm/s in a deg or mm file), a positive number; without it
+the speed is unknown (a URDF's ``<limit velocity>``, 0 there meaning unknown too).
+A plan's move times use it (:mod:`poecal.calibration.planning.order`).
+
+A marker given as a mapping takes ``position`` (required), ``fixed`` (true or false,
+default false) and ``normal`` (optional): the direction the marker faces in the tool
+frame (a reflector's axis, for a tracker's acceptance angle), three finite numbers not
+all zero, normalized when read (no unit); without it the direction is unknown.
 
 Units
 -----
@@ -152,7 +164,6 @@ A file whose top-level key is ``dh: 1`` is a DH table (:mod:`poecal.io.dh`), rea
 from __future__ import annotations
 
 import functools
-import hashlib
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -168,13 +179,15 @@ from poecal.io._schema import (
     floats,
     markers_from_spec,
     markers_to_spec,
+    max_speed_from_spec,
     pose_to_spec,
     read_document,
     write_document,
 )
+from poecal.io._urdf_source_spec import urdf_from_spec, urdf_text, urdf_to_spec
 from poecal.io.names import joint_name_problem
 from poecal.kinematics.checks import require_model, require_path
-from poecal.kinematics.model import Joint, RobotModel, Station, UrdfSource
+from poecal.kinematics.model import Joint, RobotModel, Station
 
 __all__ = ["load_model", "dump_model", "model_from_dict", "model_to_dict", "FORMAT_VERSION"]
 
@@ -182,7 +195,8 @@ FORMAT_VERSION = 1
 _TOP_KEYS = ("poecal", "name", "units", "joints", "tool", "markers", "base", "stations",
              "joint_errors", "urdf")
 _URDF_KEYS = ("file", "sha256", "base_link", "tip_link", "marker_links")
-_JOINT_KEYS = ("name", "type", "axis", "point", "pitch", "screw", "offset", "limits")
+_JOINT_KEYS = ("name", "type", "axis", "point", "pitch", "screw", "offset", "limits",
+               "max_speed")
 _TYPES = ("revolute", "prismatic", "helical")
 
 
@@ -268,7 +282,7 @@ def model_from_dict(doc: Any, *, source: str = "<model>", default_name: str = "r
     base = r.pose(d["base"], "base", units) if "base" in d else np.eye(4)
     markers = markers_from_spec(r, d.get("markers"), units)
     stations = _stations_from_spec(r, d["stations"], units) if "stations" in d else ()
-    urdf = _urdf_from_spec(r, d["urdf"], source) if "urdf" in d else None
+    urdf = urdf_from_spec(r, d["urdf"], source) if "urdf" in d else None
     errors = (joint_errors_from_spec(r, d["joint_errors"], joints, units)
               if "joint_errors" in d else None)
     try:
@@ -301,6 +315,7 @@ def _joint_from_spec(r: Reader, spec: Any, where: str, units: Units) -> Joint:
     scale = functools.partial(units.to_si, prismatic=not rotational)
     offset = scale(r.number(d["offset"], f"{where}.offset")) if "offset" in d else 0.0
     limits = r.limits(d["limits"], f"{where}.limits", scale) if "limits" in d else None
+    speed = max_speed_from_spec(r, d, f"{where}.max_speed", scale)
 
     if "screw" in d:
         for k in ("axis", "point", "pitch"):
@@ -311,7 +326,7 @@ def _joint_from_spec(r: Reader, spec: Any, where: str, units: Units) -> Joint:
         if rotational:
             s[3:] = units.to_length(s[3:])
         try:
-            return Joint(name, jtype, s, offset, limits)
+            return Joint(name, jtype, s, offset, limits, speed)
         except ModelError as e:
             raise r.error(e.message, f"{where}.screw") from None
 
@@ -322,76 +337,21 @@ def _joint_from_spec(r: Reader, spec: Any, where: str, units: Units) -> Joint:
         for k in ("point", "pitch"):
             if k in d:
                 raise r.error(f"a prismatic joint has no {k}", f"{where}.{k}")
-        return Joint.prismatic(name, axis, offset=offset, limits=limits, normalize=True)
+        return Joint.prismatic(name, axis, offset=offset, limits=limits, normalize=True,
+                               max_speed=speed)
     point = (units.to_length(r.vector(d["point"], 3, f"{where}.point")) if "point" in d
              else np.zeros(3))
     if jtype == "revolute":
         if "pitch" in d:
             raise r.error("a revolute joint has no pitch; use type: helical", f"{where}.pitch")
-        return Joint.revolute(name, axis, point, offset=offset, limits=limits, normalize=True)
+        return Joint.revolute(name, axis, point, offset=offset, limits=limits, normalize=True,
+                              max_speed=speed)
     if "pitch" not in d:
         raise r.error("missing required key 'pitch' for a helical joint", f"{where}.pitch")
     pitch = float(units.to_length(r.number(d["pitch"], f"{where}.pitch")))
     return Joint.helical(name, axis, point, pitch=pitch, offset=offset, limits=limits,
-                         normalize=True)
+                         normalize=True, max_speed=speed)
 
-
-def _urdf_from_spec(r: Reader, spec: Any, source: str) -> UrdfSource:
-    d = r.mapping(spec, "urdf")
-    r.keys(d, "urdf", required=("sha256", "base_link", "tip_link"),
-           optional=("file", "text", "marker_links"))
-    if ("file" in d) == ("text" in d):
-        raise r.error("give file (the URDF's path) or text (the URDF itself), not both"
-                      if "file" in d else "missing required key 'file' (or 'text')",
-                      "urdf.text" if "file" in d else "urdf.file")
-    sha256 = r.string(d["sha256"], "urdf.sha256")
-    path, text = None, None
-    if "file" in d:
-        file = Path(r.string(d["file"], "urdf.file"))
-        if not file.is_absolute() and not source.startswith("<"):
-            file = Path(source).parent / file
-        path = os.fspath(file)
-    else:
-        text = r.string(d["text"], "urdf.text").encode("utf-8")
-        if hashlib.sha256(text).hexdigest() != sha256:
-            raise r.error("does not match urdf.sha256: the URDF text was changed since it was "
-                          "read; restore it, or remove the urdf section", "urdf.text")
-    links = d.get("marker_links", [])
-    if not isinstance(links, list) or not all(isinstance(x, str) and x for x in links):
-        raise r.error("expected a list of link names", "urdf.marker_links")
-    return UrdfSource(path=path, sha256=sha256,
-                      base_link=r.string(d["base_link"], "urdf.base_link"),
-                      tip_link=r.string(d["tip_link"], "urdf.tip_link"),
-                      marker_links=tuple(links), text=text)
-
-
-def _urdf_text(u: UrdfSource) -> str | None:
-    """A URDF read from no file (stdin, a pipe, a string, an expanded .xacro), as text
-    for the model file; None if it has a file, or is not UTF-8."""
-    if u.path is not None or u.text is None:
-        return None
-    try:
-        return u.text.decode("utf-8")
-    except UnicodeDecodeError:
-        return None
-
-
-def _urdf_to_spec(u: UrdfSource, folder: Path | None) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    if u.path is not None:
-        file = u.path
-        if folder is not None:
-            try:
-                file = os.path.relpath(u.path, folder.resolve())
-            except ValueError:  # another drive (Windows): keep it absolute
-                pass
-        out["file"] = file
-    else:
-        out["text"] = _urdf_text(u)
-    out.update({"sha256": u.sha256, "base_link": u.base_link, "tip_link": u.tip_link})
-    if u.marker_links:
-        out["marker_links"] = list(u.marker_links)
-    return out
 
 
 def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None,
@@ -420,8 +380,8 @@ def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None,
         out["stations"] = {st.name: pose_to_spec(st.pose, u) for st in model.stations}
     if model.joint_errors is not None:
         out["joint_errors"] = joint_errors_to_spec(model.joint_errors, model.joints, u)
-    if model.urdf is not None and (model.urdf.path is not None or _urdf_text(model.urdf)):
-        out["urdf"] = _urdf_to_spec(model.urdf, None if folder is None else Path(folder))
+    if model.urdf is not None and (model.urdf.path is not None or urdf_text(model.urdf)):
+        out["urdf"] = urdf_to_spec(model.urdf, None if folder is None else Path(folder))
     return out
 
 
@@ -442,4 +402,6 @@ def _joint_to_spec(j: Joint, u: Units) -> dict[str, Any]:
         spec["offset"] = to_file(j.offset)
     if j.limits is not None:
         spec["limits"] = [to_file(j.limits[0]), to_file(j.limits[1])]
+    if j.max_speed is not None:
+        spec["max_speed"] = to_file(j.max_speed)
     return spec

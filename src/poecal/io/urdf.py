@@ -11,7 +11,9 @@ continuous joints and ``Ad_J (0, axis)`` for prismatic joints.  Fixed joints are
 folded into the frames, ``M`` is the ``tip_link`` frame at ``q = 0``.  Axes are
 normalized (URDF axes are often not exactly unit).  Joint names and ``<limit>``
 lower/upper come from the URDF (continuous joints have no limits, and neither have
-joints whose limits exceed 1e6, the ``+-1e16`` some URDFs write for none).  Mimic,
+joints whose limits exceed 1e6, the ``+-1e16`` some URDFs write for none), and so does
+``<limit velocity>``, the joint's ``max_speed`` (rad/s, m/s; 0 or missing: unknown,
+negative: an error).  Mimic,
 floating and planar joints on the chain are refused.  Links fixed to the tip link
 can be named as tracker markers (``marker_links``): each becomes a marker at its
 origin in the tool frame.  The links' ``<inertial>`` masses and centres of mass
@@ -52,9 +54,11 @@ model's loads and gravity are not written (an
 the model was read from), and a URDF cannot
 hold non-geometric joint errors: a model with non-zero compliance or transmission
 harmonics is written without them, with a :class:`~poecal.io.ExportWarning`.  A model
-keeps no effort or velocity limits, but URDF requires both attributes in every
-``<limit>`` (urdfdom, and so ROS and pinocchio, refuse a limit without them): they
-are written as ``0`` and a comment in the file says they are placeholders.  A model
+keeps no effort limits, but URDF requires ``effort`` and ``velocity`` in every
+``<limit>`` (urdfdom, and so ROS and pinocchio, refuse a limit without them): effort is
+written as ``0``, and velocity as the joint's ``max_speed`` or ``0`` when unknown, and a
+comment in the file says so; a continuous joint with a ``max_speed`` gets a ``<limit>``
+with only ``effort`` and ``velocity``.  A model
 read from a URDF is written by :mod:`poecal.io.urdf_writer` instead, as that URDF.
 """
 
@@ -220,10 +224,11 @@ def _chain_model(chain: list[UrdfJoint], source: str) -> tuple[list[Joint], np.n
         a = a / np.linalg.norm(a)
         try:
             if j.type == "prismatic":
-                joints.append(Joint.prismatic(j.name, a, limits=j.limits, normalize=True))
+                joints.append(Joint.prismatic(j.name, a, limits=j.limits, normalize=True,
+                                              max_speed=j.velocity))
             else:
                 joints.append(Joint.revolute(j.name, a, T[:3, 3], limits=j.limits,
-                                             normalize=True))
+                                             normalize=True, max_speed=j.velocity))
         except ModelError as e:
             raise ModelError(e.message, source=source, where=where) from None
     return joints, T
@@ -330,9 +335,12 @@ def model_to_urdf_string(model: RobotModel, *, base_link: str = "base_link",
         ET.SubElement(el, "child", link=child)
         _origin_el(el, se3.inverse(T_parent) @ T)
         ET.SubElement(el, "axis", xyz=_fmt(j.axis))
+        speed = "0" if j.max_speed is None else repr(j.max_speed)
         if j.limits is not None:
             ET.SubElement(el, "limit", lower=repr(j.limits[0]), upper=repr(j.limits[1]),
-                          effort="0", velocity="0")
+                          effort="0", velocity=speed)
+        elif j.max_speed is not None and j.type == "revolute":  # continuous
+            ET.SubElement(el, "limit", effort="0", velocity=speed)
         parent, T_parent = child, T
     _fixed(robot, f"{tool_link}_fixed_joint", parent, tool_link, se3.inverse(T_parent) @ m.home)
     for mk in m.markers:
@@ -348,6 +356,10 @@ def model_to_urdf_string(model: RobotModel, *, base_link: str = "base_link",
         robot.insert(0, ET.Comment(
             " written by poecal from a model without a URDF source: one link per joint, "
             "frames parallel to the base at zero; effort=\"0\" velocity=\"0\" are "
-            "placeholders (URDF requires them; the model does not know them) "))
+            "placeholders (URDF requires them; the model does not know them) "
+            if all(j.max_speed is None for j in m.joints) else
+            " written by poecal from a model without a URDF source: one link per joint, "
+            "frames parallel to the base at zero; effort=\"0\" is a placeholder and so is "
+            "velocity=\"0\" (URDF requires them; the model does not know them) "))
     ET.indent(robot)
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"

@@ -41,11 +41,12 @@ __all__ = ["UrdfJoint", "tag_end", "read_urdf_bytes", "parse_urdf", "read_tree",
 
 class UrdfJoint:
     """One ``<joint>`` of a URDF: name, type, parent and child links, origin (4x4),
-    axis (as written), limits, mimic flag, and ``where`` (``"line N: joint 'NAME'"``, for
+    axis (as written), limits, velocity (``<limit velocity>``, None if 0 or missing), mimic
+    flag, and ``where`` (``"line N: joint 'NAME'"``, for
     messages)."""
 
-    __slots__ = ("name", "type", "parent", "child", "origin", "axis", "limits", "mimic",
-                 "where")
+    __slots__ = ("name", "type", "parent", "child", "origin", "axis", "limits", "velocity",
+                 "mimic", "where")
 
     def __init__(self, **kw):
         for k, v in kw.items():
@@ -299,12 +300,21 @@ def _joint(el: ET.Element, known: set[str], links: list[str], source: str) -> Ur
         # beyond MAX_COORDINATE (URDFs write +-1e16 for "unlimited"): no limits
         big = max(abs(lo), abs(hi)) > MAX_COORDINATE
         limits = (float(lo), float(hi)) if lo <= hi and not big else None
+    velocity = None
+    if jtype in ("revolute", "continuous", "prismatic") and lim is not None \
+            and lim.get("velocity") is not None:
+        v = _floats(lim.get("velocity"), 1, [0], source, f"{where} limit velocity")[0]
+        if v < 0:
+            raise ModelError(f"<limit velocity> must be 0 (unknown) or positive, got {v:g}",
+                             source=source, where=where)
+        velocity = float(v) if v > 0 else None
     axis_el = el.find("axis")
     return UrdfJoint(name=name, type=jtype, parent=ends["parent"], child=ends["child"],
                      origin=_origin(el.find("origin"), source, where),
                      axis=_floats(None if axis_el is None else axis_el.get("xyz"), 3,
                                   [1, 0, 0], source, f"{where} axis"),
-                     limits=limits, mimic=el.find("mimic") is not None, where=where)
+                     limits=limits, velocity=velocity, mimic=el.find("mimic") is not None,
+                     where=where)
 
 
 def _refuse_loops(by_child: dict[str, UrdfJoint], source: str) -> None:

@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike
 from poecal.errors import ModelError
 from poecal.kinematics.joint_errors import JointErrors, frozen_array
 from poecal.kinematics.stations import Station, rigid_pose
+from poecal.kinematics.urdf_source import UrdfSource
 
 __all__ = ["Joint", "Marker", "RobotModel", "JointType", "UrdfSource", "Station"]
 
@@ -67,6 +68,9 @@ class Joint:
         Joint zero offset added to the reading (rad, or m for prismatic).
     limits : tuple of float or None
         ``(lower, upper)`` of the joint reading, same units as the reading.
+    max_speed : float or None
+        The joint's speed limit (rad/s; m/s for prismatic), positive, or None if
+        unknown: what a move takes (:mod:`poecal.calibration.planning.order`).
     """
 
     name: str
@@ -74,6 +78,7 @@ class Joint:
     screw: np.ndarray
     offset: float = 0.0
     limits: tuple[float, float] | None = None
+    max_speed: float | None = None
 
     def __post_init__(self) -> None:
         where = f"joint {self.name!r}"
@@ -112,37 +117,49 @@ class Joint:
                 raise ModelError(f"limits must be finite with lower <= upper, got {self.limits}",
                                  where=where)
             object.__setattr__(self, "limits", (lo, hi))
+        if self.max_speed is not None:
+            v = float(self.max_speed)
+            if not (np.isfinite(v) and v > 0):
+                raise ModelError(f"max_speed must be positive and finite, got {self.max_speed}",
+                                 where=where)
+            object.__setattr__(self, "max_speed", v)
 
     # -- constructors ------------------------------------------------------------------
     @classmethod
     def revolute(cls, name: str, axis: ArrayLike, point: ArrayLike = (0, 0, 0), *,
                  offset: float = 0.0, limits: tuple[float, float] | None = None,
-                 normalize: bool = False) -> Joint:
+                 normalize: bool = False, max_speed: float | None = None) -> Joint:
         """Revolute joint about unit ``axis`` through ``point`` (base frame, metres)."""
         w = _unit(axis, f"joint {name!r} axis", normalize=normalize)
         p = frozen_array(point, (3,), f"joint {name!r} point")
-        return cls(name, "revolute", np.concatenate([w, -np.cross(w, p)]), offset, limits)
+        return cls(name, "revolute", np.concatenate([w, -np.cross(w, p)]), offset, limits,
+                   max_speed)
 
     @classmethod
     def prismatic(cls, name: str, axis: ArrayLike, *, offset: float = 0.0,
-                  limits: tuple[float, float] | None = None, normalize: bool = False) -> Joint:
+                  limits: tuple[float, float] | None = None, normalize: bool = False,
+                  max_speed: float | None = None) -> Joint:
         """Prismatic joint translating along unit ``axis`` (base frame)."""
         u = _unit(axis, f"joint {name!r} axis", normalize=normalize)
-        return cls(name, "prismatic", np.concatenate([np.zeros(3), u]), offset, limits)
+        return cls(name, "prismatic", np.concatenate([np.zeros(3), u]), offset, limits,
+                   max_speed)
 
     @classmethod
     def helical(cls, name: str, axis: ArrayLike, point: ArrayLike = (0, 0, 0), *,
                 pitch: float, offset: float = 0.0,
-                limits: tuple[float, float] | None = None, normalize: bool = False) -> Joint:
+                limits: tuple[float, float] | None = None, normalize: bool = False,
+                max_speed: float | None = None) -> Joint:
         """Helical (screw) joint: rotation about ``axis`` with ``pitch`` metres per radian."""
         w = _unit(axis, f"joint {name!r} axis", normalize=normalize)
         p = frozen_array(point, (3,), f"joint {name!r} point")
         h = float(pitch)
-        return cls(name, "helical", np.concatenate([w, -np.cross(w, p) + h * w]), offset, limits)
+        return cls(name, "helical", np.concatenate([w, -np.cross(w, p) + h * w]), offset, limits,
+                   max_speed)
 
     @classmethod
     def from_screw(cls, name: str, screw: ArrayLike, *, type: JointType | None = None,
-                   offset: float = 0.0, limits: tuple[float, float] | None = None) -> Joint:
+                   offset: float = 0.0, limits: tuple[float, float] | None = None,
+                   max_speed: float | None = None) -> Joint:
         """Joint from a raw screw; the type is inferred when not given."""
         s = frozen_array(screw, (6,), f"joint {name!r} screw")
         if type is None:
@@ -152,7 +169,7 @@ class Joint:
                 type = "revolute"
             else:
                 type = "helical"
-        return cls(name, type, s, offset, limits)
+        return cls(name, type, s, offset, limits, max_speed)
 
     # -- derived quantities ------------------------------------------------------------
     @property
@@ -182,43 +199,26 @@ class Joint:
 class Marker:
     """A point fixed in the tool frame (e.g. a laser-tracker reflector), metres.
 
-    ``fixed`` markers are known exactly and never estimated by calibration.
+    ``fixed`` markers are known exactly and never estimated by calibration.  ``normal``
+    (optional, tool frame) is the unit direction the marker faces (a reflector's
+    axis), normalized here, for a tracker's acceptance angle; None if unknown.
     """
 
     name: str
     position: np.ndarray
     fixed: bool = False
+    normal: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "position",
                            frozen_array(self.position, (3,), f"marker {self.name!r}"))
-
-
-@dataclass(frozen=True)
-class UrdfSource:
-    """The URDF a model's chain was read from, so that a URDF written from the model can be
-    that file with only the calibrated joints changed (:mod:`poecal.io.urdf`).
-
-    Attributes
-    ----------
-    path : str or None
-        The file (absolute), or None for URDF text given directly.
-    sha256 : str
-        Of the URDF's bytes: a later write checks the file is still the one read.
-    base_link, tip_link : str
-        The chain.
-    marker_links : tuple of str
-        Links fixed to the tip that are the model's markers.
-    text : bytes or None
-        The URDF itself, when it was read in this process (not stored in model files).
-    """
-
-    path: str | None
-    sha256: str
-    base_link: str
-    tip_link: str
-    marker_links: tuple[str, ...] = ()
-    text: bytes | None = field(default=None, repr=False, compare=False)
+        if self.normal is not None:
+            nv = frozen_array(self.normal, (3,), f"marker {self.name!r} normal")
+            if float(np.linalg.norm(nv)) < 1e-12:
+                raise ModelError("the normal has zero length", where=f"marker {self.name!r}")
+            unit = np.array(nv / np.linalg.norm(nv))
+            unit.setflags(write=False)
+            object.__setattr__(self, "normal", unit)
 
 
 @dataclass(frozen=True, eq=False)
@@ -335,6 +335,11 @@ class RobotModel:
         """Which joints slide (values in m), shape ``(n,)`` of bool; the others (revolute,
         helical) turn (values in rad)."""
         return np.array([j.type == "prismatic" for j in self.joints], dtype=bool)
+
+    @property
+    def max_speeds(self) -> np.ndarray:
+        """The joints' speed limits (rad/s; m/s prismatic), nan where unknown, shape ``(n,)``."""
+        return np.array([np.nan if j.max_speed is None else j.max_speed for j in self.joints])
 
     @property
     def marker_names(self) -> tuple[str, ...]:
