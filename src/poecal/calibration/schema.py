@@ -386,4 +386,9 @@ class PlanDict(TypedDict):
     #: accuracy (median); null when all the candidates do not
     evaluation_configurations: int  #: configurations the accuracy is averaged over
     excursions: int  #: DETMAX excursions that improved the design
-    q: list[list[float]]  #: the planned configurations (rad; m for prismatic joints)
+    move_time: float | None  #: s, driving ``q`` in its order from ``start`` (each move
+    #: ``max_i |dq_i| / vmax_i``); null when the joint speeds are unknown
+    unordered_move_time: float | None  #: s, the same in the order DETMAX chose them
+    start: list[float] | None  #: the configuration the moves start from; null if none
+    q: list[list[float]]  #: the planned configurations in the order to drive them (rad; m
+    #: for prismatic joints; DETMAX's order when ``move_time`` is null)

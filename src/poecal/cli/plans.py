@@ -30,7 +30,8 @@ __all__ = ["OPTIONS", "CANDIDATE_STAGES", "option_errors", "add_measured",
 OPTIONS = {"n": "-n", "n_candidates": "--pool", "candidates": "--candidates",
            "margin": "--limits-margin", "range": "--range", "cone": "--cone",
            "min_distance": "--min-distance-deg", "markers": "--markers", "kind": "--kind",
-           "criterion": "--criterion", "position": "--tracker", "pool": "--pool"}
+           "criterion": "--criterion", "position": "--tracker", "pool": "--pool",
+           "start": "--start", "joint_speeds": "--joint-speed-deg-s"}
 
 
 #: The library's arguments whose errors, with a ``--candidates`` file, are about that file.
@@ -149,6 +150,13 @@ def describe(plan: poecal.Plan, output: str) -> list[str]:
     eq = plan.random_equivalent
     lines.append("random configurations for the same predicted accuracy: "
                  + (str(eq) if eq is not None else f"more than all {candidates} candidates"))
+    if plan.move_time is not None:
+        lines.append(f"move time: {plan.move_time:.1f} s in the order written"
+                     + ("" if plan.start is None else " from --start")
+                     + f" ({plan.unordered_move_time:.1f} s in the order chosen)")
+    else:
+        lines.append("move time: unknown (the model has no joint speed limits; give "
+                     "--joint-speed-deg-s to order the plan for the least move time)")
     if plan.criterion != "I":
         lines.append(f"criterion {plan.criterion}: {short_quantity(plan.value, digits=4)} planned, "
                      f"{short_quantity(plan.random_value, digits=4)} random (median)")

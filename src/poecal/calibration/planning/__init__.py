@@ -5,7 +5,8 @@ configurations and on the moves between them: the joint limits, the tracker's ra
 and cone), ``workspace`` (where a plan may go: joint ranges, the candidates the
 constraints leave, the measurements a plan gives), ``design`` (the linearized
 calibration at the candidates and the I, D, O1, O3 criteria), ``exchange`` (DETMAX)
-and ``plan`` (:func:`plan_configurations` -> :class:`Plan`).
+``order`` (the order to drive the plan in: the least total move time) and ``plan``
+(:func:`plan_configurations` -> :class:`Plan`).
 """
 
 from poecal.calibration.planning.constraints import (
@@ -24,6 +25,7 @@ from poecal.calibration.planning.design import (
     update_objectives,
 )
 from poecal.calibration.planning.exchange import exchange
+from poecal.calibration.planning.order import drive_order, joint_speeds, move_times, path_time
 from poecal.calibration.planning.plan import Plan, plan_configurations
 from poecal.calibration.planning.workspace import (
     Stages,
@@ -38,4 +40,5 @@ from poecal.calibration.planning.workspace import (
 __all__ = ["CRITERIA", "DesignSpace", "Plan", "design_space", "exchange", "update_objectives",
            "plan_configurations", "Tracker", "Stages", "measured_points", "planned_measurements",
            "joint_bounds", "candidate_configurations", "default_constraints", "Check",
-           "Constraint", "Constraints", "JointLimits", "TrackerRange", "TrackerCone", "Condition"]
+           "Constraint", "Constraints", "JointLimits", "TrackerRange", "TrackerCone", "Condition",
+           "drive_order", "joint_speeds", "move_times", "path_time"]

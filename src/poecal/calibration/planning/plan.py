@@ -5,7 +5,8 @@ constraints allow (:mod:`~poecal.calibration.planning.workspace`,
 :mod:`~poecal.calibration.planning.constraints`), linearizes the calibration at them
 (:mod:`~poecal.calibration.planning.design`: the identifiable subspace and the I, D,
 O1, O3 criteria), chooses ``N`` by DETMAX (:mod:`~poecal.calibration.planning.exchange`)
-and compares the plan with random ``N``-subsets of the same candidates (:class:`Plan`).
+and compares the plan with random ``N``-subsets of the same candidates (:class:`Plan`),
+which it gives in the order to drive it (:mod:`~poecal.calibration.planning.order`).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from poecal.calibration.identification.spec import ParameterSpec
 from poecal.calibration.planning.constraints import Check, Constraint, Constraints
 from poecal.calibration.planning.design import CRITERIA, DesignSpace, design_space
 from poecal.calibration.planning.exchange import exchange
+from poecal.calibration.planning.order import drive_order, joint_speeds, path_time
 from poecal.calibration.planning.workspace import (
     Stages,
     Tracker,
@@ -42,7 +44,8 @@ class Plan:
     Attributes
     ----------
     q : ndarray, shape (N, n)
-        The configurations to measure (rad; m for prismatic joints).
+        The configurations to measure (rad; m for prismatic joints), in the order to drive
+        them when the joint speeds are known (:attr:`move_time` not None).
     criterion : str
     value : float
         The plan's criterion (:meth:`DesignSpace.value`).
@@ -66,6 +69,14 @@ class Plan:
     moves : tuple of Check
         The constraints' verdicts on the moves between consecutive configurations of
         ``q`` (:meth:`Constraints.check_moves`; none of today's checks moves).
+    move_time : float or None
+        Seconds to drive ``q`` in its order, from ``start`` when given
+        (:func:`~poecal.calibration.planning.order.path_time`); None when the joint
+        speeds are unknown (then ``q`` is in the order DETMAX chose them).
+    unordered_move_time : float or None
+        The same for the order DETMAX chose them in, for comparison.
+    start : ndarray, shape (n,), or None
+        The configuration the robot starts from, if given.
     """
 
     q: np.ndarray
@@ -81,6 +92,9 @@ class Plan:
     n_evaluation: int
     space: DesignSpace
     moves: tuple[Check, ...] = ()
+    move_time: float | None = None
+    unordered_move_time: float | None = None
+    start: np.ndarray | None = None
 
     def as_dict(self) -> PlanDict:
         sp = self.space
@@ -96,6 +110,8 @@ class Plan:
             "random_position_std_rms": self.random_position_std_rms,
             "random_draws": self.random_draws, "random_equivalent": self.random_equivalent,
             "evaluation_configurations": self.n_evaluation, "excursions": self.excursions,
+            "move_time": self.move_time, "unordered_move_time": self.unordered_move_time,
+            "start": None if self.start is None else self.start.tolist(),
             "q": self.q.tolist()}
 
 
@@ -140,7 +156,8 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
                         min_distance: float = 0.0, sigmas: Sigmas = Sigmas(),
                         n_evaluation: int = 500, random_draws: int = 20,
                         rng: np.random.Generator | None = None,
-                        constraints: Iterable[Constraint] = ()) -> Plan:
+                        constraints: Iterable[Constraint] = (), start: np.ndarray | None = None,
+                        joint_speeds: np.ndarray | None = None) -> Plan:
     """``n`` configurations to measure to calibrate ``parameters`` (the design and
     exchange modules).
 
@@ -152,6 +169,11 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     moves between them is in :attr:`Plan.moves`.  ``I``
     averages over ``n_evaluation`` random configurations within the limits.  ``kind``
     and ``markers`` as in :func:`planned_measurements`; ``rng`` defaults to seed 0.
+    The plan is ordered for the least move time from ``start`` (the robot's
+    configuration, ``(n_joints,)``, optional) with ``joint_speeds`` (rad/s, m/s: one
+    value or one per joint) or else the model's :attr:`~RobotModel.max_speeds`
+    (:mod:`~poecal.calibration.planning.order`); without either it keeps DETMAX's order
+    (``move_time`` None), and a ``start`` then is an error naming the missing speeds.
     Errors name the argument at fault in ``where``.
     """
     checks.require_model(model)
@@ -161,6 +183,9 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
             candidates, "candidates", (None, model.n_joints), what="joint values",
             hint=checks.file_hint(candidates, "read it with poecal.load_joints({}, model)"))
     n_candidates = checks.require_count(n_candidates, "n_candidates")
+    speeds = _speeds(model, joint_speeds, start)
+    if start is not None:
+        start = checks.require_array(start, "start", (model.n_joints,), what="joint values")
     margin = checks.require_number(margin, "margin", 0.0, 0.5, below=True)
     checks.require_type(tracker, Tracker, "tracker", "a Tracker or None", "e.g. poecal."
                         "Tracker(position=(2.5, 0, 0.8), range_m=(1.5, 6))", optional=True)
@@ -198,8 +223,23 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     allowed = default_constraints(model, margin=margin, tracker=tracker, kind=kind,
                                   markers=markers) + more
     chosen = space.q[design]
+    times: tuple[float | None, float | None] = (None, None)
+    if speeds is not None:
+        unordered = path_time(chosen, speeds, start)
+        chosen = chosen[drive_order(chosen, speeds, start)]
+        times = (path_time(chosen, speeds, start), unordered)
     return Plan(chosen, criterion, space.value(design, criterion), acc, random_value,
                 random_acc, random_draws if n < len(space.q) else 1,
                 _random_equivalent(space, n, acc, rand, random_draws),
                 stages, accepted, n_evaluation, space,
-                allowed.check_moves(model, chosen[:-1], chosen[1:]))
+                allowed.check_moves(model, chosen[:-1], chosen[1:]), *times,
+                None if start is None else np.array(start))
+
+
+def _speeds(model: RobotModel, given: np.ndarray | None, start: np.ndarray | None
+            ) -> np.ndarray | None:
+    """The joint speeds to order the plan with; None (no order) when unknown and no
+    ``start`` asks for one."""
+    if given is None and start is None and np.isnan(model.max_speeds).any():
+        return None
+    return joint_speeds(model, given)

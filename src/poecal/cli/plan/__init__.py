@@ -12,7 +12,7 @@ import poecal
 from poecal.cli import arguments, plans
 from poecal.cli.context import Console, session
 from poecal.cli.options import ModelSource
-from poecal.cli.plan.options import PlanOptions
+from poecal.cli.plan.options import PlanOptions, add_motion
 from poecal.report import json_text
 
 HELP = "choose the configurations to measure (optimal experimental design)"
@@ -60,6 +60,7 @@ def register(sub, common) -> None:
                    help="least joint-space distance between planned configurations (degrees, "
                         "Euclidean over the revolute joints; default 0)")
     arguments.add_sigmas(p)
+    add_motion(p)
     p.add_argument("--degrees", action="store_true",
                    help="write revolute joints in degrees (_deg columns)")
     p.add_argument("--seed", type=arguments.integer(), default=0, help="random seed (default 0)")
@@ -71,9 +72,10 @@ def run(args: argparse.Namespace) -> int:
     opts = PlanOptions.from_args(args)
     with session(ModelSource.from_args(args), joints=args.candidates,
                  outputs=[args.output, args.json]) as (inputs, out):
+        motion = opts.motion(inputs.model)
         with plans.option_errors(inputs.model, args.model, args.candidates):
             plan = poecal.plan_configurations(inputs.model, opts.n, candidates=inputs.joints,
-                                              **opts.kwargs())
+                                              **opts.kwargs(), **motion)
         out.write_text(args.output, plans.joints_csv(inputs.model, plan.q, opts.degrees))
         if args.json:
             out.write_text(args.json, json_text({**plan.as_dict(),

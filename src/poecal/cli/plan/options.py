@@ -14,7 +14,20 @@ from poecal.cli.options import numbers, positive, sigmas, split_names
 from poecal.cli.plans import option_errors
 from poecal.errors import DataError
 
-__all__ = ["PlanOptions"]
+__all__ = ["PlanOptions", "add_motion"]
+
+
+def add_motion(p: argparse.ArgumentParser) -> None:
+    """``--start`` and ``--joint-speed-deg-s``: where the moves start and how fast."""
+    p.add_argument("--start", metavar="Q1,...,Qn",
+                   help="the robot's configuration the plan starts from, one value per joint "
+                        "in the plan's units (radians, or degrees with --degrees; metres for "
+                        "prismatic joints); write --start=-1,... when Q1 is negative")
+    p.add_argument("--joint-speed-deg-s", metavar="V[,V...]",
+                   help="joint speed limits: one for every joint or one per joint, deg/s "
+                        "(mm/s for prismatic joints); default the model's (a URDF's <limit "
+                        "velocity>, a model file's max_speed). The plan is written in the "
+                        "order of least total move time (each move max |dq_i| / v_i)")
 
 
 @dataclass(frozen=True)
@@ -36,6 +49,8 @@ class PlanOptions:
     degrees: bool = False
     sigma_position_um: float = 10.0
     sigma_rotation_urad: float = 100.0
+    start: tuple[float, ...] | None = None
+    joint_speed_deg_s: tuple[float, ...] | None = None
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> PlanOptions:
@@ -54,7 +69,9 @@ class PlanOptions:
                    positive(args.min_distance_deg, "--min-distance-deg", zero=True),
                    args.pool, args.seed, args.degrees,
                    positive(args.sigma_position_um, "--sigma-position-um"),
-                   positive(args.sigma_rotation_urad, "--sigma-rotation-urad"))
+                   positive(args.sigma_rotation_urad, "--sigma-rotation-urad"),
+                   vector(args.start, "--start", None),
+                   vector(args.joint_speed_deg_s, "--joint-speed-deg-s", None))
         opts.instrument()  # a bad --range or --cone fails here, before any work
         return opts
 
@@ -77,6 +94,27 @@ class PlanOptions:
                 "min_distance": np.deg2rad(self.min_distance_deg),
                 "sigmas": sigmas(self.sigma_position_um, self.sigma_rotation_urad),
                 "rng": np.random.default_rng(self.seed)}
+
+    def motion(self, model: poecal.RobotModel) -> dict:
+        """``start`` and ``joint_speeds`` of :func:`poecal.plan_configurations`, in SI (the
+        revolute joints' degrees with ``--degrees`` and deg/s to radians, mm/s to m/s)."""
+        n, rev = model.n_joints, ~model.prismatic
+        out: dict = {"start": None, "joint_speeds": None}
+        if self.start is not None:
+            if len(self.start) != n:
+                raise DataError(f"expected {n} comma-separated numbers (one per joint), got "
+                                f"{len(self.start)}", where="--start")
+            q = np.array(self.start)
+            out["start"] = np.where(rev & self.degrees, np.deg2rad(q), q)
+        if self.joint_speed_deg_s is not None:
+            v = np.array(self.joint_speed_deg_s)
+            if len(v) not in (1, n):
+                raise DataError(f"expected 1 or {n} comma-separated numbers, got {len(v)}",
+                                where="--joint-speed-deg-s")
+            if not np.all(v > 0):
+                raise DataError("joint speeds must be positive", where="--joint-speed-deg-s")
+            out["joint_speeds"] = np.where(rev, np.deg2rad(v), v / 1000.0)
+        return out
 
     def record(self) -> dict:
         """The options as given, for the JSON's ``options``."""
