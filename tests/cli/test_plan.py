@@ -31,7 +31,7 @@ def test_plan_writes_the_configurations_and_its_figures(cli, planned, tmp_path):
     puma = poecal.robots.load("puma560")
     q = pio.load_joints(planned / "plan.csv", puma)
     header = (planned / "plan.csv").read_text().splitlines()[0]
-    assert header == ",".join(puma.joint_names)
+    assert header == ",".join(puma.joint_names) + ",measure"  # issue 20: the measure column
     s = json.loads((planned / "plan.json").read_text())
     assert set(typing.get_type_hints(PlanDict)) <= set(s)
     assert set(s) - set(typing.get_type_hints(PlanDict)) == {"parameter_set", "inputs",
@@ -91,7 +91,8 @@ def test_degrees_pose_data_and_a_candidate_file(cli, planned, tmp_path):
             planned / "plan.csv", "--kind", "pose", "--degrees", "--criterion", "D",
             "--json", tmp_path / "p.json")
     assert r.code == 0, r.err
-    assert out.read_text().splitlines()[0] == ",".join(f"{n}_deg" for n in puma.joint_names)
+    assert out.read_text().splitlines()[0] == ",".join(f"{n}_deg" for n in puma.joint_names) \
+        + ",measure"  # issue 20: the measure column
     q = pio.load_joints(out, puma)
     cand = {tuple(x) for x in pio.load_joints(planned / "plan.csv", puma)}
     assert all(tuple(x) in cand for x in np.array(json.loads((tmp_path / "p.json")

@@ -86,12 +86,17 @@ def add_measured(p: argparse.ArgumentParser) -> None:
                         "model's)")
 
 
-def joints_csv(model: poecal.RobotModel, q: np.ndarray, degrees: bool = False) -> str:
+def joints_csv(model: poecal.RobotModel, q: np.ndarray, degrees: bool = False,
+               measure: np.ndarray | None = None) -> str:
     """A joints-only CSV of ``q`` ``(N, n)``: the model's joint names (radians / metres, or
-    ``_deg`` columns for the revolute joints with ``degrees``); ``load_joints`` reads it."""
+    ``_deg`` columns for the revolute joints with ``degrees``) and ``measure``, 1 for a
+    configuration to measure, 0 for a via configuration (default: every row 1;
+    :mod:`poecal.io.csv_measure`); ``load_joints`` reads it, without the vias."""
     rev = ~model.prismatic & degrees
     header = [f"{name}_deg" if r else name for name, r in zip(model.joint_names, rev)]
-    return csv_text(header, np.where(rev, np.rad2deg(q), q).tolist())
+    flags = np.ones(len(q), dtype=int) if measure is None else np.asarray(measure, dtype=int)
+    values = np.where(rev, np.rad2deg(q), q).tolist()
+    return csv_text([*header, "measure"], [[*row, int(f)] for row, f in zip(values, flags)])
 
 
 @contextlib.contextmanager

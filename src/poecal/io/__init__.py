@@ -11,6 +11,7 @@ from poecal.io import atomic
 from poecal.io._schema import read_document, write_document
 from poecal.io._warnings import ExportWarning, UnitsWarning, warn_joint_errors_dropped
 from poecal.io.atomic import atomic_write_bytes, atomic_write_text, check_output_path
+from poecal.io.csv_measure import ViaRowsWarning
 from poecal.io.csv_table import NUMBER, csv_text, is_number
 from poecal.io.csv_values import JointLimitWarning
 from poecal.io.dh import (
@@ -50,6 +51,7 @@ __all__ = [
     "write_document",
     "UnitsWarning",
     "JointLimitWarning",
+    "ViaRowsWarning",
     "ExportWarning",
     "warn_joint_errors_dropped",
     "Source",

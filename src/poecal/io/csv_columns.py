@@ -27,7 +27,10 @@ and inside a name spaces and ``-`` count as ``_`` (``Point Name`` is ``point_nam
 * time stamp (joins only): ``time``, ``timestamp``, ``time_stamp``, ``t``, ``stamp``,
   ``datetime``, ``date_time`` (s or ms; or ISO 8601 date-times, no unit);
 * sequence number (joins only): ``seq``, ``sequence``, ``index``, ``idx``, ``n``,
-  ``no``, ``nr``, ``sample``.
+  ``no``, ``nr``, ``sample``;
+* ``measure`` (joints files, measurement files, joint logs; no unit): ``1`` for a
+  configuration to measure, ``0`` for a via configuration the robot only passes
+  through; readers drop the ``0`` rows (:mod:`poecal.io.csv_measure`).
 
 A unit the quantity does not take (``q1 [mm]`` on a revolute joint, ``x [deg]``,
 ``x [in]``) is an error, and so are two columns for one quantity (``x`` and
@@ -77,6 +80,7 @@ ALIASES: dict[str, tuple[str, ...]] = {
     "seq": ("seq", "sequence", "index", "idx", "n", "no", "nr", "sample"),
 }
 _QUANTITY = {name: q for q, names in ALIASES.items() for name in names}
+_QUANTITY["measure"] = "measure"
 _QUANTITY.update({c: c for c in _KIND_COLUMNS if c not in ALIASES})
 #: Every column name with a meaning of its own (normalized: lower case, ``_``); a joint
 #: may not be named so (:mod:`poecal.io.names`).
@@ -88,7 +92,8 @@ _UNIT_OK[None] = {None: None}
 _UNIT_CLASS = {**{c.name: c.quantity for c in _KIND_COLUMNS.values() if c.quantity},
                "time": "time"}
 _WHAT = {**{c.name: c.meaning for c in _KIND_COLUMNS.values()},
-         "station": "station", "time": "time stamp", "seq": "sequence number"}
+         "station": "station", "time": "time stamp", "seq": "sequence number",
+         "measure": "measure flag"}
 _UNIT_SPELLINGS = {"mm": "mm", "m": "m", "deg": "deg", "°": "deg", "rad": "rad", "s": "s",
                    "ms": "ms"}
 _BRACKETED = re.compile(r"^(?P<name>.*?\S)\s*(?:\[(?P<b>[^\[\]]*)\]|\((?P<p>[^()]*)\))$")
@@ -98,11 +103,11 @@ _SEPARATORS = re.compile(r"[\s\-]+")
 Mode = Literal["joints", "measurements", "targets", "tracker", "joint_log"]
 _JOINT = "joint"
 _ALLOWED: dict[str, set[str]] = {
-    "joints": {_JOINT},
+    "joints": {_JOINT, "measure"},
     "targets": {_JOINT, *(c.name for c in POSE.csv_columns if c.required)},  # a whole pose
-    "measurements": {_JOINT, *_KIND_COLUMNS, "station"},
+    "measurements": {_JOINT, *_KIND_COLUMNS, "station", "measure"},
     "tracker": {*(c.name for c in POSITION_KIND.csv_columns), "station", "time", "seq"},
-    "joint_log": {_JOINT, "time", "seq"},
+    "joint_log": {_JOINT, "time", "seq", "measure"},
 }
 
 
@@ -151,11 +156,14 @@ class Columns:
     time_unit: str | None = None   # "ms" or None (s)
     seq: int | None = None
     kind: str | None = None        # measurements: the kind the columns hold (poecal.data.kinds)
+    measure: int | None = None     # 1 measure, 0 via (poecal.io.csv_measure)
 
     @property
     def text_columns(self) -> list[int]:
-        """The columns that hold labels or date-times, not numbers."""
-        return [c for c in (self.marker, self.station, self.time) if c is not None]
+        """The columns that hold labels or date-times (or a measure flag, read as written),
+        not numbers."""
+        return [c for c in (self.marker, self.station, self.time, self.measure)
+                if c is not None]
 
 
 def _joint(h: str, base: str, names: list[str], by_lower: dict[str, int],
@@ -253,7 +261,8 @@ def classify(t: Table, model: RobotModel, *, mode: Mode) -> Columns:
     cols = Columns([joints[k][0] for k in sorted(joints)], [joints[k][1] for k in sorted(joints)],
                    None, None, None, col("marker"), col("sigma_position"),
                    unit_of("sigma_position"), col("sigma_rotation"), unit_of("sigma_rotation"),
-                   col("station"), col("time"), unit_of("time"), col("seq"))
+                   col("station"), col("time"), unit_of("time"), col("seq"),
+                   measure=col("measure"))
     if mode in ("joints", "joint_log") or (mode == "targets" and not
                                           any(c in found for c in POSITION + QUATERNION)):
         return cols
@@ -307,11 +316,12 @@ def _unknown(h: str, base: str, model: RobotModel, mode: Mode) -> str:
     if m is not None and m > n and _JOINT in _ALLOWED[mode]:
         return (f"unknown column {h!r}: the model {model.name!r} has {n} joints "
                 f"({', '.join(names)})")
-    others = {"joints": "", "joint_log": ", a time stamp (time, timestamp, t, stamp) or a "
-                                         "sequence number (seq, sequence, index, n)",
+    others = {"joints": ", measure", "joint_log": ", a time stamp (time, timestamp, t, "
+                                                  "stamp), a sequence number (seq, sequence, "
+                                                  "index, n) or measure",
               "targets": ", x, y, z, qx, qy, qz, qw",
               "measurements": ", x, y, z, qx, qy, qz, qw, marker, sigma_position, "
-                              "sigma_rotation, station"}
+                              "sigma_rotation, station, measure"}
     if mode == "tracker":
         return (f"unknown column {h!r}; expected x, y, z, a point name (marker, point, name, "
                 "target), station, sigma_position, a time stamp (time, timestamp, t, stamp) or "

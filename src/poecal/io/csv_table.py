@@ -98,6 +98,16 @@ class Table:
         if self.block is None:
             check_widths(self)
 
+    def keep(self, mask: np.ndarray) -> None:
+        """Keep only the data rows where ``mask`` is true (after :meth:`load`)."""
+        idx = np.flatnonzero(mask)
+        lines = self.lines
+        if self.block is not None:
+            self.block = self.block[idx]
+        if self._rows is not None:
+            self._rows = [self._rows[i] for i in idx.tolist()]
+        self._lines = [lines[i] for i in idx.tolist()]
+
 
 def _delimiter(text: str) -> str:
     """``,`` unless the header line has none and uses ``;`` or tabs (spreadsheet exports)."""

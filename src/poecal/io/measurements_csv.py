@@ -83,6 +83,7 @@ from poecal.data.measurements import Measurements, require_measurements
 from poecal.errors import DataError
 from poecal.io.atomic import atomic_write_text
 from poecal.io.csv_columns import POSITION, QUATERNION, Columns, classify
+from poecal.io.csv_measure import skip_vias
 from poecal.io.csv_table import Table, csv_text, read_table
 from poecal.io.csv_values import (
     joint_matrix,
@@ -102,12 +103,15 @@ __all__ = ["load_measurements", "dump_measurements", "load_joints", "dump_poses"
 def load_joints(path: str | os.PathLike, model: RobotModel) -> np.ndarray:
     """Joint readings from a CSV with only joint columns, shape ``(m, n)``, SI units.
 
-    Column names and units as in :func:`load_measurements`.
+    Column names and units as in :func:`load_measurements`; rows with ``measure`` 0
+    (via configurations, :mod:`poecal.io.csv_measure`) are left out, with a
+    :class:`~poecal.io.csv_measure.ViaRowsWarning`.
     """
     require_model(model)
     t = read_table(path)
     cols = classify(t, model, mode="joints")
     t.load(cols.text_columns)
+    skip_vias(t, cols.measure)
     return joint_matrix(t, model, cols, limits=True)
 
 
@@ -128,6 +132,7 @@ def load_measurements(path: str | os.PathLike, model: RobotModel) -> Measurement
     t = read_table(path)
     cols = classify(t, model, mode="measurements")
     t.load(cols.text_columns)
+    skip_vias(t, cols.measure)
     q = joint_matrix(t, model, cols, limits=True)
     pos = positions(t, cols)
     sp = sigma_column(t, cols.sigma_p, cols.sigma_p_unit)

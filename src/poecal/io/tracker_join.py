@@ -27,7 +27,10 @@ JOINTS file
 -----------
 The controller's joint log: the model's joint columns (names or ``q1..qn``, units as
 in a measurement file) and a time stamp and/or sequence column, one row per logged
-configuration.  Any other column, in either file, is an error.
+configuration, and optionally ``measure`` (a plan's column: rows with ``0``, via
+configurations the robot passed through, are dropped before matching, with a
+:class:`~poecal.io.ViaRowsWarning`; :mod:`poecal.io.csv_measure`).  Any other column,
+in either file, is an error.
 
 Time stamps
 -----------
@@ -67,6 +70,7 @@ import numpy as np
 from poecal.data.measurements import Measurements
 from poecal.errors import DataError
 from poecal.io.csv_columns import Columns, classify, to_si
+from poecal.io.csv_measure import skip_vias
 from poecal.io.csv_table import NUMBER, Table, cell_float, is_number, read_table
 from poecal.io.csv_values import (
     column_numbers,
@@ -155,6 +159,7 @@ def join_tracker(tracker: str | os.PathLike, joints: str | os.PathLike, model: R
     tc, jc = classify(tr, model, mode="tracker"), classify(jl, model, mode="joint_log")
     tr.load(tc.text_columns)
     jl.load(jc.text_columns)
+    skip_vias(jl, jc.measure)  # via configurations were passed through, not measured
     pos, marker = positions(tr, tc), marker_index(tr, tc.marker, model)
     sp = sigma_column(tr, tc.sigma_p, tc.sigma_p_unit)
     station, names = station_labels(tr, tc.station)
