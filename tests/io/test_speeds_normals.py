@@ -125,3 +125,17 @@ def test_dh_max_speed_and_builtin_ur10(tmp_path):
     p.write_text("dh: 1\nconvention: standard\nrows:\n  - {a: 0.1, alpha: 0, d: 0, max_speed: 0}\n")
     with pytest.raises(poecal.ModelError, match="rows\\[0\\].max_speed: must be positive"):
         load_dh(p)
+
+
+def test_dh_export_and_file_keep_max_speed(tmp_path):
+    from poecal.io import dump_dh, model_to_dh
+
+    ur10 = load_robot("ur10")
+    out = model_to_dh(ur10)
+    table = out[0] if isinstance(out, tuple) else out
+    assert [r.max_speed for r in table.rows] == [2.16, 2.16, 3.15, 3.2, 3.2, 3.2]
+    path = tmp_path / "u.yaml"
+    dump_dh(table, path, units={"length": "mm", "angle": "deg"})
+    assert f"max_speed: {float(np.rad2deg(2.16))!r}" in path.read_text()  # deg/s
+    np.testing.assert_allclose(poecal.load_any_model(path).max_speeds, ur10.max_speeds,
+                               rtol=1e-15)
