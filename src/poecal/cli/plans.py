@@ -30,7 +30,8 @@ __all__ = ["OPTIONS", "CANDIDATE_STAGES", "option_errors", "add_measured",
 OPTIONS = {"n": "-n", "n_candidates": "--pool", "candidates": "--candidates",
            "margin": "--limits-margin", "range": "--range", "cone": "--cone",
            "min_distance": "--min-distance-deg", "markers": "--markers", "kind": "--kind",
-           "criterion": "--criterion", "position": "--tracker", "pool": "--pool"}
+           "criterion": "--criterion", "position": "--tracker", "pool": "--pool",
+           "start": "--start", "joint_speeds": "--joint-speed-deg-s"}
 
 
 #: The library's arguments whose errors, with a ``--candidates`` file, are about that file.
@@ -85,12 +86,17 @@ def add_measured(p: argparse.ArgumentParser) -> None:
                         "model's)")
 
 
-def joints_csv(model: poecal.RobotModel, q: np.ndarray, degrees: bool = False) -> str:
+def joints_csv(model: poecal.RobotModel, q: np.ndarray, degrees: bool = False,
+               measure: np.ndarray | None = None) -> str:
     """A joints-only CSV of ``q`` ``(N, n)``: the model's joint names (radians / metres, or
-    ``_deg`` columns for the revolute joints with ``degrees``); ``load_joints`` reads it."""
+    ``_deg`` columns for the revolute joints with ``degrees``) and ``measure``, 1 for a
+    configuration to measure, 0 for a via configuration (default: every row 1;
+    :mod:`poecal.io.csv_measure`); ``load_joints`` reads it, without the vias."""
     rev = ~model.prismatic & degrees
     header = [f"{name}_deg" if r else name for name, r in zip(model.joint_names, rev)]
-    return csv_text(header, np.where(rev, np.rad2deg(q), q).tolist())
+    flags = np.ones(len(q), dtype=int) if measure is None else np.asarray(measure, dtype=int)
+    values = np.where(rev, np.rad2deg(q), q).tolist()
+    return csv_text([*header, "measure"], [[*row, int(f)] for row, f in zip(values, flags)])
 
 
 @contextlib.contextmanager
@@ -149,6 +155,13 @@ def describe(plan: poecal.Plan, output: str) -> list[str]:
     eq = plan.random_equivalent
     lines.append("random configurations for the same predicted accuracy: "
                  + (str(eq) if eq is not None else f"more than all {candidates} candidates"))
+    if plan.move_time is not None:
+        lines.append(f"move time: {plan.move_time:.1f} s in the order written"
+                     + ("" if plan.start is None else " from --start")
+                     + f" ({plan.unordered_move_time:.1f} s in the order chosen)")
+    else:
+        lines.append("move time: unknown (the model has no joint speed limits; give "
+                     "--joint-speed-deg-s to order the plan for the least move time)")
     if plan.criterion != "I":
         lines.append(f"criterion {plan.criterion}: {short_quantity(plan.value, digits=4)} planned, "
                      f"{short_quantity(plan.random_value, digits=4)} random (median)")
