@@ -63,6 +63,7 @@ if TYPE_CHECKING:  # the same names, for readers and type checkers
     from poecal.calibration.fit.compliance_notes import compliance_lines
     from poecal.calibration.identification.nongeometric import GRAVITY_RANGE, MIN_LOAD_KG
     from poecal.calibration.identification.redundancy import Redundancy, require_redundancy
+    from poecal.calibration.planning.collision import CellCollision, cell_collision
     from poecal.data import Measurements
     from poecal.errors import (
         DataError,
@@ -117,6 +118,7 @@ _PUBLIC: dict[str, tuple[str, ...]] = {
         "validate", "with_gravity", "with_payload", "with_unit_load",
     ),
     "poecal.calibration.fit.calibrate": ("reach_m",),
+    "poecal.calibration.planning.collision": ("CellCollision", "cell_collision"),
     "poecal.calibration.fit.compliance_notes": ("compliance_lines",),
     "poecal.calibration.identification.nongeometric": ("GRAVITY_RANGE", "MIN_LOAD_KG"),
     "poecal.calibration.identification.redundancy": ("Redundancy", "require_redundancy"),
@@ -188,6 +190,8 @@ __all__ = [
     "plan_configurations",
     "Plan",
     "Tracker",
+    "CellCollision",
+    "cell_collision",
     "CRITERIA",
     "planned_measurements",
     "CalibrationResult",

@@ -10,6 +10,7 @@ from poecal.cli import arguments
 from poecal.cli import compensation as comp
 from poecal.cli.context import Console, session, shown, warn
 from poecal.cli.options import ModelSource, positive
+from poecal.cli.plan import cell
 from poecal.errors import DataError
 
 HELP = "compensate a robot program: joint readings at which the calibrated model reaches its poses"
@@ -44,12 +45,14 @@ def register(sub, common) -> None:
                    help="warn when a revolute joint's correction exceeds D degrees (another "
                         "solution branch: elbow, wrist flip); above 0, at most 360 (default "
                         f"{comp.DEFAULT_MAX_MOVE_DEG:g})")
+    cell.add_cell_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     tol_m = positive(args.tolerance_um, "--tolerance-um") * 1e-6
     tol_rad = positive(args.tolerance_urad, "--tolerance-urad") * 1e-6
+    cells = cell.CellOptions.from_args(args)
     source = ModelSource.from_args(args)
     nominal = replace(source, spec=args.nominal) if args.nominal else None
     with session(source, targets=args.targets, nominal=nominal,
@@ -69,13 +72,14 @@ def run(args: argparse.Namespace) -> int:
                             "with the program's readings unchanged (compensated 0)",
                             source=t.source)
         flips = comp.flips_warning(t, res, model, args.max_joint_move_deg)
+        hits = cell.output_warnings(cells, model, res.q, t.rows, shown(args.output))
         out.write(args.output, lambda p, inputs: poecal.io.dump_compensation(t, res, p,
                                                                              inputs=inputs))
     if res.unreached.size:
         warn(f"{t.source}: {comp.unreached_words(t, res)} (written with the program's readings "
              "unchanged, compensated 0)")
-    if flips:
-        warn(flips)
+    for text in ([flips] if flips else []) + hits:
+        warn(text)
     Console.from_args(args).echo(f"{comp.summary_text(t, res, model, tol_m, tol_rad)}; "
                                  f"wrote {shown(args.output)}")
     return 0

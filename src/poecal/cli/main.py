@@ -9,6 +9,8 @@ Exit status:
   <command> --help')``; control characters
   in file names are escaped, so it is always one line), also when standard output
   is closed (``>&-``), and with ``calibrate --strict`` when the fit did not converge;
+* 1 when ``check`` finds a configuration or a move that collides (what collides is
+  printed as usual);
 * 3 when ``analyze`` finds the data deficient (rank below the expected rank; the
   analysis is printed as usual);
 * 130 when interrupted (Ctrl-C, SIGINT) and 143 when terminated (SIGTERM: a
@@ -45,6 +47,7 @@ import poecal
 from poecal.cli import (
     analyze,
     calibrate,
+    check,
     compensate,
     convert,
     demo,
@@ -62,7 +65,8 @@ from poecal.io import printable
 
 __all__ = ["main", "build_parser", "COMMANDS"]
 
-COMMANDS = (demo, simulate, calibrate, validate, analyze, plan, compensate, convert, fk, join)
+COMMANDS = (demo, simulate, calibrate, validate, analyze, plan, check, compensate, convert, fk,
+            join)
 
 
 class _Parser(argparse.ArgumentParser):

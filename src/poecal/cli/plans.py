@@ -30,7 +30,9 @@ __all__ = ["OPTIONS", "CANDIDATE_STAGES", "option_errors", "add_measured",
 OPTIONS = {"n": "-n", "n_candidates": "--pool", "candidates": "--candidates",
            "margin": "--limits-margin", "range": "--range", "cone": "--cone",
            "min_distance": "--min-distance-deg", "markers": "--markers", "kind": "--kind",
-           "criterion": "--criterion", "position": "--tracker", "pool": "--pool"}
+           "criterion": "--criterion", "position": "--tracker", "pool": "--pool",
+           "cell": "--cell/--floor", "self": "--clearance", "clearance": "--clearance",
+           "link_radius": "--link-radius"}
 
 
 #: The library's arguments whose errors, with a ``--candidates`` file, are about that file.

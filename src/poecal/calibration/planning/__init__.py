@@ -8,6 +8,7 @@ calibration at the candidates and the I, D, O1, O3 criteria), ``exchange`` (DETM
 and ``plan`` (:func:`plan_configurations` -> :class:`Plan`).
 """
 
+from poecal.calibration.planning.collision import CellCollision, cell_collision
 from poecal.calibration.planning.constraints import (
     Check,
     Condition,
@@ -38,4 +39,5 @@ from poecal.calibration.planning.workspace import (
 __all__ = ["CRITERIA", "DesignSpace", "Plan", "design_space", "exchange", "update_objectives",
            "plan_configurations", "Tracker", "Stages", "measured_points", "planned_measurements",
            "joint_bounds", "candidate_configurations", "default_constraints", "Check",
-           "Constraint", "Constraints", "JointLimits", "TrackerRange", "TrackerCone", "Condition"]
+           "Constraint", "Constraints", "JointLimits", "TrackerRange", "TrackerCone", "Condition",
+           "CellCollision", "cell_collision"]

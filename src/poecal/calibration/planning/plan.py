@@ -178,10 +178,10 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     q, stages = candidate_configurations(model, n_candidates, rng, margin=margin,
                                          tracker=tracker, kind=kind, markers=markers,
                                          given=candidates, constraints=more)
-    for name, _, left in stages:
-        if left < n:
-            told = ", ".join(f"{c} {d}" for _, d, c in stages)
-            raise DataError(f"only {stages[-1][2]} candidate configurations are left ({told}); "
+    for k, (name, _, left) in enumerate(stages):
+        if left < n:  # the stages up to the first that leaves too few
+            told = ", ".join(f"{c} {d}" for _, d, c in stages[:k + 1])
+            raise DataError(f"only {left} candidate configurations are left ({told}); "
                             f"{n} are needed", where=name)
     space = design_space(model, q, evaluation=random_configurations(model, n_evaluation, rng),
                          kind=kind, markers=markers, parameters=parameters, sigmas=sigmas)

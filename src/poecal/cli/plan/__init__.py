@@ -10,8 +10,9 @@ import argparse
 
 import poecal
 from poecal.cli import arguments, plans
-from poecal.cli.context import Console, session
+from poecal.cli.context import Console, session, warn
 from poecal.cli.options import ModelSource
+from poecal.cli.plan import cell
 from poecal.cli.plan.options import PlanOptions
 from poecal.report import json_text
 
@@ -60,6 +61,7 @@ def register(sub, common) -> None:
                    help="least joint-space distance between planned configurations (degrees, "
                         "Euclidean over the revolute joints; default 0)")
     arguments.add_sigmas(p)
+    cell.add_cell_options(p)
     p.add_argument("--degrees", action="store_true",
                    help="write revolute joints in degrees (_deg columns)")
     p.add_argument("--seed", type=arguments.integer(), default=0, help="random seed (default 0)")
@@ -68,17 +70,21 @@ def register(sub, common) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    opts = PlanOptions.from_args(args)
+    opts, cells = PlanOptions.from_args(args), cell.CellOptions.from_args(args)
     with session(ModelSource.from_args(args), joints=args.candidates,
                  outputs=[args.output, args.json]) as (inputs, out):
+        collision, said = cells.constraint(inputs.model)
         with plans.option_errors(inputs.model, args.model, args.candidates):
             plan = poecal.plan_configurations(inputs.model, opts.n, candidates=inputs.joints,
-                                              **opts.kwargs())
+                                              constraints=(collision,), **opts.kwargs())
         out.write_text(args.output, plans.joints_csv(inputs.model, plan.q, opts.degrees))
         if args.json:
             out.write_text(args.json, json_text({**plan.as_dict(),
                                                  "parameter_set": opts.parameters,
                                                  "inputs": inputs.records(),
                                                  "options": opts.record()}))
-    Console.from_args(args).echo(*plans.describe(plan, args.output))
+    Console.from_args(args).echo(*plans.describe(plan, args.output), said,
+                                 cell.removed_line(plan.stages))
+    if (moves := cell.move_warning(plan.moves, len(plan.q) - 1)) is not None:
+        warn(moves)
     return 0
