@@ -39,7 +39,7 @@ def write(tmp_path, name, text):
 def test_check_flags_a_configuration_on_the_floor_and_passes_a_clear_one(cli, ur10, tmp_path):
     bad = write(tmp_path, "bad.csv", JOINTS + CLEAR + ON_FLOOR)
     r = cli("check", *ur10, bad)
-    assert r.code == 1, r.err
+    assert r.code == 4, r.err
     lines = r.out.splitlines()
     assert lines[0].startswith("collision checks: urdf collision (8 links), floor at z = 0 m")
     assert any(f"{bad}: line 3: cell: " in s and "and floor" in s for s in lines)
@@ -76,7 +76,7 @@ def test_plan_with_a_cell_avoids_the_box_and_says_what_it_used(cli, ur10, tmp_pa
     if bad_moves:
         assert f"poecal: warning: {bad_moves} of 7 moves between consecutive configurations " \
                "collide (the first, configurations " in r.err
-        assert r2.code == 1
+        assert r2.code == 4
     else:
         assert "warning" not in r.err and r2.code == 0
 
@@ -148,4 +148,4 @@ def test_a_tool_shape_is_checked(cli, tmp_path):
     tool = write(tmp_path, "tool.yaml", "cell: 1\nobstacles:\n  - cylinder: {center: [0, 0, "
                  "0.5], axis: [0, 0, 1], radius: 0.02, length: 1.0}\n")
     r = cli("check", "builtin:ur10", joints, "--tool-geometry", tool)
-    assert r.code == 1 and "line 2: cell: tool and floor" in r.out, r.out
+    assert r.code == 4 and "line 2: cell: tool and floor" in r.out, r.out

@@ -4,8 +4,8 @@ Every configuration of JOINTS.csv and every move between two consecutive ones (t
 straight line in joint space, checked at steps of at most 2 degrees / 1 cm) is checked
 against the cell (its floor and obstacles; without ``--cell``, the base plane) and the
 robot itself (:class:`poecal.CellCollision`); what collides is printed with the CSV's
-line numbers.  Exit status 0 when all is clear, :data:`COLLIDES` (1) when something
-collides, 2 for bad input.
+line numbers.  Exit status 0 when all is clear, :data:`COLLIDES` (4) when something
+collides (1 is an internal error, 3 analyze's deficient data), 2 for bad input.
 """
 
 from __future__ import annotations
@@ -21,13 +21,13 @@ from poecal.cli.plan import cell
 
 HELP = "check configurations and the moves between them against the cell and the robot"
 #: The exit status when a configuration or a move collides.
-COLLIDES = 1
+COLLIDES = 4
 
 
 def register(sub, common) -> None:
     p = sub.add_parser("check", parents=[common], help=HELP, description=(
-        HELP + ": every row of JOINTS.csv (a plan, a compensated program, your own poses; "
-        "the joint columns, other columns ignored) and every move between consecutive rows "
+        HELP + ": every row of JOINTS.csv (a plan, a program, your own poses: joint "
+        "columns, optionally x,y,z,qx,qy,qz,qw as compensate's TARGETS) and every move between consecutive rows "
         "(the joint-space straight line, at steps of at most 2 deg / 1 cm), against the "
         "floor (default the base plane) and obstacles of --cell and the robot's own links. "
         f"Exit status 0 when all is clear, {COLLIDES} when something collides, 2 for bad "

@@ -9,10 +9,10 @@ Exit status:
   <command> --help')``; control characters
   in file names are escaped, so it is always one line), also when standard output
   is closed (``>&-``), and with ``calibrate --strict`` when the fit did not converge;
-* 1 when ``check`` finds a configuration or a move that collides (what collides is
-  printed as usual);
 * 3 when ``analyze`` finds the data deficient (rank below the expected rank; the
   analysis is printed as usual);
+* 4 when ``check`` finds a configuration or a move that collides (what collides is
+  printed as usual);
 * 130 when interrupted (Ctrl-C, SIGINT) and 143 when terminated (SIGTERM: a
   ``timeout``, a cancelled CI job); both clean up alike: the files the run had
   created are removed and the message says what was removed or kept, and which
