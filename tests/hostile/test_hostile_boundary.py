@@ -323,14 +323,17 @@ def test_plan_that_uses_every_candidate_says_so(cli, puma, tmp_path):
     cand = tmp_path / "cands.csv"
     q = poecal.random_configurations(puma, 8, np.random.default_rng(4), margin=0.05)
     cand.write_text(joints_csv(puma, q))
+    # issue 20: the base plane is the floor by default and 2 of these 8 cross it; without
+    # a floor all 8 stay, and the candidates line names the collision checks' stages
     r = cli("plan", "builtin:puma560", "-n", 8, "-o", tmp_path / "p.csv", "--candidates", cand,
-            "--json", tmp_path / "p.json")
+            "--json", tmp_path / "p.json", "--no-floor")
     assert r.code == 0, r.err
     lines = r.out.splitlines()
     assert lines[0].startswith("planned 8 configurations (I-optimal, measuring smr1, smr2, "
                                "smr3 at each) from 8 candidates for ")
-    assert lines[1].endswith(" µm for all 8 candidates (the plan takes every one)")
-    assert lines[2] == "random configurations for the same predicted accuracy: 8"
+    assert lines[1].startswith("candidates: 8 given, 8 within the joint limits")
+    assert lines[2].endswith(" µm for all 8 candidates (the plan takes every one)")
+    assert lines[3] == "random configurations for the same predicted accuracy: 8"
     s = json.loads((tmp_path / "p.json").read_text())
     assert s["random_equivalent"] == 8 and s["random_draws"] == 1
 
@@ -388,10 +391,11 @@ def test_plan_prints_consistent_candidate_counts(cli, tmp_path):
     assert s["constraints"][-1]["constraint"] == "pool"
     lines = r.out.splitlines()
     assert " from 200 candidates for " in lines[0]
-    drawn, limits, in_range = counts[:3]
+    drawn, limits, in_range, clear, own = counts[:5]  # issue 20: the cell and self stages
     assert lines[1] == (f"candidates: {drawn} drawn, {limits} within the joint limits less the "
-                        f"margin, {in_range} with every point 1.5-2.5 m from the tracker, 200 "
-                        "kept (the pool size)")
+                        f"margin, {in_range} with every point 1.5-2.5 m from the tracker, {clear} "
+                        f"clear of the floor and obstacles by 0.02 m, {own} clear of its own "
+                        "links by 0.02 m, 200 kept (the pool size)")
 
 
 @pytest.mark.parametrize("path", [None, 5, "", b"m.yaml"], ids=["None", "int", "empty", "bytes"])

@@ -27,11 +27,11 @@ COLLIDES = 4
 def register(sub, common) -> None:
     p = sub.add_parser("check", parents=[common], help=HELP, description=(
         HELP + ": every row of JOINTS.csv (a plan, a program, your own poses: joint "
-        "columns, optionally x,y,z,qx,qy,qz,qw as compensate's TARGETS) and every move between consecutive rows "
-        "(the joint-space straight line, at steps of at most 2 deg / 1 cm), against the "
-        "floor (default the base plane) and obstacles of --cell and the robot's own links. "
-        f"Exit status 0 when all is clear, {COLLIDES} when something collides, 2 for bad "
-        "input."))
+        "columns, optionally x,y,z,qx,qy,qz,qw as compensate's TARGETS) and every move "
+        "between consecutive rows (the joint-space straight line, at steps of at most "
+        "2 deg / 1 cm), against the floor (default the base plane) and obstacles of "
+        "--cell and the robot's own links. Exit status 0 when all is clear, "
+        f"{COLLIDES} when something collides, 2 for bad input."))
     arguments.add_model(p)
     p.add_argument("joints", metavar="JOINTS.csv", help="the configurations, one per row")
     cell.add_cell_options(p)

@@ -178,10 +178,14 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     q, stages = candidate_configurations(model, n_candidates, rng, margin=margin,
                                          tracker=tracker, kind=kind, markers=markers,
                                          given=candidates, constraints=more)
+    # the draw and today's constraints are always told; more, up to the first too few
+    told_always = 1 + len(default_constraints(model, margin=margin, tracker=tracker,
+                                              kind=kind, markers=markers))
     for k, (name, _, left) in enumerate(stages):
-        if left < n:  # the stages up to the first that leaves too few
-            told = ", ".join(f"{c} {d}" for _, d, c in stages[:k + 1])
-            raise DataError(f"only {left} candidate configurations are left ({told}); "
+        if left < n:
+            shown = stages[:max(k + 1, told_always)]
+            told = ", ".join(f"{c} {d}" for _, d, c in shown)
+            raise DataError(f"only {shown[-1][2]} candidate configurations are left ({told}); "
                             f"{n} are needed", where=name)
     space = design_space(model, q, evaluation=random_configurations(model, n_evaluation, rng),
                          kind=kind, markers=markers, parameters=parameters, sigmas=sigmas)
