@@ -2,7 +2,8 @@
 
 Modules, in the order a plan is made: ``constraints`` (pluggable checks on candidate
 configurations and on the moves between them: the joint limits, the tracker's range
-and cone), ``workspace`` (where a plan may go: joint ranges, the candidates the
+and cone), ``collision`` (the cell and the robot itself: :class:`CellCollision`, on
+configurations and moves), ``workspace`` (where a plan may go: joint ranges, the candidates the
 constraints leave, the measurements a plan gives), ``design`` (the linearized
 calibration at the candidates and the I, D, O1, O3 criteria), ``exchange`` (DETMAX)
 and ``plan`` (:func:`plan_configurations` -> :class:`Plan`).

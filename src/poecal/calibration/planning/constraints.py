@@ -12,9 +12,10 @@ A verdict on one row depends on that row alone, so the planner may ask about any
 subset.  Today's constraints look at configurations only: :class:`JointLimits` (the
 ranges are a box, which holds the straight line between two of its points),
 :class:`TrackerRange` and :class:`TrackerCone` (the instrument sees the configurations
-measured, not the moves).  The floor and obstacles of the cell, self-collision and
-the tracker's line of sight plug in here the same way, checking moves too (sampled
-along the line); their :attr:`Check.detail` names what collides.  :class:`Condition`
+measured, not the moves).  The floor and obstacles of the cell and self-collision
+plug in here the same way (:class:`~poecal.calibration.planning.collision.CellCollision`),
+checking moves too (sampled along the line); its :attr:`Check.detail` names what
+collides; the tracker's line of sight is to come.  :class:`Condition`
 makes a constraint of a function.  :class:`Constraints` applies a sequence of them,
 each to the candidates the ones before it left, and counts what each reason removes.
 """

@@ -65,7 +65,8 @@ class Plan:
     space : DesignSpace
     moves : tuple of Check
         The constraints' verdicts on the moves between consecutive configurations of
-        ``q`` (:meth:`Constraints.check_moves`; none of today's checks moves).
+        ``q`` (:meth:`Constraints.check_moves`; :class:`~poecal.calibration.planning.collision.
+        CellCollision` checks them).
     """
 
     q: np.ndarray

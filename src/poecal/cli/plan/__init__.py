@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
             out.write_text(args.json, json_text({**plan.as_dict(),
                                                  "parameter_set": opts.parameters,
                                                  "inputs": inputs.records(),
-                                                 "options": opts.record()}))
+                                                 "options": {**opts.record(), **cells.record()}}))
     Console.from_args(args).echo(*plans.describe(plan, args.output), said,
                                  cell.removed_line(plan.stages))
     if (moves := cell.move_warning(plan.moves, len(plan.q) - 1)) is not None:

@@ -74,6 +74,13 @@ class CellOptions:
         return cls(args.cell, args.floor, args.no_floor, tuple(args.package_dir), args.srdf,
                    args.tool_geometry, args.link_radius, args.clearance)
 
+    def record(self) -> dict:
+        """The cell options as given, for the plan JSON's ``options``."""
+        return {"cell": self.cell, "floor": self.floor, "no_floor": self.no_floor,
+                "package_dirs": list(self.package_dirs), "srdf": self.srdf,
+                "tool_geometry": self.tool_geometry, "link_radius": self.link_radius,
+                "clearance": self.clearance}
+
     @property
     def given(self) -> bool:
         """Whether any cell option was given (check and compensate check only then)."""
