@@ -148,3 +148,27 @@ def test_bad_values_are_errors_naming_the_argument():
         cell_collision(m)
     with pytest.raises(poecal.ModelError, match="positive number of metres"):
         cell_collision(m, link_radius=0.0)
+
+
+def test_a_world_cell_is_placed_by_the_models_base():
+    m = poecal.robots.load("ur10")
+    base = np.eye(4)
+    base[:3, 3] = (1.0, 0.0, 0.5)  # on a 0.5 m pedestal, 1 m along the world's x
+    m = m.replace(base=base)
+    box = np.eye(4)
+    box[:3, 3] = (1.8, 0.0, 0.5)
+    cell = Cell("world", 0.0, (Box((0.2, 0.2, 0.2), box),), source="cell.yaml")
+    c = cell_collision(m, link_radius=0.05, cell=cell)
+    assert c.floor.offset == pytest.approx(-0.5)
+    np.testing.assert_allclose(c.obstacles[0].pose[:3, 3], (0.8, 0.0, 0.0))
+    assert "floor at z = -0.5 m of the base frame" in c.described
+    # a wall mount: the world floor is a wall of the base frame, checked as such
+    wall = base.copy()
+    wall[:3, :3] = poecal.so3.exp(np.array([0.0, np.pi / 2, 0.0]))
+    floor_only = Cell("world", 0.0, source="cell.yaml")
+    c = cell_collision(m.replace(base=wall), link_radius=0.05, cell=floor_only)
+    np.testing.assert_allclose(c.floor.normal, (-1.0, 0.0, 0.0), atol=1e-12)
+    assert "floor n.x <= " in c.described
+    q = np.zeros((1, 6))
+    q[0, 1] = -np.pi / 2  # the upper arm along the base z: out of the wall, clear of the floor
+    assert c.check(m.replace(base=wall), q)[0].passed.all()

@@ -149,3 +149,14 @@ def test_a_tool_shape_is_checked(cli, tmp_path):
                  "0.5], axis: [0, 0, 1], radius: 0.02, length: 1.0}\n")
     r = cli("check", "builtin:ur10", joints, "--tool-geometry", tool)
     assert r.code == 4 and "line 2: cell: tool and floor" in r.out, r.out
+
+
+def test_an_srdf_pair_is_not_checked(cli, tmp_path):
+    folded = "2.26,-1.66,1.13,2.13,2.13,0.29\n"  # the elbow's capsule meets the wrist's
+    joints = write(tmp_path, "j.csv", "q1,q2,q3,q4,q5,q6\n" + folded)
+    r = cli("check", "builtin:ur10", joints)
+    assert r.code == 4 and "line 2: self: elbow and wrist_3" in r.out, r.out
+    srdf = write(tmp_path, "ur10.srdf", '<robot name="ur10"><disable_collisions link1="wrist_3"'
+                 ' link2="elbow" reason="Never"/></robot>')
+    r = cli("check", "builtin:ur10", joints, "--srdf", srdf)
+    assert "elbow and wrist_3" not in r.out, r.out

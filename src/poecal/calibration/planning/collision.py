@@ -4,13 +4,15 @@ The robot's links (:class:`~poecal.geometry.robot.RobotGeometry`: a URDF's ``<co
 elements, or capsules along the links of a model without them, plus any tool shapes) are
 checked, with a ``clearance``, against
 
-* ``"cell"``: the obstacles and the floor (the half-space ``z <= floor`` of the base frame;
-  the default floor is the base plane ``z = 0``).  The links that sit on the floor are
-  exempt from it (not from the obstacles): those closer to it than the clearance at
-  ``q = 0`` and at each of :data:`SIT_DRAWS` random configurations within the limits
-  (seed 0): no configuration lifts them off it (a shoulder turning on the base plane,
-  the upper arm of a robot whose base frame is at its shoulder); links fixed to the base
-  are never checked against the cell (:class:`~poecal.geometry.collision.CollisionScene`);
+* ``"cell"``: the obstacles and the floor (the half-space ``z <= floor`` of the base frame,
+  or any :class:`~poecal.geometry.shapes.Halfspace`: a world cell's floor under a tilted
+  or wall-mounted base; the default floor is the base plane ``z = 0``).  The links that
+  sit on the floor are exempt from it (not from the obstacles): those closer to it than
+  the clearance at ``q = 0`` and at each of :data:`SIT_DRAWS` random configurations
+  within the limits (seed 0): no configuration lifts them off it (a shoulder turning on
+  the base plane, the upper arm of a robot whose base frame is at its shoulder); links
+  fixed to the base are never checked against the cell
+  (:class:`~poecal.geometry.collision.CollisionScene`);
 * ``"self"``: each other, every two links that are not adjacent in the chain, less the
   ``skip`` pairs (an SRDF's ``disable_collisions``) and the pairs already closer than the
   clearance at ``q = 0`` (they touch by design).
@@ -78,7 +80,8 @@ class CellCollision(Constraint):
     by :func:`cell_collision`, which finds the floor-exempt links and touching pairs.
 
     ``robot`` in the base frame; ``obstacles`` (named ``obstacle_names``) posed in the base
-    frame; ``floor`` the floor's z in the base frame (None: none); ``skip`` link pairs
+    frame; ``floor`` the floor's z in the base frame, or the solid below it as a
+    :class:`~poecal.geometry.shapes.Halfspace` (None: none); ``skip`` link pairs
     never checked against each other; ``floor_exempt`` links not checked against the
     floor.
     """
@@ -86,7 +89,7 @@ class CellCollision(Constraint):
     robot: RobotGeometry
     obstacles: tuple[Shape, ...] = ()
     obstacle_names: tuple[str, ...] | None = None
-    floor: float | None = 0.0
+    floor: float | Halfspace | None = 0.0
     clearance: float = DEFAULT_CLEARANCE
     skip: tuple[tuple[str, str], ...] = ()
     floor_exempt: tuple[str, ...] = ()
@@ -108,16 +111,23 @@ class CellCollision(Constraint):
         floor = None
         if self.floor is not None and on_floor:
             sub = RobotGeometry(tuple(self.robot.links[i] for i in on_floor))
-            floor = (CollisionScene(sub, floor=Halfspace(offset=float(self.floor)),
-                                    skip=_all_pairs(sub.names)), np.array(on_floor))
+            solid = (self.floor if isinstance(self.floor, Halfspace)
+                     else Halfspace(offset=float(self.floor)))
+            floor = (CollisionScene(sub, floor=solid, skip=_all_pairs(sub.names)),
+                     np.array(on_floor))
         own = CollisionScene(self.robot, skip=self.skip)
         object.__setattr__(self, "_scenes", (world, floor, own))
 
     @property
     def described(self) -> str:
         """The geometry, floor and clearance in words, for the plan's text."""
-        floor = ("no floor" if self.floor is None else
-                 f"floor at z = {self.floor:g} m of the base frame"
+        f = self.floor
+        if isinstance(f, Halfspace) and np.allclose(f.normal, (0.0, 0.0, 1.0), atol=1e-9):
+            f = f.offset
+        floor = ("no floor" if f is None else
+                 (f"floor at z = {f:g} m of the base frame" if not isinstance(f, Halfspace)
+                  else "floor n.x <= {:g} m, n = ({:.3g}, {:.3g}, {:.3g}) in the base "
+                  "frame".format(f.offset, *f.normal))
                  + (f" ({', '.join(self.floor_exempt)} exempt: on it at q = 0)"
                     if self.floor_exempt else ""))
         n = len(self.obstacles)
@@ -184,7 +194,7 @@ class CellCollision(Constraint):
 
 
 def cell_collision(model: RobotModel, robot: RobotGeometry | None = None, *,
-                   cell: Cell | None = None, floor: float | None | str = "cell",
+                   cell: Cell | None = None, floor: float | Halfspace | None | str = "cell",
                    link_radius: float | None = None, tool: Sequence[Shape] = (),
                    skip: Iterable[tuple[str, str]] = (),
                    clearance: float = DEFAULT_CLEARANCE) -> CellCollision:
@@ -193,9 +203,10 @@ def cell_collision(model: RobotModel, robot: RobotGeometry | None = None, *,
     ``robot`` is the link geometry (:func:`poecal.io.model_collision_geometry`); without
     it, capsules of ``link_radius`` (:func:`~poecal.geometry.capsule_geometry`).  ``tool``
     shapes are posed in the tool frame (a link ``tool``).  ``floor``: ``"cell"`` takes the
-    cell's floor (the base plane ``z = 0`` without a cell), a number is the floor's z in
-    the base frame, None is no floor.  ``skip``: link pairs never checked (an SRDF's;
-    pairs naming links without geometry are left out).  Pairs closer than ``clearance``
+    cell's floor (the base plane ``z = 0`` without a cell; a world cell's moved into the
+    base frame), a number is the floor's z in the base frame, None is no floor.
+    ``skip``: link pairs never checked (an SRDF's; pairs naming links without geometry
+    are left out).  Pairs closer than ``clearance``
     at ``q = 0`` are skipped too, and the links that sit on the floor are exempt from it
     (module docstring).
     """
@@ -212,10 +223,7 @@ def cell_collision(model: RobotModel, robot: RobotGeometry | None = None, *,
         obstacles, solid = cell.in_base(model.base)
         names = cell.names
     if floor == "cell":
-        floor = 0.0 if cell is None else (None if solid is None else solid.offset)
-        if solid is not None and not np.allclose(solid.normal, (0.0, 0.0, 1.0), atol=1e-9):
-            raise DataError("the world floor is not level in the robot's base frame; give "
-                            "--floor Z in the base frame", source=cell.source, where="floor")
+        floor = 0.0 if cell is None else solid
     c = float(clearance)
     skip = tuple((a, b) for a, b in skip if a in robot.names and b in robot.names)
     probe = CellCollision(robot, floor=floor, clearance=c, skip=skip)
