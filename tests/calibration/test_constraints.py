@@ -146,8 +146,9 @@ def test_a_plugged_in_constraint_is_honoured_by_the_planner(puma):
     assert plan.as_dict()["constraints"][2] == {
         "constraint": "q1", "description": "with joint 1 at or below 0",
         "remaining": plan.stages[2][2]}
-    # the moves between consecutive configurations, once, in the plan's order
-    ((q_from, q_to),) = rec.moves
+    # the moves between consecutive configurations first, in the plan's order (issue 20:
+    # then the detours around the moves it refuses)
+    q_from, q_to = rec.moves[0]
     assert np.array_equal(q_from, plan.q[:-1]) and np.array_equal(q_to, plan.q[1:])
     (moves,) = plan.moves
     assert moves.name == "q1 moves" and len(moves.passed) == 7

@@ -10,8 +10,7 @@ import pytest
 
 import poecal
 from poecal.calibration.planning.constraints import Check, Constraint, Constraints
-from poecal.calibration.planning.order import move_times
-from poecal.calibration.planning.vias import allowed_moves, route_through
+from poecal.calibration.planning.vias import allowed_moves, corners, route_through
 
 STEPS = 200
 
@@ -55,24 +54,28 @@ def _pool(rng, n=400):
     return pool[~Pillar().inside(pool)]
 
 
-def test_a_move_through_the_pillar_gets_one_cheapest_via(model):
+def test_a_move_through_the_pillar_is_driven_around_it(model):
     rng = np.random.default_rng(1)
     q = np.zeros((3, 6))
     q[0, :2] = (-1.0, 0.0)   # -> through the pillar -> (1, 0)
     q[1, :2] = (1.0, 0.0)
     q[2, :2] = (1.0, 1.0)    # clear of it
-    pool = _pool(rng)
-    route = route_through(model, q, Constraints((Pillar(),)), pool)
-    assert route.n_vias == 1 and route.blocked == ()
-    assert route.measure.tolist() == [True, False, True, True]
+    route = route_through(model, q, Constraints((Pillar(),)), _pool(rng))
+    assert route.n_vias >= 1 and route.blocked == ()
+    # the measured rows are the plan's, in order; the vias sit in the blocked move only
     np.testing.assert_array_equal(route.q[route.measure], q)
+    assert route.measure[0] and route.measure[-2:].all()
     for a, b in zip(route.q[:-1], route.q[1:]):
         assert dense_clear(a, b)
-    # the via is the cheapest of the pool whose two moves are clear
-    cost = move_times(q[:1], pool, np.ones(6))[0] + move_times(pool, q[1:2], np.ones(6))[:, 0]
-    clear = np.array([dense_clear(q[0], v) and dense_clear(v, q[1]) for v in pool])
-    got = np.flatnonzero((pool == route.q[1]).all(axis=1))
-    assert len(got) == 1 and cost[got[0]] == pytest.approx(cost[clear].min(), rel=1e-12)
+    assert not Pillar().inside(route.q).any()
+
+
+def test_corners_take_each_joint_from_one_end():
+    a, b = np.zeros(3), np.array([1.0, 2.0, 3.0])
+    c = corners(a, b)
+    assert c.shape == (6, 3)
+    assert {tuple(r) for r in c} == {(x, y, z) for x in (0, 1) for y in (0, 2) for z in (0, 3)
+                                     } - {(0, 0, 0), (1, 2, 3)}
 
 
 def test_the_start_move_is_checked_and_a_hopeless_move_is_named(model):
@@ -110,3 +113,29 @@ def test_allowed_moves_route_unchanged_and_speeds_price_the_via(model):
     via = route_through(model, np.vstack([a, b]), Constraints((Pillar(),)), pool,
                         speeds=fast).q[1]
     np.testing.assert_array_equal(via, pool[0])
+
+
+def test_a_ur10_plan_is_driven_clear_of_the_floor_and_itself(tmp_path):
+    """The README's UR10 plan: every row and every move of the written route clear, checked
+    at a step four times finer than the planner's (0.5 degrees)."""
+    from poecal.calibration.planning import cell_collision
+
+    model = poecal.robots.load("ur10")
+    plan = poecal.plan_configurations(
+        model, 15, tracker=poecal.Tracker(position=(2.5, 0, 0.8), range_m=(1.5, 4),
+                                          cone_axis=(-1, 0, 0), cone_half_angle=np.deg2rad(60)),
+        constraints=(cell_collision(model, None, cell=None, floor="cell", link_radius=0.05,
+                                    clearance=0.02),),
+        sigmas=poecal.Sigmas(position_m=35e-6), rng=np.random.default_rng(0))
+    route = plan.route
+    assert route.blocked == () and route.measure.sum() == 15
+    np.testing.assert_allclose(np.sort(route.q[route.measure], axis=0),
+                               np.sort(plan.q, axis=0), atol=0)
+    fine = cell_collision(model, None, cell=None, floor="cell", link_radius=0.05,
+                          clearance=0.02)
+    for a, b in zip(route.q[:-1], route.q[1:]):
+        steps = int(np.ceil(np.abs(b - a).max() / np.deg2rad(0.5))) + 1
+        line = a + np.linspace(0.0, 1.0, steps)[:, None] * (b - a)
+        assert all(c.passed.all() for c in fine.check(model, line))
+    # the drive order (with its vias) is quicker than the order the exchange chose
+    assert plan.move_time < plan.unordered_move_time

@@ -45,6 +45,7 @@ __all__ = [
     "ValidationDict",
     "PlanConstraintDict",
     "PlanDict",
+    "PlanRouteDict",
 ]
 
 
@@ -360,6 +361,19 @@ class PlanConstraintDict(TypedDict):
     remaining: int  #: candidates left after it (and the ones before)
 
 
+class PlanRouteDict(TypedDict):
+    """What a plan drives: its configurations in order with a via configuration in every
+    move between consecutive ones that the constraints refuse (the cell, self-collision)."""
+
+    q: list[list[float]]  #: every configuration to drive to, in order (rad; m prismatic);
+    #: the planned ones (``measure`` true, in the order of ``PlanDict.q``) and the vias
+    measure: list[bool]  #: true where the configuration is measured, false on a via
+    blocked: list[int]  #: indices into ``q`` whose move into them (from the row before, or
+    #: from ``start`` for index 0) is still refused: no via repaired it; do not drive it
+    reasons: list[str]  #: per blocked index, the first refusing check ("cell: upper_arm_link
+    #: and floor at 40% of the move")
+
+
 class PlanDict(TypedDict):
     """A measurement plan (:class:`poecal.calibration.planning.Plan`, ``poecal plan --json``).
 
@@ -386,9 +400,11 @@ class PlanDict(TypedDict):
     #: accuracy (median); null when all the candidates do not
     evaluation_configurations: int  #: configurations the accuracy is averaged over
     excursions: int  #: DETMAX excursions that improved the design
-    move_time: float | None  #: s, driving ``q`` in its order from ``start`` (each move
-    #: ``max_i |dq_i| / vmax_i``); null when the joint speeds are unknown
+    move_time: float | None  #: s, driving ``route.q`` (``q`` and its vias) in its order from
+    #: ``start`` (each move ``max_i |dq_i| / vmax_i``); null when the joint speeds are unknown
     unordered_move_time: float | None  #: s, the same in the order DETMAX chose them
     start: list[float] | None  #: the configuration the moves start from; null if none
     q: list[list[float]]  #: the planned configurations in the order to drive them (rad; m
-    #: for prismatic joints; DETMAX's order when ``move_time`` is null)
+    #: for prismatic joints; DETMAX's order when ``move_time`` is null; with a known order,
+    #: a revolute joint spanning a turn or more at its angle nearest the range's middle)
+    route: PlanRouteDict | None  #: what to drive: ``q`` with its via configurations

@@ -31,7 +31,9 @@ OPTIONS = {"n": "-n", "n_candidates": "--pool", "candidates": "--candidates",
            "margin": "--limits-margin", "range": "--range", "cone": "--cone",
            "min_distance": "--min-distance-deg", "markers": "--markers", "kind": "--kind",
            "criterion": "--criterion", "position": "--tracker", "pool": "--pool",
-           "start": "--start", "joint_speeds": "--joint-speed-deg-s"}
+           "start": "--start", "joint_speeds": "--joint-speed-deg-s",
+           "cell": "--cell/--floor", "self": "--clearance", "clearance": "--clearance",
+           "link_radius": "--link-radius"}
 
 
 #: The library's arguments whose errors, with a ``--candidates`` file, are about that file.
@@ -162,6 +164,9 @@ def describe(plan: poecal.Plan, output: str) -> list[str]:
     else:
         lines.append("move time: unknown (the model has no joint speed limits; give "
                      "--joint-speed-deg-s to order the plan for the least move time)")
+    if plan.route is not None and plan.route.n_vias:
+        lines.append(f"via configurations: {plan.route.n_vias} (measure 0 in the file), where "
+                     "the straight move between two planned ones would collide")
     if plan.criterion != "I":
         lines.append(f"criterion {plan.criterion}: {short_quantity(plan.value, digits=4)} planned, "
                      f"{short_quantity(plan.random_value, digits=4)} random (median)")

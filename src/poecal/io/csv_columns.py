@@ -28,7 +28,7 @@ and inside a name spaces and ``-`` count as ``_`` (``Point Name`` is ``point_nam
   ``datetime``, ``date_time`` (s or ms; or ISO 8601 date-times, no unit);
 * sequence number (joins only): ``seq``, ``sequence``, ``index``, ``idx``, ``n``,
   ``no``, ``nr``, ``sample``;
-* ``measure`` (joints files, measurement files, joint logs; no unit): ``1`` for a
+* ``measure`` (joints files, measurement files, joint logs, targets; no unit): ``1`` for a
   configuration to measure, ``0`` for a via configuration the robot only passes
   through; readers drop the ``0`` rows (:mod:`poecal.io.csv_measure`).
 
@@ -104,7 +104,7 @@ Mode = Literal["joints", "measurements", "targets", "tracker", "joint_log"]
 _JOINT = "joint"
 _ALLOWED: dict[str, set[str]] = {
     "joints": {_JOINT, "measure"},
-    "targets": {_JOINT, *(c.name for c in POSE.csv_columns if c.required)},  # a whole pose
+    "targets": {_JOINT, *(c.name for c in POSE.csv_columns if c.required), "measure"},
     "measurements": {_JOINT, *_KIND_COLUMNS, "station", "measure"},
     "tracker": {*(c.name for c in POSITION_KIND.csv_columns), "station", "time", "seq"},
     "joint_log": {_JOINT, "time", "seq", "measure"},

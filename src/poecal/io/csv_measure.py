@@ -21,7 +21,7 @@ import numpy as np
 from poecal.errors import DataError
 from poecal.io.csv_table import Table
 
-__all__ = ["ViaRowsWarning", "skip_vias", "MEASURE"]
+__all__ = ["measure_flags", "ViaRowsWarning", "skip_vias", "MEASURE"]
 
 #: The column's name (case and spaces ignored, as every column name).
 MEASURE = "measure"
@@ -31,18 +31,27 @@ class ViaRowsWarning(UserWarning):
     """Rows with ``measure`` 0 (via configurations) were left out."""
 
 
-def skip_vias(t: Table, c: int | None) -> int:
-    """Drop the rows of ``t`` whose column ``c`` is ``0`` (after :meth:`Table.load`);
-    the count dropped, warned with :class:`ViaRowsWarning`.  ``c`` None: no column."""
+def measure_flags(t: Table, c: int | None) -> np.ndarray | None:
+    """The column ``c`` of ``t`` (after :meth:`Table.load`) as booleans, True where it is
+    ``1`` (measure), False where ``0`` (a via); any other cell is a DataError naming the
+    line.  ``c`` None: no column, None."""
     if c is None:
-        return 0
+        return None
     cells = _cells(t, c)
     bad = [r for r, s in enumerate(cells) if s not in ("0", "1")]
     if bad:
         raise DataError(f"column {t.header[c]!r}: {cells[bad[0]]!r} is not 0 or 1 (1: a "
                         "configuration to measure, 0: a via configuration to pass through)",
                         source=t.source, where=f"line {t.lines[bad[0]]}")
-    keep = np.array([s == "1" for s in cells])
+    return np.array([s == "1" for s in cells], dtype=bool)
+
+
+def skip_vias(t: Table, c: int | None) -> int:
+    """Drop the rows of ``t`` whose column ``c`` is ``0`` (after :meth:`Table.load`);
+    the count dropped, warned with :class:`ViaRowsWarning`.  ``c`` None: no column."""
+    keep = measure_flags(t, c)
+    if keep is None:
+        return 0
     dropped = int((~keep).sum())
     if dropped == len(keep):
         raise DataError(f"every row has {t.header[c]} 0 (via configurations only): nothing "

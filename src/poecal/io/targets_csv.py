@@ -14,7 +14,10 @@ program, with
   Without them the desired poses are the nominal model's FK at the joint readings.
   A coordinate beyond 1e6 m is an error naming the line and the column (as in a
   measurement file); the quaternion is normalized (a norm off by more than 1e-3 is
-  an error), so every pose is a rigid transform.
+  an error), so every pose is a rigid transform;
+* optionally ``measure`` (``1`` or ``0``, as a plan file writes it: a measured or a via
+  configuration): every row is a target all the same (a via is driven too), and the
+  column is written back after the joint columns.
 
 Any other column is an error.  Every problem names the file and its line
 (``program.csv: line 7: ...``).
@@ -22,7 +25,8 @@ Any other column is an error.  Every problem names the file and its line
 Compensated file
 ----------------
 The same joint columns as the input -- the same names, units (deg or rad, mm or m)
-and order, even where that order is not the model's -- then, in this order:
+and order, even where that order is not the model's -- then the input's ``measure``
+column when it had one (its values unchanged), then, in this order:
 
 ``position_error``, ``rotation_error``
     Distance (m) and angle (rad) of the model's tool pose at the joint readings
@@ -52,6 +56,7 @@ import numpy as np
 from poecal.errors import DataError
 from poecal.io.atomic import atomic_write_text
 from poecal.io.csv_columns import Columns, classify, from_si
+from poecal.io.csv_measure import measure_flags
 from poecal.io.csv_table import Table, csv_text, read_table
 from poecal.io.csv_values import joint_matrix, positions, rotations
 from poecal.kinematics.checks import require_model, require_path
@@ -82,6 +87,9 @@ class Targets:
     joint_positions : tuple of int
         The 0-based position of each joint's column in the file (model order), so
         the output keeps the file's column order; ``()`` means model order.
+    measure : ndarray of bool, shape (m,), or None
+        The file's ``measure`` column (True: 1, a measured configuration; False: 0, a
+        via), None without one; written back by :func:`compensation_csv`.
     """
 
     q: np.ndarray
@@ -91,6 +99,7 @@ class Targets:
     source: str
     rows: np.ndarray
     joint_positions: tuple[int, ...] = ()
+    measure: np.ndarray | None = None
 
     def file_order(self) -> np.ndarray:
         """Indices of the model's joints in the order of the file's joint columns."""
@@ -106,6 +115,7 @@ def load_targets(path: str | os.PathLike, model: RobotModel) -> Targets:
     cols = classify(t, model, mode="targets")
     t.load(cols.text_columns)
     q = joint_matrix(t, model, cols)
+    measure = measure_flags(t, cols.measure)
     poses = None
     if cols.pos is not None:
         poses = np.tile(np.eye(4), (len(q), 1, 1))
@@ -114,7 +124,7 @@ def load_targets(path: str | os.PathLike, model: RobotModel) -> Targets:
         _check_positions(t, cols, poses[:, :3, 3])
     return Targets(q=q, poses=poses, joint_columns=tuple(t.header[c] for c in cols.joints),
                    joint_units=tuple(cols.joint_unit), source=t.source, rows=np.array(t.lines),
-                   joint_positions=tuple(cols.joints))
+                   joint_positions=tuple(cols.joints), measure=measure)
 
 
 def _check_positions(t: Table, cols: Columns, p: np.ndarray) -> None:
@@ -137,8 +147,11 @@ def compensation_csv(targets: Targets, result: IKResult) -> str:
     joint columns in the file's order, names and units."""
     order = targets.file_order()
     q = np.column_stack([from_si(result.q[:, k], targets.joint_units[k]) for k in order])
-    header = [targets.joint_columns[k] for k in order] + list(COLUMNS_AFTER_JOINTS)
-    return csv_text(header, ([*q[i], result.position_error[i], result.rotation_error[i],
+    flags = [] if targets.measure is None else ["measure"]
+    header = [targets.joint_columns[k] for k in order] + flags + list(COLUMNS_AFTER_JOINTS)
+    return csv_text(header, ([*q[i], *([] if targets.measure is None
+                                       else [int(targets.measure[i])]),
+                              result.position_error[i], result.rotation_error[i],
                               result.reasons[i] or "reached", int(result.reached[i])]
                              for i in range(len(q))))
 

@@ -2,13 +2,15 @@
 
 Modules, in the order a plan is made: ``constraints`` (pluggable checks on candidate
 configurations and on the moves between them: the joint limits, the tracker's range
-and cone), ``workspace`` (where a plan may go: joint ranges, the candidates the
+and cone), ``collision`` (the cell and the robot itself: :class:`CellCollision`, on
+configurations and moves), ``workspace`` (where a plan may go: joint ranges, the candidates the
 constraints leave, the measurements a plan gives), ``design`` (the linearized
 calibration at the candidates and the I, D, O1, O3 criteria), ``exchange`` (DETMAX)
 ``order`` (the order to drive the plan in: the least total move time) and ``plan``
 (:func:`plan_configurations` -> :class:`Plan`).
 """
 
+from poecal.calibration.planning.collision import CellCollision, cell_collision
 from poecal.calibration.planning.constraints import (
     Check,
     Condition,
@@ -41,4 +43,5 @@ __all__ = ["CRITERIA", "DesignSpace", "Plan", "design_space", "exchange", "updat
            "plan_configurations", "Tracker", "Stages", "measured_points", "planned_measurements",
            "joint_bounds", "candidate_configurations", "default_constraints", "Check",
            "Constraint", "Constraints", "JointLimits", "TrackerRange", "TrackerCone", "Condition",
-           "drive_order", "joint_speeds", "move_times", "path_time"]
+           "drive_order", "joint_speeds", "move_times", "path_time",
+           "CellCollision", "cell_collision"]

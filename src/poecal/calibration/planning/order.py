@@ -23,7 +23,8 @@ from numpy.typing import ArrayLike
 from poecal.errors import DataError
 from poecal.kinematics.model import RobotModel
 
-__all__ = ["joint_speeds", "move_times", "path_time", "drive_order", "EXACT_UP_TO"]
+__all__ = ["joint_speeds", "move_times", "path_time", "drive_order", "middle_turn",
+           "EXACT_UP_TO"]
 
 #: Up to this many configurations the order is the exact optimum (Held-Karp).
 EXACT_UP_TO = 9
@@ -54,6 +55,24 @@ def joint_speeds(model: RobotModel, speeds: ArrayLike | None = None) -> np.ndarr
     return v
 
 
+def middle_turn(model: RobotModel, q: ArrayLike, lo: ArrayLike, hi: ArrayLike) -> np.ndarray:
+    """``q`` ``(..., n)`` with every revolute joint at the angle a whole number of turns
+    away that is nearest the middle of its range ``[lo, hi]`` (rad) and inside it: the same
+    poses, but no move spins a joint a turn further than it must (a joint of a UR arm
+    spans two turns, so a random configuration's 4.7 rad is also -1.6 rad)."""
+    q = np.array(q, dtype=float)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    turn = 2 * np.pi
+    for i, joint in enumerate(model.joints):
+        if joint.type != "revolute" or not hi[i] - lo[i] >= turn:
+            continue
+        mid = 0.5 * (lo[i] + hi[i])
+        x = q[..., i] - turn * np.round((q[..., i] - mid) / turn)
+        x = np.where(x < lo[i], x + turn, np.where(x > hi[i], x - turn, x))
+        q[..., i] = np.where((x >= lo[i]) & (x <= hi[i]), x, q[..., i])
+    return q
+
+
 def move_times(a: ArrayLike, b: ArrayLike, speeds: np.ndarray) -> np.ndarray:
     """``max_i |b_i - a_i| / speeds_i`` (s) for every pair: ``a`` ``(m, n)``, ``b`` ``(k, n)``
     -> ``(m, k)``; for ``(n,)`` and ``(n,)``, a scalar array."""
@@ -69,16 +88,27 @@ def path_time(q: ArrayLike, speeds: np.ndarray, start: ArrayLike | None = None) 
     return float(np.sum(np.max(np.abs(np.diff(pts, axis=0)) / speeds, axis=1)))
 
 
-def drive_order(q: ArrayLike, speeds: np.ndarray, start: ArrayLike | None = None
+def drive_order(q: ArrayLike, speeds: np.ndarray, start: ArrayLike | None = None, *,
+                refused: np.ndarray | None = None, refused_start: np.ndarray | None = None
                 ) -> np.ndarray:
     """The order ``(N,)`` of the rows of ``q`` ``(N, n)`` with the least total move time
-    (module docstring), from ``start`` ``(n,)`` when given."""
+    (module docstring), from ``start`` ``(n,)`` when given.
+
+    ``refused`` ``(N, N)`` (bool) marks moves not to drive (``refused_start`` ``(N,)`` the
+    moves from ``start``): each costs more than any path of allowed moves, so the order
+    uses as few of them as it finds."""
     q = np.asarray(q, float)
     N = len(q)
     if N <= 1:
         return np.arange(N)
     D = move_times(q, q, speeds)
     s = None if start is None else move_times(np.asarray(start, float)[None], q, speeds)[0]
+    if refused is not None or refused_start is not None:
+        penalty = (float(D.max()) + (0.0 if s is None else float(s.max())) + 1.0) * (N + 1)
+        if refused is not None:
+            D = D + penalty * np.asarray(refused, dtype=bool)
+        if s is not None and refused_start is not None:
+            s = s + penalty * np.asarray(refused_start, dtype=bool)
     if N <= EXACT_UP_TO:
         return _held_karp(D, s)
     # a fixed head node N: the start (times s), or none (times 0: the path starts anywhere)

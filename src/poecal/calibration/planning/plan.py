@@ -21,12 +21,15 @@ from poecal.calibration.identification.spec import ParameterSpec
 from poecal.calibration.planning.constraints import Check, Constraint, Constraints
 from poecal.calibration.planning.design import CRITERIA, DesignSpace, design_space
 from poecal.calibration.planning.exchange import exchange
-from poecal.calibration.planning.order import drive_order, joint_speeds, path_time
+from poecal.calibration.planning.order import joint_speeds, middle_turn, path_time
+from poecal.calibration.planning.safe_order import safe_order
+from poecal.calibration.planning.vias import Route, route_through
 from poecal.calibration.planning.workspace import (
     Stages,
     Tracker,
     candidate_configurations,
     default_constraints,
+    joint_bounds,
 )
 from poecal.calibration.schema import PlanDict
 from poecal.errors import DataError
@@ -45,7 +48,10 @@ class Plan:
     ----------
     q : ndarray, shape (N, n)
         The configurations to measure (rad; m for prismatic joints), in the order to drive
-        them when the joint speeds are known (:attr:`move_time` not None).
+        them when the joint speeds are known (:attr:`move_time` not None); then a revolute
+        joint whose range spans a turn or more is at the angle, whole turns away from the
+        candidate's, nearest the middle of its range (the same pose, no needless spin:
+        :func:`~poecal.calibration.planning.order.middle_turn`).
     criterion : str
     value : float
         The plan's criterion (:meth:`DesignSpace.value`).
@@ -68,7 +74,8 @@ class Plan:
     space : DesignSpace
     moves : tuple of Check
         The constraints' verdicts on the moves between consecutive configurations of
-        ``q`` (:meth:`Constraints.check_moves`; none of today's checks moves).
+        ``q`` (:meth:`Constraints.check_moves`; :class:`~poecal.calibration.planning.collision.
+        CellCollision` checks them).
     move_time : float or None
         Seconds to drive ``q`` in its order, from ``start`` when given
         (:func:`~poecal.calibration.planning.order.path_time`); None when the joint
@@ -77,6 +84,10 @@ class Plan:
         The same for the order DETMAX chose them in, for comparison.
     start : ndarray, shape (n,), or None
         The configuration the robot starts from, if given.
+    route : Route or None
+        What to drive: ``q`` with a via configuration in every move the constraints
+        refuse (:func:`~poecal.calibration.planning.vias.route_through`) and the moves
+        no via repaired (:attr:`Route.blocked`); ``move_time`` is this route's.
     """
 
     q: np.ndarray
@@ -95,6 +106,7 @@ class Plan:
     move_time: float | None = None
     unordered_move_time: float | None = None
     start: np.ndarray | None = None
+    route: Route | None = None
 
     def as_dict(self) -> PlanDict:
         sp = self.space
@@ -112,7 +124,9 @@ class Plan:
             "evaluation_configurations": self.n_evaluation, "excursions": self.excursions,
             "move_time": self.move_time, "unordered_move_time": self.unordered_move_time,
             "start": None if self.start is None else self.start.tolist(),
-            "q": self.q.tolist()}
+            "q": self.q.tolist(), "route": None if self.route is None else {
+                "q": self.route.q.tolist(), "measure": self.route.measure.tolist(),
+                "blocked": list(self.route.blocked), "reasons": list(self.route.reasons)}}
 
 
 def _random_median(space: DesignSpace, n: int, rng: np.random.Generator, draws: int,
@@ -203,10 +217,14 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     q, stages = candidate_configurations(model, n_candidates, rng, margin=margin,
                                          tracker=tracker, kind=kind, markers=markers,
                                          given=candidates, constraints=more)
-    for name, _, left in stages:
+    # the draw and today's constraints are always told; more, up to the first too few
+    told_always = 1 + len(default_constraints(model, margin=margin, tracker=tracker,
+                                              kind=kind, markers=markers))
+    for k, (name, _, left) in enumerate(stages):
         if left < n:
-            told = ", ".join(f"{c} {d}" for _, d, c in stages)
-            raise DataError(f"only {stages[-1][2]} candidate configurations are left ({told}); "
+            shown = stages[:max(k + 1, told_always)]
+            told = ", ".join(f"{c} {d}" for _, d, c in shown)
+            raise DataError(f"only {shown[-1][2]} candidate configurations are left ({told}); "
                             f"{n} are needed", where=name)
     space = design_space(model, q, evaluation=random_configurations(model, n_evaluation, rng),
                          kind=kind, markers=markers, parameters=parameters, sigmas=sigmas)
@@ -222,18 +240,32 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
                     _random_median(space, n, rand, random_draws, criterion))
     allowed = default_constraints(model, margin=margin, tracker=tracker, kind=kind,
                                   markers=markers) + more
+    bounds = joint_bounds(model, margin)
     chosen = space.q[design]
     times: tuple[float | None, float | None] = (None, None)
     if speeds is not None:
         unordered = path_time(chosen, speeds, start)
-        chosen = chosen[drive_order(chosen, speeds, start)]
-        times = (path_time(chosen, speeds, start), unordered)
+        chosen = middle_turn(model, chosen, *bounds)
+        chosen = chosen[safe_order(model, chosen, allowed, speeds, start)]
+    route = route_through(model, chosen, allowed, middle_turn(model, space.q, *bounds),
+                          speeds=speeds, start=start)
+    if speeds is not None:
+        times = (path_time(route.q, speeds, start), unordered)
     return Plan(chosen, criterion, space.value(design, criterion), acc, random_value,
                 random_acc, random_draws if n < len(space.q) else 1,
                 _random_equivalent(space, n, acc, rand, random_draws),
                 stages, accepted, n_evaluation, space,
-                allowed.check_moves(model, chosen[:-1], chosen[1:]), *times,
-                None if start is None else np.array(start))
+                _between(route.direct, start), *times,
+                None if start is None else np.array(start), route)
+
+
+def _between(direct: tuple[Check, ...], start: np.ndarray | None) -> tuple[Check, ...]:
+    """The verdicts on the moves between consecutive planned configurations (without the
+    move from ``start``, which :func:`route_through` checks first)."""
+    if start is None:
+        return direct
+    return tuple(Check(c.name, c.description, c.passed[1:],
+                       None if c.detail is None else c.detail[1:]) for c in direct)
 
 
 def _speeds(model: RobotModel, given: np.ndarray | None, start: np.ndarray | None

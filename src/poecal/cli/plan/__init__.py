@@ -10,9 +10,10 @@ import argparse
 
 import poecal
 from poecal.cli import arguments, plans
-from poecal.cli.context import Console, session
+from poecal.cli.context import Console, session, warn
 from poecal.cli.options import ModelSource
-from poecal.cli.plan.options import PlanOptions, add_motion
+from poecal.cli.plan import cell
+from poecal.cli.plan.options import PlanOptions, add_motion, add_tracker
 from poecal.report import json_text
 
 HELP = "choose the configurations to measure (optimal experimental design)"
@@ -48,19 +49,10 @@ def register(sub, common) -> None:
     p.add_argument("--limits-margin", type=arguments.number(), default=0.05, metavar="F",
                    help="stay F of each joint's range away from each limit, 0 <= F < 0.5 "
                         "(default 0.05; joints without limits: revolute ±180 deg)")
-    p.add_argument("--tracker", metavar="X,Y,Z",
-                   help="tracker position in the measurement frame, m (default: its origin; "
-                        "write --tracker=-1,0,0 when X is negative)")
-    p.add_argument("--range", metavar="MIN,MAX",
-                   help="keep every measured point MIN to MAX m from the tracker")
-    p.add_argument("--cone", metavar="DX,DY,DZ,DEG",
-                   help="keep every measured point within DEG degrees of the tracker's "
-                        "viewing direction D (--cone=-1,0,0,40 when DX is negative)")
-    p.add_argument("--min-distance-deg", type=arguments.number(), default=0.0, metavar="DEG",
-                   help="least joint-space distance between planned configurations (degrees, "
-                        "Euclidean over the revolute joints; default 0)")
+    add_tracker(p)
     arguments.add_sigmas(p)
     add_motion(p)
+    cell.add_cell_options(p)
     p.add_argument("--degrees", action="store_true",
                    help="write revolute joints in degrees (_deg columns)")
     p.add_argument("--seed", type=arguments.integer(), default=0, help="random seed (default 0)")
@@ -69,18 +61,23 @@ def register(sub, common) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    opts = PlanOptions.from_args(args)
+    opts, cells = PlanOptions.from_args(args), cell.CellOptions.from_args(args)
     with session(ModelSource.from_args(args), joints=args.candidates,
                  outputs=[args.output, args.json]) as (inputs, out):
-        motion = opts.motion(inputs.model)
+        motion, (collision, said) = opts.motion(inputs.model), cells.constraint(inputs.model)
         with plans.option_errors(inputs.model, args.model, args.candidates):
             plan = poecal.plan_configurations(inputs.model, opts.n, candidates=inputs.joints,
-                                              **opts.kwargs(), **motion)
-        out.write_text(args.output, plans.joints_csv(inputs.model, plan.q, opts.degrees))
+                                              constraints=(collision,), **opts.kwargs(),
+                                              **motion)
+        out.write_text(args.output, plans.joints_csv(inputs.model, plan.route.q, opts.degrees,
+                                                     plan.route.measure))
         if args.json:
             out.write_text(args.json, json_text({**plan.as_dict(),
                                                  "parameter_set": opts.parameters,
                                                  "inputs": inputs.records(),
-                                                 "options": opts.record()}))
-    Console.from_args(args).echo(*plans.describe(plan, args.output))
+                                                 "options": {**opts.record(), **cells.record()}}))
+    Console.from_args(args).echo(*plans.describe(plan, args.output), said,
+                                 cell.removed_line(plan.stages))
+    if (blocked := cell.blocked_warning(plan)) is not None:
+        warn(blocked)
     return 0

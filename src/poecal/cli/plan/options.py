@@ -10,11 +10,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 import poecal
+from poecal.cli import arguments
 from poecal.cli.options import numbers, positive, sigmas, split_names
 from poecal.cli.plans import option_errors
 from poecal.errors import DataError
 
-__all__ = ["PlanOptions", "add_motion"]
+__all__ = ["PlanOptions", "add_motion", "add_tracker"]
 
 
 def add_motion(p: argparse.ArgumentParser) -> None:
@@ -28,6 +29,21 @@ def add_motion(p: argparse.ArgumentParser) -> None:
                         "(mm/s for prismatic joints); default the model's (a URDF's <limit "
                         "velocity>, a model file's max_speed). The plan is written in the "
                         "order of least total move time (each move max |dq_i| / v_i)")
+
+
+def add_tracker(p: argparse.ArgumentParser) -> None:
+    """``--tracker``, ``--range``, ``--cone``, ``--min-distance-deg``: where the plan may go."""
+    p.add_argument("--tracker", metavar="X,Y,Z",
+                   help="tracker position in the measurement frame, m (default: its origin; "
+                        "write --tracker=-1,0,0 when X is negative)")
+    p.add_argument("--range", metavar="MIN,MAX",
+                   help="keep every measured point MIN to MAX m from the tracker")
+    p.add_argument("--cone", metavar="DX,DY,DZ,DEG",
+                   help="keep every measured point within DEG degrees of the tracker's "
+                        "viewing direction D (--cone=-1,0,0,40 when DX is negative)")
+    p.add_argument("--min-distance-deg", type=arguments.number(), default=0.0, metavar="DEG",
+                   help="least joint-space distance between planned configurations (degrees, "
+                        "Euclidean over the revolute joints; default 0)")
 
 
 @dataclass(frozen=True)
