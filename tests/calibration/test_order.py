@@ -107,7 +107,11 @@ def test_plan_is_in_drive_order_with_move_times():
     q = _plan(ur10.replace(joints=tuple(j.__class__(j.name, j.type, j.screw, j.offset,
                                                     j.limits) for j in ur10.joints)))
     assert q.move_time is None and q.unordered_move_time is None
-    assert sorted(map(tuple, q.q)) == sorted(map(tuple, p.q))
+    # the same poses: the ordered plan's joints spanning two turns go the short way
+    # (issue 20: order.middle_turn), a whole number of turns from the unordered plan's
+    d = q.q[:, None, :] - p.q[None, :, :]
+    same = np.all(np.abs(np.remainder(d + np.pi, 2 * np.pi) - np.pi) < 1e-9, axis=-1)
+    assert same.sum(axis=1).min() >= 1 and same.sum(axis=0).min() >= 1
     assert q.position_std_rms == pytest.approx(p.position_std_rms, rel=1e-9)
 
 

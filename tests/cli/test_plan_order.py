@@ -9,7 +9,7 @@ import pytest
 
 import poecal
 from poecal import io as pio
-from poecal.calibration.planning.order import drive_order, path_time
+from poecal.calibration.planning.order import path_time
 
 FAST = ("--pool", "200")
 
@@ -25,9 +25,13 @@ def test_ur10_plan_is_written_in_drive_order_with_its_move_time(cli, tmp_path):
     start = np.deg2rad([0, -90, 0, -90, 0, 0])
     np.testing.assert_allclose(s["start"], start)
     v = ur10.max_speeds
-    assert s["move_time"] == pytest.approx(path_time(q, v, start), rel=1e-9)
+    # the move time is the route's: the planned rows and any via (issue 20: measure 0 rows,
+    # which load_joints skips) in the file's order
+    route = np.array(s["route"]["q"])
+    measured = np.array(s["route"]["measure"])
+    np.testing.assert_allclose(route[measured], q, rtol=1e-12, atol=1e-12)
+    assert s["move_time"] == pytest.approx(path_time(route, v, start), rel=1e-9)
     assert s["move_time"] <= s["unordered_move_time"]
-    np.testing.assert_array_equal(drive_order(q, v, start), np.arange(10))
     line = next(ln for ln in r.out.splitlines() if ln.startswith("move time:"))
     assert line == (f"move time: {s['move_time']:.1f} s in the order written from --start "
                     f"({s['unordered_move_time']:.1f} s in the order chosen)")

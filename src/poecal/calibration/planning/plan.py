@@ -240,23 +240,30 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
                     _random_median(space, n, rand, random_draws, criterion))
     allowed = default_constraints(model, margin=margin, tracker=tracker, kind=kind,
                                   markers=markers) + more
-    bounds = joint_bounds(model, margin)
-    chosen = space.q[design]
-    times: tuple[float | None, float | None] = (None, None)
-    if speeds is not None:
-        unordered = path_time(chosen, speeds, start)
-        chosen = middle_turn(model, chosen, *bounds)
-        chosen = chosen[safe_order(model, chosen, allowed, speeds, start)]
-    route = route_through(model, chosen, allowed, middle_turn(model, space.q, *bounds),
-                          speeds=speeds, start=start)
-    if speeds is not None:
-        times = (path_time(route.q, speeds, start), unordered)
+    chosen, route, times = _drive(model, space.q[design], allowed, space.q,
+                                  joint_bounds(model, margin), speeds, start)
     return Plan(chosen, criterion, space.value(design, criterion), acc, random_value,
                 random_acc, random_draws if n < len(space.q) else 1,
                 _random_equivalent(space, n, acc, rand, random_draws),
                 stages, accepted, n_evaluation, space,
                 _between(route.direct, start), *times,
                 None if start is None else np.array(start), route)
+
+
+def _drive(model: RobotModel, chosen: np.ndarray, allowed: Constraints, pool: np.ndarray,
+           bounds: tuple[np.ndarray, np.ndarray], speeds: np.ndarray | None,
+           start: np.ndarray | None
+           ) -> tuple[np.ndarray, Route, tuple[float | None, float | None]]:
+    """The plan in the order to drive it, its route (vias where the straight moves are
+    refused) and the move times of the route and of DETMAX's order (None without speeds)."""
+    if speeds is None:
+        return chosen, route_through(model, chosen, allowed, pool, start=start), (None, None)
+    unordered = path_time(chosen, speeds, start)
+    chosen = middle_turn(model, chosen, *bounds)
+    chosen = chosen[safe_order(model, chosen, allowed, speeds, start)]
+    route = route_through(model, chosen, allowed, middle_turn(model, pool, *bounds),
+                          speeds=speeds, start=start)
+    return chosen, route, (path_time(route.q, speeds, start), unordered)
 
 
 def _between(direct: tuple[Check, ...], start: np.ndarray | None) -> tuple[Check, ...]:
