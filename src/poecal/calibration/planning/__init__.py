@@ -2,8 +2,9 @@
 
 Modules, in the order a plan is made: ``constraints`` (pluggable checks on candidate
 configurations and on the moves between them: the joint limits, the tracker's range
-and cone), ``workspace`` (where a plan may go: joint ranges, the candidates the
-constraints leave, the measurements a plan gives), ``design`` (the linearized
+and cone), ``sight`` (the reflectors' acceptance angle, the beam's line of sight),
+``workspace`` (where a plan may go: joint ranges, the candidates the constraints leave,
+the measurements a plan gives), ``design`` (the linearized
 calibration at the candidates and the I, D, O1, O3 criteria), ``exchange`` (DETMAX)
 ``order`` (the order to drive the plan in: the least total move time) and ``plan``
 (:func:`plan_configurations` -> :class:`Plan`).
@@ -27,6 +28,11 @@ from poecal.calibration.planning.design import (
 from poecal.calibration.planning.exchange import exchange
 from poecal.calibration.planning.order import drive_order, joint_speeds, move_times, path_time
 from poecal.calibration.planning.plan import Plan, plan_configurations
+from poecal.calibration.planning.sight import (
+    TrackerAcceptance,
+    TrackerSight,
+    sight_constraints,
+)
 from poecal.calibration.planning.workspace import (
     Stages,
     Tracker,
@@ -41,4 +47,5 @@ __all__ = ["CRITERIA", "DesignSpace", "Plan", "design_space", "exchange", "updat
            "plan_configurations", "Tracker", "Stages", "measured_points", "planned_measurements",
            "joint_bounds", "candidate_configurations", "default_constraints", "Check",
            "Constraint", "Constraints", "JointLimits", "TrackerRange", "TrackerCone", "Condition",
-           "drive_order", "joint_speeds", "move_times", "path_time"]
+           "drive_order", "joint_speeds", "move_times", "path_time", "TrackerAcceptance",
+           "TrackerSight", "sight_constraints"]

@@ -38,6 +38,10 @@ from poecal.numbers import short
 __all__ = ["Check", "Constraint", "Constraints", "JointLimits", "Tracker", "TrackerRange",
            "TrackerCone", "Condition", "Stages"]
 
+#: A standard 1.5" SMR's acceptance half angle (degrees): the default of
+#: :attr:`Tracker.acceptance_angle` (:mod:`~poecal.calibration.planning.sight`).
+ACCEPTANCE_DEG = 30.0
+
 #: ``(constraint, description, candidates remaining)`` per constraint, in the order applied.
 Stages = tuple[tuple[str, str, int], ...]
 
@@ -122,17 +126,19 @@ class Tracker:
 
     Every measured point must lie ``range_m[0]`` to ``range_m[1]`` (m) from
     ``position`` (m) and, with ``cone_axis``, within ``cone_half_angle`` (rad) of
-    that viewing direction.
+    that viewing direction; every reflector with a normal must face it within
+    ``acceptance_angle`` (rad, :mod:`~poecal.calibration.planning.sight`).
     """
 
     position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     range_m: tuple[float, float] = (0.0, float("inf"))
     cone_axis: tuple[float, float, float] | None = None
     cone_half_angle: float = np.pi
+    acceptance_angle: float = float(np.deg2rad(ACCEPTANCE_DEG))
 
     def __post_init__(self) -> None:
         for name, size in (("position", 3), ("range_m", 2), ("cone_axis", 3),
-                           ("cone_half_angle", 0)):
+                           ("cone_half_angle", 0), ("acceptance_angle", 0)):
             v = getattr(self, name)
             if v is None:
                 continue
@@ -148,7 +154,8 @@ class Tracker:
             if not ok.all():
                 raise DataError(f"expected finite numbers within ±{MAX_COORDINATE:g}, got "
                                 f"{a.tolist()}", where=name.removesuffix("_m")
-                                .removesuffix("_axis").removesuffix("_half_angle"))
+                                .removesuffix("_axis").removesuffix("_half_angle")
+                                .removesuffix("_angle"))
         lo, hi = self.range_m
         if not 0 <= lo < hi:
             raise DataError(f"expected 0 <= MIN < MAX, got {lo:g}, {hi:g}", where="range")
@@ -157,6 +164,9 @@ class Tracker:
         if not 0 < self.cone_half_angle <= np.pi:
             raise DataError("the half angle must be above 0 and at most 180 degrees, got "
                             f"{short(self.cone_half_angle, 'deg', 6)}", where="cone")
+        if not 0 < self.acceptance_angle <= np.pi:
+            raise DataError("the acceptance angle must be above 0 and at most 180 degrees, "
+                            f"got {short(self.acceptance_angle, 'deg', 6)}", where="acceptance")
 
     def range_check(self, points: np.ndarray) -> Check:
         """``"range"`` on points ``(C, k, 3)``: all ``k`` within ``range_m``."""

@@ -30,6 +30,8 @@ from poecal.calibration.planning.workspace import (
 )
 from poecal.calibration.schema import PlanDict
 from poecal.errors import DataError
+from poecal.geometry.cell import Cell
+from poecal.geometry.robot import RobotGeometry
 from poecal.kinematics import checks
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.sampling import random_configurations
@@ -157,7 +159,8 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
                         n_evaluation: int = 500, random_draws: int = 20,
                         rng: np.random.Generator | None = None,
                         constraints: Iterable[Constraint] = (), start: np.ndarray | None = None,
-                        joint_speeds: np.ndarray | None = None) -> Plan:
+                        joint_speeds: np.ndarray | None = None,
+                        robot: RobotGeometry | None = None, cell: Cell | None = None) -> Plan:
     """``n`` configurations to measure to calibrate ``parameters`` (the design and
     exchange modules).
 
@@ -174,6 +177,9 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     value or one per joint) or else the model's :attr:`~RobotModel.max_speeds`
     (:mod:`~poecal.calibration.planning.order`); without either it keeps DETMAX's order
     (``move_time`` None), and a ``start`` then is an error naming the missing speeds.
+    With a ``tracker``, the reflectors with a normal face it within its acceptance
+    angle, and given the ``robot``'s link geometry or a ``cell``, the beam to every
+    measured point is clear of them (:mod:`~poecal.calibration.planning.sight`).
     Errors name the argument at fault in ``where``.
     """
     checks.require_model(model)
@@ -202,7 +208,8 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
         "e.g. [poecal.calibration.planning.Condition(...)]")))
     q, stages = candidate_configurations(model, n_candidates, rng, margin=margin,
                                          tracker=tracker, kind=kind, markers=markers,
-                                         given=candidates, constraints=more)
+                                         given=candidates, constraints=more, robot=robot,
+                                         cell=cell)
     for name, _, left in stages:
         if left < n:
             told = ", ".join(f"{c} {d}" for _, d, c in stages)
@@ -221,7 +228,7 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     random_value = (random_acc**2 if criterion == "I" else
                     _random_median(space, n, rand, random_draws, criterion))
     allowed = default_constraints(model, margin=margin, tracker=tracker, kind=kind,
-                                  markers=markers) + more
+                                  markers=markers, robot=robot, cell=cell) + more
     chosen = space.q[design]
     times: tuple[float | None, float | None] = (None, None)
     if speeds is not None:

@@ -29,7 +29,10 @@ from poecal.calibration.planning.constraints import (
     TrackerCone,
     TrackerRange,
 )
+from poecal.calibration.planning.sight import sight_constraints
 from poecal.errors import DataError, ModelError
+from poecal.geometry.cell import Cell
+from poecal.geometry.robot import RobotGeometry
 from poecal.kinematics.checks import require_model, require_names
 from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
@@ -100,10 +103,14 @@ def joint_bounds(model: RobotModel, margin: float = 0.0) -> tuple[np.ndarray, np
 
 def default_constraints(model: RobotModel, *, margin: float = 0.0,
                         tracker: Tracker | None = None, kind: str | None = None,
-                        markers=None) -> Constraints:
+                        markers=None, robot: RobotGeometry | None = None,
+                        cell: Cell | None = None) -> Constraints:
     """Today's constraints of a plan: :class:`JointLimits` less ``margin``; with a
     ``tracker``, :class:`TrackerRange` and (given its ``cone_axis``) :class:`TrackerCone`
-    on the measured points (``kind`` and ``markers`` as in :func:`measured_points`)."""
+    on the measured points (``kind`` and ``markers`` as in :func:`measured_points`),
+    then :func:`~poecal.calibration.planning.sight.sight_constraints`: the reflectors'
+    acceptance angle (markers with a normal) and, given the ``robot``'s link geometry or
+    a ``cell``, the line of sight."""
     _, idx = measured_points(model, kind, markers)
     items: list[Constraint] = [JointLimits(margin)]
     if tracker is not None:
@@ -111,6 +118,7 @@ def default_constraints(model: RobotModel, *, margin: float = 0.0,
         items.append(TrackerRange(tracker, points))
         if tracker.cone_axis is not None:
             items.append(TrackerCone(tracker, points))
+        items += sight_constraints(model, tracker, idx, points, robot=robot, cell=cell)
     return Constraints(tuple(items))
 
 
@@ -118,7 +126,9 @@ def candidate_configurations(model: RobotModel, n: int, rng: np.random.Generator
                              margin: float = 0.05, tracker: Tracker | None = None,
                              kind: str | None = None, markers=None,
                              given: np.ndarray | None = None,
-                             constraints: Iterable[Constraint] = ()) -> tuple[np.ndarray, Stages]:
+                             constraints: Iterable[Constraint] = (),
+                             robot: RobotGeometry | None = None,
+                             cell: Cell | None = None) -> tuple[np.ndarray, Stages]:
     """Candidates ``(C, n_joints)`` and ``(constraint, description, remaining)`` per stage.
 
     ``given`` candidates are filtered; else batches of ``n`` draws of the sampler within
@@ -132,7 +142,8 @@ def candidate_configurations(model: RobotModel, n: int, rng: np.random.Generator
     measured_points(model, kind, markers)
     joint_bounds(model, margin)
     allowed = default_constraints(model, margin=margin, tracker=tracker, kind=kind,
-                                  markers=markers) + Constraints(tuple(constraints))
+                                  markers=markers, robot=robot, cell=cell
+                                  ) + Constraints(tuple(constraints))
     kept: list[np.ndarray] = []
     counts: np.ndarray | None = None
     for _ in range(1 if given is not None else 10):

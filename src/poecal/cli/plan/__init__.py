@@ -13,6 +13,7 @@ from poecal.cli import arguments, plans
 from poecal.cli.context import Console, session
 from poecal.cli.options import ModelSource
 from poecal.cli.plan.options import PlanOptions, add_motion
+from poecal.cli.plan.sight import SightOptions, add_sight
 from poecal.report import json_text
 
 HELP = "choose the configurations to measure (optimal experimental design)"
@@ -61,6 +62,7 @@ def register(sub, common) -> None:
                         "Euclidean over the revolute joints; default 0)")
     arguments.add_sigmas(p)
     add_motion(p)
+    add_sight(p)
     p.add_argument("--degrees", action="store_true",
                    help="write revolute joints in degrees (_deg columns)")
     p.add_argument("--seed", type=arguments.integer(), default=0, help="random seed (default 0)")
@@ -69,18 +71,19 @@ def register(sub, common) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    opts = PlanOptions.from_args(args)
+    opts, sight = PlanOptions.from_args(args), SightOptions.from_args(args)
     with session(ModelSource.from_args(args), joints=args.candidates,
                  outputs=[args.output, args.json]) as (inputs, out):
         motion = opts.motion(inputs.model)
+        seen, said = sight.kwargs(opts.instrument(), opts.tracker, inputs.model, opts.markers)
         with plans.option_errors(inputs.model, args.model, args.candidates):
             plan = poecal.plan_configurations(inputs.model, opts.n, candidates=inputs.joints,
-                                              **opts.kwargs(), **motion)
+                                              **{**opts.kwargs(), **seen}, **motion)
         out.write_text(args.output, plans.joints_csv(inputs.model, plan.q, opts.degrees))
         if args.json:
             out.write_text(args.json, json_text({**plan.as_dict(),
                                                  "parameter_set": opts.parameters,
                                                  "inputs": inputs.records(),
                                                  "options": opts.record()}))
-    Console.from_args(args).echo(*plans.describe(plan, args.output))
+    Console.from_args(args).echo(*plans.describe(plan, args.output), *said)
     return 0

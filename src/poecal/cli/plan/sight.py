@@ -1,0 +1,114 @@
+"""The tracker's sight options of ``poecal plan``: ``--acceptance-deg``, ``--line-of-sight``.
+
+:func:`add_sight` registers them; :class:`SightOptions` checks them and gives
+:func:`poecal.plan_configurations` its ``tracker`` (with the reflectors' acceptance
+angle) and ``robot`` (the link geometry the beam must clear), with the lines saying what
+is checked.  The tracker exists with ``--range`` or ``--cone`` (as before) and, for a
+model whose markers have normals, with ``--tracker`` or ``--acceptance-deg`` alone.
+
+The link geometry is the URDF's ``<collision>`` elements
+(:func:`poecal.io.model_collision_geometry`, ``package://`` through the environment).
+TODO(safeplan merge): take the geometry, tool shapes and cell that ``plan --cell``'s
+options build (``--package-dir``, ``--tool-geometry``, ``--link-radius`` capsules), so
+that the beam and the collision checks see one robot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+import poecal
+from poecal.cli import arguments
+from poecal.errors import DataError
+
+__all__ = ["add_sight", "SightOptions", "ACCEPTANCE_DEG"]
+
+#: The default acceptance half angle (degrees): a standard 1.5" SMR's.
+ACCEPTANCE_DEG = 30.0
+
+
+def add_sight(p: argparse.ArgumentParser) -> None:
+    """``--acceptance-deg`` and ``--line-of-sight/--no-line-of-sight``."""
+    p.add_argument("--acceptance-deg", type=arguments.number(), metavar="DEG",
+                   help="every measured marker with a normal (the model's markers.NAME."
+                        "normal) faces the tracker within DEG degrees, above 0 and at most "
+                        f"180 (default {ACCEPTANCE_DEG:g}: a 1.5\" SMR)")
+    p.add_argument("--line-of-sight", action=argparse.BooleanOptionalAction, default=None,
+                   help="the beam from the tracker to every measured point clear of the "
+                        "robot's collision geometry (default: on with a tracker and a URDF "
+                        "model with <collision> elements)")
+
+
+@dataclass(frozen=True)
+class SightOptions:
+    """The sight options, checked (degrees as given)."""
+
+    acceptance_deg: float | None = None
+    line_of_sight: bool | None = None
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> SightOptions:
+        a = args.acceptance_deg
+        if a is not None and not 0 < a <= 180:
+            raise DataError(f"must be above 0 and at most 180 degrees, got {a:g}",
+                            where="--acceptance-deg")
+        return cls(a, args.line_of_sight)
+
+    def tracker(self, tracker: poecal.Tracker | None, position: tuple[float, ...] | None,
+                model: poecal.RobotModel, markers: tuple[str, ...]
+                ) -> tuple[poecal.Tracker | None, list[str]]:
+        """``tracker`` (the plan's, from ``--range``/``--cone``, or None) with the
+        acceptance angle, made at ``position`` for measured markers with normals, and a
+        line when a tracker's markers have none."""
+        names = list(markers or model.marker_names)
+        known = [m.name for m in model.markers if m.name in names and m.normal is not None]
+        if tracker is None and known and (position is not None or self.acceptance_deg):
+            tracker = poecal.Tracker(position=position or (0.0, 0.0, 0.0))
+        if tracker is None:
+            return None, []
+        deg = ACCEPTANCE_DEG if self.acceptance_deg is None else self.acceptance_deg
+        out = dataclasses.replace(tracker, acceptance_angle=float(np.deg2rad(deg)))
+        said = [] if known or not names else [
+            "acceptance angle: not checked (no measured marker has a normal: give "
+            "markers.NAME.normal in the model)"]
+        return out, said
+
+    def robot(self, tracker: poecal.Tracker | None, model: poecal.RobotModel
+              ) -> tuple[object | None, list[str]]:
+        """The link geometry the beam must clear (None: the line of sight not checked)
+        and a line saying which."""
+        explicit = self.line_of_sight is True
+        if self.line_of_sight is False:
+            return None, []
+        if tracker is None:
+            if explicit:
+                raise DataError("needs a tracker: give --tracker X,Y,Z with --range, --cone "
+                                "or markers with normals", where="--line-of-sight")
+            return None, []
+        try:
+            robot = poecal.io.model_collision_geometry(model, environ=os.environ)
+        except poecal.PoecalError as e:
+            if explicit:
+                raise DataError(f"the robot's geometry: {e}", where="--line-of-sight") from None
+            why = ("the model has no collision geometry: it was not read from a URDF"
+                   if "not read from a URDF" in e.message else e.message)
+            return None, [f"line of sight: not checked ({why})"]
+        if not robot.links:
+            if explicit:
+                raise DataError("the URDF has no <collision> elements", where="--line-of-sight")
+            return None, ["line of sight: not checked (the URDF has no <collision> elements)"]
+        return robot, [f"line of sight: the beam to every measured point clear of the "
+                       f"{robot.source} ({len(robot.links)} links)"]
+
+    def kwargs(self, tracker: poecal.Tracker | None, position: tuple[float, ...] | None,
+               model: poecal.RobotModel, markers: tuple[str, ...]) -> tuple[dict, list[str]]:
+        """``tracker`` and ``robot`` of :func:`poecal.plan_configurations`, and the lines
+        saying what the tracker's sight checks."""
+        tracker, said = self.tracker(tracker, position, model, markers)
+        robot, more = self.robot(tracker, model)
+        return {"tracker": tracker, "robot": robot}, said + more
