@@ -69,3 +69,49 @@ def cli_process() -> Callable[..., Run]:
         return Run(p.returncode, p.stdout, p.stderr)
 
     return run
+
+
+# -- an independent beam test (issue 20 §3): segment-triangle crossings in numpy ------------
+def _as_mesh(shape):
+    """A mesh or box as a triangle mesh (a box's 12 triangles, the same pose)."""
+    import numpy as np
+
+    from poecal.geometry import Box, Mesh
+
+    if isinstance(shape, Mesh):
+        return shape
+    assert isinstance(shape, Box), type(shape)
+    v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) - 0.5
+    faces = [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+             [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
+    return Mesh(v * np.array(shape.size), np.array(faces), shape.pose)
+
+
+def _crossings(a, b, mesh, T) -> int:
+    """How many triangles of ``mesh`` (posed by ``T @ mesh.pose``) the segment ``a -> b``
+    crosses (Moller-Trumbore, numpy): independent of coal."""
+    import numpy as np
+
+    mesh = _as_mesh(mesh)
+    P = T @ mesh.pose
+    v = mesh.vertices @ P[:3, :3].T + P[:3, 3]
+    v0, v1, v2 = (v[mesh.faces[:, i]] for i in range(3))
+    d = b - a
+    e1, e2 = v1 - v0, v2 - v0
+    h = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, h)
+    ok = np.abs(det) > 1e-15
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = a - v0
+    u = inv * np.einsum("ij,ij->i", s, h)
+    qv = np.cross(s, e1)
+    w = inv * (qv @ d)
+    t = inv * np.einsum("ij,ij->i", e2, qv)
+    return int(np.sum(ok & (u >= 0) & (w >= 0) & (u + w <= 1) & (t >= 0) & (t <= 1)))
+
+
+@pytest.fixture(scope="session")
+def segment_crossings():
+    """``crossings(a, b, shape, T)``: how many triangles of a mesh or box (posed by ``T @
+    shape.pose``) the segment ``a -> b`` crosses, computed without coal."""
+    return _crossings
