@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.metadata
+import json
 from pathlib import Path
 
 import numpy as np
@@ -54,8 +55,10 @@ def test_plan_keeps_the_reflectors_facing_the_tracker(cli, tmp_path, normals_mod
     assert facing_deg(model, q, (3, 0, 0.5)).max() <= 30 + 1e-9
     wide = tmp_path / "w.csv"
     r = cli("plan", normals_model, "-n", "10", "-o", wide, *FAST, "--tracker", "3,0,0.5",
-            "--acceptance-deg", "50")
+            "--acceptance-deg", "50", "--json", tmp_path / "w.json")
     assert r.code == 0 and "within 50 deg" in r.out
+    options = json.loads((tmp_path / "w.json").read_text())["options"]
+    assert options["acceptance_deg"] == 50 and options["line_of_sight"] is None
     assert facing_deg(model, pio.load_joints(wide, model), (3, 0, 0.5)).max() <= 50 + 1e-9
 
 

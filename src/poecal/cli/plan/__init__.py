@@ -84,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
             out.write_text(args.json, json_text({**plan.as_dict(),
                                                  "parameter_set": opts.parameters,
                                                  "inputs": inputs.records(),
-                                                 "options": opts.record()}))
+                                                 "options": {**opts.record(),
+                                                             **sight.record()}}))
     Console.from_args(args).echo(*plans.describe(plan, args.output), *said)
     return 0

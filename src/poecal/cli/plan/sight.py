@@ -59,6 +59,10 @@ class SightOptions:
                             where="--acceptance-deg")
         return cls(a, args.line_of_sight)
 
+    def record(self) -> dict:
+        """The options as given, for the JSON's ``options``."""
+        return dataclasses.asdict(self)
+
     def tracker(self, tracker: poecal.Tracker | None, position: tuple[float, ...] | None,
                 model: poecal.RobotModel, markers: tuple[str, ...]
                 ) -> tuple[poecal.Tracker | None, list[str]]:
