@@ -3,7 +3,8 @@
 Modules, in the order a plan is made: ``constraints`` (pluggable checks on candidate
 configurations and on the moves between them: the joint limits, the tracker's range
 and cone), ``collision`` (the cell and the robot itself: :class:`CellCollision`, on
-configurations and moves), ``workspace`` (where a plan may go: joint ranges, the candidates the
+configurations and moves), ``sight`` (the reflectors' acceptance angle, the beam's line of
+sight), ``workspace`` (where a plan may go: joint ranges, the candidates the
 constraints leave, the measurements a plan gives), ``design`` (the linearized
 calibration at the candidates and the I, D, O1, O3 criteria), ``exchange`` (DETMAX)
 ``order`` (the order to drive the plan in: the least total move time) and ``plan``
@@ -29,6 +30,11 @@ from poecal.calibration.planning.design import (
 from poecal.calibration.planning.exchange import exchange
 from poecal.calibration.planning.order import drive_order, joint_speeds, move_times, path_time
 from poecal.calibration.planning.plan import Plan, plan_configurations
+from poecal.calibration.planning.sight import (
+    TrackerAcceptance,
+    TrackerSight,
+    sight_constraints,
+)
 from poecal.calibration.planning.workspace import (
     Stages,
     Tracker,
@@ -44,4 +50,5 @@ __all__ = ["CRITERIA", "DesignSpace", "Plan", "design_space", "exchange", "updat
            "joint_bounds", "candidate_configurations", "default_constraints", "Check",
            "Constraint", "Constraints", "JointLimits", "TrackerRange", "TrackerCone", "Condition",
            "drive_order", "joint_speeds", "move_times", "path_time",
-           "CellCollision", "cell_collision"]
+           "CellCollision", "cell_collision", "TrackerAcceptance", "TrackerSight",
+           "sight_constraints"]

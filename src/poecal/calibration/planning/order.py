@@ -17,6 +17,8 @@ it.  Deterministic: ties go to the lowest index.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -24,7 +26,7 @@ from poecal.errors import DataError
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["joint_speeds", "move_times", "path_time", "drive_order", "middle_turn",
-           "EXACT_UP_TO"]
+           "turn_variants", "EXACT_UP_TO"]
 
 #: Up to this many configurations the order is the exact optimum (Held-Karp).
 EXACT_UP_TO = 9
@@ -71,6 +73,34 @@ def middle_turn(model: RobotModel, q: ArrayLike, lo: ArrayLike, hi: ArrayLike) -
         x = np.where(x < lo[i], x + turn, np.where(x > hi[i], x - turn, x))
         q[..., i] = np.where((x >= lo[i]) & (x <= hi[i]), x, q[..., i])
     return q
+
+
+def turn_variants(model: RobotModel, x: ArrayLike, lo: ArrayLike, hi: ArrayLike,
+                  limit: int = 64) -> np.ndarray:
+    """``(k, n)``: the configuration ``x`` ``(n,)`` first, then the same pose with revolute
+    joints whole turns away inside their ranges ``[lo, hi]`` (at most ``limit`` in all,
+    the fewest turned joints first): a UR arm's shoulder reaches 180 degrees back through
+    "up" only as -180."""
+    x = np.asarray(x, dtype=float)
+    options = []
+    for i, joint in enumerate(model.joints):
+        alts = []
+        if joint.type == "revolute":
+            alts = [x[i] + k * 2 * np.pi for k in (-1, 1, -2, 2)
+                    if lo[i] <= x[i] + k * 2 * np.pi <= hi[i]]
+        options.append(alts)
+    out = [x]
+    for count in range(1, len(x) + 1):
+        for combo in itertools.combinations(range(len(x)), count):
+            if not all(options[i] for i in combo):
+                continue
+            for values in itertools.product(*(options[i] for i in combo)):
+                v = x.copy()
+                v[list(combo)] = values
+                out.append(v)
+                if len(out) >= limit:
+                    return np.array(out)
+    return np.array(out)
 
 
 def move_times(a: ArrayLike, b: ArrayLike, speeds: np.ndarray) -> np.ndarray:

@@ -33,6 +33,8 @@ from poecal.calibration.planning.workspace import (
 )
 from poecal.calibration.schema import PlanDict
 from poecal.errors import DataError
+from poecal.geometry.cell import Cell
+from poecal.geometry.robot import RobotGeometry
 from poecal.kinematics import checks
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.sampling import random_configurations
@@ -171,7 +173,8 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
                         n_evaluation: int = 500, random_draws: int = 20,
                         rng: np.random.Generator | None = None,
                         constraints: Iterable[Constraint] = (), start: np.ndarray | None = None,
-                        joint_speeds: np.ndarray | None = None) -> Plan:
+                        joint_speeds: np.ndarray | None = None,
+                        robot: RobotGeometry | None = None, cell: Cell | None = None) -> Plan:
     """``n`` configurations to measure to calibrate ``parameters`` (the design and
     exchange modules).
 
@@ -188,6 +191,9 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     value or one per joint) or else the model's :attr:`~RobotModel.max_speeds`
     (:mod:`~poecal.calibration.planning.order`); without either it keeps DETMAX's order
     (``move_time`` None), and a ``start`` then is an error naming the missing speeds.
+    With a ``tracker``, the reflectors with a normal face it within its acceptance
+    angle, and given the ``robot``'s link geometry or a ``cell``, the beam to every
+    measured point is clear of them (:mod:`~poecal.calibration.planning.sight`).
     Errors name the argument at fault in ``where``.
     """
     checks.require_model(model)
@@ -216,10 +222,12 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
         "e.g. [poecal.calibration.planning.Condition(...)]")))
     q, stages = candidate_configurations(model, n_candidates, rng, margin=margin,
                                          tracker=tracker, kind=kind, markers=markers,
-                                         given=candidates, constraints=more)
+                                         given=candidates, constraints=more, robot=robot,
+                                         cell=cell)
     # the draw and today's constraints are always told; more, up to the first too few
     told_always = 1 + len(default_constraints(model, margin=margin, tracker=tracker,
-                                              kind=kind, markers=markers))
+                                              kind=kind, markers=markers, robot=robot,
+                                              cell=cell))
     for k, (name, _, left) in enumerate(stages):
         if left < n:
             shown = stages[:max(k + 1, told_always)]
@@ -239,7 +247,7 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     random_value = (random_acc**2 if criterion == "I" else
                     _random_median(space, n, rand, random_draws, criterion))
     allowed = default_constraints(model, margin=margin, tracker=tracker, kind=kind,
-                                  markers=markers) + more
+                                  markers=markers, robot=robot, cell=cell) + more
     chosen, route, times = _drive(model, space.q[design], allowed, space.q,
                                   joint_bounds(model, margin), speeds, start)
     return Plan(chosen, criterion, space.value(design, criterion), acc, random_value,
@@ -257,13 +265,14 @@ def _drive(model: RobotModel, chosen: np.ndarray, allowed: Constraints, pool: np
     """The plan in the order to drive it, its route (vias where the straight moves are
     refused) and the move times of the route and of DETMAX's order (None without speeds)."""
     if speeds is None:
-        return chosen, route_through(model, chosen, allowed, pool, start=start), (None, None)
+        route = route_through(model, chosen, allowed, pool, start=start, bounds=bounds)
+        return route.q[route.measure], route, (None, None)
     unordered = path_time(chosen, speeds, start)
     chosen = middle_turn(model, chosen, *bounds)
     chosen = chosen[safe_order(model, chosen, allowed, speeds, start)]
     route = route_through(model, chosen, allowed, middle_turn(model, pool, *bounds),
-                          speeds=speeds, start=start)
-    return chosen, route, (path_time(route.q, speeds, start), unordered)
+                          speeds=speeds, start=start, bounds=bounds)
+    return route.q[route.measure], route, (path_time(route.q, speeds, start), unordered)
 
 
 def _between(direct: tuple[Check, ...], start: np.ndarray | None) -> tuple[Check, ...]:

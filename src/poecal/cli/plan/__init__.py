@@ -14,6 +14,7 @@ from poecal.cli.context import Console, session, warn
 from poecal.cli.options import ModelSource
 from poecal.cli.plan import cell
 from poecal.cli.plan.options import PlanOptions, add_motion, add_tracker
+from poecal.cli.plan.sight import SightOptions, add_sight
 from poecal.report import json_text
 
 HELP = "choose the configurations to measure (optimal experimental design)"
@@ -53,6 +54,7 @@ def register(sub, common) -> None:
     arguments.add_sigmas(p)
     add_motion(p)
     cell.add_cell_options(p)
+    add_sight(p)
     p.add_argument("--degrees", action="store_true",
                    help="write revolute joints in degrees (_deg columns)")
     p.add_argument("--seed", type=arguments.integer(), default=0, help="random seed (default 0)")
@@ -61,22 +63,27 @@ def register(sub, common) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    opts, cells = PlanOptions.from_args(args), cell.CellOptions.from_args(args)
+    opts, cells, sight = (PlanOptions.from_args(args), cell.CellOptions.from_args(args),
+                          SightOptions.from_args(args))
     with session(ModelSource.from_args(args), joints=args.candidates,
                  outputs=[args.output, args.json]) as (inputs, out):
-        motion, (collision, said) = opts.motion(inputs.model), cells.constraint(inputs.model)
+        motion, loaded = opts.motion(inputs.model), cells.loaded_cell()
+        collision, said = cells.constraint(inputs.model, loaded)
+        seen, sees = sight.kwargs(opts.instrument(), opts.tracker, inputs.model, opts.markers,
+                                  collision.robot, loaded)
         with plans.option_errors(inputs.model, args.model, args.candidates):
             plan = poecal.plan_configurations(inputs.model, opts.n, candidates=inputs.joints,
-                                              constraints=(collision,), **opts.kwargs(),
-                                              **motion)
+                                              constraints=(collision,),
+                                              **{**opts.kwargs(), **seen}, **motion)
         out.write_text(args.output, plans.joints_csv(inputs.model, plan.route.q, opts.degrees,
                                                      plan.route.measure))
         if args.json:
             out.write_text(args.json, json_text({**plan.as_dict(),
                                                  "parameter_set": opts.parameters,
                                                  "inputs": inputs.records(),
-                                                 "options": {**opts.record(), **cells.record()}}))
-    Console.from_args(args).echo(*plans.describe(plan, args.output), said,
+                                                 "options": {**opts.record(), **cells.record(),
+                                                             **sight.record()}}))
+    Console.from_args(args).echo(*plans.describe(plan, args.output), said, *sees,
                                  cell.removed_line(plan.stages))
     if (blocked := cell.blocked_warning(plan)) is not None:
         warn(blocked)

@@ -87,8 +87,14 @@ class CellOptions:
         return any((self.cell, self.floor is not None, self.no_floor, self.package_dirs,
                     self.srdf, self.tool_geometry, self.link_radius is not None))
 
-    def constraint(self, model: poecal.RobotModel) -> tuple[poecal.CellCollision, str]:
-        """The constraint and a line saying which geometry and floor it uses."""
+    def loaded_cell(self):
+        """The ``--cell`` file read (a :class:`poecal.geometry.Cell`), or None."""
+        return None if self.cell is None else poecal.io.load_cell(self.cell)
+
+    def constraint(self, model: poecal.RobotModel, loaded=None
+                   ) -> tuple[poecal.CellCollision, str]:
+        """The constraint and a line saying which geometry and floor it uses (``loaded``:
+        the ``--cell`` file already read by :meth:`loaded_cell`)."""
         robot, note = None, ""
         if self.link_radius is None:
             try:
@@ -102,7 +108,7 @@ class CellOptions:
                 robot = None
             if robot is None:
                 note = " (the model has no collision geometry)"
-        cell = None if self.cell is None else poecal.io.load_cell(self.cell)
+        cell = loaded if loaded is not None or self.cell is None else self.loaded_cell()
         tool = ()
         if self.tool_geometry is not None:
             t = poecal.io.load_cell(self.tool_geometry)
