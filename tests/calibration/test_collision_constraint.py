@@ -97,18 +97,23 @@ def test_a_box_in_front_is_avoided_and_colliding_moves_are_reported(ur10):
     assert (d >= CLEARANCE - 1e-9).all(), d
     moves = {c.name: c for c in plan.moves}
     assert {"cell", "self"} <= set(moves)
+    # the plan is ordered among orders whose straight moves are clear (safe_order), so its
+    # own moves all pass; the moves between every pair of planned poses include both kinds
+    assert all(c.passed.all() for c in plan.moves)
+    i, j = np.triu_indices(len(plan.q), 1)
+    checked = {c.name: c for c in collision.check_moves(model, plan.q[i], plan.q[j])}
     # every move reported as colliding with the cell collides somewhere along the line as
     # pinocchio sees it, at the same samples; the others stay clear of the floor and box
-    q, move, _ = move_samples(model, plan.q[:-1], plan.q[1:])
+    q, move, _ = move_samples(model, plan.q[i], plan.q[j])
     seen = pinocchio_distances(path, prefix, q).min(axis=1) < CLEARANCE
-    hit = np.zeros(len(plan.q) - 1, bool)
+    hit = np.zeros(len(i), bool)
     np.logical_or.at(hit, move, seen)
-    np.testing.assert_array_equal(~moves["cell"].passed, hit)
+    np.testing.assert_array_equal(~checked["cell"].passed, hit)
     assert hit.any() and not hit.all()  # both kinds of move were asked
-    for m in np.flatnonzero(~moves["cell"].passed):
-        assert "% of the move" in moves["cell"].detail[m]
-        assert ("obstacles[0]" in moves["cell"].detail[m]
-                or "floor" in moves["cell"].detail[m])
+    for m in np.flatnonzero(~checked["cell"].passed):
+        assert "% of the move" in checked["cell"].detail[m]
+        assert ("obstacles[0]" in checked["cell"].detail[m]
+                or "floor" in checked["cell"].detail[m])
 
 
 def test_moves_are_sampled_at_2_degrees_and_1_cm():

@@ -48,8 +48,8 @@ def test_plan_keeps_the_reflectors_facing_the_tracker(cli, tmp_path, normals_mod
     assert r.code == 0, r.err
     assert ("with every reflector facing the tracker within 30 deg (1 of 3 markers without "
             "a normal, not checked)") in r.out
-    assert ("line of sight: not checked (the model has no collision geometry: it was not "
-            "read from a URDF)") in r.out
+    assert ("line of sight: not checked (the model has no collision geometry; --link-radius "
+            "M checks the beam against capsules)") in r.out
     model = pio.load_model(normals_model)
     q = pio.load_joints(out, model)
     assert facing_deg(model, q, (3, 0, 0.5)).max() <= 30 + 1e-9

@@ -175,26 +175,22 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
                         constraints: Iterable[Constraint] = (), start: np.ndarray | None = None,
                         joint_speeds: np.ndarray | None = None,
                         robot: RobotGeometry | None = None, cell: Cell | None = None) -> Plan:
-    """``n`` configurations to measure to calibrate ``parameters`` (the design and
-    exchange modules).
+    """``n`` configurations to measure to calibrate ``parameters`` (module docstring).
 
-    The candidates are ``candidates`` ``(C, n_joints)`` or ``n_candidates`` random
-    draws, kept if a ``margin`` (fraction of each range) inside the joint limits,
-    visible to the ``tracker`` and allowed by the ``constraints`` (more
-    :class:`~poecal.calibration.planning.constraints.Constraint`, in order, after those);
-    chosen ones are ``min_distance`` (rad) apart, and every constraint's verdict on the
-    moves between them is in :attr:`Plan.moves`.  ``I``
-    averages over ``n_evaluation`` random configurations within the limits.  ``kind``
-    and ``markers`` as in :func:`planned_measurements`; ``rng`` defaults to seed 0.
-    The plan is ordered for the least move time from ``start`` (the robot's
-    configuration, ``(n_joints,)``, optional) with ``joint_speeds`` (rad/s, m/s: one
-    value or one per joint) or else the model's :attr:`~RobotModel.max_speeds`
-    (:mod:`~poecal.calibration.planning.order`); without either it keeps DETMAX's order
-    (``move_time`` None), and a ``start`` then is an error naming the missing speeds.
-    With a ``tracker``, the reflectors with a normal face it within its acceptance
-    angle, and given the ``robot``'s link geometry or a ``cell``, the beam to every
-    measured point is clear of them (:mod:`~poecal.calibration.planning.sight`).
-    Errors name the argument at fault in ``where``.
+    Candidates: ``candidates`` ``(C, n_joints)`` or ``n_candidates`` random draws, kept
+    ``margin`` (fraction of each range) inside the joint limits, seen by the ``tracker``
+    (range, cone; reflectors with a normal within its acceptance angle; with the
+    ``robot``'s link geometry or a ``cell``, the beam clear of them: the ``sight``
+    module) and allowed by the ``constraints`` (more :class:`Constraint`, after those);
+    chosen ones ``min_distance`` (rad) apart.  ``I`` averages over ``n_evaluation``
+    random configurations; ``kind``, ``markers`` as in :func:`planned_measurements`;
+    ``rng`` defaults to seed 0.  The plan is ordered for the least move time from
+    ``start`` (``(n_joints,)``, optional) with ``joint_speeds`` (rad/s, m/s: one or one
+    per joint) or the model's :attr:`~RobotModel.max_speeds` (the ``order`` module;
+    neither: DETMAX's order, ``move_time`` None, and a ``start`` is an error), and
+    driven around every move the constraints refuse (:attr:`Plan.route`, the ``vias``
+    module); :attr:`Plan.moves` holds their verdicts on the straight moves.  Errors
+    name the argument at fault in ``where``.
     """
     checks.require_model(model)
     n = checks.require_count(n, "n")
@@ -254,7 +250,7 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
                 random_acc, random_draws if n < len(space.q) else 1,
                 _random_equivalent(space, n, acc, rand, random_draws),
                 stages, accepted, n_evaluation, space,
-                _between(route.direct, start), *times,
+                allowed.check_moves(model, chosen[:-1], chosen[1:]), *times,
                 None if start is None else np.array(start), route)
 
 
@@ -273,15 +269,6 @@ def _drive(model: RobotModel, chosen: np.ndarray, allowed: Constraints, pool: np
     route = route_through(model, chosen, allowed, middle_turn(model, pool, *bounds),
                           speeds=speeds, start=start, bounds=bounds)
     return route.q[route.measure], route, (path_time(route.q, speeds, start), unordered)
-
-
-def _between(direct: tuple[Check, ...], start: np.ndarray | None) -> tuple[Check, ...]:
-    """The verdicts on the moves between consecutive planned configurations (without the
-    move from ``start``, which :func:`route_through` checks first)."""
-    if start is None:
-        return direct
-    return tuple(Check(c.name, c.description, c.passed[1:],
-                       None if c.detail is None else c.detail[1:]) for c in direct)
 
 
 def _speeds(model: RobotModel, given: np.ndarray | None, start: np.ndarray | None

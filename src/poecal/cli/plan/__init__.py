@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         motion, loaded = opts.motion(inputs.model), cells.loaded_cell()
         collision, said = cells.constraint(inputs.model, loaded)
         seen, sees = sight.kwargs(opts.instrument(), opts.tracker, inputs.model, opts.markers,
-                                  collision.robot, loaded)
+                                  collision.robot, loaded, cells.link_radius is not None)
         with plans.option_errors(inputs.model, args.model, args.candidates):
             plan = poecal.plan_configurations(inputs.model, opts.n, candidates=inputs.joints,
                                               constraints=(collision,),

@@ -79,28 +79,39 @@ class SightOptions:
             "markers.NAME.normal in the model)"]
         return out, said
 
-    def robot(self, tracker: poecal.Tracker | None, geometry, cell
+    def robot(self, tracker: poecal.Tracker | None, geometry, cell, capsules_asked: bool
               ) -> tuple[object | None, list[str]]:
         """The link ``geometry`` the beam must clear (None: the line of sight not checked)
-        and a line saying which, with ``cell``'s obstacles."""
+        and a line saying which, with ``cell``'s obstacles.  Capsules made because the
+        model has no collision geometry are not checked against by default (they stand
+        for the robot only roughly); ``--link-radius`` (``capsules_asked``) or
+        ``--line-of-sight`` asks for them."""
+        explicit = self.line_of_sight is True
         if self.line_of_sight is False:
             return None, []
         if tracker is None:
-            if self.line_of_sight is True:
+            if explicit:
                 raise DataError("needs a tracker: give --tracker X,Y,Z with --range, --cone "
                                 "or markers with normals", where="--line-of-sight")
             return None, []
+        if geometry.source.startswith("capsules") and not capsules_asked:
+            why = "the model has no collision geometry"
+            if explicit:
+                raise DataError(f"the robot's geometry: {why}; give --link-radius M to check "
+                                "the beam against capsules", where="--line-of-sight")
+            return None, [f"line of sight: not checked ({why}; --link-radius M checks the "
+                          "beam against capsules)"]
         where = " and the cell's obstacles" if cell is not None and cell.obstacles else ""
         return geometry, [f"line of sight: the beam to every measured point clear of the "
                           f"{geometry.source} ({len(geometry.links)} links){where}"]
 
     def kwargs(self, tracker: poecal.Tracker | None, position: tuple[float, ...] | None,
-               model: poecal.RobotModel, markers: tuple[str, ...], geometry, cell
-               ) -> tuple[dict, list[str]]:
+               model: poecal.RobotModel, markers: tuple[str, ...], geometry, cell,
+               capsules_asked: bool = False) -> tuple[dict, list[str]]:
         """``tracker``, ``robot`` and ``cell`` of :func:`poecal.plan_configurations` (the
         robot's link ``geometry`` and the ``cell`` the collision checks use), and the lines
         saying what the tracker's sight checks."""
         tracker, said = self.tracker(tracker, position, model, markers)
-        robot, more = self.robot(tracker, geometry, cell)
+        robot, more = self.robot(tracker, geometry, cell, capsules_asked)
         return {"tracker": tracker, "robot": robot,
                 "cell": cell if robot is not None else None}, said + more
