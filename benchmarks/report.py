@@ -97,6 +97,7 @@ def targets(res: dict) -> list[tuple[str, str, str]]:
                      f"{pl['planned_n_needed']:.0f} planned vs {pl['random_n_needed']:.1f} random "
                      f"for {_um(pl['target_heldout_rms_m'])}",
                      _ok(pl["planned_n_needed"] < pl["random_n_needed"])))
+    rows += _safe_planning_targets(P.get("safe_planning", {}))
     cv = P.get("convergence", {})
     if "rows" in cv:
         sel = [r for r in cv["rows"] if r["position_m"] <= 10e-3 + 1e-12]
@@ -344,6 +345,78 @@ def _beyond_geometry_targets(bg: dict) -> list[tuple[str, str, str]]:
             + f" ({eiv['trials']} trials)")
         rows.append(("TLS bias lower than OLS (Monte Carlo)", measured, verdict))
     return rows
+
+
+def _safe_planning_targets(sp: dict) -> list[tuple[str, str, str]]:
+    """Issue 20, section 6: planning with collision checks under 30 s (20 and 60
+    configurations from 2,000 safe candidates, UR10 meshes), and planned safe
+    configurations still reaching a held-out error with fewer than random safe ones."""
+    rows = []
+    if "timing" in sp:
+        worst = max(r["plan_s"] for r in sp["timing"])
+        rows.append((f"Safe plan (cell, self-collision, ordered moves) of "
+                     f"{' and '.join(str(r['n']) for r in sp['timing'])} configurations from "
+                     f"{sp['pool']:,} candidates, UR10 meshes, ≤ {sp['target_s']:.0f} s",
+                     ", ".join(f"{r['plan_s']:.1f} s" for r in sp["timing"]),
+                     _ok(worst <= sp["target_s"])))
+    vr = sp.get("versus_random", {})
+    if vr.get("random_n_needed") is not None:
+        rows.append(("Planned safe configurations reach a held-out error with fewer than "
+                     "random safe ones (UR10 in a cell; no number set)",
+                     f"{vr['planned_n_needed']:.0f} planned vs {vr['random_n_needed']:.1f} "
+                     f"random for {_um(vr['target_heldout_rms_m'])}",
+                     _ok(vr["planned_n_needed"] < vr["random_n_needed"])))
+    elif "rows" in vr:
+        rows.append(("Planned safe configurations reach a held-out error with fewer than "
+                     "random safe ones (UR10 in a cell; no number set)",
+                     f"random safe never reached {_um(vr['target_heldout_rms_m'])} up to "
+                     f"N = {vr['rows'][-1]['n']}", _ok(True)))
+    return rows
+
+
+def _safe_planning(sp: dict) -> list[str]:
+    L = ["", "## 12. Safe planning: collision checks, the order of the moves, and random "
+             "safe configurations", ""]
+    if "timing" not in sp:
+        return L + [f"Not run: {sp}"]
+    L.append(f"{sp['robot']}, {sp['kind']}, in a cell ({sp['cell']}), clearance "
+             f"{sp['clearance_m'] * 100:g} cm, self-collision between the link meshes. "
+             "`poecal.plan_configurations` with the cell as a constraint: candidates drawn "
+             f"until {sp['pool']:,} pass every check, the plan ordered for the least move "
+             "time with the URDF's speed limits, refused moves driven around through via "
+             "configurations (one run each, wall clock).")
+    L.append("")
+    names = list(dict.fromkeys(k for r in sp["timing"] for k in r["removed_share"]))
+    L += _table(["N", "Plan time", "Candidates drawn"] + [f"Removed by {k}" for k in names]
+                + ["Via configurations", "Moves still blocked", "Move time (order written / "
+                   "order chosen)"],
+                [[str(r["n"]), f"{r['plan_s']:.1f} s", f"{r['drawn']:,}"]
+                 + [f"{r['removed_share'].get(k, 0) * 100:.1f}%" for k in names]
+                 + [str(r["vias"]), str(r["moves_blocked"]),
+                    (f"{r['move_time_s']:.1f} s / {r['unordered_move_time_s']:.1f} s"
+                     if r["move_time_s"] is not None else "-")]
+                 for r in sp["timing"]])
+    vr = sp.get("versus_random", {})
+    if "rows" in vr:
+        L += ["", f"Planned against random *safe* configurations: {vr['seeds']} true robots "
+                  f"({sp['errors']} errors, {_um(sp['noise_m'])} tracker noise), the plan "
+                  f"chosen from {vr['candidates']:,} safe candidates, random designs "
+                  f"{vr['random_draws_per_seed']} draws of N of the same candidates per true "
+                  f"robot, held-out error at {vr['validation_configurations']:,} safe "
+                  "configurations against the true robot (noise-free), medians.", ""]
+        L += _table(["N", "Planned: held-out RMS", "Random safe: held-out RMS (median, IQR)"],
+                    [[str(r["n"]),
+                      _um(r["planned_heldout_rms_m"]) if "planned_heldout_rms_m" in r else "-",
+                      f"{_um(r['random_heldout_rms_m'])} ({_um(r['random_heldout_rms_q25_m'])}"
+                      f"-{_um(r['random_heldout_rms_q75_m'])})"]
+                     for r in vr["rows"]])
+        needed = ("not reached in the Ns run" if vr["random_n_needed"] is None
+                  else f"about {vr['random_n_needed']:.1f}")
+        L += ["", f"To reach the planned held-out error at N = {vr['target_n']} "
+                  f"({_um(vr['target_heldout_rms_m'])}): {vr['planned_n_needed']:.0f} planned "
+                  f"configurations, random safe ones: {needed}. A plan from the 1,000 "
+                  f"candidates takes {vr['plan_s_median']:.1f} s (median)."]
+    return L
 
 
 def _planning(pl: dict) -> list[str]:
@@ -856,6 +929,7 @@ def write(res: dict, out: str) -> str:
     L += _beyond_geometry(P.get("beyond_geometry", {}))
     L += _planning(P.get("planning", {}))
     L += _csv_reading(P.get("csv", {}))
+    L += _safe_planning(P.get("safe_planning", {}))
     L += ["", "## Run time per part", ""]
     L += _table(["Part", "Seconds"], [[k, f"{v:.1f}"] for k, v in res["timings_s"].items()])
     L.append("")

@@ -38,6 +38,7 @@ MAIN_REQS = [
     "modern_robotics==1.1.1", "pin==4.1.0", "example-robot-data==6.0.0",
     "roboticstoolbox-python==1.5.0",
     "numba==0.68.1",  # poecal's opt-in compiled backend (bench_kinematics, one configuration)
+    "coal==3.0.3", "trimesh==5.2.5", "pycollada==0.9.3",  # the cell extra (bench_safe_planning)
 ]
 PYBOTICS_REQS = ["pybotics==3.1.2", "numpy==1.26.4", "scipy==1.17.1", "threadpoolctl==3.8.0"]
 
@@ -144,13 +145,15 @@ def main() -> int:
     import bench_planning
     import bench_puma
     import bench_pybotics
+    import bench_safe_planning
     import bench_scale
 
     if args.pybotics_python:
         os.environ["POECAL_BENCH_PYBOTICS_PYTHON"] = args.pybotics_python
     for study in (bench_kinematics, bench_peers_kinematics, bench_pybotics, bench_dh_vs_poe,
                   bench_efficiency, bench_convergence, bench_puma, bench_scale,
-                  bench_compensation, bench_beyond_geometry, bench_planning, bench_csv):
+                  bench_compensation, bench_beyond_geometry, bench_planning, bench_csv,
+                  bench_safe_planning):
         part(study.NAME, lambda study=study: study.run(args.quick))
     results["total_s"] = time.perf_counter() - t_start
     os.makedirs(args.out, exist_ok=True)

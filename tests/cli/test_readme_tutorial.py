@@ -119,11 +119,19 @@ def test_readme_measurement_campaign(tmp_path, monkeypatch, capsys, root):
             capsys.readouterr()
             continue
         assert cmd[0] == "poecal"
+        # the README runs from tutorial/, beside the repository's examples/
+        cmd = [str(root / "examples" / c.removeprefix("../examples/"))
+               if c.startswith("../examples/") else c for c in cmd]
         assert main(cmd[1:]) == 0, (cmd, capsys.readouterr().err)
         out[(cmd[1], cmd[3] if cmd[1] != "calibrate" else cmd[cmd.index("-o") + 1])] = \
             capsys.readouterr().out
     plan = out[("plan", "-n")]
     assert "random configurations for the same predicted accuracy" in plan
+    # planned in the campaign's cell: the plan and its moves are clear of the cabinet
+    assert "cell.yaml: capsules of radius 0.05 m (6 links)" in plan and "1 obstacle" in plan
+    assert main(["check", "ur10.urdf", "plan.csv", "--base-link", "base_link", "--tip-link",
+                 "tool0", "--cell", str(root / "examples" / "cell.yaml")]) == 0
+    capsys.readouterr()
     assert "rank 33 (expected 33" in out[("analyze", "plan.csv")]
     assert "rank 33 (expected 33" in out[("analyze", "campaign.csv")]
     assert "joined 45 tracker readings" in out[("join", "tracker-export.csv")]
