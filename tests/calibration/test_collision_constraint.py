@@ -116,6 +116,19 @@ def test_a_box_in_front_is_avoided_and_colliding_moves_are_reported(ur10):
                 or "floor" in checked["cell"].detail[m])
 
 
+@pytest.mark.parametrize(("kwargs", "error", "message"), [
+    ({"link_radius": -1.0}, DataError, "link_radius: must be a finite number of at least 0"),
+    ({"link_radius": float("nan")}, DataError, "link_radius: must be a finite number"),
+    ({"link_radius": "0.05"}, TypeError, "link_radius: expected a number, got str"),
+    ({"link_radius": 0.05, "floor": 1e300}, DataError, "floor: must be a finite number"),
+    ({"link_radius": 0.05, "floor": True}, TypeError, "floor: expected a number, got bool"),
+    ({"link_radius": 0.05, "clearance": -0.01}, DataError, "clearance: must be a finite"),
+])
+def test_bad_numbers_name_the_argument(kwargs, error, message):
+    with pytest.raises(error, match=message):
+        cell_collision(poecal.robots.load("ur10"), **kwargs)
+
+
 def test_moves_are_sampled_at_2_degrees_and_1_cm():
     m = poecal.robots.load("ur10")
     q0 = np.zeros((2, 6))

@@ -4,6 +4,7 @@ on the command line, with the UR10 of example-robot-data and its collision meshe
 from __future__ import annotations
 
 import importlib.metadata
+import os
 from pathlib import Path
 
 import numpy as np
@@ -115,6 +116,14 @@ def test_compensate_with_a_cell_warns_with_the_first_collision(cli, tmp_path):
     (("--link-radius", "0"), "error: --link-radius: must be a positive number, got 0"),
     (("--floor", "0", "--no-floor"), "--no-floor: give --floor Z or --no-floor, not both"),
     (("--package-dir", "nothing"), "--package-dir: a package directory is NAME=DIR"),
+    (("--package-dir", "ur=/no/such/folder"),
+     "error: --package-dir: ur=/no/such/folder: /no/such/folder does not exist"),
+    (("--link-radius", "1e308"),
+     "error: --link-radius: must be a finite number of at least 0 and at most 1e+06 m, "
+     "got 1e+308"),
+    (("--floor", "1e308"),
+     "error: --floor: must be a finite number of at least -1e+06 and at most 1e+06 m, "
+     "got 1e+308"),
 ])
 def test_bad_options_are_one_line(cli, tmp_path, extra, message):
     joints = write(tmp_path, "j.csv", "q1,q2,q3,q4,q5,q6\n" + CLEAR)
@@ -138,6 +147,24 @@ def test_bad_cell_files_are_one_line(cli, tmp_path, name, text, message):
     r = cli("check", "builtin:ur10", joints, option, path)
     assert r.code == 2 and len(r.err.strip().splitlines()) == 1, r.err
     assert message in r.err
+
+
+def test_a_package_dir_that_is_a_file_and_a_mesh_that_is_a_pipe_are_one_line(cli, tmp_path):
+    joints = write(tmp_path, "j.csv", "q1,q2,q3,q4,q5,q6\n" + CLEAR)
+    r = cli("check", "builtin:ur10", joints, "--package-dir", f"ur={joints}")
+    assert r.code == 2 and f"--package-dir: ur={joints}: {joints} is not a folder" in r.err
+    os.mkfifo(tmp_path / "nest.stl")  # made here, in the test's own folder
+    cell = write(tmp_path, "cell.yaml", "cell: 1\nobstacles:\n  - mesh: {file: nest.stl}\n")
+    r = cli("check", "builtin:ur10", joints, "--cell", cell)
+    assert r.code == 2 and len(r.err.strip().splitlines()) == 1, r.err
+    assert ("cell.yaml: obstacles[0].mesh.file: mesh file nest.stl is not a regular file "
+            "(a pipe or device?)") in r.err
+
+
+def test_a_negative_zero_clearance_is_said_as_zero(cli, tmp_path):
+    joints = write(tmp_path, "j.csv", "q1,q2,q3,q4,q5,q6\n" + CLEAR)
+    r = cli("check", "builtin:ur10", joints, "--clearance", "-0")
+    assert r.code == 0 and "clearance 0 m" in r.out and "-0" not in r.out, r.out
 
 
 def test_a_tool_shape_is_checked(cli, tmp_path):

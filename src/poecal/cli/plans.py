@@ -33,7 +33,7 @@ OPTIONS = {"n": "-n", "n_candidates": "--pool", "candidates": "--candidates",
            "criterion": "--criterion", "position": "--tracker", "pool": "--pool",
            "start": "--start", "joint_speeds": "--joint-speed-deg-s",
            "cell": "--cell/--floor", "self": "--clearance", "clearance": "--clearance",
-           "link_radius": "--link-radius"}
+           "link_radius": "--link-radius", "floor": "--floor"}
 
 
 #: The library's arguments whose errors, with a ``--candidates`` file, are about that file.

@@ -32,7 +32,8 @@ def read_mesh(path: str | os.PathLike, scale: ArrayLike = 1.0, *, error: type[Po
     label = label or os.fspath(path)
     p = Path(path)
     if not p.is_file():
-        what = "is a folder, not a mesh file" if p.is_dir() else "not found"
+        what = ("is a folder, not a mesh file" if p.is_dir() else
+                "is not a regular file (a pipe or device?)" if p.exists() else "not found")
         raise error(f"mesh file {label} {what}" + (f" (looked for {p})" if label != str(p)
                                                    else ""), source=source, where=where)
     try:

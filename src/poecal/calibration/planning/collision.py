@@ -40,6 +40,7 @@ from poecal.geometry.cell import Cell
 from poecal.geometry.collision import CollisionCheck, CollisionScene
 from poecal.geometry.robot import RobotGeometry, capsule_geometry, link_frames
 from poecal.geometry.shapes import Halfspace, Shape
+from poecal.kinematics import checks
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.sampling import random_configurations
 
@@ -214,7 +215,9 @@ def cell_collision(model: RobotModel, robot: RobotGeometry | None = None, *,
         if link_radius is None:
             raise DataError("give the robot's link geometry or a link radius",
                             where="link_radius")
-        robot = capsule_geometry(model, link_radius)
+        # capsule_geometry refuses a radius of 0 (a ModelError, as any bad shape)
+        r = checks.require_number(link_radius, "link_radius", 0.0, unit="m")
+        robot = capsule_geometry(model, r)
     if tool:
         robot = robot.with_tool(model, tuple(tool))
     obstacles: tuple[Shape, ...] = ()
@@ -224,7 +227,9 @@ def cell_collision(model: RobotModel, robot: RobotGeometry | None = None, *,
         names = cell.names
     if floor == "cell":
         floor = 0.0 if cell is None else solid
-    c = float(clearance)
+    elif floor is not None and not isinstance(floor, Halfspace):
+        floor = checks.require_number(floor, "floor", unit="m") + 0.0  # -0 is 0
+    c = checks.require_number(clearance, "clearance", 0.0, unit="m") + 0.0
     skip = tuple((a, b) for a, b in skip if a in robot.names and b in robot.names)
     probe = CellCollision(robot, floor=floor, clearance=c, skip=skip)
     # q = 0, then SIT_DRAWS random configurations (seed 0): one FK for both questions

@@ -14,7 +14,7 @@ import os
 from dataclasses import dataclass
 
 import poecal
-from poecal.cli import arguments
+from poecal.cli import arguments, plans
 from poecal.cli.options import positive
 from poecal.errors import DataError
 
@@ -68,9 +68,13 @@ class CellOptions:
         if not 0 <= args.clearance <= 1:
             raise DataError(f"must be 0 to 1 m, got {args.clearance:g}", where="--clearance")
         try:
-            poecal.io.parse_package_dirs(args.package_dir)
+            dirs = poecal.io.parse_package_dirs(args.package_dir)
         except ValueError as e:
             raise DataError(str(e), where="--package-dir") from None
+        for name, folder in dirs.items():
+            if not folder.is_dir():
+                what = "is not a folder" if folder.exists() else "does not exist"
+                raise DataError(f"{name}={folder}: {folder} {what}", where="--package-dir")
         return cls(args.cell, args.floor, args.no_floor, tuple(args.package_dir), args.srdf,
                    args.tool_geometry, args.link_radius, args.clearance)
 
@@ -118,9 +122,10 @@ class CellOptions:
             tool = t.obstacles
         skip = () if self.srdf is None else poecal.io.srdf_disabled_pairs(self.srdf)
         floor = None if self.no_floor else ("cell" if self.floor is None else self.floor)
-        made = poecal.cell_collision(model, robot, cell=cell, floor=floor, tool=tool,
-                                     link_radius=self.link_radius or DEFAULT_LINK_RADIUS,
-                                     skip=skip, clearance=self.clearance)
+        with plans.option_errors():
+            made = poecal.cell_collision(model, robot, cell=cell, floor=floor, tool=tool,
+                                         link_radius=self.link_radius or DEFAULT_LINK_RADIUS,
+                                         skip=skip, clearance=self.clearance)
         where = f"cell {self.cell}: " if self.cell else ""
         return made, f"collision checks: {where}{made.described}{note}"
 
