@@ -206,6 +206,10 @@ def test_urdf_text_needs_a_folder_for_relative_meshes(two):
 @pytest.mark.parametrize(("urdf", "base", "tip", "n_pin"), [
     ("ur_description/urdf/ur5_robot.urdf", "world", "tool0", 6),
     ("panda_description/urdf/panda.urdf", "panda_link0", "panda_hand_tcp", 9),
+    # display-grade meshes as collision geometry (up to 54,000 triangles a link): the
+    # scene's hull and distance shortcuts (geometry/collision.py CoalShapes) against
+    # pinocchio's plain queries
+    ("so_arm_description/urdf/so101.urdf", "base_link", "gripper_link", 6),
 ])
 def test_distances_and_collisions_agree_with_pinocchio(erd_robots, urdf, base, tip, n_pin):
     pin = importlib.import_module("pinocchio")

@@ -10,10 +10,10 @@ URDF ``<collision>`` elements into these types.  coal is imported only by the qu
 """
 
 from poecal.geometry.cell import Cell
-from poecal.geometry.collision import CollisionCheck, CollisionScene, Hit
+from poecal.geometry.collision import CoalShapes, CollisionCheck, CollisionScene, Hit
 from poecal.geometry.robot import LinkGeometry, RobotGeometry, capsule_geometry, link_frames
 from poecal.geometry.shapes import Box, Capsule, Cylinder, Halfspace, Mesh, Sphere
 
 __all__ = ["Box", "Sphere", "Cylinder", "Capsule", "Mesh", "Halfspace", "Cell",
            "LinkGeometry", "RobotGeometry", "link_frames", "capsule_geometry", "CollisionScene",
-           "CollisionCheck", "Hit"]
+           "CollisionCheck", "CoalShapes", "Hit"]

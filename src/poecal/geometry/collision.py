@@ -35,7 +35,7 @@ from poecal.geometry.bounds import bounds, corners, overlap
 from poecal.geometry.robot import RobotGeometry
 from poecal.geometry.shapes import Box, Capsule, Cylinder, Halfspace, Mesh, Shape, Sphere
 
-__all__ = ["Hit", "CollisionCheck", "CollisionScene", "coal_geometry"]
+__all__ = ["Hit", "CollisionCheck", "CollisionScene", "CoalShapes", "coal_geometry"]
 
 INSTALL_HINT = "pip install 'poecal[cell]' (coal and trimesh)"
 
@@ -70,6 +70,39 @@ def coal_geometry(shape: Shape | Halfspace):
         bvh.endModel()
         return bvh
     raise TypeError(f"not a shape: {type(shape).__name__}")
+
+
+def _hull(mesh_geometry):
+    """The convex hull of a mesh's coal BVH (qhull, in coal), or None where qhull cannot
+    make one (a flat or degenerate mesh): the mesh alone is then checked."""
+    try:
+        mesh_geometry.buildConvexHull(True, "Qt")
+        return mesh_geometry.convex
+    except Exception:  # noqa: BLE001 - coal's qhull errors are C++ exceptions of any kind
+        return None
+
+
+class CoalShapes:
+    """The coal geometry of shapes, built once per shape (by identity) and shared by the
+    scenes made with it: a primitive's coal primitive, a mesh's BVH and its convex hull.
+
+    A mesh read from a URDF made for display can hold 50,000 triangles; its BVH takes a
+    tenth of a second to build, and a query between two such meshes a few milliseconds.
+    The hull contains the mesh, so a pair whose hulls are farther apart than the
+    clearance is clear without asking the meshes (about 10 µs); only pairs whose hulls
+    come that close are asked of the meshes, so every answer is the meshes'."""
+
+    def __init__(self) -> None:
+        self._built: dict[int, tuple] = {}
+
+    def get(self, shape: Shape | Halfspace) -> tuple[object, object | None]:
+        """``(geometry, hull)`` of ``shape`` (hull None but for a mesh)."""
+        hit = self._built.get(id(shape))
+        if hit is None or hit[0] is not shape:  # the shape kept alive: its id stays its own
+            geometry = coal_geometry(shape)
+            hit = (shape, geometry, _hull(geometry) if isinstance(shape, Mesh) else None)
+            self._built[id(shape)] = hit
+        return hit[1], hit[2]
 
 
 def _transform(T: np.ndarray):
@@ -119,11 +152,14 @@ class CollisionScene:
         The solid below the floor, in the base frame; None: no floor.
     skip : iterable of (str, str)
         Link pairs never checked against each other.
+    shapes : CoalShapes, optional
+        The coal geometry already built for these shapes (scenes of one robot share it);
+        default: built here.
     """
 
     def __init__(self, robot: RobotGeometry, obstacles: Sequence[Shape] = (), *,
                  obstacle_names: Sequence[str] | None = None, floor: Halfspace | None = None,
-                 skip: Iterable[tuple[str, str]] = ()):
+                 skip: Iterable[tuple[str, str]] = (), shapes: CoalShapes | None = None):
         obstacles = tuple(obstacles)
         names = (tuple(obstacle_names) if obstacle_names is not None
                  else tuple(f"obstacles[{i}]" for i in range(len(obstacles))))
@@ -135,12 +171,13 @@ class CollisionScene:
         self.floor = floor
         skip = tuple(tuple(p) for p in skip)
         self.skip = skip
-        # the coal geometry of every link shape (link index, shape) and every world solid
-        self._link_geoms = [[(coal_geometry(s), s.pose) for s in lk.shapes]
+        self.shapes = shapes = CoalShapes() if shapes is None else shapes
+        # the coal geometry and hull of every link shape (link index, shape) and world solid
+        self._link_geoms = [[(*shapes.get(s), s.pose) for s in lk.shapes]
                             for lk in robot.links]
-        world = [(n, coal_geometry(s), _transform(s.pose)) for n, s in zip(names, obstacles)]
+        world = [(n, *shapes.get(s), _transform(s.pose)) for n, s in zip(names, obstacles)]
         if floor is not None:
-            world.append(("floor", coal_geometry(floor), _transform(np.eye(4))))
+            world.append(("floor", *shapes.get(floor), _transform(np.eye(4))))
         self._world = world
         moving = [i for i, lk in enumerate(robot.links) if lk.joint >= 0 and lk.shapes]
         self.world_pairs = tuple((i, w) for i in moving for w in range(len(world)))
@@ -171,7 +208,7 @@ class CollisionScene:
 
     def _placed(self, F: np.ndarray) -> list[list]:
         """The coal transform of every link shape at the link frames ``F`` (L, 4, 4)."""
-        return [[_transform(F[i] @ pose) for _, pose in shapes]
+        return [[_transform(F[i] @ pose) for _, _, pose in shapes]
                 for i, shapes in enumerate(self._link_geoms)]
 
     def _candidates(self, F: np.ndarray, clearance: float) -> np.ndarray:
@@ -203,10 +240,11 @@ class CollisionScene:
             yield links[i], links[j], ("link", i), ("link", j)
 
     def _sides(self, side, placed):
+        """``[(geometry, hull or None, coal transform), ...]`` of one side of a pair."""
         kind, k = side
         if kind == "world":
-            return [(self._world[k][1], self._world[k][2])]
-        return [(g, placed[k][s]) for s, (g, _) in enumerate(self._link_geoms[k])]
+            return [self._world[k][1:]]
+        return [(g, h, placed[k][s]) for s, (g, h, _) in enumerate(self._link_geoms[k])]
 
     def check(self, frames: ArrayLike, clearance: float = 0.0, *,
               all_hits: bool = False) -> CollisionCheck:
@@ -241,12 +279,35 @@ class CollisionScene:
 
     @staticmethod
     def _collide(coal, request, side_a, side_b) -> float | None:
-        """The distance of the first shape pair closer than the request's margin, or None."""
-        for ga, ta in side_a:
-            for gb, tb in side_b:
-                if coal.collide(ga, ta, gb, tb, request, coal.CollisionResult()):
-                    return float(coal.distance(ga, ta, gb, tb, coal.DistanceRequest(),
-                                               coal.DistanceResult()))
+        """The distance of the first shape pair closer than the request's margin, or None.
+
+        A pair whose hulls are clear is clear (:class:`CoalShapes`).  Against a half-space
+        (the floor) a mesh's hull is exact: the mesh's lowest point is one of its vertices,
+        a vertex of the hull.  Two meshes are asked coal's distance query, which prunes by
+        its bounding volumes' distances and is 10-30x faster on meshes of thousands of
+        triangles than its collision query with a security margin (the same question).
+        """
+        margin = request.security_margin
+        for ga, ha, ta in side_a:
+            for gb, hb, tb in side_b:
+                a, b = (ga if ha is None else ha), (gb if hb is None else hb)
+                if (ha is not None or hb is not None) and not coal.collide(
+                        a, ta, b, tb, request, coal.CollisionResult()):
+                    continue
+                if ha is not None and isinstance(gb, coal.Halfspace):
+                    exact_a = ha  # its hull came within the margin: so does the mesh
+                elif isinstance(ga, coal.BVHModelBase) and isinstance(gb, coal.BVHModelBase):
+                    d = float(coal.distance(ga, ta, gb, tb, coal.DistanceRequest(),
+                                            coal.DistanceResult()))
+                    if d <= margin:
+                        return d
+                    continue
+                elif coal.collide(ga, ta, gb, tb, request, coal.CollisionResult()):
+                    exact_a = ga
+                else:
+                    continue
+                return float(coal.distance(exact_a, ta, gb, tb, coal.DistanceRequest(),
+                                           coal.DistanceResult()))
         return None
 
     def distances(self, frames: ArrayLike) -> np.ndarray:
@@ -262,8 +323,8 @@ class CollisionScene:
             placed = self._placed(F[c])
             for p, (_, _, a, b) in enumerate(pairs):
                 best = np.inf
-                for ga, ta in self._sides(a, placed):
-                    for gb, tb in self._sides(b, placed):
+                for ga, _, ta in self._sides(a, placed):
+                    for gb, _, tb in self._sides(b, placed):
                         result = coal.DistanceResult()
                         best = min(best, coal.distance(ga, ta, gb, tb, request, result))
                 out[c, p] = best
@@ -275,6 +336,6 @@ class CollisionScene:
         ``(L, 4, 4)`` (e.g. at ``q = 0``): the pairs a skip set leaves out, since they
         touch by design."""
         links = self.robot.names
-        only_self = CollisionScene(self.robot, skip=self.skip)
+        only_self = CollisionScene(self.robot, skip=self.skip, shapes=self.shapes)
         hits = only_self.check(frames, clearance, all_hits=True).hits[0]
         return tuple((h.first, h.second) for h in hits if h.second in links)

@@ -37,7 +37,7 @@ import numpy as np
 from poecal.calibration.planning.constraints import Check, Constraint
 from poecal.errors import DataError
 from poecal.geometry.cell import Cell
-from poecal.geometry.collision import CollisionCheck, CollisionScene
+from poecal.geometry.collision import CoalShapes, CollisionCheck, CollisionScene
 from poecal.geometry.robot import RobotGeometry, capsule_geometry, link_frames
 from poecal.geometry.shapes import Halfspace, Shape
 from poecal.kinematics import checks
@@ -84,7 +84,9 @@ class CellCollision(Constraint):
     frame; ``floor`` the floor's z in the base frame, or the solid below it as a
     :class:`~poecal.geometry.shapes.Halfspace` (None: none); ``skip`` link pairs
     never checked against each other; ``floor_exempt`` links not checked against the
-    floor.
+    floor; ``shapes`` the coal geometry already built for these shapes
+    (:class:`~poecal.geometry.collision.CoalShapes`, shared with another constraint on the
+    same robot; default: built here).
     """
 
     robot: RobotGeometry
@@ -96,6 +98,7 @@ class CellCollision(Constraint):
     floor_exempt: tuple[str, ...] = ()
     step_rad: float = STEP_RAD
     step_m: float = STEP_M
+    shapes: CoalShapes | None = field(default=None, repr=False)
     _scenes: tuple = field(init=False, repr=False)
     name: ClassVar[str] = "collision"
 
@@ -106,17 +109,19 @@ class CellCollision(Constraint):
             raise DataError("the steps along a move must be positive", where="step")
         names = self.robot.names
         everything = _all_pairs(names)
+        shapes = self.shapes if self.shapes is not None else CoalShapes()
+        object.__setattr__(self, "shapes", shapes)
         world = CollisionScene(self.robot, self.obstacles, obstacle_names=self.obstacle_names,
-                               skip=everything)
+                               skip=everything, shapes=shapes)
         on_floor = [i for i, n in enumerate(names) if n not in self.floor_exempt]
         floor = None
         if self.floor is not None and on_floor:
             sub = RobotGeometry(tuple(self.robot.links[i] for i in on_floor))
             solid = (self.floor if isinstance(self.floor, Halfspace)
                      else Halfspace(offset=float(self.floor)))
-            floor = (CollisionScene(sub, floor=solid, skip=_all_pairs(sub.names)),
-                     np.array(on_floor))
-        own = CollisionScene(self.robot, skip=self.skip)
+            floor = (CollisionScene(sub, floor=solid, skip=_all_pairs(sub.names),
+                                    shapes=shapes), np.array(on_floor))
+        own = CollisionScene(self.robot, skip=self.skip, shapes=shapes)
         object.__setattr__(self, "_scenes", (world, floor, own))
 
     @property
@@ -231,7 +236,7 @@ def cell_collision(model: RobotModel, robot: RobotGeometry | None = None, *,
         floor = checks.require_number(floor, "floor", unit="m") + 0.0  # -0 is 0
     c = checks.require_number(clearance, "clearance", 0.0, unit="m") + 0.0
     skip = tuple((a, b) for a, b in skip if a in robot.names and b in robot.names)
-    probe = CellCollision(robot, floor=floor, clearance=c, skip=skip)
+    probe = CellCollision(robot, floor=floor, clearance=c, skip=skip)  # builds the shapes
     # q = 0, then SIT_DRAWS random configurations (seed 0): one FK for both questions
     q = np.vstack([np.zeros((1, model.n_joints)),
                    random_configurations(model, SIT_DRAWS, np.random.default_rng(0))])
@@ -245,4 +250,5 @@ def cell_collision(model: RobotModel, robot: RobotGeometry | None = None, *,
             on = {h.first for h in hit}
             sits &= np.array([n in on for n in scene.robot.names])
         exempt = tuple(n for n, s in zip(scene.robot.names, sits) if s)
-    return CellCollision(robot, obstacles, names, floor, c, skip + touching, exempt)
+    return CellCollision(robot, obstacles, names, floor, c, skip + touching, exempt,
+                         shapes=probe.shapes)
