@@ -35,18 +35,20 @@ RANDOM_DRAWS = 3
 TARGET_N = 12
 
 
-def _heldout(model, true, q) -> float:
+def heldout_rms(model, true, q) -> float:
+    """RMS marker error (m) of ``model`` against the ``true`` robot at ``q``, noise-free."""
     d = (poecal.marker_positions(model, q, frame="world")
          - poecal.marker_positions(true, q, frame="world"))
     return float(np.sqrt(np.mean(np.sum(d**2, axis=-1))))
 
 
-def _fit(nominal, true, q, rng, qv) -> float:
-    meas = poecal.simulate_measurements(true, q, rng, kind="position", noise=NOISE)
-    return _heldout(poecal.calibrate(nominal, meas).model, true, qv)
+def fit_heldout(nominal, true, q, rng, qv, noise=NOISE) -> float:
+    """The held-out error at ``qv`` of ``nominal`` calibrated on ``true`` measured at ``q``."""
+    meas = poecal.simulate_measurements(true, q, rng, kind="position", noise=noise)
+    return heldout_rms(poecal.calibrate(nominal, meas).model, true, qv)
 
 
-def _needed(ns: list[int], errors: list[float], target: float) -> float | None:
+def needed(ns, errors, target: float) -> float | None:
     """N at which the median error curve reaches ``target`` (log-log interpolation)."""
     for i, e in enumerate(errors):
         if e <= target:
@@ -76,15 +78,15 @@ def run(quick: bool) -> dict:
                                               random_draws=10,
                                               rng=np.random.default_rng(seed))
             t_plan.append(time.perf_counter() - t0)
-            planned[n].append(_fit(nominal, true, plan.q, rng, qv))
+            planned[n].append(fit_heldout(nominal, true, plan.q, rng, qv))
             predicted[n].append({"plan_um": plan.position_std_rms * 1e6,
                                  "random_um": plan.random_position_std_rms * 1e6,
                                  "random_equivalent": plan.random_equivalent})
         cand = plan.space.q  # the same candidates for every n of this seed
         for n in random_ns:
             for _ in range(RANDOM_DRAWS):
-                rand[n].append(_fit(nominal, true, cand[rng.choice(len(cand), n, replace=False)],
-                                    rng, qv))
+                pick = cand[rng.choice(len(cand), n, replace=False)]
+                rand[n].append(fit_heldout(nominal, true, pick, rng, qv))
     med_p = [float(np.median(planned[n])) for n in plan_ns]
     med_r = [float(np.median(rand[n])) for n in random_ns]
     target = med_p[plan_ns.index(TARGET_N)]
@@ -110,8 +112,8 @@ def run(quick: bool) -> dict:
         "candidates": CANDIDATES, "validation_configurations": VALIDATION,
         "errors": "1 mm, 0.05 deg", "noise_m": NOISE.position_m, "criterion": "I",
         "rows": rows, "target_n": TARGET_N, "target_heldout_rms_m": target,
-        "planned_n_needed": _needed(plan_ns, med_p, target),
-        "random_n_needed": _needed(random_ns, med_r, target),
+        "planned_n_needed": needed(plan_ns, med_p, target),
+        "random_n_needed": needed(random_ns, med_r, target),
         "plan_s_median": float(np.median(t_plan)),
     }
     return out

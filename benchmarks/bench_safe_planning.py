@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_planning import fit_heldout, needed
 
 import poecal
 from poecal.geometry import Box, Cell
@@ -72,28 +73,6 @@ def _collision(model, geometry):
     pose[:3, 3] = (0.7, 0.0, 0.4)
     cell = Cell("base", 0.0, (Box((0.3, 0.8, 0.8), pose),), source="bench_safe_planning")
     return poecal.cell_collision(model, geometry, cell=cell)
-
-
-def _heldout(model, true, q) -> float:
-    d = (poecal.marker_positions(model, q, frame="world")
-         - poecal.marker_positions(true, q, frame="world"))
-    return float(np.sqrt(np.mean(np.sum(d**2, axis=-1))))
-
-
-def _fit(nominal, true, q, rng, qv) -> float:
-    meas = poecal.simulate_measurements(true, q, rng, kind="position", noise=NOISE)
-    return _heldout(poecal.calibrate(nominal, meas).model, true, qv)
-
-
-def _needed(ns, errors, target) -> float | None:
-    """N at which the median error curve reaches ``target`` (log-log interpolation)."""
-    for i, e in enumerate(errors):
-        if e <= target:
-            if i == 0:
-                return float(ns[0])
-            x0, x1, y0, y1 = np.log(ns[i - 1]), np.log(ns[i]), np.log(errors[i - 1]), np.log(e)
-            return float(np.exp(x0 + (np.log(target) - y0) * (x1 - x0) / (y1 - y0)))
-    return None
 
 
 def _removed(stages) -> dict[str, float]:
@@ -146,11 +125,11 @@ def _versus_random(model, collision, seeds) -> dict:
                                               constraints=(collision,), random_draws=5,
                                               rng=np.random.default_rng(seed))
             t_plan.append(time.perf_counter() - t0)
-            planned[n].append(_fit(model, true, plan.q, rng, qv))
+            planned[n].append(fit_heldout(model, true, plan.q, rng, qv, NOISE))
         for n in RANDOM_NS:
             for _ in range(RANDOM_DRAWS):
                 pick = cand[rng.choice(len(cand), n, replace=False)]
-                rand[n].append(_fit(model, true, pick, rng, qv))
+                rand[n].append(fit_heldout(model, true, pick, rng, qv, NOISE))
     med_p = [float(np.median(planned[n])) for n in PLAN_NS]
     med_r = [float(np.median(rand[n])) for n in RANDOM_NS]
     target = med_p[PLAN_NS.index(TARGET_N)]
@@ -167,8 +146,8 @@ def _versus_random(model, collision, seeds) -> dict:
     return {"seeds": len(seeds), "random_draws_per_seed": RANDOM_DRAWS,
             "candidates": CANDIDATES, "validation_configurations": VALIDATION,
             "rows": rows, "target_n": TARGET_N, "target_heldout_rms_m": target,
-            "planned_n_needed": _needed(PLAN_NS, med_p, target),
-            "random_n_needed": _needed(RANDOM_NS, med_r, target),
+            "planned_n_needed": needed(PLAN_NS, med_p, target),
+            "random_n_needed": needed(RANDOM_NS, med_r, target),
             "plan_s_median": float(np.median(t_plan))}
 
 

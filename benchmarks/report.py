@@ -90,13 +90,9 @@ def targets(res: dict) -> list[tuple[str, str, str]]:
                      f"({sp['peer_over_poecal']:.1f}x roboticstoolbox's C++ ik_LM per target)",
                      _ok(t10k <= 1.0 and sp["targets"] >= 10_000)))
     rows += _beyond_geometry_targets(P.get("beyond_geometry", {}))
-    pl = P.get("planning", {})
-    if pl.get("random_n_needed") is not None:
-        rows.append(("Planned configurations reach a held-out error with fewer than random "
-                     "ones (PUMA 560, 3 reflectors; no number set)",
-                     f"{pl['planned_n_needed']:.0f} planned vs {pl['random_n_needed']:.1f} random "
-                     f"for {_um(pl['target_heldout_rms_m'])}",
-                     _ok(pl["planned_n_needed"] < pl["random_n_needed"])))
+    rows += _fewer_than_random("Planned configurations reach a held-out error with fewer "
+                               "than random ones (PUMA 560, 3 reflectors; no number set)",
+                               P.get("planning", {}))
     rows += _safe_planning_targets(P.get("safe_planning", {}))
     cv = P.get("convergence", {})
     if "rows" in cv:
@@ -359,19 +355,24 @@ def _safe_planning_targets(sp: dict) -> list[tuple[str, str, str]]:
                      f"{sp['pool']:,} candidates, UR10 meshes, ≤ {sp['target_s']:.0f} s",
                      ", ".join(f"{r['plan_s']:.1f} s" for r in sp["timing"]),
                      _ok(worst <= sp["target_s"])))
-    vr = sp.get("versus_random", {})
+    return rows + _fewer_than_random("Planned safe configurations reach a held-out error "
+                                     "with fewer than random safe ones (UR10 in a cell; no "
+                                     "number set)", sp.get("versus_random", {}))
+
+
+def _fewer_than_random(target: str, vr: dict) -> list[tuple[str, str, str]]:
+    """The planned-vs-random row of a planning study's result ``vr`` (the N each needs to
+    reach the plan's held-out error at its target N); random designs that never reach it
+    in the Ns run are a met target too."""
     if vr.get("random_n_needed") is not None:
-        rows.append(("Planned safe configurations reach a held-out error with fewer than "
-                     "random safe ones (UR10 in a cell; no number set)",
-                     f"{vr['planned_n_needed']:.0f} planned vs {vr['random_n_needed']:.1f} "
-                     f"random for {_um(vr['target_heldout_rms_m'])}",
-                     _ok(vr["planned_n_needed"] < vr["random_n_needed"])))
-    elif "rows" in vr:
-        rows.append(("Planned safe configurations reach a held-out error with fewer than "
-                     "random safe ones (UR10 in a cell; no number set)",
-                     f"random safe never reached {_um(vr['target_heldout_rms_m'])} up to "
-                     f"N = {vr['rows'][-1]['n']}", _ok(True)))
-    return rows
+        return [(target, f"{vr['planned_n_needed']:.0f} planned vs "
+                         f"{vr['random_n_needed']:.1f} random for "
+                         f"{_um(vr['target_heldout_rms_m'])}",
+                 _ok(vr["planned_n_needed"] < vr["random_n_needed"]))]
+    if "rows" in vr:
+        return [(target, f"random never reached {_um(vr['target_heldout_rms_m'])} up to "
+                         f"N = {vr['rows'][-1]['n']}", _ok(True))]
+    return []
 
 
 def _safe_planning(sp: dict) -> list[str]:
