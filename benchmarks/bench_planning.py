@@ -87,36 +87,48 @@ def run(quick: bool) -> dict:
             for _ in range(RANDOM_DRAWS):
                 pick = cand[rng.choice(len(cand), n, replace=False)]
                 rand[n].append(fit_heldout(nominal, true, pick, rng, qv))
-    med_p = [float(np.median(planned[n])) for n in plan_ns]
-    med_r = [float(np.median(rand[n])) for n in random_ns]
-    target = med_p[plan_ns.index(TARGET_N)]
-    rows = []
-    for n in sorted(set(plan_ns) | set(random_ns)):
-        row: dict = {"n": n}
+    compared = versus_random(planned, rand, TARGET_N)
+    for row in compared["rows"]:
+        n = row["n"]
         if n in planned:
-            row["planned_heldout_rms_m"] = med_p[plan_ns.index(n)]
             row["planned_heldout_rms_by_seed_m"] = planned[n]
             row["predicted_plan_um"] = float(np.median([p["plan_um"] for p in predicted[n]]))
             row["predicted_random_um"] = float(np.median([p["random_um"] for p in predicted[n]]))
             eq = [p["random_equivalent"] for p in predicted[n]]
             row["predicted_random_equivalent"] = (None if None in eq
                                                   else float(np.median(eq)))
-        if n in rand:
-            row["random_heldout_rms_m"] = med_r[random_ns.index(n)]
-            row["random_heldout_rms_q25_m"] = float(np.percentile(rand[n], 25))
-            row["random_heldout_rms_q75_m"] = float(np.percentile(rand[n], 75))
-        rows.append(row)
-    out = {
+    return {
         "robot": ROBOT, "kind": "position (3 markers)", "parameters": "full",
         "seeds": len(seeds), "random_draws_per_seed": RANDOM_DRAWS,
         "candidates": CANDIDATES, "validation_configurations": VALIDATION,
         "errors": "1 mm, 0.05 deg", "noise_m": NOISE.position_m, "criterion": "I",
-        "rows": rows, "target_n": TARGET_N, "target_heldout_rms_m": target,
-        "planned_n_needed": needed(plan_ns, med_p, target),
-        "random_n_needed": needed(random_ns, med_r, target),
-        "plan_s_median": float(np.median(t_plan)),
+        **compared, "plan_s_median": float(np.median(t_plan)),
     }
-    return out
+
+
+def versus_random(planned: dict[int, list[float]], rand: dict[int, list[float]],
+                  target_n: int) -> dict:
+    """Planned against random designs: per N, the median held-out error (m) of each (and
+    the random ones' quartiles), the target (the planned median at ``target_n``) and the
+    N each needs to reach it (:func:`needed`)."""
+    med_p = {n: float(np.median(e)) for n, e in planned.items()}
+    med_r = {n: float(np.median(e)) for n, e in rand.items()}
+    target = med_p[target_n]
+    rows = []
+    for n in sorted(set(planned) | set(rand)):
+        row: dict = {"n": n}
+        if n in planned:
+            row["planned_heldout_rms_m"] = med_p[n]
+        if n in rand:
+            row["random_heldout_rms_m"] = med_r[n]
+            row["random_heldout_rms_q25_m"] = float(np.percentile(rand[n], 25))
+            row["random_heldout_rms_q75_m"] = float(np.percentile(rand[n], 75))
+        rows.append(row)
+    return {"rows": rows, "target_n": target_n, "target_heldout_rms_m": target,
+            "planned_n_needed": needed(sorted(med_p), [med_p[n] for n in sorted(med_p)],
+                                       target),
+            "random_n_needed": needed(sorted(med_r), [med_r[n] for n in sorted(med_r)],
+                                      target)}
 
 
 if __name__ == "__main__":  # pragma: no cover

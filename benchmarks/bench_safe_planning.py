@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from bench_planning import fit_heldout, needed
+from bench_planning import fit_heldout, versus_random
 
 import poecal
 from poecal.geometry import Box, Cell
@@ -130,24 +130,9 @@ def _versus_random(model, collision, seeds) -> dict:
             for _ in range(RANDOM_DRAWS):
                 pick = cand[rng.choice(len(cand), n, replace=False)]
                 rand[n].append(fit_heldout(model, true, pick, rng, qv, NOISE))
-    med_p = [float(np.median(planned[n])) for n in PLAN_NS]
-    med_r = [float(np.median(rand[n])) for n in RANDOM_NS]
-    target = med_p[PLAN_NS.index(TARGET_N)]
-    rows = []
-    for n in sorted(set(PLAN_NS) | set(RANDOM_NS)):
-        row: dict = {"n": n}
-        if n in planned:
-            row["planned_heldout_rms_m"] = med_p[PLAN_NS.index(n)]
-        if n in rand:
-            row["random_heldout_rms_m"] = med_r[RANDOM_NS.index(n)]
-            row["random_heldout_rms_q25_m"] = float(np.percentile(rand[n], 25))
-            row["random_heldout_rms_q75_m"] = float(np.percentile(rand[n], 75))
-        rows.append(row)
     return {"seeds": len(seeds), "random_draws_per_seed": RANDOM_DRAWS,
             "candidates": CANDIDATES, "validation_configurations": VALIDATION,
-            "rows": rows, "target_n": TARGET_N, "target_heldout_rms_m": target,
-            "planned_n_needed": needed(PLAN_NS, med_p, target),
-            "random_n_needed": needed(RANDOM_NS, med_r, target),
+            **versus_random(planned, rand, TARGET_N),
             "plan_s_median": float(np.median(t_plan))}
 
 
