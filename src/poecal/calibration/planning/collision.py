@@ -103,8 +103,11 @@ class CellCollision(Constraint):
     name: ClassVar[str] = "collision"
 
     def __post_init__(self) -> None:
-        if not 0.0 <= float(self.clearance) <= 1.0:
-            raise DataError(f"must be 0 to 1 m, got {self.clearance!r}", where="clearance")
+        object.__setattr__(self, "clearance", checks.require_number(
+            self.clearance, "clearance", 0.0, 1.0, unit="m") + 0.0)  # -0 is 0
+        if self.floor is not None and not isinstance(self.floor, Halfspace):
+            object.__setattr__(self, "floor", checks.require_number(
+                self.floor, "floor", unit="m") + 0.0)
         if not (self.step_rad > 0 and self.step_m > 0):
             raise DataError("the steps along a move must be positive", where="step")
         names = self.robot.names
@@ -118,7 +121,7 @@ class CellCollision(Constraint):
         if self.floor is not None and on_floor:
             sub = RobotGeometry(tuple(self.robot.links[i] for i in on_floor))
             solid = (self.floor if isinstance(self.floor, Halfspace)
-                     else Halfspace(offset=float(self.floor)))
+                     else Halfspace(offset=self.floor))
             floor = (CollisionScene(sub, floor=solid, skip=_all_pairs(sub.names),
                                     shapes=shapes), np.array(on_floor))
         own = CollisionScene(self.robot, skip=self.skip, shapes=shapes)
@@ -139,13 +142,13 @@ class CellCollision(Constraint):
         n = len(self.obstacles)
         return (f"{self.robot.source or 'link geometry'} ({len(self.robot.links)} links), "
                 f"{floor}, {n} obstacle{'s' if n != 1 else ''}, clearance "
-                f"{float(self.clearance):g} m")
+                f"{self.clearance:g} m")
 
     def _checks(self, model: RobotModel, q: np.ndarray) -> tuple[CollisionCheck, ...]:
         """The cell (obstacles, floor) and self checks at ``q``, one FK for all."""
         world, floor, own = self._scenes
         F = link_frames(self.robot, model, q)
-        c = float(self.clearance)
+        c = self.clearance
         out = [world.check(F, c)]
         if floor is not None:
             out.append(floor[0].check(F[:, floor[1]], c))
@@ -192,11 +195,11 @@ class CellCollision(Constraint):
 
     @property
     def _cell_words(self) -> str:
-        return f"clear of the floor and obstacles by {float(self.clearance):g} m"
+        return f"clear of the floor and obstacles by {self.clearance:g} m"
 
     @property
     def _self_words(self) -> str:
-        return f"clear of its own links by {float(self.clearance):g} m"
+        return f"clear of its own links by {self.clearance:g} m"
 
 
 def cell_collision(model: RobotModel, robot: RobotGeometry | None = None, *,
@@ -232,11 +235,9 @@ def cell_collision(model: RobotModel, robot: RobotGeometry | None = None, *,
         names = cell.names
     if floor == "cell":
         floor = 0.0 if cell is None else solid
-    elif floor is not None and not isinstance(floor, Halfspace):
-        floor = checks.require_number(floor, "floor", unit="m") + 0.0  # -0 is 0
-    c = checks.require_number(clearance, "clearance", 0.0, unit="m") + 0.0
     skip = tuple((a, b) for a, b in skip if a in robot.names and b in robot.names)
-    probe = CellCollision(robot, floor=floor, clearance=c, skip=skip)  # builds the shapes
+    probe = CellCollision(robot, floor=floor, clearance=clearance, skip=skip)  # the shapes
+    c = probe.clearance
     # q = 0, then SIT_DRAWS random configurations (seed 0): one FK for both questions
     q = np.vstack([np.zeros((1, model.n_joints)),
                    random_configurations(model, SIT_DRAWS, np.random.default_rng(0))])
