@@ -416,20 +416,27 @@ def test_every_kind_is_read_and_written_by_its_columns(tmp_path):
 
     model = poecal.robots.load("ur10")
     cells = {"qx": "0", "qy": "0", "qz": "0", "qw": "1", "marker": "", "sigma_position": "1e-5",
-             "sigma_rotation": "1e-4"}
+             "sigma_rotation": "1e-4", "sigma_pixel": "0.3", "image": "a.png", "camera": "c"}
+    # image points: a view of four points of a target (the kinds take it when they need it)
+    target = poecal.Target("points", ("0", "1", "2", "3"),
+                           np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0.1, 0.1, 0.0]]))
     assert KINDS and all(kind_of(name) is k and k.name == name for name, k in KINDS.items())
     for name, kind in KINDS.items():
         assert kind.rows > 0 and kind.csv_columns
         required = [c.name for c in kind.csv_columns if c.required]
+        n = 4 if kind.rank_like else 1
         for header in (required, [c.name for c in kind.csv_columns]):
             path = tmp_path / f"{name}-{len(header)}.csv"
-            path.write_text(",".join([*model.joint_names, *header]) + "\n" + ",".join(
-                ["0.1"] * model.n_joints + [cells.get(h, "0.5") for h in header]) + "\n")
+            path.write_text(",".join([*model.joint_names, *header]) + "\n" + "".join(",".join(
+                ["0.1"] * model.n_joints + [str(i) if kind.rank_like and h == "marker"
+                                            else cells.get(h, "0.5") for h in header]) + "\n"
+                for i in range(n)))
             assert classify(read_table(path), model, mode="measurements").kind == name, header
-            meas = poecal.load_measurements(path, model)
+            meas = poecal.load_measurements(path, model, target=target)
             assert meas.kind == name and meas.measurement_kind is kind
-            assert meas.n_residuals == kind.rows
-            back = poecal.load_measurements(poecal.dump_measurements(meas, model, path), model)
+            assert meas.n_residuals == kind.rows * n
+            back = poecal.load_measurements(poecal.dump_measurements(meas, model, path), model,
+                                            target=target)
             assert back.kind == name and np.array_equal(back.q, meas.q)
         # a column of another kind only is refused with that column's own message
         others = {c.name: c for k in KINDS.values() if k is not kind for c in k.csv_columns}

@@ -64,7 +64,15 @@ if TYPE_CHECKING:  # the same names, for readers and type checkers
     from poecal.calibration.identification.nongeometric import GRAVITY_RANGE, MIN_LOAD_KG
     from poecal.calibration.identification.redundancy import Redundancy, require_redundancy
     from poecal.calibration.planning.collision import CellCollision, cell_collision
+    from poecal.calibration.simulate.camera import (
+        CameraSimulation,
+        camera_rig,
+        simulate_camera_calibration,
+        simulate_image_points,
+        view_configurations,
+    )
     from poecal.data import Measurements
+    from poecal.data.kinds.pixel import SETUPS
     from poecal.errors import (
         DataError,
         IdentifiabilityError,
@@ -73,17 +81,21 @@ if TYPE_CHECKING:  # the same names, for readers and type checkers
         PoecalError,
         one_line_warnings,
     )
+    from poecal.geometry.target import Target
     from poecal.io import (
         DHTable,
         UnitsWarning,
+        dump_camera,
         dump_measurements,
         dump_model,
         dump_poses,
         dump_urdf,
+        load_camera,
         load_dh,
         load_joints,
         load_measurements,
         load_model,
+        load_target,
         load_targets,
         load_urdf,
     )
@@ -102,6 +114,7 @@ if TYPE_CHECKING:  # the same names, for readers and type checkers
         jacobian_space,
         marker_positions,
     )
+    from poecal.kinematics.camera import Camera
     from poecal.lie import se3, so3
     from poecal.models import dump_any_model, load_any_model
 
@@ -118,6 +131,13 @@ _PUBLIC: dict[str, tuple[str, ...]] = {
         "validate", "with_gravity", "with_payload", "with_unit_load",
     ),
     "poecal.calibration.fit.calibrate": ("reach_m",),
+    "poecal.calibration.simulate.camera": (
+        "CameraSimulation", "camera_rig", "simulate_camera_calibration", "simulate_image_points",
+        "view_configurations",
+    ),
+    "poecal.data.kinds.pixel": ("SETUPS",),
+    "poecal.geometry.target": ("Target",),
+    "poecal.kinematics.camera": ("Camera",),
     "poecal.calibration.planning.collision": ("CellCollision", "cell_collision"),
     "poecal.calibration.fit.compliance_notes": ("compliance_lines",),
     "poecal.calibration.identification.nongeometric": ("GRAVITY_RANGE", "MIN_LOAD_KG"),
@@ -130,7 +150,7 @@ _PUBLIC: dict[str, tuple[str, ...]] = {
     "poecal.io": (
         "DHTable", "UnitsWarning", "dump_measurements", "dump_model", "dump_poses", "dump_urdf",
         "load_dh", "load_joints", "load_measurements", "load_model", "load_targets",
-        "load_urdf",
+        "load_urdf", "load_camera", "dump_camera", "load_target",
     ),
     "poecal.kinematics": (
         "IKResult", "Joint", "JointErrors", "Load", "Marker", "RobotModel", "compensate",
@@ -166,6 +186,17 @@ __version__ = "0.1.0"
 
 __all__ = [
     "__version__",
+    "Camera",
+    "Target",
+    "SETUPS",
+    "load_camera",
+    "dump_camera",
+    "load_target",
+    "CameraSimulation",
+    "camera_rig",
+    "simulate_camera_calibration",
+    "simulate_image_points",
+    "view_configurations",
     "se3",
     "so3",
     "Joint",

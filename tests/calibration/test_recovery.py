@@ -213,5 +213,7 @@ def test_after_statistics_equal_an_independent_validation():
         res = poecal.calibrate(nominal, meas)
         ref = poecal.validate(res.model, meas)
         for key, val in ref.as_dict().items():
-            if val is not None:
+            if isinstance(val, str):  # quantity: "length"
+                assert getattr(res.after, key) == val, key
+            elif val is not None:
                 assert getattr(res.after, key) == pytest.approx(val, rel=1e-9, abs=1e-15), key

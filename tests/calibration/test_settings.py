@@ -13,7 +13,7 @@ from poecal.calibration.fit.calibrate import assess, prepare, solve_problem
 #: The summary's ``options`` keys, in their order (docs and readers rely on them).
 OPTION_KEYS = ["parameters", "method", "loss", "f_scale", "sigma_position_m",
                "sigma_rotation_rad", "sigma_joint", "rtol", "outlier_threshold", "register",
-               "estimate_markers", "terms"]
+               "estimate_markers", "terms", "sigma_pixel_px", "refine_intrinsics"]
 
 
 @pytest.fixture(scope="module")

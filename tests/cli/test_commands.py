@@ -51,7 +51,8 @@ def test_every_command_has_help_text():
     parser = build_parser()
     sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
     assert set(sub.choices) == {"demo", "simulate", "calibrate", "validate", "analyze",
-                                "compensate", "convert", "fk", "join", "plan", "check"}
+                                "compensate", "convert", "fk", "join", "plan", "check",
+                                "detect"}
     for p in sub.choices.values():
         assert p.description
 

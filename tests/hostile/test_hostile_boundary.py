@@ -139,11 +139,11 @@ TYPE_ERRORS = {
     "calibrate(parameters int)": (  # before: AttributeError 'int' has no attribute 'strip'
         lambda m, q, d: poecal.calibrate(m, d, parameters=123),
         "parameters: expected a ParameterSpec or the name of a parameter set (offsets, "
-        "offsets+tool, offsets+base+tool, full, full+base, paper), got int"),
+        "offsets+tool, offsets+base+tool, full, full+base, paper, frames), got int"),
     "analyze(parameters None)": (
         lambda m, q, d: poecal.analyze(m, d, parameters=None),
         "parameters: expected a ParameterSpec or the name of a parameter set (offsets, "
-        "offsets+tool, offsets+base+tool, full, full+base, paper), got NoneType"),
+        "offsets+tool, offsets+base+tool, full, full+base, paper, frames), got NoneType"),
     "marker_positions(markers str)": (  # before: numpy's "could not convert string to float"
         lambda m, q, d: poecal.marker_positions(m, q, "smr1"),
         "markers: expected an (m, 3) array of tool-frame points (m), got str ('smr1'); leave "

@@ -241,7 +241,8 @@ def test_allowed_keys_are_listed_once(tmp_path):
     e = _err(_write(tmp_path, MODEL + "tol: 1\n"))
     assert e.where == "tol"
     assert e.message == ("unknown key 'tol' (did you mean 'tool'?); allowed keys: poecal, "
-                         "joints, tool, name, units, markers, base, stations, joint_errors, urdf")
+                         "joints, tool, name, units, markers, base, stations, joint_errors, urdf, "
+                         "camera")
 
 
 # -- 7. reserved joint names, marker names with spaces -----------------------------------

@@ -53,11 +53,12 @@ class ErrorStatsDict(TypedDict):
     """Error statistics of a model on a measurement set (:class:`ErrorStats`)."""
 
     n: int  #: measurements
-    position_rms: float  #: m
-    position_max: float  #: m
-    position_mean: float  #: m
-    rotation_rms: float | None  #: rad; null for position data
-    rotation_max: float | None  #: rad; null for position data
+    position_rms: float  #: m (px for image points: quantity "pixel")
+    position_max: float  #: m (px for image points)
+    position_mean: float  #: m (px for image points)
+    rotation_rms: float | None  #: rad; null for position data and image points
+    rotation_max: float | None  #: rad; null for position data and image points
+    quantity: str  #: "length": position_* in m; "pixel": reprojection errors in px
 
 
 class _Errors(TypedDict):

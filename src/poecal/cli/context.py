@@ -50,6 +50,7 @@ A command runs inside :func:`session`:
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import sys
 import warnings
@@ -60,6 +61,7 @@ from pathlib import Path
 import numpy as np
 
 import poecal
+from poecal.cli.camera import CameraOptions
 from poecal.cli.options import ModelSource
 from poecal.cli.outputs import STDIO, Outputs, cleanup_note, committed, option_of, shown, warn
 from poecal.errors import DataError, ModelError, OutputError, PoecalError
@@ -184,14 +186,15 @@ class Inputs:
         return [input_record(role, spec) for role, spec in self.files.items()]
 
 
-def _data_or_joints(path: str | os.PathLike, model: poecal.RobotModel
+def _data_or_joints(path: str | os.PathLike, model: poecal.RobotModel,
+                    load: Callable[..., poecal.Measurements]
                     ) -> tuple[poecal.Measurements | None, np.ndarray | None]:
     """``path`` read as measurements, or else as joint readings only (a plan).  If it is
     neither: the joints reader's error when the header is a joints-only header (that
     reader got past line 1, so the file has no measurement columns), else the
     measurement reader's."""
     try:
-        return poecal.load_measurements(path, model), None
+        return load(path), None
     except DataError as first:
         try:
             return None, poecal.load_joints(path, model)
@@ -268,12 +271,26 @@ def _read_all(files: Mapping[str, str]) -> dict[str, str | os.PathLike]:
             for role, spec in files.items()}
 
 
+def _with_camera(model: poecal.RobotModel, read: Mapping[str, str | os.PathLike],
+                 camera: CameraOptions | None
+                 ) -> tuple[poecal.RobotModel, Callable[..., poecal.Measurements]]:
+    """The model with the ``--camera`` file's camera, and the measurement loader that
+    knows the ``--target`` and ``--setup``."""
+    if camera is None:
+        return model, functools.partial(poecal.load_measurements, model=model)
+    if "camera" in read:
+        model = model.replace(camera=poecal.load_camera(read["camera"]))
+    target = poecal.load_target(read["target"]) if "target" in read else None
+    return model, functools.partial(poecal.load_measurements, model=model, target=target,
+                                    setup=camera.setup)
+
+
 @contextlib.contextmanager
 def session(source: ModelSource, *, data: str | None = None, holdout: str | None = None,
             joints: str | None = None, targets: str | None = None,
             nominal: ModelSource | None = None, outputs: Iterable[str | None] = (),
             model_outputs: Iterable[str | None] = (), data_or_joints: str | None = None,
-            others: Mapping[str, str] | None = None
+            others: Mapping[str, str] | None = None, camera: CameraOptions | None = None
             ) -> Iterator[tuple[Inputs, Outputs]]:
     """Check the outputs, read the inputs (each once), yield both; clean up the outputs
     on failure.
@@ -281,12 +298,15 @@ def session(source: ModelSource, *, data: str | None = None, holdout: str | None
     ``data_or_joints``: a measurement file (into ``data``) or else a joints-only file
     (into ``joints``); if it is neither, the measurement file's error.  ``others``:
     more input files by role, read once into ``Inputs.sources`` for the command's own
-    loader.  Warnings raised inside (while reading or working) are printed as
-    ``poecal: warning: ...`` when the block ends.
+    loader.  ``camera``: the image-point options; their camera file becomes the model's
+    camera and their target the data's (:mod:`poecal.cli.camera`).  Warnings raised
+    inside (while reading or working) are printed as ``poecal: warning: ...`` when the
+    block ends.
     """
     files = {"model": source.spec, "nominal": nominal.spec if nominal else None,
              "data": data if data_or_joints is None else data_or_joints,
-             "holdout": holdout, "joints": joints, "targets": targets, **(others or {})}
+             "holdout": holdout, "joints": joints, "targets": targets, **(others or {}),
+             **(camera.files if camera is not None else {})}
     files = {k: v for k, v in files.items() if v is not None}
     with Outputs(files.values()) as out, collect_warnings():
         for path in model_outputs:
@@ -298,14 +318,14 @@ def session(source: ModelSource, *, data: str | None = None, holdout: str | None
                             source.marker_links).load()
         out.add_inputs(referenced_inputs(source.spec, model))  # before any data is read
         _check_dropin(source.spec, model, model_outputs)
-        read_data = None if data is None else poecal.load_measurements(read["data"], model)
+        model, load = _with_camera(model, read, camera)
+        read_data = None if data is None else load(read["data"])
         read_joints = None if joints is None else poecal.load_joints(read["joints"], model)
         if data_or_joints is not None:
-            read_data, read_joints = _data_or_joints(read["data"], model)
+            read_data, read_joints = _data_or_joints(read["data"], model, load)
             if read_data is None:  # recorded as what it turned out to be
                 read = {("joints" if k == "data" else k): v for k, v in read.items()}
-        read_holdout = None if holdout is None else poecal.load_measurements(read["holdout"],
-                                                                             model)
+        read_holdout = None if holdout is None else load(read["holdout"])
         read_targets = None if targets is None else poecal.load_targets(read["targets"], model)
         nominal_model = None
         if nominal is not None:

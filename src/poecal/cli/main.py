@@ -51,6 +51,7 @@ from poecal.cli import (
     compensate,
     convert,
     demo,
+    detect,
     fk,
     join,
     plan,
@@ -66,7 +67,7 @@ from poecal.io import printable
 __all__ = ["main", "build_parser", "COMMANDS"]
 
 COMMANDS = (demo, simulate, calibrate, validate, analyze, plan, check, compensate, convert, fk,
-            join)
+            join, detect)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -266,6 +266,13 @@ class Outputs:
         self.write(path, lambda p, inputs: poecal.dump_any_model(
             model, p, to=to, inputs=inputs, note=note, allow_beyond_reach=allow_beyond_reach))
 
+    def write_camera(self, model: poecal.RobotModel, path: str | os.PathLike) -> None:
+        """The model's camera as a ROS camera_info YAML (:func:`poecal.dump_camera`)."""
+        if model.camera is None:
+            raise poecal.DataError("the model has no camera to write", where="--camera-out")
+        self.write(path, lambda p, inputs: poecal.dump_camera(model.camera, p, inputs=inputs),
+                   suffix=".yaml")
+
     def write_measurements(self, meas: poecal.Measurements, model: poecal.RobotModel,
                            path: str | os.PathLike) -> None:
         self.write(path, lambda p, inputs: poecal.dump_measurements(meas, model, p,

@@ -38,7 +38,7 @@ from poecal.kinematics.values import MAX_COORDINATE
 
 __all__ = ["Measurements", "Kind", "MIN_SIGMA", "require_measurements"]
 
-Kind = Literal["pose", "position"]
+Kind = Literal["pose", "position", "pixel"]
 
 #: The smallest sigma (m or rad): 1e-9, a nanometre (a nanoradian), finer than any
 #: instrument that measures a robot; one picometre row among micrometre rows would
@@ -54,7 +54,7 @@ class Measurements:
     ----------
     q : ndarray, shape (m, n)
         Joint readings (rad; m for prismatic joints).
-    kind : {"pose", "position"}
+    kind : {"pose", "position", "pixel"}
     poses : ndarray, shape (m, 4, 4), or None
         Measured tool poses (``kind == "pose"``).
     positions : ndarray, shape (m, 3), or None
@@ -66,6 +66,20 @@ class Measurements:
         Per-row position standard deviation (m); ``None`` uses the solver default.
     sigma_rotation : ndarray, shape (m,), or None
         Per-row rotation standard deviation (rad), pose data only.
+    pixels : ndarray, shape (m, 2), or None
+        Image points ``(u, v)`` (px, OpenCV's convention: ``(0, 0)`` the centre of the
+        top-left pixel; ``kind == "pixel"``, :mod:`poecal.data.kinds.pixel`).
+    target_points : ndarray, shape (m, 3), or None
+        The target point each pixel row saw, in the target frame (m).
+    point_ids : ndarray of str, shape (m,), or None
+        The target point's id of each pixel row (a corner index, a point's name).
+    view : ndarray of str, shape (m,), or None
+        The image (view) of each pixel row; given as None, one view per distinct
+        joint reading (``"view 1"``, ... in order of first appearance).
+    setup : {"eye-in-hand", "eye-to-hand"} or None
+        Where the camera of pixel data is (:data:`~poecal.data.kinds.pixel.SETUPS`).
+    sigma_pixel : ndarray, shape (m,), or None
+        Per-row pixel standard deviation (px), pixel data only.
     source : str or None
         File the data came from, for messages.
     rows : ndarray of int, shape (m,)
@@ -92,6 +106,12 @@ class Measurements:
     rows: np.ndarray = field(default=None)  # type: ignore[assignment]
     station: np.ndarray | None = None
     station_names: tuple[str, ...] = ()
+    pixels: np.ndarray | None = None
+    target_points: np.ndarray | None = None
+    point_ids: np.ndarray | None = None
+    view: np.ndarray | None = None
+    setup: str | None = None
+    sigma_pixel: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         q = as_numbers(self.q, "q")
@@ -104,7 +124,7 @@ class Measurements:
         object.__setattr__(self, "q", q)
         self._check_magnitude(q, "joint reading", "joint")
         kind_of(self.kind, self.source).check_fields(self, m)
-        for name in ("sigma_position", "sigma_rotation"):
+        for name in ("sigma_position", "sigma_rotation", "sigma_pixel"):
             val = getattr(self, name)
             if val is not None:
                 val = np.broadcast_to(as_numbers(val, name), (m,)).copy()
@@ -118,7 +138,8 @@ class Measurements:
         self._check_stations(m)
         # Immutable like the model: the arrays are this object's own copies, read-only.
         for name in ("q", "poses", "positions", "marker", "sigma_position", "sigma_rotation",
-                     "rows", "station"):
+                     "rows", "station", "pixels", "target_points", "point_ids", "view",
+                     "sigma_pixel"):
             val = getattr(self, name)
             if val is not None:
                 val.setflags(write=False)
@@ -223,6 +244,16 @@ class Measurements:
     def from_positions(cls, q: ArrayLike, positions: ArrayLike, marker: ArrayLike | None = None,
                        **kw) -> Measurements:
         return cls(q=q, kind="position", positions=positions, marker=marker, **kw)
+
+    @classmethod
+    def from_image_points(cls, q: ArrayLike, pixels: ArrayLike, target_points: ArrayLike,
+                          point_ids: ArrayLike, view: ArrayLike | None = None, *,
+                          setup: str = "eye-in-hand", **kw) -> Measurements:
+        """Image points: joint readings ``q`` (m, n) of each row's image, ``pixels``
+        (m, 2) px, the ``target_points`` (m, 3) m they saw (target frame), their
+        ``point_ids`` and ``view`` labels (None: one view per joint reading)."""
+        return cls(q=q, kind="pixel", pixels=pixels, target_points=target_points,
+                   point_ids=point_ids, view=view, setup=setup, **kw)
 
 
 def require_measurements(obj: object, arg: str = "meas",

@@ -13,7 +13,8 @@ from poecal.geometry.cell import Cell
 from poecal.geometry.collision import CoalShapes, CollisionCheck, CollisionScene, Hit
 from poecal.geometry.robot import LinkGeometry, RobotGeometry, capsule_geometry, link_frames
 from poecal.geometry.shapes import Box, Capsule, Cylinder, Halfspace, Mesh, Sphere
+from poecal.geometry.target import Target
 
 __all__ = ["Box", "Sphere", "Cylinder", "Capsule", "Mesh", "Halfspace", "Cell",
            "LinkGeometry", "RobotGeometry", "link_frames", "capsule_geometry", "CollisionScene",
-           "CollisionCheck", "CoalShapes", "Hit"]
+           "CollisionCheck", "CoalShapes", "Hit", "Target"]

@@ -9,12 +9,19 @@ the format of a file (``builtin:NAME``, ``.urdf``, ``poecal: 1``, ``dh: 1``) is
 
 from poecal.io import atomic
 from poecal.io._schema import read_document, write_document
-from poecal.io._warnings import ExportWarning, UnitsWarning, warn_joint_errors_dropped
+from poecal.io._warnings import (
+    ExportWarning,
+    TargetWarning,
+    UnitsWarning,
+    warn_joint_errors_dropped,
+)
 from poecal.io.atomic import atomic_write_bytes, atomic_write_text, check_output_path
+from poecal.io.camera_file import dump_camera, load_camera
 from poecal.io.cell import cell_from_dict, load_cell
 from poecal.io.csv_measure import ViaRowsWarning
 from poecal.io.csv_table import NUMBER, csv_text, is_number
 from poecal.io.csv_values import JointLimitWarning
+from poecal.io.detection import Detection, detect_target, pixel_rows
 from poecal.io.dh import (
     DHRow,
     DHTable,
@@ -26,6 +33,8 @@ from poecal.io.dh import (
     table_from_dict,
 )
 from poecal.io.dh_export import blown_up_joints, model_to_dh, table_deviation
+from poecal.io.image_joints import ImageJoints, load_image_joints
+from poecal.io.image_points_csv import write_image_points
 from poecal.io.measurements_csv import (
     dump_measurements,
     dump_poses,
@@ -43,6 +52,7 @@ from poecal.io.model_file import (
 from poecal.io.packages import parse_package_dirs
 from poecal.io.source import Source, printable, read_bytes
 from poecal.io.srdf import srdf_disabled_pairs
+from poecal.io.target_file import load_target, target_from_dict
 from poecal.io.targets_csv import Targets, compensation_csv, dump_compensation, load_targets
 from poecal.io.tracker_join import TrackerJoin, join_tracker
 from poecal.io.urdf import load_urdf, model_to_urdf_string, urdf_links
@@ -54,6 +64,7 @@ __all__ = [
     "read_document",
     "write_document",
     "UnitsWarning",
+    "TargetWarning",
     "JointLimitWarning",
     "ViaRowsWarning",
     "ExportWarning",
@@ -101,6 +112,19 @@ __all__ = [
     "model_collision_geometry",
     "parse_package_dirs",
     "srdf_disabled_pairs",
+    # a camera's intrinsics: ROS camera_info YAML, OpenCV FileStorage (issue 21)
+    "load_camera",
+    "dump_camera",
+    # the calibration target and the pixels of its points in images (issue 21; detection
+    # needs the camera extra, OpenCV)
+    "load_target",
+    "target_from_dict",
+    "write_image_points",
+    "detect_target",
+    "Detection",
+    "load_image_joints",
+    "ImageJoints",
+    "pixel_rows",
     # what the command line shares with the file formats: how a name is shown, how a
     # file is read, the number grammar, CSV text, the files a URDF names; atomic output
     "atomic",

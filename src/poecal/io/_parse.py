@@ -6,6 +6,12 @@ for YAML, both lines; for JSON the second line), an integer too long for Python
 to convert and nesting too deep to parse are errors, not tracebacks.  YAML
 additionally reads exponents without a decimal point or a sign (``89e-3``, ``1E5``,
 ``1.0e3``, YAML 1.2's floats) as numbers; YAML 1.1 (PyYAML) reads them as text.
+
+``parse_yaml(..., opencv=True)`` also reads OpenCV's FileStorage YAML (for
+:mod:`poecal.io.camera_file`): a mapping tagged ``!!opencv-matrix`` (or another
+``!!opencv-...`` tag) is an :class:`OpencvMatrix`, and OpenCV's own header line
+``%YAML:1.0`` (which YAML parsers refuse) is read as ``%YAML 1.0``.  Without it nothing
+changes: those tags are errors, as every unknown tag is.
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ from typing import Any
 
 from poecal.errors import ModelError
 
-__all__ = ["parse_json", "parse_yaml", "yaml_dumper"]
+__all__ = ["parse_json", "parse_yaml", "yaml_dumper", "OpencvMatrix"]
 
 
 class _DuplicateKey(Exception):
@@ -139,12 +145,24 @@ def yaml_dumper():
     return Dumper
 
 
-def parse_yaml(text: str, source: str) -> Any:
-    """The YAML document ``text`` (read from ``source``); every failure a one-line ModelError."""
+class OpencvMatrix(dict):
+    """A mapping OpenCV's FileStorage YAML tags ``!!opencv-matrix`` (``rows``, ``cols``,
+    ``dt``, ``data``); ``kind`` is what follows ``opencv-`` in the tag (``matrix``,
+    ``nd-matrix``, ...)."""
+
+    kind = "matrix"
+
+
+def parse_yaml(text: str, source: str, *, opencv: bool = False) -> Any:
+    """The YAML document ``text`` (read from ``source``); every failure a one-line ModelError.
+
+    ``opencv``: read OpenCV's FileStorage YAML too (the module docstring)."""
     import yaml
 
+    if opencv and text.startswith("%YAML:"):
+        text = "%YAML " + text[len("%YAML:"):]  # same length: the lines stay where they were
     try:
-        return yaml.load(text, Loader=_loader())  # noqa: S506 (a SafeLoader subclass)
+        return yaml.load(text, Loader=_opencv_loader() if opencv else _loader())  # noqa: S506
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else None
@@ -158,3 +176,24 @@ def parse_yaml(text: str, source: str) -> Any:
 @functools.cache
 def _loader():
     return _yaml_loader()
+
+
+@functools.cache
+def _opencv_loader():
+    """:func:`_loader` reading every ``!!opencv-...`` tag as an :class:`OpencvMatrix`."""
+    import yaml
+    from yaml.constructor import ConstructorError
+
+    class Loader(_loader()):
+        pass
+
+    def construct(loader, suffix: str, node) -> OpencvMatrix:
+        if not isinstance(node, yaml.MappingNode):
+            raise ConstructorError(None, None, f"!!opencv-{suffix} must tag a mapping (rows, "
+                                   "cols, dt, data)", node.start_mark)
+        m = OpencvMatrix(loader.construct_mapping(node, deep=True))
+        m.kind = suffix
+        return m
+
+    Loader.add_multi_constructor("tag:yaml.org,2002:opencv-", construct)
+    return Loader

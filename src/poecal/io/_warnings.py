@@ -8,7 +8,7 @@ import numpy as np
 
 from poecal.kinematics.model import RobotModel
 
-__all__ = ["UnitsWarning", "ExportWarning", "warn_joint_errors_dropped"]
+__all__ = ["UnitsWarning", "ExportWarning", "TargetWarning", "warn_joint_errors_dropped"]
 
 
 class UnitsWarning(UserWarning):
@@ -17,6 +17,11 @@ class UnitsWarning(UserWarning):
 
 class ExportWarning(UserWarning):
     """An export is exact but unwieldy or lossy (DH parameters beyond the reach, ...)."""
+
+
+class TargetWarning(UserWarning):
+    """A calibration target whose point ids a detector may give ambiguously (a checkerboard
+    that looks the same turned half a turn)."""
 
 
 def warn_joint_errors_dropped(model: RobotModel, fmt: str, *, target: str | None = None,

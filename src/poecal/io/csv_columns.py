@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -157,12 +157,18 @@ class Columns:
     seq: int | None = None
     kind: str | None = None        # measurements: the kind the columns hold (poecal.data.kinds)
     measure: int | None = None     # 1 measure, 0 via (poecal.io.csv_measure)
+    #: the other columns of the file's kind (image points: u, v, image, camera, sigma_pixel)
+    kind_columns: dict[str, int] = field(default_factory=dict)
+
+    #: the kind columns that hold labels
+    _TEXT = ("image", "camera")
 
     @property
     def text_columns(self) -> list[int]:
         """The columns that hold labels or date-times (or a measure flag, read as written),
         not numbers."""
-        return [c for c in (self.marker, self.station, self.time, self.measure)
+        return [c for c in (self.marker, self.station, self.time, self.measure,
+                            *(self.kind_columns.get(n) for n in self._TEXT))
                 if c is not None]
 
 
@@ -266,9 +272,18 @@ def classify(t: Table, model: RobotModel, *, mode: Mode) -> Columns:
     if mode in ("joints", "joint_log") or (mode == "targets" and not
                                           any(c in found for c in POSITION + QUATERNION)):
         return cols
-    _pose_columns(cols, found, mode, err)
+    kind = KINDS[_measured_kind(found, err)] if mode == "measurements" else POSE
+    if POINT[0] in {c.name for c in kind.csv_columns}:
+        _pose_columns(cols, found, mode, err)
     if mode == "measurements":
-        cols.kind = _measured_kind(found, err)
+        cols.kind = kind.name
+        cols.kind_columns = {c.name: found[c.name][0] for c in kind.csv_columns
+                             if c.name in found and c.name not in POINT + QUATERNION
+                             and c.name not in ("marker", "sigma_position", "sigma_rotation")}
+        missing = [c.meaning for c in kind.csv_columns
+                   if c.required and c.name not in found and c.name not in POINT + QUATERNION]
+        if missing:
+            raise err(f"missing column(s) for {kind.name} data: {', '.join(missing)}")
     return cols
 
 
@@ -306,7 +321,8 @@ def _measured_kind(found: dict[str, tuple[int, str | None]],
     own = {c.name for c in kind.csv_columns}
     for name, c in _KIND_COLUMNS.items():
         if name in found and name not in own:
-            raise err(c.misplaced)
+            raise err(c.misplaced or f"column {name!r} does not go with {kind.name} data "
+                      f"({', '.join(c.name for c in kind.csv_columns)})")
     return kind.name
 
 
@@ -321,7 +337,8 @@ def _unknown(h: str, base: str, model: RobotModel, mode: Mode) -> str:
                                                   "index, n) or measure",
               "targets": ", x, y, z, qx, qy, qz, qw",
               "measurements": ", x, y, z, qx, qy, qz, qw, marker, sigma_position, "
-                              "sigma_rotation, station, measure"}
+                              "sigma_rotation, station, measure (or image points: u, v, point, "
+                              "image, camera, sigma_pixel)"}
     if mode == "tracker":
         return (f"unknown column {h!r}; expected x, y, z, a point name (marker, point, name, "
                 "target), station, sigma_position, a time stamp (time, timestamp, t, stamp) or "

@@ -77,15 +77,18 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from poecal.data.kinds import POSE
+from poecal.data.kinds import PIXEL, POSE
 from poecal.data.kinds import POSITION as POSITION_KIND
 from poecal.data.measurements import Measurements, require_measurements
 from poecal.errors import DataError
+from poecal.geometry.target import Target
 from poecal.io.atomic import atomic_write_text
 from poecal.io.csv_columns import POSITION, QUATERNION, Columns, classify
 from poecal.io.csv_measure import skip_vias
 from poecal.io.csv_table import Table, csv_text, read_table
 from poecal.io.csv_values import (
+    column_numbers,
+    column_text,
     joint_matrix,
     marker_index,
     positions,
@@ -93,6 +96,7 @@ from poecal.io.csv_values import (
     sigma_column,
     station_labels,
 )
+from poecal.io.image_points_csv import PIXEL_COLUMNS, check_label
 from poecal.kinematics.checks import require_model, require_path
 from poecal.kinematics.fk import check_joints, forward_kinematics, marker_positions
 from poecal.kinematics.model import RobotModel
@@ -115,8 +119,13 @@ def load_joints(path: str | os.PathLike, model: RobotModel) -> np.ndarray:
     return joint_matrix(t, model, cols, limits=True)
 
 
-def load_measurements(path: str | os.PathLike, model: RobotModel) -> Measurements:
+def load_measurements(path: str | os.PathLike, model: RobotModel, *,
+                      target: Target | None = None, setup: str | None = None) -> Measurements:
     """Read a measurement CSV (format in the module docstring) for ``model``.
+
+    Image points (a file with ``u, v`` columns) need the ``target`` they saw
+    (:func:`poecal.io.load_target`: its ``point`` ids and coordinates) and the ``setup``
+    (``"eye-in-hand"``, the default, or ``"eye-to-hand"``); other kinds ignore both.
 
     Returns
     -------
@@ -134,23 +143,24 @@ def load_measurements(path: str | os.PathLike, model: RobotModel) -> Measurement
     t.load(cols.text_columns)
     skip_vias(t, cols.measure)
     q = joint_matrix(t, model, cols, limits=True)
-    pos = positions(t, cols)
+    pos = None if cols.pos is None else positions(t, cols)
     sp = sigma_column(t, cols.sigma_p, cols.sigma_p_unit)
     sr = sigma_column(t, cols.sigma_r, cols.sigma_r_unit)
     station, names = station_labels(t, cols.station)
     common = dict(sigma_position=sp, sigma_rotation=sr, source=t.source,
                   rows=np.array(t.lines), station=station, station_names=names)
-    fields = _READERS[cols.kind](t, cols, model, pos)
+    fields = _READERS[cols.kind](t, cols, model, pos, target=target, setup=setup)
     del t  # the text and the bulk block: not kept while the measurements are built
     return Measurements(q=q, kind=cols.kind, **fields, **common)
 
 
-def _position_fields(t: Table, cols: Columns, model: RobotModel, pos: np.ndarray) -> dict:
+def _position_fields(t: Table, cols: Columns, model: RobotModel, pos: np.ndarray,
+                     **_) -> dict:
     """The fields of position data: ``positions``, ``marker`` (index per row)."""
     return {"positions": pos, "marker": marker_index(t, cols.marker, model)}
 
 
-def _pose_fields(t: Table, cols: Columns, model: RobotModel, pos: np.ndarray) -> dict:
+def _pose_fields(t: Table, cols: Columns, model: RobotModel, pos: np.ndarray, **_) -> dict:
     """The fields of pose data: ``poses`` of the quaternion and position columns."""
     poses = np.tile(np.eye(4), (len(pos), 1, 1))
     poses[:, :3, :3] = rotations(t, cols)
@@ -158,8 +168,51 @@ def _pose_fields(t: Table, cols: Columns, model: RobotModel, pos: np.ndarray) ->
     return {"poses": poses}
 
 
+def _pixel_fields(t: Table, cols: Columns, model: RobotModel, pos: None, *,
+                  target: Target | None, setup: str | None) -> dict:
+    """The fields of image points: ``pixels``, the ``target_points`` of the ``point`` ids,
+    ``point_ids``, ``view`` (the ``image`` labels), ``setup``, ``sigma_pixel``."""
+    if target is None:
+        raise DataError("image points (u, v) need the target they saw: give --target "
+                        "TARGET.yaml (load_measurements(..., target=poecal.load_target(...)))",
+                        source=t.source)
+    kc = cols.kind_columns
+    uv = np.stack([column_numbers(t, kc["u"]), column_numbers(t, kc["v"])], axis=1)
+    ids = np.array(column_text(t, cols.marker), dtype=object)
+    index = target.lookup(ids)
+    for name, c in (("point", cols.marker), ("image", kc.get("image")),
+                    ("camera", kc.get("camera"))):
+        if c is None:
+            continue
+        cells = ids if c == cols.marker else np.array(column_text(t, c), dtype=object)
+        empty = np.flatnonzero(cells == "")
+        if empty.size:
+            raise DataError(f"empty cell in column {t.header[c]!r}: every row needs its {name}",
+                            source=t.source, where=f"line {t.lines[empty[0]]}")
+    unknown = np.flatnonzero(index < 0)
+    if unknown.size:
+        i = int(unknown[0])
+        raise DataError(f"point {ids[i]!r} is not a point of the target ({target.kind}, "
+                        f"{len(target.ids)} points: ids {_id_range(target.ids)}; "
+                        f"{unknown.size} rows)", source=t.source, where=f"line {t.lines[i]}")
+    if "camera" in kc:
+        labels = list(dict.fromkeys(column_text(t, kc["camera"])))
+        if len(labels) > 1:
+            raise DataError(f"{len(labels)} cameras ({', '.join(map(repr, labels[:3]))}): one "
+                            "camera per file (split the file by camera)", source=t.source)
+    view = np.array(column_text(t, kc["image"]), dtype=object) if "image" in kc else None
+    return {"pixels": uv, "target_points": target.points[index], "point_ids": ids,
+            "view": view, "setup": "eye-in-hand" if setup is None else setup,
+            "sigma_pixel": sigma_column(t, kc.get("sigma_pixel"), None)}
+
+
+def _id_range(ids: tuple[str, ...]) -> str:
+    return ", ".join(ids) if len(ids) <= 4 else f"{ids[0]}, {ids[1]}, ..., {ids[-1]}"
+
+
 #: The reader of each measurement kind's rows (:mod:`poecal.data.kinds`), by its name.
-_READERS = {POSE.name: _pose_fields, POSITION_KIND.name: _position_fields}
+_READERS = {POSE.name: _pose_fields, POSITION_KIND.name: _position_fields,
+            PIXEL.name: _pixel_fields}
 
 
 # -- writers ----------------------------------------------------------------------------
@@ -193,7 +246,8 @@ def dump_measurements(meas: Measurements, model: RobotModel, path: str | os.Path
                         f"{model.name!r} has {model.n_joints}", source=meas.source)
     header, data = _WRITERS[meas.kind](meas, model)
     for name, val in (("sigma_position", meas.sigma_position),
-                      ("sigma_rotation", meas.sigma_rotation)):
+                      ("sigma_rotation", meas.sigma_rotation),
+                      ("sigma_pixel", meas.sigma_pixel)):
         if val is not None:
             header.append(name)
             for i in range(len(meas)):
@@ -228,8 +282,23 @@ def _position_rows(meas: Measurements, model: RobotModel) -> tuple[list[str], li
     return header, data
 
 
+def _pixel_rows(meas: Measurements, model: RobotModel) -> tuple[list[str], list[list]]:
+    """Header and rows of image points: joints, ``image, point, u, v``
+    (:mod:`poecal.io.image_points_csv`, the file ``poecal detect`` writes)."""
+    for name in ("view", "point_ids"):
+        for label in dict.fromkeys(getattr(meas, name).tolist()):
+            try:
+                check_label(label, name)
+            except DataError as e:
+                raise DataError(e.message, source=meas.source, where=e.where) from None
+    data = [list(meas.q[i]) + [meas.view[i], meas.point_ids[i], *meas.pixels[i]]
+            for i in range(len(meas))]
+    return _joint_header(model) + list(PIXEL_COLUMNS[:4]), data
+
+
 #: The writer of each measurement kind's columns (:mod:`poecal.data.kinds`), by its name.
-_WRITERS = {POSE.name: _pose_rows, POSITION_KIND.name: _position_rows}
+_WRITERS = {POSE.name: _pose_rows, POSITION_KIND.name: _position_rows,
+            PIXEL.name: _pixel_rows}
 
 
 def _station_cells(meas: Measurements) -> list[str]:

@@ -23,6 +23,7 @@ Schema (``poecal: 1``)::
     stations:                            # optional: instrument stations (tracker places)
       S1: {position: [0, 0, 0]}          # the reference station: the measurement frame
       S2: {position: [4.5, 2.6, 0.0], matrix: [[-0.5, 0.866, 0], [-0.866, -0.5, 0], [0, 0, 1]]}
+    camera: {camera_matrix: {rows: 3, cols: 3, data: [...]}, ...}   # optional (below)
     joint_errors:                        # optional: non-geometric joint errors (below)
       gravity: [0, 0, -9.80665]          # optional (default this): m/s^2, robot base frame
       load_source: urdf                  # optional: none | urdf | user | unit
@@ -102,6 +103,18 @@ joint) of the ``loads``.
 with a non-zero compliance or harmonic (two harmonics when ``a2 = b2 = 0``), so an
 SI file reads back bit for bit.
 
+Camera
+------
+``camera`` (optional) holds the intrinsics of the camera of image-point data
+(:mod:`poecal.data.kinds.pixel`), in the keys of a ROS camera_info file
+(:mod:`poecal.io.camera_file`): ``camera_matrix: {rows: 3, cols: 3, data: [fx, 0, cx, 0,
+fy, cy, 0, 0, 1]}`` (pixels), ``distortion_model`` (``plumb_bob``,
+``rational_polynomial`` or ``equidistant``), ``distortion_coefficients: {rows: 1, cols:
+k, data: [...]}`` (OpenCV's order), optional ``image_width`` and ``image_height``
+(pixels, both or neither) and ``camera_name``; the units of the file do not apply (pixels
+and coefficients have none).  A calibration from pixels writes the camera it used (with
+``--refine-intrinsics``, the refined one).  ``--camera CAM.yaml`` replaces it.
+
 Stations
 --------
 ``stations`` maps each instrument station's label (the ``station`` column of a
@@ -170,8 +183,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
-from poecal.errors import ModelError
+from poecal.errors import DataError, ModelError
 from poecal.io._joint_errors_spec import joint_errors_from_spec, joint_errors_to_spec
 from poecal.io._schema import (
     Reader,
@@ -185,7 +199,9 @@ from poecal.io._schema import (
     write_document,
 )
 from poecal.io._urdf_source_spec import urdf_from_spec, urdf_text, urdf_to_spec
+from poecal.io.camera_file import camera_from_dict, camera_yaml
 from poecal.io.names import joint_name_problem
+from poecal.kinematics.camera import Camera
 from poecal.kinematics.checks import require_model, require_path
 from poecal.kinematics.model import Joint, RobotModel, Station
 
@@ -193,7 +209,7 @@ __all__ = ["load_model", "dump_model", "model_from_dict", "model_to_dict", "FORM
 
 FORMAT_VERSION = 1
 _TOP_KEYS = ("poecal", "name", "units", "joints", "tool", "markers", "base", "stations",
-             "joint_errors", "urdf")
+             "joint_errors", "urdf", "camera")
 _URDF_KEYS = ("file", "sha256", "base_link", "tip_link", "marker_links")
 _JOINT_KEYS = ("name", "type", "axis", "point", "pitch", "screw", "offset", "limits",
                "max_speed")
@@ -285,11 +301,31 @@ def model_from_dict(doc: Any, *, source: str = "<model>", default_name: str = "r
     urdf = urdf_from_spec(r, d["urdf"], source) if "urdf" in d else None
     errors = (joint_errors_from_spec(r, d["joint_errors"], joints, units)
               if "joint_errors" in d else None)
+    camera = _camera_from_spec(d["camera"], source) if "camera" in d else None
     try:
         return RobotModel(joints, home, name=name, markers=markers, base=base, urdf=urdf,
-                          joint_errors=errors, stations=stations)
+                          joint_errors=errors, stations=stations, camera=camera)
     except ModelError as e:  # should not happen after the checks above
         raise ModelError(e.message, source=source, where=e.where) from None
+
+
+def _camera_from_spec(spec: Any, source: str) -> Camera:
+    """The ``camera`` section: a camera_info mapping (:mod:`poecal.io.camera_file`), its
+    problems a ModelError naming ``camera.<field>``."""
+    try:
+        return camera_from_dict(spec, source=source)
+    except DataError as e:
+        raise ModelError(e.message, source=source,
+                         where="camera" + (f".{e.where}" if e.where else "")) from None
+
+
+def _camera_to_spec(camera: Camera) -> dict[str, Any]:
+    """The ``camera`` section of ``camera``: its camera_info keys but the two matrices
+    poecal does not read (rectification, projection)."""
+    doc = yaml.safe_load(camera_yaml(camera))
+    for key in ("rectification_matrix", "projection_matrix"):
+        del doc[key]
+    return doc
 
 
 def _stations_from_spec(r: Reader, spec: Any, units: Units) -> tuple[Station, ...]:
@@ -380,6 +416,8 @@ def model_to_dict(model: RobotModel, *, units: Mapping[str, str] | None = None,
         out["stations"] = {st.name: pose_to_spec(st.pose, u) for st in model.stations}
     if model.joint_errors is not None:
         out["joint_errors"] = joint_errors_to_spec(model.joint_errors, model.joints, u)
+    if model.camera is not None:
+        out["camera"] = _camera_to_spec(model.camera)
     if model.urdf is not None and (model.urdf.path is not None or urdf_text(model.urdf)):
         out["urdf"] = urdf_to_spec(model.urdf, None if folder is None else Path(folder))
     return out

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from poecal.errors import ModelError
+from poecal.kinematics.camera import Camera
 from poecal.kinematics.joint_errors import JointErrors, frozen_array
 from poecal.kinematics.stations import Station, rigid_pose
 from poecal.kinematics.urdf_source import UrdfSource
@@ -243,6 +244,9 @@ class RobotModel:
     stations : tuple of Station
         Instrument stations the robot was measured from
         (:mod:`poecal.kinematics.stations`); empty for one instrument placement.
+    camera : Camera or None
+        The camera of image-point data (:mod:`poecal.kinematics.camera`): its intrinsics,
+        which a calibration from pixels uses and may refine; None without one.
     """
 
     joints: tuple[Joint, ...]
@@ -253,6 +257,7 @@ class RobotModel:
     urdf: UrdfSource | None = None
     joint_errors: JointErrors | None = None
     stations: tuple[Station, ...] = ()
+    camera: Camera | None = None
 
     def __post_init__(self) -> None:
         joints = tuple(self.joints)
@@ -288,6 +293,9 @@ class RobotModel:
         sdup = {n for n in snames if snames.count(n) > 1}
         if sdup:
             raise ModelError(f"duplicate station names {sorted(sdup)}", source=self.name)
+        if self.camera is not None and not isinstance(self.camera, Camera):
+            raise ModelError(f"camera must be a Camera, got {type(self.camera).__name__}",
+                             source=self.name)
         object.__setattr__(self, "joints", joints)
         object.__setattr__(self, "markers", markers)
         object.__setattr__(self, "stations", stations)

@@ -126,6 +126,9 @@ def check_fit(model: RobotModel, meas: Measurements, after: MeasurementErrors) -
     # The median, so that a few gross outliers (a robust loss's business) do not trip it.
     median = float(np.median(after.position))
     rms = float(np.sqrt(np.mean(after.position ** 2)))
+    if after.quantity == "pixel":
+        _check_pixel_fit(model, meas, median, rms)
+        return
     reach = reach_m(model)
     if median <= MAX_FIT_ERROR * reach:
         return
@@ -139,6 +142,23 @@ def check_fit(model: RobotModel, meas: Measurements, after: MeasurementErrors) -
         f"robot's reach ({short_quantity(reach, 'm')}): these data cannot come "
         f"from the robot {model.name!r} measured {seen}; {fix}check the units, the joint "
         "order and the model", source=meas.source)
+
+
+def _check_pixel_fit(model: RobotModel, meas: Measurements, median: float, rms: float) -> None:
+    """Image points: refuse a fit whose median reprojection error is beyond
+    :data:`MAX_FIT_ERROR` of the image's diagonal (from the principal point without a
+    size), where a converged fit is sub-pixel."""
+    cam = model.camera
+    w, h = (cam.width, cam.height) if cam.width else (2 * cam.cx, 2 * cam.cy)
+    diagonal = float(np.hypot(w, h))
+    if median <= MAX_FIT_ERROR * diagonal:
+        return
+    raise DataError(
+        f"the calibrated model still misses the image points by {rms:.3g} px RMS (median "
+        f"{median:.3g} px), more than {MAX_FIT_ERROR:.0%} of the image's diagonal "
+        f"({diagonal:.0f} px): check the --setup (eye-in-hand or eye-to-hand), the target "
+        "(its size and square, the point ids), the camera file and the joint order",
+        source=meas.source)
 
 
 def assess_identifiability(out: SolveOutput, start: RobotModel, meas: Measurements,

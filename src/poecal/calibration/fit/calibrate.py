@@ -54,7 +54,7 @@ from poecal.calibration.measurements import (
     require_options,
     takes_measurements,
 )
-from poecal.errors import IdentifiabilityError, PoecalError
+from poecal.errors import DataError, IdentifiabilityError, PoecalError
 from poecal.kinematics.checks import require_rng, type_error
 from poecal.kinematics.model import RobotModel
 
@@ -154,9 +154,34 @@ def _auto_registration(model: RobotModel, meas: Measurements) -> Registration | 
     return Registration(registered if reg_rms < 0.5 * raw_rms else None)
 
 
+def _kind_start(model: RobotModel, meas: Measurements, register: bool | str
+                ) -> Registration | None:
+    """The start the measurement kind makes in closed form
+    (:meth:`~poecal.data.kinds.base.MeasurementKind.start`: image points' camera and
+    target frames), taken when asked or, for "auto", when the model as given predicts the
+    data at least twice as badly (or cannot: a target behind its camera); None when the
+    kind has none (the generic registration applies)."""
+    start = meas.measurement_kind.start(model, meas) if register else None
+    if start is None:
+        return None
+    errors = measurement_errors(start, meas)
+    try:
+        raw = measurement_errors(model, meas)
+    except DataError:  # the model as given does not see the target (NaN errors)
+        return Registration(start, errors, None)
+    if register == "auto" and not (ErrorStats.of(errors).position_rms
+                                   < 0.5 * ErrorStats.of(raw).position_rms):
+        return Registration(None, raw, raw)
+    return Registration(start, errors, raw)
+
+
 def _register(model: RobotModel, meas: Measurements, settings: FitSettings) -> Registration:
-    """The registration stage: :func:`_auto_registration` where it can decide (one
-    station, exact joint readings), else :func:`_registration`."""
+    """The registration stage: the kind's own start (:func:`_kind_start`) if it has one,
+    :func:`_auto_registration` where it can decide (one station, exact joint readings),
+    else :func:`_registration`."""
+    own = _kind_start(model, meas, settings.register)
+    if own is not None:
+        return own
     if (settings.register == "auto" and meas.station is None
             and settings.sigmas.joint is None):
         quick = _auto_registration(model, meas)
@@ -404,7 +429,8 @@ def cross_validate(model: RobotModel, meas: Measurements, k: int = 5,
         position.append(e.position)
         rotation.append(e.rotation)
     pooled = MeasurementErrors(np.concatenate(position),
-                               None if rotation[0] is None else np.concatenate(rotation))
+                               None if rotation[0] is None else np.concatenate(rotation),
+                               e.quantity)
     return CrossValidation(k=k, before=validate(register_stations(model, meas), meas),
                            after=ErrorStats.of(pooled),
                            fold_after=tuple(folds))

@@ -56,7 +56,8 @@ __all__ = ["ErrorStats", "DataErrors", "CalibrationResult", "CrossValidation", "
 
 @dataclass(frozen=True)
 class ErrorStats:
-    """Error statistics of a model on a measurement set (m, rad)."""
+    """Error statistics of a model on a measurement set (m, rad; for image points the
+    ``position_*`` are reprojection errors in pixels: ``quantity`` "pixel")."""
 
     n: int
     position_rms: float
@@ -64,6 +65,7 @@ class ErrorStats:
     position_mean: float
     rotation_rms: float | None = None
     rotation_max: float | None = None
+    quantity: str = "length"
 
     @classmethod
     def of(cls, errors: MeasurementErrors) -> ErrorStats:
@@ -75,12 +77,13 @@ class ErrorStats:
             position_mean=float(p.mean()),
             rotation_rms=None if rot is None else float(np.sqrt(np.mean(rot**2))),
             rotation_max=None if rot is None else float(rot.max()),
+            quantity=errors.quantity,
         )
 
     def as_dict(self) -> ErrorStatsDict:
         return {"n": self.n, "position_rms": self.position_rms, "position_max": self.position_max,
                 "position_mean": self.position_mean, "rotation_rms": self.rotation_rms,
-                "rotation_max": self.rotation_max}
+                "rotation_max": self.rotation_max, "quantity": self.quantity}
 
 
 def _stats_dict(stats: ErrorStats | None) -> ErrorStatsDict | None:
@@ -89,7 +92,8 @@ def _stats_dict(stats: ErrorStats | None) -> ErrorStatsDict | None:
 
 def _rows(e: MeasurementErrors | None, rows: np.ndarray) -> MeasurementErrors:
     assert e is not None
-    return MeasurementErrors(e.position[rows], None if e.rotation is None else e.rotation[rows])
+    return MeasurementErrors(e.position[rows], None if e.rotation is None else e.rotation[rows],
+                             e.quantity)
 
 
 def _errors_dict(e: MeasurementErrors) -> ErrorsDict:

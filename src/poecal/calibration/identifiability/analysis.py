@@ -18,6 +18,7 @@ from functools import cached_property
 
 import numpy as np
 
+from poecal.calibration.identification.camera import Intrinsics
 from poecal.calibration.identification.nongeometric import compliance_joints, torque_spans
 from poecal.calibration.identification.parameters import Block, hold_priorities
 from poecal.calibration.identification.residuals import Sigmas, require_sigmas, residuals
@@ -211,11 +212,16 @@ def expected_rank(model: RobotModel, meas: Measurements, spec: ParameterSpec,
     defaults to a fixed seed, so the answer is repeatable (and cached per model).
     """
     markers = tuple(np.unique(meas.marker).tolist()) if meas.kind == "position" else ()
-    # Every station but the reference adds its 6 pose parameters.
-    stations = 6 * len(estimated_stations(meas)) if spec.stations else 0
+    # Every station but the reference adds its 6 pose parameters, a refined camera its
+    # intrinsics (image points of varied views determine them).
+    extra = 6 * len(estimated_stations(meas)) if spec.stations else 0
+    if spec.intrinsics:
+        extra += Intrinsics.build(model).size
+        spec = dataclasses.replace(spec, intrinsics=False)
+    kind = meas.measurement_kind.rank_kind
     if rng is None:
-        return stations + _expected_rank_seeded(model, meas.kind, markers, spec, sigmas, rtol)
-    return stations + _expected_rank(model, meas.kind, markers, spec, sigmas, rtol, rng)
+        return extra + _expected_rank_seeded(model, kind, markers, spec, sigmas, rtol)
+    return extra + _expected_rank(model, kind, markers, spec, sigmas, rtol, rng)
 
 
 @per_model

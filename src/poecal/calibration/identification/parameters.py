@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from poecal.data.kinds.base import RowMap
 from poecal.kinematics.cache import per_model
 from poecal.kinematics.data import ChainState
 from poecal.kinematics.model import RobotModel
@@ -133,6 +134,12 @@ class Block:
 
     def marker_columns(self, st: ChainState, marker: np.ndarray) -> np.ndarray | None:
         """Direct derivative of measured marker positions ``(3, size, N)``, or None."""
+        return None
+
+    def row_columns(self, rows: RowMap) -> np.ndarray | None:
+        """Direct derivative of the scaled residual rows, ``(size, k, N)``, or None: for
+        parameters of the instrument rather than of the chain (a camera's intrinsics,
+        :class:`~poecal.calibration.identification.camera.Intrinsics`)."""
         return None
 
     def prefix_terms(self, model: RobotModel) -> tuple | None:

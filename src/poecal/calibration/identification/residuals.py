@@ -56,13 +56,17 @@ __all__ = [
 ]
 
 
+_UNITS = {"position_m": "m or rad", "rotation_rad": "m or rad", "pixel": "px"}
+
+
 @dataclass(frozen=True)
 class Sigmas:
     """Default measurement standard deviations (1 sigma per axis).
 
     ``position_m`` (10 µm) and ``rotation_rad`` (0.1 mrad) are a good laser
-    tracker's; per-row ``sigma_*`` columns of the data override them.  Residuals
-    are divided by them, so they weigh position against rotation.  Each must be
+    tracker's; ``pixel`` (0.2 px) a sub-pixel corner detector's, for image points
+    (:mod:`poecal.data.kinds.pixel`); per-row ``sigma_*`` columns of the data override
+    them.  Residuals are divided by them, so they weigh position against rotation.  Each must be
     from ``MIN_SIGMA`` to ``MAX_COORDINATE`` (1e-9 to 1e6, the range of the sigma
     columns of a measurement file), else a DataError.
 
@@ -82,13 +86,14 @@ class Sigmas:
     position_m: float = 10e-6
     rotation_rad: float = 1e-4
     joint: float | tuple[float, ...] | None = None
+    pixel: float = 0.2
 
     def __post_init__(self) -> None:
-        for name in ("position_m", "rotation_rad"):  # the range of the sigma columns
+        for name in ("position_m", "rotation_rad", "pixel"):  # the range of the sigma columns
             v = require_real(getattr(self, name), f"Sigmas.{name}")
             if not MIN_SIGMA <= v <= MAX_COORDINATE:  # False for NaN too
                 raise DataError(f"Sigmas.{name} must be from {MIN_SIGMA:g} to "
-                                f"{MAX_COORDINATE:g} (m or rad), got {v:g}")
+                                f"{MAX_COORDINATE:g} ({_UNITS[name]}), got {v:g}")
             object.__setattr__(self, name, float(v))
         j = self.joint
         if j is None:
@@ -134,10 +139,14 @@ class MeasurementErrors:
         ``|p_model - p_measured|`` (m).
     rotation : ndarray, shape (m,), or None
         Angle of ``R_model R_measured^T`` (rad); pose data only.
+    quantity : {"length", "pixel"}
+        What ``position`` measures: metres, or for image points the reprojection
+        error in pixels (:attr:`~poecal.data.kinds.base.MeasurementKind.error_quantity`).
     """
 
     position: np.ndarray
     rotation: np.ndarray | None = None
+    quantity: str = "length"
 
 
 def pose_error_twist(T_meas: np.ndarray, T_model: np.ndarray) -> np.ndarray:
@@ -196,10 +205,10 @@ def row_sigmas(meas: Measurements, sigmas: Sigmas | None) -> tuple[np.ndarray, n
     m = len(meas)
     if sigmas is None:  # unscaled errors
         return np.ones(m), np.ones(m)
-    sp = meas.sigma_position
-    sr = meas.sigma_rotation
-    return (np.full(m, sigmas.position_m) if sp is None else sp,
-            np.full(m, sigmas.rotation_rad) if sr is None else sr)
+    kind = meas.measurement_kind  # which fields and defaults: pixels' are px
+    sp, sr = (getattr(meas, f) for f in kind.sigma_fields)
+    dp, dr = (getattr(sigmas, f) for f in kind.sigma_defaults)
+    return (np.full(m, dp) if sp is None else sp, np.full(m, dr) if sr is None else sr)
 
 
 def measurement_state(model: RobotModel, meas: Measurements,
@@ -256,6 +265,10 @@ def residual_system(model: RobotModel, meas: Measurements, blocks: tuple[Block, 
         tw = b.twist_columns(st)
         if tw is not None:
             out[...] = rows.map(tw).transpose(1, 0, 2)
+            continue
+        direct = b.row_columns(rows)
+        if direct is not None:
+            out[...] = direct
             continue
         kind.place_point_columns(out, b.marker_columns(st, meas.marker) * rows.inv_sp)
     if joint_sigma is not None:
@@ -320,7 +333,7 @@ def errors_from_residuals(r: np.ndarray, meas: Measurements,
     sp, sr = row_sigmas(meas, sigmas)
     kind = meas.measurement_kind
     position, rotation = kind.error_sizes(r.reshape(len(meas), kind.rows), sp, sr)
-    return MeasurementErrors(position=position, rotation=rotation)
+    return MeasurementErrors(position=position, rotation=rotation, quantity=kind.error_quantity)
 
 
 @takes_measurements
@@ -349,4 +362,5 @@ def _chunked_errors(model: RobotModel, meas: Measurements) -> MeasurementErrors:
         return parts[0]
     return MeasurementErrors(np.concatenate([e.position for e in parts]),
                              None if parts[0].rotation is None
-                             else np.concatenate([e.rotation for e in parts]))
+                             else np.concatenate([e.rotation for e in parts]),
+                             parts[0].quantity)

@@ -51,6 +51,8 @@ class FitSettings:
         Non-geometric terms on top of ``parameters``.
     check_fit : bool
         Refuse a fit that misses the data by more than the reach allows.
+    intrinsics : bool
+        Refine the model camera's intrinsics with the rest (image points).
 
     Building one checks ``register``, ``max_iterations`` and ``sigmas`` (in that order)
     as :func:`~poecal.calibration.fit.calibrate.calibrate` always has.
@@ -71,6 +73,7 @@ class FitSettings:
     holdout: Measurements | None = None
     terms: str | tuple[str, ...] = ()
     check_fit: bool = True
+    intrinsics: bool = False
 
     def __post_init__(self) -> None:
         require_options(register=self.register, max_iterations=self.max_iterations)
@@ -101,7 +104,8 @@ class FitSettings:
             spec = self.parameters
         else:
             spec = ParameterSpec.named(self.parameters, markers=self.estimate_markers)
-        return spec.with_terms(self.terms) if self.terms else spec
+        spec = spec.with_terms(self.terms) if self.terms else spec
+        return dataclasses.replace(spec, intrinsics=True) if self.intrinsics else spec
 
     @property
     def parameter_set(self) -> str:
@@ -124,4 +128,5 @@ class FitSettings:
                                 else s.joint_sigmas(n_joints).tolist()),
                 "rtol": self.rtol, "outlier_threshold": self.outlier_threshold,
                 "register": self.register, "estimate_markers": self.estimate_markers,
-                "terms": list(self.spec().terms)}
+                "terms": list(self.spec().terms),
+                "sigma_pixel_px": s.pixel, "refine_intrinsics": self.intrinsics}

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from poecal.calibration.identification.camera import Intrinsics
 from poecal.calibration.identification.nongeometric import (
     TERMS,
     Compliance,
@@ -49,7 +50,8 @@ from poecal.kinematics.model import RobotModel
 
 __all__ = ["ParameterSpec", "SUBSETS"]
 
-SUBSETS = ("offsets", "offsets+tool", "offsets+base+tool", "full", "full+base", "paper")
+SUBSETS = ("offsets", "offsets+tool", "offsets+base+tool", "full", "full+base", "paper",
+           "frames")
 
 
 @dataclass(frozen=True)
@@ -72,6 +74,9 @@ class ParameterSpec:
     stations : bool
         Estimate the poses of the data's instrument stations other than the
         reference (:mod:`poecal.calibration.identification.stations`).
+    intrinsics : bool
+        Refine the model camera's intrinsics (image points;
+        :mod:`poecal.calibration.identification.camera`).
     """
 
     offsets: bool = False
@@ -84,6 +89,7 @@ class ParameterSpec:
     harmonics: int = 0
     compliance_joints: tuple[int, ...] | None = None
     stations: bool = True
+    intrinsics: bool = False
 
     def with_terms(self, terms: str | tuple[str, ...] | list[str]) -> ParameterSpec:
         """This set plus non-geometric ``terms`` (names of :data:`TERMS`, or a comma list)."""
@@ -126,8 +132,10 @@ class ParameterSpec:
     @classmethod
     def named(cls, name: str, *, markers: bool = True) -> ParameterSpec:
         """A named subset: ``offsets``, ``offsets+tool``, ``offsets+base+tool``,
-        ``full`` (default), ``full+base`` (redundant base kept, for study) or
-        ``paper`` (the paper's 7n+6: offsets, raw screws, tool)."""
+        ``full`` (default), ``full+base`` (redundant base kept, for study),
+        ``paper`` (the paper's 7n+6: offsets, raw screws, tool) or ``frames`` (the base
+        and tool frames alone, the kinematics kept: a hand-eye / robot-world
+        calibration)."""
         table = {
             "offsets": cls(offsets=True, axes=False, tool=False, markers=False),
             "offsets+tool": cls(offsets=True, axes=False, tool=True, markers=markers),
@@ -136,6 +144,7 @@ class ParameterSpec:
             "full": cls(markers=markers),
             "full+base": cls(base=True, markers=markers),
             "paper": cls(offsets=True, axes=False, raw_screws=True, tool=True, markers=markers),
+            "frames": cls(axes=False, tool=True, base=True, markers=False),
         }
         if not isinstance(name, str):
             raise type_error(name, "parameters", "a ParameterSpec or the name of a parameter "
@@ -171,6 +180,8 @@ class ParameterSpec:
         stations = estimated_stations(meas) if self.stations else ()
         if stations:
             blocks.append(Stations.build(model, stations))
+        if self.intrinsics:
+            blocks.append(Intrinsics.build(model))
         # Which joints get a compliance is decided on the starting model, so the
         # blocks keep their size while the solver moves the geometry.
         if self.compliance:

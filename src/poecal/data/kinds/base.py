@@ -48,6 +48,11 @@ class MeasurementFields(Protocol):
     poses: np.ndarray | None
     positions: np.ndarray | None
     marker: np.ndarray | None
+    pixels: np.ndarray | None
+    target_points: np.ndarray | None
+    point_ids: np.ndarray | None
+    view: np.ndarray | None
+    setup: str | None
     source: str | None
 
     def __len__(self) -> int: ...
@@ -116,6 +121,20 @@ class MeasurementKind:
     rows: int
     csv_columns: tuple[CsvColumn, ...]
     csv_selects: tuple[str, ...] = ()
+    #: The Measurements fields of the per-row sigmas of the point rows and the rotation
+    #: rows, and the Sigmas attributes of their defaults (residuals.row_sigmas).
+    sigma_fields: tuple[str, str] = ("sigma_position", "sigma_rotation")
+    sigma_defaults: tuple[str, str] = ("position_m", "rotation_rad")
+    #: What the error sizes measure: "length" (m) or "pixel" (px).
+    error_quantity: str = "length"
+    #: The kind whose generic rank these data share ("pose" or "position"; "" for the
+    #: kind itself): image points determine what full poses do, one per view.
+    rank_like: str = ""
+
+    @property
+    def rank_kind(self) -> str:
+        """The kind the generic rank is computed for (:attr:`rank_like`, else this one)."""
+        return self.rank_like or self.name
 
     # -- Measurements ---------------------------------------------------------------
     def check_fields(self, meas: MeasurementFields, m: int) -> None:
@@ -153,6 +172,13 @@ class MeasurementKind:
         """``(position, rotation or None)`` error sizes of residual rows ``e`` ``(N, k)``
         scaled by ``sp``, ``sr`` (scaled back: m, rad)."""
         raise NotImplementedError
+
+    def start(self, model: RobotModel, meas: MeasurementFields) -> RobotModel | None:
+        """Where a fit on these data starts when the model's frames cannot be registered
+        from the data in closed form by the generic registration (image points: the
+        camera and target frames from per-view PnP and a hand-eye solution); None: the
+        generic registration applies."""
+        return None
 
 
 def as_numbers(a: ArrayLike, name: str) -> np.ndarray:

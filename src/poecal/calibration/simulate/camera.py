@@ -1,0 +1,193 @@
+"""Simulated camera calibrations: a camera on the tool (or fixed), a target, its images.
+
+:func:`camera_rig` places the unknown frames of a setup near a robot (the target on a
+table in front of it, or a fixed camera looking at the workspace; the camera a few
+centimetres off the tool flange, or the target on it), :func:`view_configurations`
+finds joint readings at which the camera sees the whole target from varied directions
+(inverse kinematics of camera poses on a cap above the target), and
+:func:`simulate_image_points` projects the target through the true robot and camera,
+keeps what lands in the image and adds pixel noise.  :func:`simulate_camera_calibration`
+does all three for a nominal robot, the true robot perturbed as
+:func:`~poecal.calibration.simulate.perturb_model` does.  Randomness only from the
+``numpy.random.Generator`` passed in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from poecal.calibration.measurements import Measurements
+from poecal.calibration.simulate import Perturbation, perturb_model
+from poecal.data.kinds.pixel import SETUPS, camera_points
+from poecal.errors import DataError
+from poecal.geometry.target import Target
+from poecal.kinematics.camera import Camera
+from poecal.kinematics.checks import require_count, require_model, require_rng, require_type
+from poecal.kinematics.fk import forward_kinematics
+from poecal.kinematics.ik import inverse_kinematics
+from poecal.kinematics.model import RobotModel
+from poecal.kinematics.sampling import random_configurations
+from poecal.lie import se3, so3
+
+__all__ = ["camera_rig", "view_configurations", "simulate_image_points", "CameraSimulation",
+           "simulate_camera_calibration", "look_at"]
+
+
+def _require_setup(setup: object) -> str:
+    if setup not in SETUPS:
+        raise DataError(f"setup must be one of {', '.join(SETUPS)}, got {setup!r}",
+                        where="setup")
+    return str(setup)
+
+
+def look_at(eye: np.ndarray, centre: np.ndarray, roll: np.ndarray) -> np.ndarray:
+    """Camera poses ``(N, 4, 4)`` at ``eye`` ``(N, 3)`` whose optical axis (z, OpenCV's
+    frame) points at ``centre`` ``(3,)``, turned by ``roll`` ``(N,)`` rad about it."""
+    z = centre - eye
+    z /= np.linalg.norm(z, axis=1, keepdims=True)
+    up = np.where(np.abs(z[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    x = np.cross(up, z)
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    y = np.cross(z, x)
+    T = np.tile(np.eye(4), (len(eye), 1, 1))
+    T[:, :3, :3] = np.stack([x, y, z], axis=2) @ so3.exp(roll[:, None] * [[0.0, 0.0, 1.0]])
+    T[:, :3, 3] = eye
+    return T
+
+
+def camera_rig(model: RobotModel, camera: Camera, target: Target, *,
+               setup: str = "eye-in-hand") -> RobotModel:
+    """``model`` (tool frame: the flange) with a camera setup's frames: ``base`` the robot
+    base in the world frame and the tool frame moved onto the camera (eye-in-hand: 4 cm
+    off the flange, looking along its z axis) or the target (eye-to-hand: its centre 5
+    cm off the flange), and ``camera``.  Eye-in-hand, the target lies face up at 45 % of
+    the robot's home reach in front of the base; eye-to-hand, the camera looks at the
+    workspace from 1 m in front of the home tool point."""
+    require_model(model)
+    require_type(camera, Camera, "camera", "a Camera", "read one with poecal.load_camera(path)")
+    setup = _require_setup(setup)
+    home = model.home[:3, 3]
+    reach = max(float(np.linalg.norm(home[:2])), 0.3)
+    centre = target.points.mean(axis=0)
+    if setup == "eye-in-hand":
+        X = se3.exp(np.array([0.0, 0.0, 0.3, 0.04, -0.02, 0.05]))
+        T_base_target = np.eye(4)
+        # face up: the camera looks along the target's +z, so its z points into the table
+        T_base_target[:3, :3] = so3.exp(np.array([np.pi, 0.0, 0.0]))
+        T_base_target[:3, 3] = [0.45 * reach, 0.0, 0.0]
+        T_base_target[:3, 3] -= T_base_target[:3, :3] @ centre
+        return model.replace(base=se3.inverse(T_base_target), home=model.home @ X,
+                             camera=camera)
+    X = np.eye(4)
+    X[:3, :3] = so3.exp(np.array([0.0, np.pi, 0.0]))
+    X[:3, 3] = [0.0, 0.0, 0.05]
+    X[:3, 3] -= X[:3, :3] @ centre
+    eye = home + np.array([1.0, 0.2, 0.3])
+    T_base_cam = look_at(eye[None], home, np.zeros(1))[0]
+    return model.replace(base=se3.inverse(T_base_cam), home=model.home @ X, camera=camera)
+
+
+def view_configurations(model: RobotModel, target: Target, n_views: int,
+                        rng: np.random.Generator, *, setup: str = "eye-in-hand",
+                        distance_m: tuple[float, float] = (0.35, 0.6),
+                        tilt_deg: float = 40.0) -> np.ndarray:
+    """Joint readings ``(n_views, n)`` at which ``model`` (a :func:`camera_rig`) sees
+    ``target`` whole: camera poses at ``distance_m`` from the target's centre, within
+    ``tilt_deg`` of its normal, rolled at random, reached by inverse kinematics from
+    random seeds (several tries per view); a DataError if too few are reached."""
+    require_model(model)
+    require_rng(rng)
+    n_views = require_count(n_views, "n_views")
+    setup = _require_setup(setup)
+    k = 8 * n_views
+    centre = target.points.mean(axis=0)
+    tilt = np.deg2rad(tilt_deg) * np.sqrt(rng.uniform(size=k))
+    az = np.pi * rng.uniform(-1.0, 1.0, size=k)  # azimuths, not joints
+    d = rng.uniform(*distance_m, size=k)
+    # the camera on the target's -z side (OpenCV: it looks along the target's +z)
+    eye = centre + d[:, None] * np.stack([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az),
+                                          -np.cos(tilt)], axis=1)
+    T_target_cam = look_at(eye, centre, np.pi * rng.uniform(-1.0, 1.0, size=k))
+    goal = T_target_cam if setup == "eye-in-hand" else se3.inverse(T_target_cam)
+    seeds = random_configurations(model, k, rng, margin=0.05)
+    ik = inverse_kinematics(model, goal, seeds, frame="world")
+    ok = np.flatnonzero(ik.reached & _sees_all(model, ik.q, target, setup))
+    if ok.size < n_views:
+        raise DataError(f"only {ok.size} of {k} camera poses tried are reachable with the "
+                        f"whole target in view; {n_views} views were asked for",
+                        where="n_views")
+    return ik.q[ok[:n_views]]
+
+
+def _projected(model: RobotModel, q: np.ndarray, target: Target, setup: str) -> np.ndarray:
+    """``(V, P, 2)`` pixels of every target point at each configuration (NaN behind)."""
+    T = forward_kinematics(model, q, frame="world")
+    P = len(target.points)
+    TT = np.repeat(T[:, :3], P, axis=0).transpose(1, 2, 0)  # (3, 4, V * P)
+    pts = np.tile(target.points, (len(q), 1))
+    return model.camera.project(camera_points(TT, pts.T, setup)).T.reshape(len(q), P, 2)
+
+
+def _sees_all(model: RobotModel, q: np.ndarray, target: Target, setup: str) -> np.ndarray:
+    uv = _projected(model, q, target, setup)
+    inside = model.camera.in_image(uv.reshape(-1, 2).T).reshape(uv.shape[:2])
+    return np.all(np.isfinite(uv).all(axis=2) & inside, axis=1)
+
+
+def simulate_image_points(true_model: RobotModel, q: np.ndarray, target: Target,
+                          rng: np.random.Generator, *, setup: str = "eye-in-hand",
+                          noise_px: float = 0.3) -> Measurements:
+    """The image points of ``target`` that ``true_model``'s camera sees at each
+    configuration of ``q`` (one view each, ``"view 1"``, ...), with Gaussian pixel
+    noise ``noise_px`` (px, per axis; also each row's ``sigma_pixel``)."""
+    require_model(true_model, "true_model")
+    require_rng(rng)
+    setup = _require_setup(setup)
+    if true_model.camera is None:
+        raise DataError("the true model has no camera (camera_rig gives it one)",
+                        where="true_model")
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    P = len(target.points)
+    pts = np.tile(target.points, (len(q), 1))
+    uv = _projected(true_model, q, target, setup).reshape(-1, 2)
+    seen = np.all(np.isfinite(uv), axis=1) & true_model.camera.in_image(uv.T)
+    uv = uv + rng.normal(size=uv.shape) * noise_px
+    seen &= true_model.camera.in_image(uv.T)
+    view = np.repeat(np.array([f"view {i + 1}" for i in range(len(q))], dtype=object), P)
+    ids = np.tile(np.array(target.ids, dtype=object), len(q))
+    return Measurements.from_image_points(
+        np.repeat(q, P, axis=0)[seen], uv[seen], pts[seen], ids[seen], view[seen], setup=setup,
+        sigma_pixel=np.full(int(seen.sum()), noise_px))
+
+
+@dataclass(frozen=True, eq=False)
+class CameraSimulation:
+    """A simulated camera calibration: the ``nominal`` robot as the user has it (tool
+    frame the flange, base the identity: no guess of the camera or target), the hidden
+    ``true`` robot with its frames and camera, the image points and held-out ones."""
+
+    nominal: RobotModel
+    true: RobotModel
+    measurements: Measurements
+    holdout: Measurements | None = None
+
+
+def simulate_camera_calibration(nominal: RobotModel, camera: Camera, target: Target,
+                                n_views: int, rng: np.random.Generator, *,
+                                setup: str = "eye-in-hand",
+                                perturbation: Perturbation = Perturbation(),
+                                noise_px: float = 0.3, n_holdout: int = 0) -> CameraSimulation:
+    """``n_views`` images (and ``n_holdout`` held-out ones) of ``target`` from a camera
+    setup (:func:`camera_rig`) on a perturbed ``nominal`` (:func:`perturb_model`)."""
+    require_model(nominal, "nominal")
+    n_holdout = require_count(n_holdout, "n_holdout", 0)
+    true = camera_rig(perturb_model(nominal, rng, perturbation), camera, target, setup=setup)
+    q = view_configurations(true, target, n_views + n_holdout, rng, setup=setup)
+
+    def measure(rows: np.ndarray) -> Measurements:
+        return simulate_image_points(true, rows, target, rng, setup=setup, noise_px=noise_px)
+
+    return CameraSimulation(nominal.replace(camera=camera), true, measure(q[:n_views]),
+                            measure(q[n_views:]) if n_holdout else None)
