@@ -94,6 +94,7 @@ def targets(res: dict) -> list[tuple[str, str, str]]:
                                "than random ones (PUMA 560, 3 reflectors; no number set)",
                                P.get("planning", {}))
     rows += _safe_planning_targets(P.get("safe_planning", {}))
+    rows += _camera_targets(P.get("camera", {}))
     cv = P.get("convergence", {})
     if "rows" in cv:
         sel = [r for r in cv["rows"] if r["position_m"] <= 10e-3 + 1e-12]
@@ -419,6 +420,133 @@ def _safe_planning(sp: dict) -> list[str]:
                   f"candidates takes {vr['plan_s_median']:.1f} s (median)."]
     return L
 
+
+def _camera_targets(cam: dict) -> list[tuple[str, str, str]]:
+    """Issue 21: calibration from pixels against PnP poses (held-out camera position) and
+    its held-out reprojection against the noise alone, judged on the worst robot and
+    noise level."""
+    if "cells" not in cam:
+        return []
+    t, cells = cam["targets"], cam["cells"]
+    labels = cam["robot_labels"]
+    where = f"{' and '.join(labels[r] for r in cam['robots'])}, eye-in-hand, " + \
+        ", ".join(f"{n:g}" for n in cam["noises_px"]) + " px"
+    return [
+        (f"Calibration from pixels at least {t['position_ratio']:g}x better than from PnP "
+         f"poses in held-out camera position error ({where})",
+         f"worst **{t['worst_position_ratio']:.2f}x** ({t['worst_position_cell']}); "
+         + ", ".join(f"{c['position_ratio_pnp_over_pixels']:.2f}x" for c in cells),
+         _ok(t["position_met"])),
+        (f"Held-out reprojection from pixels within {t['reprojection']:g}x of the noise "
+         f"alone ({where})",
+         f"worst **{t['worst_reprojection_over_floor']:.3f}x** "
+         f"({t['worst_reprojection_cell']}); "
+         + ", ".join(f"{c['reprojection_over_floor']:.3f}x" for c in cells),
+         _ok(t["reprojection_met"])),
+    ]
+
+
+def _camera_cell(m: dict) -> str:
+    return (f"{_um(m['position_m'])} / {m['rotation_rad'] * 1e3:.3f} mrad / "
+            f"{m['reprojection_px']:.3f} px")
+
+
+def _camera(cam: dict) -> list[str]:
+    L = ["", "## 13. Camera calibration from pixels: against PnP poses and OpenCV's hand-eye",
+         ""]
+    if "cells" not in cam:
+        return L + [f"Not run: {cam}"]
+    cells = cam["cells"]
+    L.append(f"Simulated eye-in-hand images (`poecal.simulate_camera_calibration`: poecal's "
+             f"own projection with distortion, Gaussian pixel noise per axis) of a "
+             f"{cam['target']} seen by a {cam['camera']} camera on the flange of the "
+             f"{' and the '.join(cam['robot_labels'][r] for r in cam['robots'])}, true robots "
+             f"{cam['perturbation']} off the nominal; {cam['views']} views to calibrate and "
+             f"{cam['holdout_views']} held out, {cam['seeds']} seeds per robot and noise level "
+             "(each trial its own true robot, views and noise). On the same images: "
+             "**poecal from pixels** (`poecal.calibrate(sim.nominal, sim.measurements, "
+             "sigmas=Sigmas(pixel=noise))`, full set, started by PnP + hand-eye by itself); "
+             "**poecal from PnP poses** (each view's PnP pose as a full-pose measurement of "
+             "the camera in the target frame, calibrated on the nominal with its frames from "
+             "the hand-eye start, sigmas = the per-axis RMS scatter of the PnP poses against "
+             "the truth); **poecal's start** (PnP + Shah hand-eye on the nominal kinematics, "
+             "nothing calibrated); OpenCV "
+             f"{cam['opencv'] or '(not installed: not measured)'} `calibrateHandEye` (Tsai, "
+             "Park, Horaud, Andreff, Daniilidis; gripper2base = the nominal flange poses, "
+             "target2cam = the PnP poses; the target in the base: the mean of its per-view "
+             "estimates) and `calibrateRobotWorldHandEye` (Shah, Li), each as a poecal model "
+             "(the nominal with those frames and the camera).")
+    L += ["", "Held-out camera pose error: at the held-out views' joints, each model's camera "
+              "pose in the target frame against the true one (position / rotation, RMS over "
+              "the views); held-out reprojection: `poecal.validate(model, holdout)` (RMS over "
+              "points of the 2-D pixel error), against the noise alone (the true robot's own "
+              "on the same images; noise x sqrt(2) expected). Medians over seeds; ratios are "
+              "paired per trial (same images), then the median."]
+    for robot in cam["robots"]:
+        rc = [c for c in cells if c["robot"] == robot]
+        L += ["", f"### {cam['robot_labels'][robot]}: held-out position / rotation / "
+                  "reprojection "
+                  "(medians)", ""]
+        L += _table(["Method"] + [f"noise {c['noise_px']:g} px" for c in rc],
+                    [[cam["labels"].get(m, m)] + [_camera_cell(c["methods"][m]) for c in rc]
+                     for m in rc[0]["methods"]])
+    L += ["", "### Ratios (same run, paired per trial)", ""]
+    L += _table(["Robot", "Noise", "Noise alone (measured / expected)", "PnP scatter (sigmas)",
+                 "PnP poses / pixels: position (seed range)", "rotation",
+                 "Pixels: reprojection / noise alone", "PnP poses: reprojection / noise alone",
+                 "Best OpenCV / pixels: position", "OpenCV on the true kinematics: position",
+                 "Time: pixels (PnP, start, fit) / PnP poses (fit)"],
+                [[cam["robot_labels"][c["robot"]], f"{c['noise_px']:g} px",
+                  f"{c['floor_px']:.3f} / {c['floor_expected_px']:.3f} px",
+                  f"{_um(c['pnp_sigma_position_m'])}, "
+                  f"{c['pnp_sigma_rotation_rad'] * 1e3:.3f} mrad",
+                  f"**{c['position_ratio_pnp_over_pixels']:.2f}x** "
+                  f"({min(c['position_ratio_by_seed']):.2f}-"
+                  f"{max(c['position_ratio_by_seed']):.2f})",
+                  f"{c['rotation_ratio_pnp_over_pixels']:.2f}x",
+                  f"**{c['reprojection_over_floor']:.3f}x**",
+                  f"{c['pnp_reprojection_over_floor']:.3f}x",
+                  ("-" if c["best_opencv"] is None else
+                   f"{c['best_opencv_position_over_pixels']:.0f}x ({c['best_opencv']})"),
+                  ", ".join(f"{m} {_um(v)}" for m, v in c["true_kinematics_position_m"].items())
+                  or "-",
+                  f"{fmt_time(c['methods']['pixels']['seconds'])} / "
+                  f"{fmt_time(c['methods']['pnp_poses']['seconds'])}"]
+                 for c in cells])
+    bad = {f"{c['robot']} {c['noise_px']:g} px": c["not_converged"] for c in cells
+           if any(c["not_converged"].values())}
+    L += ["", "OpenCV's solvers fit only the camera and target frames on the nominal "
+              "kinematics, so the robot's geometric errors stay in their prediction. "
+              "PnP poses lose the image's anisotropy (depth is far less certain than the "
+              "lateral position), which a pose measurement's two sigmas cannot carry; the "
+              "pixels keep it. Fits that did not converge: " + (str(bad) if bad else "none")
+              + "."]
+    return L + _camera_checks(cam)
+
+
+def _camera_checks(cam: dict) -> list[str]:
+    """The in-run checks of the OpenCV calls: on the true kinematics, against one view's
+    PnP position scatter (sqrt(3) x its per-axis sigma); poecal's start against Shah's."""
+    cells = cam["cells"]
+    cv = list(cells[0]["true_kinematics_position_m"])
+    if not cv:
+        return []
+
+    def over(c, m):
+        return c["true_kinematics_position_m"][m] > np.sqrt(3.0) * c["pnp_sigma_position_m"]
+
+    below = [m for m in cv if not any(over(c, m) for c in cells)]
+    above = [m + " (" + ", ".join(f"{c['robot']} {c['noise_px']:g} px" for c in cells
+                                  if over(c, m)) + ")" for m in cv if m not in below]
+    worst = max(c["start_vs_opencv_shah_max_m"] for c in cells)
+    return ["", "Checks of the conventions, same run: OpenCV's solvers on the *true* "
+                "kinematics (the true camera pose in the robot base as gripper2base; column "
+                "'OpenCV on the true kinematics') leave a held-out camera position error below "
+                "one view's PnP position scatter (sqrt(3) x the per-axis sigma) at every "
+                f"robot and noise level for {', '.join(below) or 'none'}"
+                + (f"; not for {'; '.join(above)}" if above else "")
+                + ". poecal's start and OpenCV's Shah predict the held-out camera poses "
+                  f"within {worst:.1e} m of each other (worst trial)."]
 
 def _planning(pl: dict) -> list[str]:
     L = ["", "## 10. Measurement planning: planned vs random configurations", ""]
@@ -931,6 +1059,7 @@ def write(res: dict, out: str) -> str:
     L += _planning(P.get("planning", {}))
     L += _csv_reading(P.get("csv", {}))
     L += _safe_planning(P.get("safe_planning", {}))
+    L += _camera(P.get("camera", {}))
     L += ["", "## Run time per part", ""]
     L += _table(["Part", "Seconds"], [[k, f"{v:.1f}"] for k, v in res["timings_s"].items()])
     L.append("")

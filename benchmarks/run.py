@@ -6,7 +6,7 @@
 
 Environments (from PyPI only): ``benchmarks/.venv`` holds poecal (this checkout,
 editable), numba (poecal's opt-in compiled backend) and the peers
-(modern_robotics, pinocchio, example-robot-data, roboticstoolbox-python);
+(modern_robotics, pinocchio, example-robot-data, roboticstoolbox-python, OpenCV);
 ``benchmarks/.venv-pybotics`` holds pybotics, which needs numpy < 2, and runs
 as a subprocess exchanging .npz/JSON files.
 
@@ -39,6 +39,7 @@ MAIN_REQS = [
     "roboticstoolbox-python==1.5.0",
     "numba==0.68.1",  # poecal's opt-in compiled backend (bench_kinematics, one configuration)
     "coal==3.0.3", "trimesh==5.2.5", "pycollada==0.9.3",  # the cell extra (bench_safe_planning)
+    "opencv-python-headless==5.1.0.95",  # OpenCV's hand-eye solvers (bench_camera)
 ]
 PYBOTICS_REQS = ["pybotics==3.1.2", "numpy==1.26.4", "scipy==1.17.1", "threadpoolctl==3.8.0"]
 
@@ -135,6 +136,7 @@ def main() -> int:
         print(f"[{name}] {results['timings_s'][name]:.1f} s", flush=True)
 
     import bench_beyond_geometry
+    import bench_camera
     import bench_compensation
     import bench_convergence
     import bench_csv
@@ -153,7 +155,7 @@ def main() -> int:
     for study in (bench_kinematics, bench_peers_kinematics, bench_pybotics, bench_dh_vs_poe,
                   bench_efficiency, bench_convergence, bench_puma, bench_scale,
                   bench_compensation, bench_beyond_geometry, bench_planning, bench_csv,
-                  bench_safe_planning):
+                  bench_safe_planning, bench_camera):
         part(study.NAME, lambda study=study: study.run(args.quick))
     results["total_s"] = time.perf_counter() - t_start
     os.makedirs(args.out, exist_ok=True)

@@ -63,6 +63,7 @@ if TYPE_CHECKING:  # the same names, for readers and type checkers
     from poecal.calibration.fit.compliance_notes import compliance_lines
     from poecal.calibration.identification.nongeometric import GRAVITY_RANGE, MIN_LOAD_KG
     from poecal.calibration.identification.redundancy import Redundancy, require_redundancy
+    from poecal.calibration.planning.camera import TargetInView
     from poecal.calibration.planning.collision import CellCollision, cell_collision
     from poecal.calibration.simulate.camera import (
         CameraSimulation,
@@ -139,6 +140,7 @@ _PUBLIC: dict[str, tuple[str, ...]] = {
     "poecal.geometry.target": ("Target",),
     "poecal.kinematics.camera": ("Camera",),
     "poecal.calibration.planning.collision": ("CellCollision", "cell_collision"),
+    "poecal.calibration.planning.camera": ("TargetInView",),
     "poecal.calibration.fit.compliance_notes": ("compliance_lines",),
     "poecal.calibration.identification.nongeometric": ("GRAVITY_RANGE", "MIN_LOAD_KG"),
     "poecal.calibration.identification.redundancy": ("Redundancy", "require_redundancy"),
@@ -223,6 +225,7 @@ __all__ = [
     "Tracker",
     "CellCollision",
     "cell_collision",
+    "TargetInView",
     "CRITERIA",
     "planned_measurements",
     "CalibrationResult",

@@ -13,8 +13,10 @@ and the terminal tables read theirs from here, so that no page or table shows
   1 mrad), or in the unit a table states; below the round-off floor (1 nm, 1 nrad)
   a length or angle is ``< 1 nm`` / ``< 1 nrad``, and exactly 0 is ``0``.
 
-Units are named by plain codes (``"mm"``, ``"um"``, ``"urad"``...); :data:`SCALE`
-gives the factor from the SI value and :func:`unit_text` the printed symbol.
+Units are named by plain codes (``"mm"``, ``"um"``, ``"urad"``...; ``"px"`` for image
+points' reprojection errors, which are in pixels already); :data:`SCALE` gives the factor
+from the SI value and :func:`unit_text` the printed symbol: ``in_unit(0.438, "px")`` is
+``0.438 px``.
 
 Messages (errors, warnings, one-line summaries) write their numbers as they always
 have, ``%g`` style (``1.23e+03``): :func:`short` and :func:`short_quantity`, the SI
@@ -48,7 +50,7 @@ __all__ = ["SCALE", "unit_text", "significant", "decimals", "reading", "in_unit"
 #: Display unit code -> factor from the SI value.
 SCALE = {"": 1.0, "1": 1.0, "m": 1.0, "mm": 1e3, "um": 1e6, "nm": 1e9, "rad": 1.0,
          "mrad": 1e3, "urad": 1e6, "nrad": 1e9, "deg": 180.0 / math.pi,
-         "urad/(N m)": 1e6, "um/N": 1e6, "s": 1.0, "ms": 1e3}
+         "urad/(N m)": 1e6, "um/N": 1e6, "s": 1.0, "ms": 1e3, "px": 1.0}
 _TEXT = {"um": "µm", "urad": "µrad", "deg": "°", "1": "", "urad/(N m)": "µrad/(N m)",
          "um/N": "µm/N"}
 _SUPER = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")

@@ -21,31 +21,12 @@ from __future__ import annotations
 from typing import TypedDict
 
 __all__ = [
-    "ErrorStatsDict",
-    "ErrorsDict",
-    "DataBlockDict",
-    "ObservabilityDict",
-    "IdentifiabilityDict",
-    "ParameterRowDict",
-    "IterationDict",
-    "OutlierDict",
-    "KeptFixedDict",
-    "RegistrationDict",
-    "AccuracyDict",
-    "HoldoutDict",
-    "JointGeometryDict",
-    "FrameGeometryDict",
-    "MarkerGeometryDict",
-    "GeometryDict",
-    "StationDict",
-    "CalibrationDict",
-    "CandidateDict",
-    "SelectionDict",
-    "CrossValidationDict",
-    "ValidationDict",
-    "PlanConstraintDict",
-    "PlanDict",
-    "PlanRouteDict",
+    "ErrorStatsDict", "ErrorsDict", "DataBlockDict", "ViewDict", "IntrinsicsDict", "CameraDict",
+    "ObservabilityDict", "IdentifiabilityDict", "ParameterRowDict", "IterationDict",
+    "OutlierDict", "KeptFixedDict", "RegistrationDict", "AccuracyDict", "HoldoutDict",
+    "JointGeometryDict", "FrameGeometryDict", "MarkerGeometryDict", "GeometryDict",
+    "StationDict", "CalibrationDict", "CandidateDict", "SelectionDict", "CrossValidationDict",
+    "ValidationDict", "PlanConstraintDict", "PlanDict", "PlanRouteDict",
 ]
 
 
@@ -62,31 +43,79 @@ class ErrorStatsDict(TypedDict):
 
 
 class _Errors(TypedDict):
-    position: list[float]  #: m
+    position: list[float]  #: m (px for image points: the reprojection error)
 
 
 class ErrorsDict(_Errors, total=False):
-    """Per-measurement errors, in file order."""
+    """Per-measurement errors, in file order (``position``: px for image points)."""
 
     rotation: list[float]  #: rad; pose data only
+    uv_error: list[list[float]]  #: px, (m, 2): projected minus measured (u, v); image points
+
+
+class _View(TypedDict):
+    name: str  #: its label (the ``image`` column; else "view 1", ... per joint reading)
+    points: int  #: target points seen in it (rows)
+    row: int  #: 1-based line number of its first row in ``source``
+    outlier: bool  #: RMS (``after``, else ``errors``) > ``view_outlier_factor`` x the median
+
+
+class ViewDict(_View, total=False):
+    """One view (image) of image points (:mod:`poecal.calibration.fit.pixels`)."""
+
+    before: ErrorStatsDict  #: px, the starting model on its rows; calibrations only
+    after: ErrorStatsDict  #: px, the calibrated model; calibrations only
+    errors: ErrorStatsDict  #: px, the model validated; validations only
 
 
 class _DataBlock(TypedDict):
     source: str | None  #: the file it was read from
-    kind: str  #: "pose" or "position"
+    kind: str  #: "pose", "position" or "pixel"
     rows: list[int]  #: 1-based line number of each measurement in ``source``
     q: list[list[float]]  #: joint readings (rad; m for prismatic joints), (m, n)
     marker: list[str] | None  #: marker name per row ("" = tool origin); null for poses
+    #: and image points
 
 
 class DataBlockDict(_DataBlock, total=False):
     """One measurement set and the errors of the models on it (the report's figures)."""
 
     station: list[str]  #: station label per row; data with a station column only
+    #: image points only (:mod:`poecal.calibration.fit.pixels`), with ``uv_error`` in the errors:
+    quantity: str  #: "pixel": the errors are reprojection errors in px
+    setup: str  #: "eye-in-hand" or "eye-to-hand"
+    uv: list[list[float]]  #: px, (m, 2): the measured pixel (u, v) of each row
+    view: list[str]  #: the view (image) label of each row
+    point_ids: list[str]  #: the target point id of each row
+    views: list[ViewDict]  #: per view, in order of first appearance
+    view_outlier_factor: float  #: a view is an outlier beyond this x ``view_median_rms``
+    view_median_rms: float  #: px, the median of the views' RMS (after, else errors)
 
     before: ErrorsDict  #: the starting (nominal) model; calibrations only
     after: ErrorsDict  #: the calibrated model; calibrations only
     errors: ErrorsDict  #: the model validated; validations only
+
+
+class IntrinsicsDict(TypedDict):
+    """A camera's intrinsics (:class:`~poecal.kinematics.camera.Camera`), OpenCV's model."""
+
+    name: str | None
+    fx: float  #: px
+    fy: float  #: px
+    cx: float  #: px
+    cy: float  #: px
+    distortion_model: str  #: "plumb_bob", "rational_polynomial" or "equidistant"
+    distortion: list[float]  #: the coefficients, OpenCV's order (dimensionless)
+    distortion_labels: list[str]  #: their names ("k1", "k2", "p1", ...)
+    width: int | None  #: px, the image size; null when unknown
+    height: int | None
+
+
+class CameraDict(IntrinsicsDict):
+    """The summary's ``camera`` (image points only): the model's camera (calibrated)."""
+
+    refined: bool  #: the fit refined the intrinsics (``options.refine_intrinsics``)
+    nominal: IntrinsicsDict | None  #: the camera as given, when refined; else null
 
 
 class ObservabilityDict(TypedDict):
@@ -151,7 +180,8 @@ class IterationDict(TypedDict):
 
 
 class OutlierDict(TypedDict):
-    """A measurement whose scaled residual exceeds the outlier threshold."""
+    """A measurement (for image points: a corner) whose scaled residual exceeds the
+    outlier threshold."""
 
     index: int  #: 0-based index into the measurements
     row: int  #: 1-based line number in the data file
@@ -242,7 +272,7 @@ class StationDict(TypedDict):
 
 
 class _Calibration(TypedDict):
-    kind: str  #: "pose" or "position"
+    kind: str  #: "pose", "position" or "pixel"
     model_name: str  #: the nominal model's name
     poses: int  #: measurements fitted
     parameters: int
@@ -284,6 +314,7 @@ class CalibrationDict(_Calibration, total=False):
     """A calibration (:meth:`CalibrationResult.as_dict`)."""
 
     holdout: HoldoutDict  #: with held-out data only
+    camera: CameraDict  #: image points only
 
 
 class CandidateDict(TypedDict):
@@ -349,6 +380,7 @@ class ValidationDict(_Validation, total=False):
     """A model's errors on data, without a fit."""
 
     registration: RegistrationDict  #: with ``--register`` only
+    camera: CameraDict  #: image points only
 
 
 class PlanConstraintDict(TypedDict):
@@ -383,7 +415,7 @@ class PlanDict(TypedDict):
     configurations (random, within the joint limits) and the measured points.
     """
 
-    kind: str  #: "pose" or "position"
+    kind: str  #: "pose", "position" or "pixel" (an image of the target at each)
     markers: list[str]  #: the markers measured at each configuration ("" = tool origin)
     configurations: int  #: N, configurations planned
     parameters: int  #: parameters of the set

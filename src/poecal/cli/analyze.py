@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 import poecal
 from poecal.cli import arguments, options, plans
+from poecal.cli.camera import CameraOptions, add_camera
 from poecal.cli.context import Console
 from poecal.cli.options import ModelSource, split_names
 from poecal.report import json_text
@@ -26,14 +28,16 @@ def register(sub, common) -> None:
         "when the data are deficient (rank below the expected rank)."))
     arguments.add_model(p)
     p.add_argument("data", metavar="DATA",
-                   help="measurement CSV, or a joints-only CSV (a plan: each row a "
-                        "configuration, measured as --kind and --markers say)")
+                   help="measurement CSV (image points with --target), or a joints-only CSV "
+                        "(a plan: each row a configuration, measured as --kind and --markers "
+                        "say, or with --target one image of the target)")
     plans.add_measured(p)
     p.add_argument("--parameters", default="full", choices=poecal.SUBSETS,
                    help="parameter set (default full)")
     p.add_argument("--terms", metavar="T1,T2",
                    help=f"non-geometric terms on top of the set ({', '.join(poecal.TERMS)})")
     arguments.add_sigmas(p)
+    add_camera(p)
     p.add_argument("--json", metavar="PATH", help="write the result as JSON ('-' for stdout)")
     p.set_defaults(func=run)
 
@@ -62,11 +66,13 @@ def describe(ident: poecal.Identifiability, parameter_set: str) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    sigmas = options.sigmas(args.sigma_position_um, args.sigma_rotation_urad)
+    camera = CameraOptions.from_args(args)
+    sigmas = dataclasses.replace(options.sigmas(args.sigma_position_um, args.sigma_rotation_urad),
+                                 pixel=camera.sigma_pixel)
     to_file = args.json not in (None, "-")
     with plans.measured_or_planned(ModelSource.from_args(args), args.data,
                                    outputs=[args.json if to_file else None], kind=args.kind,
-                                   markers=split_names(args.markers, "--markers")
+                                   markers=split_names(args.markers, "--markers"), camera=camera
                                    ) as (inputs, out, meas, planned):
         terms = split_names(args.terms)
         ident = poecal.analyze(inputs.model, meas, args.parameters, sigmas=sigmas, terms=terms)

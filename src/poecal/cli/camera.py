@@ -77,3 +77,4 @@ class CameraOptions:
         """The options as given, for the summary's ``cli_options``."""
         return {"camera": self.camera, "target": self.target, "setup": self.setup,
                 "sigma_pixel": self.sigma_pixel, "refine_intrinsics": self.refine_intrinsics}
+

@@ -165,7 +165,8 @@ def collect_warnings() -> Iterator[None]:
 
 @dataclass(frozen=True, eq=False)
 class Inputs:
-    """What a command read: the model and, as asked, measurements or joint readings.
+    """What a command read: the model and, as asked, measurements or joint readings
+    (and the ``--target`` file's target, given the camera options).
 
     ``files``: each input's role and what was read (a :class:`~poecal.io.Source`, or
     a built-in name); ``sources``: the extra inputs of :func:`session`'s ``others``,
@@ -178,6 +179,7 @@ class Inputs:
     joints: np.ndarray | None = None
     targets: poecal.io.Targets | None = None
     nominal: poecal.RobotModel | None = None
+    target: poecal.Target | None = None
     files: dict[str, str | os.PathLike] = field(default_factory=dict)
     sources: dict[str, str | os.PathLike] = field(default_factory=dict)
 
@@ -273,16 +275,17 @@ def _read_all(files: Mapping[str, str]) -> dict[str, str | os.PathLike]:
 
 def _with_camera(model: poecal.RobotModel, read: Mapping[str, str | os.PathLike],
                  camera: CameraOptions | None
-                 ) -> tuple[poecal.RobotModel, Callable[..., poecal.Measurements]]:
-    """The model with the ``--camera`` file's camera, and the measurement loader that
-    knows the ``--target`` and ``--setup``."""
+                 ) -> tuple[poecal.RobotModel, poecal.Target | None,
+                            Callable[..., poecal.Measurements]]:
+    """The model with the ``--camera`` file's camera, the ``--target``, and the
+    measurement loader that knows the target and the ``--setup``."""
     if camera is None:
-        return model, functools.partial(poecal.load_measurements, model=model)
+        return model, None, functools.partial(poecal.load_measurements, model=model)
     if "camera" in read:
         model = model.replace(camera=poecal.load_camera(read["camera"]))
     target = poecal.load_target(read["target"]) if "target" in read else None
-    return model, functools.partial(poecal.load_measurements, model=model, target=target,
-                                    setup=camera.setup)
+    return model, target, functools.partial(poecal.load_measurements, model=model,
+                                            target=target, setup=camera.setup)
 
 
 @contextlib.contextmanager
@@ -318,7 +321,7 @@ def session(source: ModelSource, *, data: str | None = None, holdout: str | None
                             source.marker_links).load()
         out.add_inputs(referenced_inputs(source.spec, model))  # before any data is read
         _check_dropin(source.spec, model, model_outputs)
-        model, load = _with_camera(model, read, camera)
+        model, target, load = _with_camera(model, read, camera)
         read_data = None if data is None else load(read["data"])
         read_joints = None if joints is None else poecal.load_joints(read["joints"], model)
         if data_or_joints is not None:
@@ -339,6 +342,7 @@ def session(source: ModelSource, *, data: str | None = None, holdout: str | None
             joints=read_joints,
             targets=read_targets,
             nominal=nominal_model,
+            target=target,
             files={k: v for k, v in read.items() if k not in (others or {})},
             sources={k: read[k] for k in (others or {})})
         for v in inputs.files.values():  # loaded: keep the SHA-256, not the bytes

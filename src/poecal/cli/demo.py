@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 import poecal
-from poecal.cli import arguments
+from poecal.cli import arguments, images
 from poecal.cli.context import Console, Outputs, warn
 from poecal.cli.text import demo_lines
 from poecal.report import calibration_summary
@@ -40,6 +40,7 @@ def register(sub, common) -> None:
     for flag, n, what in (("--poses", 60, "calibration"), ("--holdout-poses", 40, "held-out")):
         p.add_argument(flag, type=arguments.positive_int, default=n, metavar="N",
                        help=f"{what} configurations, at least 1 (default {n})")
+    images.add_demo_camera(p)
     p.set_defaults(func=run)
 
 
@@ -51,6 +52,8 @@ def demo_robot(name: str) -> poecal.RobotModel:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.camera:
+        return images.demo_views(args, poecal.robots.load(args.robot), PERTURBATION)
     t0 = time.perf_counter()
     console = Console.from_args(args)
     arguments.memory_check(args.poses + args.holdout_poses, demo_robot(args.robot),
@@ -73,8 +76,7 @@ def run(args: argparse.Namespace) -> int:
             out.write_model(model, paths[key])
         for key, data in (("data", meas), ("holdout", held)):
             out.write_measurements(data, nominal, paths[key])
-        record = {"role": "model", "path": f"builtin:{args.robot} ({nominal.name})",
-                  "sha256": None}
+        record = {"role": "model", "path": f"builtin:{args.robot} ({nominal.name})", "sha256": None}
         options = {"argv_command": "demo", "seed": args.seed, "poses": args.poses,
                    "holdout_poses": args.holdout_poses}
         out.write_reports(lambda: calibration_summary(result, command="demo", inputs=[record],

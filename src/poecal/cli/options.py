@@ -9,7 +9,7 @@ from dataclasses import asdict, dataclass
 
 import poecal
 from poecal import GRAVITY_RANGE, MIN_LOAD_KG
-from poecal.errors import DataError, IdentifiabilityError
+from poecal.errors import DataError, IdentifiabilityError, ModelError
 from poecal.io import NUMBER, is_number
 
 __all__ = ["ModelSource", "FitOptions", "TermOptions", "positive", "sigmas", "split_names",
@@ -55,6 +55,19 @@ def split_names(text: str | None, option: str | None = None) -> tuple[str, ...]:
     twice = sorted({n for n in names if names.count(n) > 1})
     if option and twice:
         raise DataError(f"{', '.join(map(repr, twice))} given twice", where=option)
+    return names
+
+
+def marker_names(model: poecal.RobotModel, text: str | None, source: str,
+                 option: str = "--markers") -> list[str] | None:
+    """The markers ``option`` names (None: not given), each one of ``model``'s, else a
+    ModelError naming the model file ``source`` and the option."""
+    names = list(split_names(text, option)) or None
+    for m in names or ():
+        if m not in model.marker_names:
+            raise ModelError(f"the model has no marker {m!r} (it has "
+                             f"{', '.join(model.marker_names) or 'none'})",
+                             source=source, where=option)
     return names
 
 

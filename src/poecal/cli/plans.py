@@ -17,6 +17,7 @@ from collections.abc import Iterable, Iterator
 import numpy as np
 
 import poecal
+from poecal.cli.camera import CameraOptions
 from poecal.cli.context import Inputs, Outputs, session, shown
 from poecal.cli.options import ModelSource
 from poecal.errors import DataError
@@ -33,11 +34,16 @@ OPTIONS = {"n": "-n", "n_candidates": "--pool", "candidates": "--candidates",
            "criterion": "--criterion", "position": "--tracker", "pool": "--pool",
            "start": "--start", "joint_speeds": "--joint-speed-deg-s",
            "cell": "--cell/--floor", "self": "--clearance", "clearance": "--clearance",
-           "link_radius": "--link-radius", "floor": "--floor"}
+           "link_radius": "--link-radius", "floor": "--floor",
+           "target": "--target", "setup": "--setup", "camera": "--camera",
+           "fraction": "--view-fraction", "margin_px": "--view-margin-px",
+           "max_angle": "--max-view-angle-deg", "distance_m": "--view-distance",
+           "image": "--view-margin-px", "angle": "--max-view-angle-deg",
+           "distance": "--view-distance"}
 
 
 #: The library's arguments whose errors, with a ``--candidates`` file, are about that file.
-CANDIDATE_STAGES = ("candidates", "margin", "range", "cone")
+CANDIDATE_STAGES = ("candidates", "margin", "range", "cone", "image", "angle", "distance")
 
 
 @contextlib.contextmanager
@@ -45,9 +51,9 @@ def option_errors(model: poecal.RobotModel | None = None, spec: str | None = Non
                   candidates: str | None = None) -> Iterator[None]:
     """Re-raise a library DataError that names an argument as naming its option (and,
     for the candidates and the constraints on them, the ``candidates`` file:
-    ``--candidates FILE: ...``), one that names no file (points the model predicts
-    beyond the data's range) as a ModelError naming the model file ``spec`` and its
-    largest part, and a ModelError that names no file as one of ``spec``."""
+    ``--candidates FILE: ...``), one that names no file nor an option (points the model
+    predicts beyond the data's range) as a ModelError naming the model file ``spec`` and
+    its largest part, and a ModelError that names no file as one of ``spec``."""
     try:
         yield
     except poecal.ModelError as e:
@@ -61,8 +67,8 @@ def option_errors(model: poecal.RobotModel | None = None, spec: str | None = Non
                             where=where) from None
         if e.where in OPTIONS:
             raise DataError(e.message, source=e.source, where=OPTIONS[e.where]) from None
-        if e.source is not None or model is None:
-            raise
+        if e.source is not None or model is None or str(e.where or "").startswith("--"):
+            raise  # about a file, or already about an option
         part, value = largest_part(model)
         raise poecal.ModelError(f"the model predicts points no measurement can hold ({e})"
                                 f"; its largest value is {value:g} m: a huge or mistyped "
@@ -103,19 +109,27 @@ def joints_csv(model: poecal.RobotModel, q: np.ndarray, degrees: bool = False,
 
 @contextlib.contextmanager
 def measured_or_planned(source: ModelSource, path: str, *, outputs: Iterable[str | None],
-                        kind: str | None, markers: tuple[str, ...]
+                        kind: str | None, markers: tuple[str, ...],
+                        camera: CameraOptions | None = None
                         ) -> Iterator[tuple[Inputs, Outputs, poecal.Measurements, bool]]:
     """:func:`session` over DATA: a measurement file, or else a joints-only file (a plan)
     whose every row is a configuration measured as ``kind`` and ``markers`` say (default:
-    the model's markers, or poses without markers).  Yields the session, the
+    the model's markers, or poses without markers; with ``--target``, one image of the
+    target each, as the model's camera sees it in ``--setup``).  Yields the session, the
     measurements and whether DATA was a plan; the measurement file's own error if DATA
     is neither."""
-    with session(source, data_or_joints=path, outputs=outputs) as (inputs, out):
+    with session(source, data_or_joints=path, outputs=outputs, camera=camera) as (inputs, out):
         planned = inputs.data is None
         if planned:
             with option_errors():
-                meas = poecal.planned_measurements(inputs.model, inputs.joints, kind,
-                                                   markers or None)
+                try:
+                    meas = poecal.planned_measurements(
+                        inputs.model, inputs.joints, kind, markers or None, target=inputs.target,
+                        setup=camera.setup if camera is not None else "eye-in-hand")
+                except DataError as e:
+                    if e.where != "q":  # a configuration of DATA: the file's problem
+                        raise
+                    raise DataError(e.message, source=path) from None
         elif kind or markers:
             raise DataError("is a measurement file: its rows say what was measured; "
                             "--kind and --markers go with a joints-only plan", source=path)
@@ -132,6 +146,9 @@ def reading(path: str, model: poecal.RobotModel, meas: poecal.Measurements) -> s
     """How a joints-only DATA file was read, in words."""
     if meas.kind == "pose":
         return f"{path}: joints only, read as a plan of {len(meas)} poses"
+    if meas.kind == "pixel":
+        return (f"{path}: joints only, read as a plan of {len(set(meas.view))} images of the "
+                f"target ({len(meas)} image points in view)")
     per = dict.fromkeys(meas.marker.tolist())
     return (f"{path}: joints only, read as a plan of {len(meas) // len(per)} configurations "
             f"measuring {_points(model, per)}")
@@ -141,7 +158,8 @@ def describe(plan: poecal.Plan, output: str) -> list[str]:
     """The plan in words."""
     sp, n = plan.space, len(plan.q)
     candidates = len(sp.q)
-    what = _points(sp.model, sp.markers) if sp.kind == "position" else "the tool pose"
+    what = (_points(sp.model, sp.markers) if sp.kind == "position" else
+            "an image of the target" if sp.kind == "pixel" else "the tool pose")
     lines = [f"planned {n} configurations ({plan.criterion}-optimal, measuring {what} at "
              f"each) from {candidates} candidates for {sp.rank} identifiable parameters; "
              f"wrote {shown(output)}"]

@@ -9,9 +9,9 @@ import numpy as np
 import poecal
 from poecal.cli import arguments
 from poecal.cli.context import Console, session, shown
-from poecal.cli.options import ModelSource, split_names
+from poecal.cli.images import add_simulate_camera, simulate_views
+from poecal.cli.options import ModelSource, marker_names
 from poecal.cli.plans import option_errors
-from poecal.errors import ModelError
 from poecal.report.numbers import short_quantity
 
 HELP = "simulate tracker measurements of a perturbed copy of a model"
@@ -50,30 +50,29 @@ def register(sub, common) -> None:
     arguments.add_seed(p, 0)
     p.add_argument("--truth", metavar="TRUE.yaml",
                    help="also write the hidden true model (.yaml/.json/.urdf)")
+    add_simulate_camera(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     mm, rad = args.perturb_mm * 1e-3, np.deg2rad(args.perturb_deg)
+    perturbation = poecal.Perturbation(position_m=mm, angle_rad=rad, offset_rad=rad,
+                                       marker_m=mm)
+    if args.camera or args.target:
+        return simulate_views(args, perturbation)
     noise = poecal.TrackerNoise(position_m=args.noise_um * 1e-6,
                                 position_per_m=args.noise_um_per_m * 1e-6,
                                 rotation_rad=args.noise_urad * 1e-6)
     with session(ModelSource.from_args(args), outputs=[args.output],
                  model_outputs=[args.truth]) as (inputs, out):
         model = inputs.model
-        markers = list(split_names(args.markers, "--markers")) or None
-        for m in markers or ():
-            if m not in model.marker_names:
-                raise ModelError(f"the model has no marker {m!r} (it has "
-                                 f"{', '.join(model.marker_names) or 'none'})",
-                                 source=args.model, where="--markers")
+        markers = marker_names(model, args.markers, args.model)
         kind = args.kind or ("position" if model.markers else "pose")
         arguments.memory_check(args.poses, model, "--poses", kind=kind, markers=markers)
         with option_errors(model, args.model):
             sim = poecal.simulate_calibration(
                 model, args.poses, np.random.default_rng(args.seed),
-                perturbation=poecal.Perturbation(position_m=mm, angle_rad=rad, offset_rad=rad,
-                                                 marker_m=mm),
+                perturbation=perturbation,
                 noise=noise, kind=kind, markers=markers, stations=args.stations)
         meas = sim.measurements
         out.write_measurements(meas, model, args.output)

@@ -8,13 +8,19 @@ import poecal
 from poecal import compliance_lines
 from poecal.report import numbers
 
-__all__ = ["mm", "length", "angle", "stats_table", "calibration_table", "selection_table",
-           "demo_lines", "station_lines", "registration_line"]
+__all__ = ["mm", "error", "length", "angle", "stats_table", "calibration_table",
+           "selection_table", "demo_lines", "station_lines", "registration_line"]
 
 
 def mm(x: float | None) -> str:
     """A length in metres in mm, 3 significant digits (:mod:`poecal.report.numbers`)."""
     return numbers.in_unit(x, "mm")
+
+
+def error(x: float | None, quantity: str = "length") -> str:
+    """An error size as its ``quantity`` (:attr:`poecal.ErrorStats.quantity`) reads: a length
+    in metres in mm, a reprojection error (``"pixel"``) in px."""
+    return numbers.in_unit(x, "px" if quantity == "pixel" else "mm")
 
 
 def length(x: float) -> str:
@@ -32,10 +38,13 @@ def _mrad(x: float | None) -> str:
 
 
 def stats_table(rows: list[tuple[str, poecal.ErrorStats]]) -> str:
-    """``label  n  position RMS  max  rotation RMS`` for each ``(label, stats)``."""
+    """``label  n  position RMS  max  rotation RMS`` for each ``(label, stats)``; for image
+    points (``quantity`` "pixel") ``reprojection RMS  max`` in px."""
     rot = any(s.rotation_rms is not None for _, s in rows)
-    head = ["", "n", "position RMS", "position max"] + (["rotation RMS"] if rot else [])
-    body = [[lab, str(s.n), mm(s.position_rms), mm(s.position_max)]
+    what = "reprojection" if any(s.quantity == "pixel" for _, s in rows) else "position"
+    head = ["", "n", f"{what} RMS", f"{what} max"] + (["rotation RMS"] if rot else [])
+    body = [[lab, str(s.n), error(s.position_rms, s.quantity),
+             error(s.position_max, s.quantity)]
             + ([_mrad(s.rotation_rms)] if rot else []) for lab, s in rows]
     widths = [max(len(r[i]) for r in [head] + body) for i in range(len(head))]
     fmt = [f"{{:<{widths[0]}}}"] + [f"{{:>{w}}}" for w in widths[1:]]
@@ -86,8 +95,9 @@ def station_lines(stations: list) -> list[str]:
         else:
             sig = (f"± {length(max(s['position_std']))}, "
                    f"± {angle(max(s['rotation_std']))}")
+        after = s["after"]
         body.append([s["name"], str(s["readings"]), f"({pos}) m", sig,
-                     mm(s["after"]["position_rms"])])
+                     error(after["position_rms"], after.get("quantity", "length"))])
     return ["stations (pose in the measurement frame, largest 1-sigma per axis):",
             _table(["station", "readings", "position", "std error", "RMS after"], body)]
 

@@ -7,6 +7,7 @@ import argparse
 import poecal
 from poecal import Redundancy, reach_m, require_redundancy
 from poecal.cli import arguments
+from poecal.cli.camera import CameraOptions, add_camera
 from poecal.cli.context import Console, session, warn
 from poecal.cli.options import ModelSource
 from poecal.cli.text import registration_line, stats_table
@@ -23,6 +24,7 @@ def register(sub, common) -> None:
     p = sub.add_parser("validate", parents=[common], help=HELP, description=HELP + ".")
     arguments.add_model(p)
     p.add_argument("data", metavar="DATA", help="measurement CSV")
+    add_camera(p)
     arguments.add_reports(p)
     arguments.add_trust(p, register="first refit the model's base frame (and the poses of the "
                                     "data's stations) to the data, nothing else: for data "
@@ -32,7 +34,8 @@ def register(sub, common) -> None:
 
 def run(args: argparse.Namespace) -> int:
     source = ModelSource.from_args(args)
-    with session(source, data=args.data, outputs=[args.json, args.report]) as (inputs, out):
+    with session(source, data=args.data, outputs=[args.json, args.report],
+                 camera=CameraOptions.from_args(args)) as (inputs, out):
         model, red = inputs.model, None
         if args.register:
             red = require_redundancy(inputs.data)
@@ -54,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
              f"model's by about {1 - red.understated:.0%} (RMS x sqrt(redundant / "
              "equations)); measure more readings for a check you can trust")
     reach = reach_m(inputs.model)
-    if not args.register and stats.position_rms > HINT_FRACTION * reach:
+    if (not args.register and stats.quantity == "length"
+            and stats.position_rms > HINT_FRACTION * reach):
         lines.append(f"hint: the error is {stats.position_rms / reach:.0%} of the robot's reach "
                      f"({reach:.3g} m); if the data were taken from another tracker placement, "
                      "check with --register (refits the base frame alone)")

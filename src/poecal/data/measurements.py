@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike
 from poecal.data.kinds import KINDS, MeasurementKind, kind_of
 from poecal.data.kinds.base import as_numbers, check_magnitude
 from poecal.errors import DataError
+from poecal.geometry.target import Target
 from poecal.kinematics.checks import file_hint, require_type
 from poecal.kinematics.model import RobotModel
 from poecal.kinematics.values import MAX_COORDINATE
@@ -80,6 +81,9 @@ class Measurements:
         Where the camera of pixel data is (:data:`~poecal.data.kinds.pixel.SETUPS`).
     sigma_pixel : ndarray, shape (m,), or None
         Per-row pixel standard deviation (px), pixel data only.
+    target : Target or None
+        The target pixel data saw (:class:`~poecal.geometry.target.Target`), when known:
+        a board's front is checked to face the camera in every view.
     source : str or None
         File the data came from, for messages.
     rows : ndarray of int, shape (m,)
@@ -112,6 +116,7 @@ class Measurements:
     view: np.ndarray | None = None
     setup: str | None = None
     sigma_pixel: np.ndarray | None = None
+    target: Target | None = None
 
     def __post_init__(self) -> None:
         q = as_numbers(self.q, "q")

@@ -202,7 +202,7 @@ def _pixel_fields(t: Table, cols: Columns, model: RobotModel, pos: None, *,
                             "camera per file (split the file by camera)", source=t.source)
     view = np.array(column_text(t, kc["image"]), dtype=object) if "image" in kc else None
     return {"pixels": uv, "target_points": target.points[index], "point_ids": ids,
-            "view": view, "setup": "eye-in-hand" if setup is None else setup,
+            "view": view, "setup": "eye-in-hand" if setup is None else setup, "target": target,
             "sigma_pixel": sigma_column(t, kc.get("sigma_pixel"), None)}
 
 

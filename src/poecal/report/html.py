@@ -17,6 +17,7 @@ import re
 from poecal import numbers
 from poecal.calibration.fit.compliance_notes import NEGATIVE_SIGMAS
 from poecal.report import plots
+from poecal.report.reprojection import reprojection_section
 from poecal.report.settings import settings_rows
 from poecal.report.summary import lookup
 
@@ -110,16 +111,24 @@ class _Page:
         self.add(f'<p><img alt="{_esc(alt)}" src="data:image/png;base64,{b64}"></p>')
 
 
+def _unit(p: _Page, key: str) -> str:
+    """The unit an ErrorStats dict's ``position_*`` show in: px for image points' reprojection
+    errors (its ``quantity`` "pixel"), else µm or mm by size."""
+    return "px" if (lookup(p.s, key) or {}).get("quantity") == "pixel" else "length"
+
+
 def _stats_table(p: _Page, rows: list[tuple[str, str]]) -> None:
     """Rows of ``(label, key prefix)`` of ErrorStats dicts."""
     has_rot = any(lookup(p.s, f"{k}.rotation_rms") is not None for _, k in rows)
-    head = "<tr><th class=l>set</th><th>n</th><th>position RMS</th><th>position max</th>"
-    head += "<th>position mean</th>" + ("<th>rotation RMS</th><th>rotation max</th>"
-                                        if has_rot else "") + "</tr>"
+    w = "reprojection" if _unit(p, rows[0][1]) == "px" else "position"
+    head = f"<tr><th class=l>set</th><th>n</th><th>{w} RMS</th><th>{w} max</th>"
+    head += f"<th>{w} mean</th>" + ("<th>rotation RMS</th><th>rotation max</th>"
+                                    if has_rot else "") + "</tr>"
     p.add("<table>" + head)
     for label, k in rows:
-        cells = [p.num(f"{k}.n"), p.num(f"{k}.position_rms", "length"),
-                 p.num(f"{k}.position_max", "length"), p.num(f"{k}.position_mean", "length")]
+        u = _unit(p, k)
+        cells = [p.num(f"{k}.n"), p.num(f"{k}.position_rms", u),
+                 p.num(f"{k}.position_max", u), p.num(f"{k}.position_mean", u)]
         if has_rot:
             cells += [p.num(f"{k}.rotation_rms", "angle"), p.num(f"{k}.rotation_max", "angle")]
         p.add(f"<tr><td class=l>{_esc(label)}</td>" + "".join(f"<td>{c}</td>" for c in cells)
@@ -254,8 +263,8 @@ def _stations(p: _Page) -> None:
               f"<td>{_vec(p, k + '.position', 'mm')}</td>"
               f"<td>{held or _vec(p, k + '.position_std', 'length')}</td>"
               f"<td>{held or _vec(p, k + '.rotation_std', 'angle')}</td>"
-              f"<td>{p.num(k + '.before.position_rms', 'length')}</td>"
-              f"<td>{p.num(k + '.after.position_rms', 'length')}</td></tr>")
+              f"<td>{p.num(k + '.before.position_rms', _unit(p, k + '.before'))}</td>"
+              f"<td>{p.num(k + '.after.position_rms', _unit(p, k + '.after'))}</td></tr>")
     p.add("</table>")
 
 
@@ -386,9 +395,11 @@ def render_html(summary: dict) -> str:
         k = "holdout" if held else ""
         before = f"{k}.before" if held else "before"
         after = f"{k}.after" if held else "after"
-        p.add(f"<p class=headline>{'held-out' if held else 'calibration-set'} position error: "
-              f"{p.num(before + '.position_rms', 'length')} RMS → "
-              f"{p.num(after + '.position_rms', 'length')} RMS</p>")
+        u = _unit(p, after)
+        p.add(f"<p class=headline>{'held-out' if held else 'calibration-set'} "
+              f"{'reprojection' if u == 'px' else 'position'} error: "
+              f"{p.num(before + '.position_rms', u)} RMS → {p.num(after + '.position_rms', u)}"
+              " RMS</p>")
         for w in s.get("warnings", []):
             p.add(f"<p class=headline>Warning: {_esc(w)}</p>")
         p.add("<h2>Errors</h2>")
@@ -402,6 +413,8 @@ def render_html(summary: dict) -> str:
         _data_figures(p, "calibration", "calibration set")
         if held:
             _data_figures(p, "holdout", "held-out set")
+        if u == "px":
+            reprojection_section(p)
         if "selection" in s:
             _selection(p)
         if s.get("stations"):
@@ -412,18 +425,22 @@ def render_html(summary: dict) -> str:
         _convergence(p)
         _outliers(p)
     else:
-        p.add(f"<p class=headline>position error: {p.num('errors.position_rms', 'length')} "
-              f"RMS, max {p.num('errors.position_max', 'length')}</p>")
+        u = _unit(p, "errors")
+        p.add(f"<p class=headline>{'reprojection' if u == 'px' else 'position'} error: "
+              f"{p.num('errors.position_rms', u)} RMS, max {p.num('errors.position_max', u)}</p>")
         if "registration" in s:
             p.add("<p>Registered first: the base frame (and the poses of the stations "
                   f"{_esc(', '.join(s['registration']['stations']) or 'none')}) refitted to "
                   f"the data, nothing else; the base moved "
                   f"{p.num('registration.base_shift_m', 'length')} and turned "
                   f"{p.num('registration.base_rotation_rad', 'angle')}; before it, "
-                  f"{p.num('registration.before.position_rms', 'length')} RMS.</p>")
+                  f"{p.num('registration.before.position_rms', _unit(p, 'registration.before'))}"
+                  " RMS.</p>")
         p.add("<h2>Errors</h2>")
         _stats_table(p, [("data", "errors")])
         _data_figures(p, "calibration", "data")
+        if u == "px":
+            reprojection_section(p)
     _inputs(p)
     p.add("</body></html>")
     return "\n".join(p.parts)

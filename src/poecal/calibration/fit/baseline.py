@@ -27,7 +27,8 @@ class Baseline:
     """The starting model's errors on the calibration data and on the held-out data.
 
     ``unregistered`` and ``holdout_unregistered`` are those of the model as given,
-    None when it was not registered (then they are ``before``'s).
+    None when it was not registered (then they are ``before``'s) or cannot predict the
+    data (image points of a model without its camera frames: targets behind the camera).
     """
 
     measurements: Measurements
@@ -47,7 +48,8 @@ class Baseline:
         if holdout is None:
             return cls(meas, before, unregistered)
         return cls(meas, before, unregistered, holdout, measurement_errors(start, holdout),
-                   None if given is None else measurement_errors(given, holdout))
+                   None if given is None or unregistered is None
+                   else measurement_errors(given, holdout))
 
     @classmethod
     def of_result(cls, result: CalibrationResult) -> Baseline:

@@ -318,7 +318,8 @@ def calibrate(model: RobotModel, meas: Measurements, *,
               rtol: float = DEFAULT_RTOL, max_iterations: int = 50, ftol: float = 1e-12,
               xtol: float = 1e-12, outlier_threshold: float = 3.0,
               holdout: Measurements | None = None, terms: str | tuple[str, ...] = (),
-              check_fit: bool = True, settings: FitSettings | None = None,
+              check_fit: bool = True, intrinsics: bool = False,
+              settings: FitSettings | None = None,
               callback: Callable[[Iteration], None] | None = None) -> CalibrationResult:
     """Calibrate ``model`` on ``meas``.
 
@@ -330,11 +331,15 @@ def calibrate(model: RobotModel, meas: Measurements, *,
     model : RobotModel
         Nominal model; its ``base`` maps the robot base into the measurement frame.
     meas : Measurements
-        Full poses or marker positions in the measurement frame.
+        Full poses or marker positions in the measurement frame, or image points
+        (:mod:`poecal.data.kinds.pixel`: the model needs its ``camera``; the fit starts
+        from the camera and target frames that per-view PnP and a hand-eye solution
+        give on ``model``'s kinematics, so no guess of them is needed).
     parameters : str or ParameterSpec
         ``"full"`` (default, minimal identifiable POE set), ``"offsets"``,
-        ``"offsets+tool"``, ``"offsets+base+tool"``, ``"full+base"`` or ``"paper"``
-        (the paper's ``7n + 6`` with the rank-revealing solve).
+        ``"offsets+tool"``, ``"offsets+base+tool"``, ``"full+base"``, ``"paper"``
+        (the paper's ``7n + 6`` with the rank-revealing solve) or ``"frames"`` (the
+        base and tool frames alone: hand-eye / robot-world calibration).
     method : {"ils", "lm"}
         The paper's iterated least squares or Levenberg-Marquardt.
     loss : {"linear", "huber", "soft_l1", "cauchy"}
@@ -365,7 +370,10 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         data by more than :data:`MAX_FIT_ERROR` of the robot's reach (median
         position error): such data cannot come from this robot measured from the
         given stations (a moved tracker without a ``station`` column, wrong
-        units, joint order or robot).
+        units, joint order or robot); for image points, a median reprojection error
+        beyond that fraction of the image's diagonal.
+    intrinsics : bool
+        Refine the model camera's intrinsics too (image points).
     settings : FitSettings, optional
         All of the above at once, instead of the keywords (not with them).
     callback : callable, optional
@@ -380,7 +388,7 @@ def calibrate(model: RobotModel, meas: Measurements, *,
         sigmas=sigmas, register=register, estimate_markers=estimate_markers, rtol=rtol,
         max_iterations=max_iterations, ftol=ftol, xtol=xtol,
         outlier_threshold=outlier_threshold, holdout=holdout, terms=terms,
-        check_fit=check_fit)
+        check_fit=check_fit, intrinsics=intrinsics)
     if settings.holdout is not None:  # given in the settings, not checked on the way in
         require_measurements(settings.holdout, "holdout", model)
     problem = prepare(model, meas, settings)

@@ -14,6 +14,7 @@ import numpy as np
 
 from poecal.calibration.fit.advice import VARIANCE_FACTOR_RANGE, fit_warnings
 from poecal.calibration.fit.changes import frame_change, geometry
+from poecal.calibration.fit.pixels import camera_dict, pixel_block
 from poecal.calibration.identifiability.analysis import (
     Identifiability,
     accuracy_summary,
@@ -51,7 +52,6 @@ from poecal.kinematics.model import RobotModel
 
 __all__ = ["ErrorStats", "DataErrors", "CalibrationResult", "CrossValidation", "geometry",
            "validation_as_dict", "registration_dict", "VARIANCE_FACTOR_RANGE"]
-
 
 
 @dataclass(frozen=True)
@@ -136,7 +136,11 @@ class DataErrors:
     def unregistered_stats(self) -> ErrorStats | None:
         return None if self.unregistered is None else ErrorStats.of(self.unregistered)
 
-    def as_dict(self, marker_names: tuple[str, ...]) -> DataBlockDict:
+    def as_dict(self, marker_names: tuple[str, ...],
+                models: tuple[RobotModel | None, RobotModel] | None = None) -> DataBlockDict:
+        """The data block of the summary; with ``models`` (those of ``before``, None for
+        a validation, and ``after``) for image points also the residual vectors and the
+        views (:func:`~poecal.calibration.fit.pixels.pixel_block`)."""
         meas = self.measurements
         d: DataBlockDict = {
             "source": None if meas.source is None else printable(meas.source),
@@ -152,6 +156,13 @@ class DataErrors:
         else:
             d["before"] = _errors_dict(self.before)
             d["after"] = _errors_dict(self.after)
+        if meas.kind == "pixel" and models is not None:
+            sets = {"errors": (models[1], self.after)} if self.before is None else {
+                "before": (models[0], self.before), "after": (models[1], self.after)}
+            block, uv = pixel_block(meas, sets)
+            d.update(block)  # type: ignore[typeddict-item]
+            for k, vectors in uv.items():
+                d[k]["uv_error"] = vectors  # type: ignore[literal-required]
         return d
 
 
@@ -161,9 +172,12 @@ def validation_as_dict(model: RobotModel, data: DataErrors,
     ``registration`` (:func:`registration_dict`) with ``--register``."""
     d: ValidationDict = {"kind": data.measurements.kind, "model_name": model.name,
                          "poses": len(data.measurements), "errors": data.after_stats.as_dict(),
-                         "data": {"calibration": data.as_dict(model.marker_names)}}
+                         "data": {"calibration": data.as_dict(model.marker_names,
+                                                              (None, model))}}
     if registration is not None:
         d["registration"] = registration
+    if data.measurements.kind == "pixel":
+        d["camera"] = camera_dict(model.camera, False)  # type: ignore[arg-type]
     return d
 
 
@@ -400,7 +414,7 @@ class CalibrationResult:
             "history": [{"iteration": h.iteration, "cost": h.cost, "step": h.step_norm,
                          "damping": h.damping} for h in self.history],
             "options": self.options,
-            "data": {k: v.as_dict(names) for k, v in sets.items()},
+            "data": {k: v.as_dict(names, (self.start, self.model)) for k, v in sets.items()},
             "predicted_accuracy": {
                 k: accuracy_summary(self.predicted_accuracy(np.unique(v.measurements.q, axis=0)))
                 for k, v in sets.items()},
@@ -412,6 +426,9 @@ class CalibrationResult:
                             "before": self.holdout.before_stats.as_dict(),  # type: ignore[union-attr]
                             "before_unregistered": _stats_dict(self.holdout.unregistered_stats),
                             "after": self.holdout.after_stats.as_dict()}
+        if meas.kind == "pixel":
+            d["camera"] = camera_dict(self.model.camera, self.settings.intrinsics,  # type: ignore
+                                      self.nominal.camera)
         return d
 
 

@@ -261,15 +261,22 @@ def _expected_rank(model: RobotModel, kind: str, markers: tuple[int, ...], spec:
 def _few_configurations(model: RobotModel, meas: Measurements, distinct: int,
                         inverse: np.ndarray) -> str:
     """Why ``distinct`` configurations among ``len(meas)`` readings are too few, from the
-    counts: several markers read at each configuration, readings repeated."""
-    key = inverse if meas.kind == "pose" else inverse * (len(model.markers) + 2) + meas.marker + 1
+    counts: several markers (or an image's points) read at each configuration, readings
+    repeated."""
+    if meas.kind == "pose":
+        key = inverse
+    else:  # a marker's index, or an image point's id, per configuration
+        _, point = np.unique(meas.marker if meas.marker is not None
+                             else meas.point_ids.astype(str), return_inverse=True)
+        key = inverse * (int(point.max()) + 1) + point.reshape(-1)
     points = len(np.unique(key))  # distinct (configuration, marker) readings
     repeats = len(meas) - points
+    what = "image points" if meas.marker is None else "markers"
     parts = []
     if points > distinct:
         each = points / distinct
-        parts.append(f"{each:.3g} markers read at each" if each != int(each)
-                     else f"{int(each)} markers read at each")
+        parts.append(f"{each:.3g} {what} read at each" if each != int(each)
+                     else f"{int(each)} {what} read at each")
     if repeats:
         parts.append(f"{repeats} repeated reading{'s' if repeats > 1 else ''}")
     return (f"only {distinct} distinct configurations among {len(meas)} measurements "

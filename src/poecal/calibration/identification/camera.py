@@ -44,8 +44,14 @@ class Intrinsics(Block):
     def twist_columns(self, st: ChainState) -> np.ndarray | None:
         return None
 
+    def marker_columns(self, st: ChainState, marker: np.ndarray) -> np.ndarray:
+        # the intrinsics move no point of the chain (the predicted accuracy's columns)
+        return np.zeros((3, self.size, st.n_configurations))
+
     def row_columns(self, rows: RowMap) -> np.ndarray | None:
-        return rows.intrinsic  # type: ignore[attr-defined]
+        # rows of another kind (a plan's tool points): the intrinsics move no point there,
+        # and marker_columns says so
+        return getattr(rows, "intrinsic", None)
 
     def values(self, model: RobotModel) -> np.ndarray:
         return np.array(require_camera(model).intrinsics, dtype=float)

@@ -88,7 +88,7 @@ def require_redundancy(meas: Measurements, option: str = "--register") -> Redund
     model."""
     red = registration_redundancy(meas)
     need = FRAME_PARAMETERS // red.per_reading + 1
-    kind = "pose" if red.per_reading == 6 else "position"
+    kind = {6: "pose", 2: "image point"}.get(red.per_reading, "position")
     for k, (name, n, m) in enumerate(zip(red.stations, red.readings, red.equations)):
         if m > FRAME_PARAMETERS:
             continue

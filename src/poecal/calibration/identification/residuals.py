@@ -49,6 +49,7 @@ __all__ = [
     "rows_per_measurement",
     "row_sigmas",
     "measurement_errors",
+    "unscaled_residuals",
     "ERROR_CHUNK",
     "errors_from_residuals",
     "marker_points",
@@ -349,6 +350,25 @@ def measurement_errors(model: RobotModel, meas: Measurements) -> MeasurementErro
 #: Measurements per chain evaluation of :func:`measurement_errors`: bounds its memory
 #: (the chain's prefixes take ~100 bytes per joint and measurement) and keeps it in cache.
 ERROR_CHUNK = 1 << 12
+
+
+@takes_measurements
+def unscaled_residuals(model: RobotModel, meas: Measurements) -> np.ndarray:
+    """Every measurement's residual rows, unscaled: model minus measured, ``(m, k)``.
+
+    ``k`` is :func:`rows_per_measurement`; for image points ``(m, 2)``, the projected
+    minus the measured pixel ``(u, v)`` in px (whose norm is the reprojection error of
+    :func:`measurement_errors`).  The rows of :func:`residual_system` with
+    ``sigmas=None``: no sigma, per-row or default, and no whitening by joint sigmas.
+    Evaluated in chunks of :data:`ERROR_CHUNK` measurements; a prediction that does not
+    exist (a point behind the camera) is NaN.
+    """
+    work = Buffers()  # the chunks' arrays, reused: each chunk's rows are copied out
+    parts = []
+    for i in range(0, max(len(meas), 1), ERROR_CHUNK):  # once if empty
+        part = meas if len(meas) <= ERROR_CHUNK else meas.subset(slice(i, i + ERROR_CHUNK))
+        parts.append(residual_system(model, part, (), None, work=work)[0].T.copy())
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
 def _chunked_errors(model: RobotModel, meas: Measurements) -> MeasurementErrors:

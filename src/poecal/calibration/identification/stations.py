@@ -141,7 +141,13 @@ def register_stations(model: RobotModel, meas: Measurements, *, only_missing: bo
 
 def register_setup(model: RobotModel, meas: Measurements, *, arm_m: float = 0.1) -> RobotModel:
     """The closed-form registration of the whole setup: the base on the reference
-    station's readings, then every other station onto the registered robot."""
+    station's readings, then every other station onto the registered robot.  Data that
+    are not points or poses (image points) are registered as the poses they give
+    (:meth:`~poecal.data.kinds.base.MeasurementKind.as_poses`)."""
+    poses = meas.measurement_kind.as_poses(model, meas)
+    if poses is not None:
+        q, T, rows = poses
+        meas = Measurements.from_poses(q, T, source=meas.source, rows=rows)
     model = register_stations(model, meas, arm_m=arm_m)
     ref = reference_station(meas)
     rows = meas if ref is None else _station_rows(meas, ref)

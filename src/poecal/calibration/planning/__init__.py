@@ -2,15 +2,17 @@
 
 Modules, in the order a plan is made: ``constraints`` (pluggable checks on candidate
 configurations and on the moves between them: the joint limits, the tracker's range
-and cone), ``collision`` (the cell and the robot itself: :class:`CellCollision`, on
-configurations and moves), ``sight`` (the reflectors' acceptance angle, the beam's line of
-sight), ``workspace`` (where a plan may go: joint ranges, the candidates the
-constraints leave, the measurements a plan gives), ``design`` (the linearized
-calibration at the candidates and the I, D, O1, O3 criteria), ``exchange`` (DETMAX)
-``order`` (the order to drive the plan in: the least total move time) and ``plan``
-(:func:`plan_configurations` -> :class:`Plan`).
+and cone), ``camera`` (the target in the camera's view: :class:`TargetInView`, and
+candidates aimed at the target), ``collision`` (the cell and the robot itself:
+:class:`CellCollision`, on configurations and moves), ``sight`` (the reflectors'
+acceptance angle, the beam's line of sight), ``workspace`` (where a plan may go: joint
+ranges, the candidates the constraints leave, the measurements a plan gives),
+``design`` (the linearized calibration at the candidates and the I, D, O1, O3
+criteria), ``exchange`` (DETMAX) ``order`` (the order to drive the plan in: the least
+total move time) and ``plan`` (:func:`plan_configurations` -> :class:`Plan`).
 """
 
+from poecal.calibration.planning.camera import TargetInView, aimed_configurations
 from poecal.calibration.planning.collision import CellCollision, cell_collision
 from poecal.calibration.planning.constraints import (
     Check,
@@ -43,6 +45,7 @@ from poecal.calibration.planning.workspace import (
     joint_bounds,
     measured_points,
     planned_measurements,
+    planned_rows,
 )
 
 __all__ = ["CRITERIA", "DesignSpace", "Plan", "design_space", "exchange", "update_objectives",
@@ -51,4 +54,4 @@ __all__ = ["CRITERIA", "DesignSpace", "Plan", "design_space", "exchange", "updat
            "Constraint", "Constraints", "JointLimits", "TrackerRange", "TrackerCone", "Condition",
            "drive_order", "joint_speeds", "move_times", "path_time",
            "CellCollision", "cell_collision", "TrackerAcceptance", "TrackerSight",
-           "sight_constraints"]
+           "sight_constraints", "TargetInView", "aimed_configurations", "planned_rows"]

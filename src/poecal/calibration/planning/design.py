@@ -3,17 +3,21 @@
 The calibration is linearized at the nominal model.  Configuration ``i`` gives the
 scaled Jacobian rows ``A_i`` (``k x p``, the rows of
 :func:`~poecal.calibration.identification.residuals.residual_blocks` divided by their sigmas; ``k``
-is 6 for a pose, 3 per measured marker), a design ``X`` the information
-``sum_{i in X} A_i^T A_i``.  Columns are scaled by ``D``, 1 / their RMS norm over the
-candidates (one scaling for every design, so criteria compare), and the information
-is restricted to the identifiable subspace: ``P`` (``p x r``), the right singular
+is 6 for a pose, 3 per measured marker, 2 per target point an image sees), a design
+``X`` the information ``sum_{i in X} A_i^T A_i``.  Columns are scaled by ``D``, 1 / their
+RMS norm over the candidates (one scaling for every design, so criteria compare), and
+the information is restricted to the identifiable subspace: ``P`` (``p x r``), the right singular
 vectors of the scaled candidate pool above the rank threshold, ``r`` checked against
 :func:`~poecal.calibration.identifiability.analysis.expected_rank`.
 With ``B_i = A_i D P`` (``k x r``)
 a design has the information ``M = sum B_i^T B_i`` and the parameter covariance
 ``D P M^-1 P^T D`` (for an estimable quantity such as a predicted position, the same
 as :func:`~poecal.calibration.identifiability.analysis.analyze`'s,
-which holds redundant parameters).
+which holds redundant parameters).  Only ``B_i^T B_i`` enters the criteria and their
+updates, so where a configuration's rows outnumber the rank of its information (an
+image: a hundred rows of corners, the rank of a pose), :attr:`DesignSpace.rows` holds
+the smaller factor ``sqrt(L) V^T`` of ``B_i^T B_i = V L V^T`` instead, as many rows as
+the largest such rank (images that see fewer points are padded with zero rows first).
 
 Criteria (:data:`CRITERIA`):
 
@@ -51,8 +55,9 @@ from poecal.calibration.identification.residuals import Sigmas, residual_blocks
 from poecal.calibration.identification.spec import ParameterSpec
 from poecal.calibration.identification.svd import DEFAULT_RTOL
 from poecal.calibration.measurements import Measurements
-from poecal.calibration.planning.workspace import measured_points, planned_measurements
+from poecal.calibration.planning.workspace import measured_points, planned_rows
 from poecal.errors import IdentifiabilityError
+from poecal.geometry.target import Target
 from poecal.kinematics.model import RobotModel
 
 __all__ = ["CRITERIA", "DesignSpace", "design_space", "spd_inverse", "update_objectives"]
@@ -69,7 +74,8 @@ class DesignSpace:
     q : ndarray, shape (C, n)
         The candidate configurations; a design is an index array into them.
     rows : ndarray, shape (C, k, r)
-        Each candidate's ``B_i = A_i D P``.
+        Each candidate's ``B_i = A_i D P`` (or a factor of the same ``B_i^T B_i`` with
+        fewer rows: module docstring).
     weight : ndarray, shape (r, r)
         ``W``: the I-criterion is ``trace(M^-1 W)`` (m^2).
     basis : ndarray, shape (p, r)
@@ -77,13 +83,18 @@ class DesignSpace:
     blocks : tuple of Block
         The parameter blocks of ``model`` that were linearized.
     model : RobotModel
-    kind : {"pose", "position"}
+    kind : {"pose", "position", "pixel"}
     markers : ndarray of int
-        The measured points (model marker indices, ``-1`` the tool origin; empty for poses).
+        The measured points (model marker indices, ``-1`` the tool origin; empty for poses
+        and image points).
     rank, expected_rank : int
         Dimension of the identifiable subspace; what generic data reach.
     revolute : ndarray of bool, shape (n,)
         The joints counted in the distance between configurations.
+    target : Target or None
+        The target the images see (image points).
+    setup : str or None
+        Image points: ``"eye-in-hand"`` or ``"eye-to-hand"``.
     """
 
     q: np.ndarray
@@ -97,6 +108,8 @@ class DesignSpace:
     rank: int
     expected_rank: int
     revolute: np.ndarray
+    target: Target | None = None
+    setup: str | None = None
 
     def information(self, design: np.ndarray) -> np.ndarray:
         """``M = sum_{i in design} B_i^T B_i``, ``(r, r)``."""
@@ -134,17 +147,20 @@ class DesignSpace:
 
 def design_space(model: RobotModel, candidates: np.ndarray, *, evaluation: np.ndarray,
                  kind: str | None = None, markers=None, parameters: str | ParameterSpec = "full",
-                 sigmas: Sigmas = Sigmas(), rtol: float = DEFAULT_RTOL) -> DesignSpace:
+                 sigmas: Sigmas = Sigmas(), rtol: float = DEFAULT_RTOL,
+                 target: Target | None = None, setup: str = "eye-in-hand") -> DesignSpace:
     """Linearize the calibration of ``parameters`` at the ``candidates`` ``(C, n)``, and
-    the I-criterion's weight at the ``evaluation`` configurations ``(E, n)``."""
-    kind, idx = measured_points(model, kind, markers)
-    pool = planned_measurements(model, candidates, kind, markers)
+    the I-criterion's weight at the ``evaluation`` configurations ``(E, n)``; image
+    points of ``target`` in ``setup`` given a target
+    (:func:`~poecal.calibration.planning.workspace.planned_measurements`)."""
+    kind, idx = measured_points(model, kind, markers, target)
+    pool, owner = planned_rows(model, candidates, kind, markers, target=target, setup=setup)
     spec = parameters if isinstance(parameters, ParameterSpec) else ParameterSpec.named(parameters)
     model, spec = spec.for_data(model, pool)
     blocks = spec.build(model, pool)
     C = len(candidates)
-    A = np.moveaxis(residual_blocks(model, pool, blocks, sigmas)[1], -1, 0)
-    A = A.reshape(C, -1, A.shape[-1])  # (C, k, p): each configuration's rows
+    A = _per_candidate(np.moveaxis(residual_blocks(model, pool, blocks, sigmas)[1], -1, 0),
+                       owner, C)  # (C, k, p): each configuration's rows
     G = np.einsum("cki,ckj->ij", A, A) / C
     norms = np.sqrt(np.maximum(np.diag(G), 0.0))
     D = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
@@ -162,10 +178,42 @@ def design_space(model: RobotModel, candidates: np.ndarray, *, evaluation: np.nd
                                      np.zeros((len(evaluation) * pts.size, 3)),
                                      np.tile(pts, len(evaluation)))
     K = np.moveaxis(residual_blocks(model, ev, blocks, None)[1], -1, 0) @ basis  # (E, 3, r)
-    return DesignSpace(np.array(candidates, float), A @ basis,
+    return DesignSpace(np.array(candidates, float), _folded(A @ basis),
                        np.einsum("eki,ekj->ij", K, K) / len(K), basis, blocks, model, kind,
                        idx, rank, expected, np.array([j.type != "prismatic"
-                                                      for j in model.joints]))
+                                                      for j in model.joints]),
+                       target, setup if target is not None else None)
+
+
+def _per_candidate(rows: np.ndarray, owner: np.ndarray, C: int) -> np.ndarray:
+    """``(C, k, p)`` from the measurements' rows ``(M, j, p)`` of the candidates
+    ``owner`` ``(M,)`` (ascending): each candidate's ``j x`` its count of rows, padded
+    with zero rows to the most any candidate has (zero rows add no information)."""
+    counts = np.bincount(owner, minlength=C)
+    if np.all(counts == counts[0]):
+        return rows.reshape(C, -1, rows.shape[-1])
+    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    out = np.zeros((C, int(counts.max()), *rows.shape[1:]))
+    out[owner, np.arange(len(owner)) - first[owner]] = rows
+    return out.reshape(C, -1, rows.shape[-1])
+
+
+def _folded(B: np.ndarray) -> np.ndarray:
+    """``B`` ``(C, k, r)``, or where the rank of the candidates' information is below
+    ``k`` the factor ``sqrt(L) V^T`` of ``B_i^T B_i = V L V^T`` with as many rows as the
+    largest rank (module docstring): the same information and criteria, fewer rows."""
+    C, k, r = B.shape
+    if k <= 6:  # a pose's rows, or fewer: as they are
+        return B
+    lam, V = np.linalg.eigh(np.einsum("cki,ckj->cij", B, B))  # ascending
+    lam = np.maximum(lam, 0.0)
+    tol = 1e-12 * float(lam[:, -1].max()) if lam.size else 0.0
+    keep = int((lam > tol).sum(axis=1).max()) if lam.size else 0
+    if keep >= k:
+        return B
+    keep = max(keep, 1)
+    return np.sqrt(lam[:, ::-1][:, :keep])[:, :, None] * np.swapaxes(V[:, :, ::-1][:, :, :keep],
+                                                                    1, 2)
 
 
 def spd_inverse(M: np.ndarray) -> np.ndarray | None:

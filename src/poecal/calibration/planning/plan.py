@@ -7,6 +7,9 @@ constraints allow (:mod:`~poecal.calibration.planning.workspace`,
 O1, O3 criteria), chooses ``N`` by DETMAX (:mod:`~poecal.calibration.planning.exchange`)
 and compares the plan with random ``N``-subsets of the same candidates (:class:`Plan`),
 which it gives in the order to drive it (:mod:`~poecal.calibration.planning.order`).
+For image points, a :class:`~poecal.calibration.planning.camera.TargetInView` (``view=``)
+says what the camera must see; the candidates are aimed at the target and the nominal
+model must carry the camera and the setup's frames (:mod:`~poecal.calibration.planning.camera`).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import numpy as np
 
 from poecal.calibration.identification.residuals import Sigmas, require_sigmas
 from poecal.calibration.identification.spec import ParameterSpec
+from poecal.calibration.planning.camera import TargetInView
 from poecal.calibration.planning.constraints import Check, Constraint, Constraints
 from poecal.calibration.planning.design import CRITERIA, DesignSpace, design_space
 from poecal.calibration.planning.exchange import exchange
@@ -174,7 +178,8 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
                         rng: np.random.Generator | None = None,
                         constraints: Iterable[Constraint] = (), start: np.ndarray | None = None,
                         joint_speeds: np.ndarray | None = None,
-                        robot: RobotGeometry | None = None, cell: Cell | None = None) -> Plan:
+                        robot: RobotGeometry | None = None, cell: Cell | None = None,
+                        view: TargetInView | None = None) -> Plan:
     """``n`` configurations to measure to calibrate ``parameters`` (module docstring).
 
     Candidates: ``candidates`` ``(C, n_joints)`` or ``n_candidates`` random draws, kept
@@ -182,15 +187,21 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     (range, cone; reflectors with a normal within its acceptance angle; with the
     ``robot``'s link geometry or a ``cell``, the beam clear of them: the ``sight``
     module) and allowed by the ``constraints`` (more :class:`Constraint`, after those);
-    chosen ones ``min_distance`` (rad) apart.  ``I`` averages over ``n_evaluation``
-    random configurations; ``kind``, ``markers`` as in :func:`planned_measurements`;
-    ``rng`` defaults to seed 0.  The plan is ordered for the least move time from
-    ``start`` (``(n_joints,)``, optional) with ``joint_speeds`` (rad/s, m/s: one or one
-    per joint) or the model's :attr:`~RobotModel.max_speeds` (the ``order`` module;
-    neither: DETMAX's order, ``move_time`` None, and a ``start`` is an error), and
-    driven around every move the constraints refuse (:attr:`Plan.route`, the ``vias``
-    module); :attr:`Plan.moves` holds their verdicts on the straight moves.  Errors
-    name the argument at fault in ``where``.
+    chosen ones ``min_distance`` (rad) apart.  With a ``view``
+    (:class:`~poecal.calibration.planning.camera.TargetInView`) the plan is for image
+    points of its target in its setup: the candidates are aimed at the target and the
+    view is the constraint after the joint limits (the model needs its camera and the
+    setup's frames: from ``calibrate --parameters frames`` on a few images, or given).
+    ``I`` averages over ``n_evaluation`` random configurations (the tool point's
+    predicted error: the camera's, eye-in-hand); ``kind``, ``markers`` as in
+    :func:`planned_measurements`; ``rng`` defaults to seed 0.  The plan is ordered for
+    the least move time from ``start`` (``(n_joints,)``, optional) with
+    ``joint_speeds`` (rad/s, m/s: one or one per joint) or the model's
+    :attr:`~RobotModel.max_speeds` (the ``order`` module; neither: DETMAX's order,
+    ``move_time`` None, and a ``start`` is an error), and driven around every move the
+    constraints refuse (:attr:`Plan.route`, the ``vias`` module); :attr:`Plan.moves`
+    holds their verdicts on the straight moves.  Errors name the argument at fault in
+    ``where``.
     """
     checks.require_model(model)
     n = checks.require_count(n, "n")
@@ -219,19 +230,15 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     q, stages = candidate_configurations(model, n_candidates, rng, margin=margin,
                                          tracker=tracker, kind=kind, markers=markers,
                                          given=candidates, constraints=more, robot=robot,
-                                         cell=cell)
-    # the draw and today's constraints are always told; more, up to the first too few
-    told_always = 1 + len(default_constraints(model, margin=margin, tracker=tracker,
-                                              kind=kind, markers=markers, robot=robot,
-                                              cell=cell))
-    for k, (name, _, left) in enumerate(stages):
-        if left < n:
-            shown = stages[:max(k + 1, told_always)]
-            told = ", ".join(f"{c} {d}" for _, d, c in shown)
-            raise DataError(f"only {shown[-1][2]} candidate configurations are left ({told}); "
-                            f"{n} are needed", where=name)
+                                         cell=cell, view=view)
+    today = default_constraints(model, margin=margin, tracker=tracker, kind=kind,
+                                markers=markers, robot=robot, cell=cell, view=view)
+    # the draw and today's constraints (each reason of a view) are always told
+    _require_left(stages, n, 1 + len(today) + (len(view.reasons) - 1 if view else 0))
+    seen = {} if view is None else {"target": view.target, "setup": view.setup}  # checked
     space = design_space(model, q, evaluation=random_configurations(model, n_evaluation, rng),
-                         kind=kind, markers=markers, parameters=parameters, sigmas=sigmas)
+                         kind=kind, markers=markers, parameters=parameters, sigmas=sigmas,
+                         **seen)
     k = space.rows.shape[1]
     if n * k < space.rank:
         raise DataError(f"{n} configurations give {n * k} equations for {space.rank} "
@@ -242,8 +249,7 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
     random_acc = float(np.sqrt(_random_median(space, n, rand, random_draws, "I")))
     random_value = (random_acc**2 if criterion == "I" else
                     _random_median(space, n, rand, random_draws, criterion))
-    allowed = default_constraints(model, margin=margin, tracker=tracker, kind=kind,
-                                  markers=markers, robot=robot, cell=cell) + more
+    allowed = today + more
     chosen, route, times = _drive(model, space.q[design], allowed, space.q,
                                   joint_bounds(model, margin), speeds, start)
     return Plan(chosen, criterion, space.value(design, criterion), acc, random_value,
@@ -252,6 +258,17 @@ def plan_configurations(model: RobotModel, n: int, *, kind: str | None = None, m
                 stages, accepted, n_evaluation, space,
                 allowed.check_moves(model, chosen[:-1], chosen[1:]), *times,
                 None if start is None else np.array(start), route)
+
+
+def _require_left(stages: Stages, n: int, told: int) -> None:
+    """A DataError naming the first stage that leaves fewer than ``n`` candidates, telling
+    the stages up to it (at least the first ``told``: the later ones only up to it)."""
+    for k, (name, _, left) in enumerate(stages):
+        if left < n:
+            shown = stages[:max(k + 1, told)]
+            said = ", ".join(f"{c} {d}" for _, d, c in shown)
+            raise DataError(f"only {shown[-1][2]} candidate configurations are left ({said}); "
+                            f"{n} are needed", where=name)
 
 
 def _drive(model: RobotModel, chosen: np.ndarray, allowed: Constraints, pool: np.ndarray,

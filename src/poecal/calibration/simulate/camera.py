@@ -31,8 +31,8 @@ from poecal.kinematics.model import RobotModel
 from poecal.kinematics.sampling import random_configurations
 from poecal.lie import se3, so3
 
-__all__ = ["camera_rig", "view_configurations", "simulate_image_points", "CameraSimulation",
-           "simulate_camera_calibration", "look_at"]
+__all__ = ["camera_poses", "camera_rig", "view_configurations", "simulate_image_points",
+           "CameraSimulation", "simulate_camera_calibration", "look_at"]
 
 
 def _require_setup(setup: object) -> str:
@@ -57,29 +57,40 @@ def look_at(eye: np.ndarray, centre: np.ndarray, roll: np.ndarray) -> np.ndarray
     return T
 
 
+def camera_poses(target: Target, n: int, rng: np.random.Generator, *,
+                 distance_m: tuple[float, float], max_tilt_rad: float) -> np.ndarray:
+    """``n`` camera poses in the target frame ``(n, 4, 4)`` looking at its centre from
+    ``distance_m`` (m), uniform on the cap within ``max_tilt_rad`` of its normal (OpenCV's
+    board frame: the camera on the board's -z side, looking along +z), rolled at random
+    about the optical axis."""
+    centre = target.points.mean(axis=0)
+    tilt = np.arccos(1.0 - rng.uniform(size=n) * (1.0 - np.cos(max_tilt_rad)))
+    az = np.pi * rng.uniform(-1.0, 1.0, size=n)  # azimuths about the normal, not joints
+    d = rng.uniform(*distance_m, size=n)
+    eye = centre + d[:, None] * np.stack([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az),
+                                          -np.cos(tilt)], axis=1)
+    return look_at(eye, centre, np.pi * rng.uniform(-1.0, 1.0, size=n))
+
+
 def camera_rig(model: RobotModel, camera: Camera, target: Target, *,
                setup: str = "eye-in-hand") -> RobotModel:
     """``model`` (tool frame: the flange) with a camera setup's frames: ``base`` the robot
     base in the world frame and the tool frame moved onto the camera (eye-in-hand: 4 cm
     off the flange, looking along its z axis) or the target (eye-to-hand: its centre 5
-    cm off the flange), and ``camera``.  Eye-in-hand, the target lies face up at 45 % of
-    the robot's home reach in front of the base; eye-to-hand, the camera looks at the
-    workspace from 1 m in front of the home tool point."""
+    cm off the flange), and ``camera``.  Eye-in-hand, the target lies face up where the
+    robot best reaches camera poses above it (of a few places in front of the base, the
+    one where most of 48 random views are reached); eye-to-hand, the camera looks at
+    the workspace from 1 m in front of the home tool point."""
     require_model(model)
     require_type(camera, Camera, "camera", "a Camera", "read one with poecal.load_camera(path)")
     setup = _require_setup(setup)
-    home = model.home[:3, 3]
-    reach = max(float(np.linalg.norm(home[:2])), 0.3)
     centre = target.points.mean(axis=0)
     if setup == "eye-in-hand":
         X = se3.exp(np.array([0.0, 0.0, 0.3, 0.04, -0.02, 0.05]))
-        T_base_target = np.eye(4)
-        # face up: the camera looks along the target's +z, so its z points into the table
-        T_base_target[:3, :3] = so3.exp(np.array([np.pi, 0.0, 0.0]))
-        T_base_target[:3, 3] = [0.45 * reach, 0.0, 0.0]
-        T_base_target[:3, 3] -= T_base_target[:3, :3] @ centre
-        return model.replace(base=se3.inverse(T_base_target), home=model.home @ X,
-                             camera=camera)
+        rig = model.replace(home=model.home @ X, camera=camera)
+        return max((rig.replace(base=se3.inverse(T)) for T in _table_places(model, centre)),
+                   key=lambda m: _reached(m, target, setup))
+    home = model.home[:3, 3]
     X = np.eye(4)
     X[:3, :3] = so3.exp(np.array([0.0, np.pi, 0.0]))
     X[:3, 3] = [0.0, 0.0, 0.05]
@@ -87,6 +98,30 @@ def camera_rig(model: RobotModel, camera: Camera, target: Target, *,
     eye = home + np.array([1.0, 0.2, 0.3])
     T_base_cam = look_at(eye[None], home, np.zeros(1))[0]
     return model.replace(base=se3.inverse(T_base_cam), home=model.home @ X, camera=camera)
+
+
+def _table_places(model: RobotModel, centre: np.ndarray) -> list[np.ndarray]:
+    """Candidate poses of a face-up target in the base frame: in front of the base at
+    30 to 60 % of the tool's horizontal reach, 0.45 m below the tool's lower and middle
+    heights (over random configurations, a fixed seed: repeatable)."""
+    q = random_configurations(model, 256, np.random.default_rng(0), margin=0.05)
+    p = forward_kinematics(model, q)[:, :3, 3]
+    reach = max(float(np.quantile(np.linalg.norm(p[:, :2], axis=1), 0.9)), 0.3)
+    out = []
+    for frac in (0.3, 0.45, 0.6):
+        for z in np.quantile(p[:, 2], (0.25, 0.5)) - 0.45:
+            T = np.eye(4)
+            # face up: the camera looks along the target's +z, so its z points down
+            T[:3, :3] = so3.exp(np.array([np.pi, 0.0, 0.0]))
+            T[:3, 3] = [frac * reach, 0.0, z]
+            T[:3, 3] -= T[:3, :3] @ centre
+            out.append(T)
+    return out
+
+
+def _reached(model: RobotModel, target: Target, setup: str) -> int:
+    """How many of 48 random views of ``target`` ``model`` reaches (a fixed seed)."""
+    return int(_view_candidates(model, target, 6, np.random.default_rng(1), setup)[1].sum())
 
 
 def view_configurations(model: RobotModel, target: Target, n_views: int,
@@ -101,24 +136,29 @@ def view_configurations(model: RobotModel, target: Target, n_views: int,
     require_rng(rng)
     n_views = require_count(n_views, "n_views")
     setup = _require_setup(setup)
+    q, ok = _view_candidates(model, target, n_views, rng, setup, distance_m, tilt_deg)
+    ok = np.flatnonzero(ok)
+    if ok.size < n_views:
+        raise DataError(f"only {ok.size} of {len(q)} camera poses tried are reachable with "
+                        f"the whole target in view; {n_views} views were asked for (a robot "
+                        "that cannot tilt its tool, such as a SCARA, sees a target from one "
+                        "direction only)", where="n_views")
+    return q[ok[:n_views]]
+
+
+def _view_candidates(model: RobotModel, target: Target, n_views: int,
+                     rng: np.random.Generator, setup: str,
+                     distance_m: tuple[float, float] = (0.35, 0.6), tilt_deg: float = 40.0
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """``8 n_views`` camera poses above the target by IK: ``(q, reached with the whole
+    target in view)``."""
     k = 8 * n_views
-    centre = target.points.mean(axis=0)
-    tilt = np.deg2rad(tilt_deg) * np.sqrt(rng.uniform(size=k))
-    az = np.pi * rng.uniform(-1.0, 1.0, size=k)  # azimuths, not joints
-    d = rng.uniform(*distance_m, size=k)
-    # the camera on the target's -z side (OpenCV: it looks along the target's +z)
-    eye = centre + d[:, None] * np.stack([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az),
-                                          -np.cos(tilt)], axis=1)
-    T_target_cam = look_at(eye, centre, np.pi * rng.uniform(-1.0, 1.0, size=k))
+    T_target_cam = camera_poses(target, k, rng, distance_m=distance_m,
+                                max_tilt_rad=np.deg2rad(tilt_deg))
     goal = T_target_cam if setup == "eye-in-hand" else se3.inverse(T_target_cam)
     seeds = random_configurations(model, k, rng, margin=0.05)
     ik = inverse_kinematics(model, goal, seeds, frame="world")
-    ok = np.flatnonzero(ik.reached & _sees_all(model, ik.q, target, setup))
-    if ok.size < n_views:
-        raise DataError(f"only {ok.size} of {k} camera poses tried are reachable with the "
-                        f"whole target in view; {n_views} views were asked for",
-                        where="n_views")
-    return ik.q[ok[:n_views]]
+    return ik.q, ik.reached & _sees_all(model, ik.q, target, setup)
 
 
 def _projected(model: RobotModel, q: np.ndarray, target: Target, setup: str) -> np.ndarray:
@@ -159,7 +199,7 @@ def simulate_image_points(true_model: RobotModel, q: np.ndarray, target: Target,
     ids = np.tile(np.array(target.ids, dtype=object), len(q))
     return Measurements.from_image_points(
         np.repeat(q, P, axis=0)[seen], uv[seen], pts[seen], ids[seen], view[seen], setup=setup,
-        sigma_pixel=np.full(int(seen.sum()), noise_px))
+        sigma_pixel=np.full(int(seen.sum()), noise_px), target=target)
 
 
 @dataclass(frozen=True, eq=False)
@@ -178,12 +218,17 @@ def simulate_camera_calibration(nominal: RobotModel, camera: Camera, target: Tar
                                 n_views: int, rng: np.random.Generator, *,
                                 setup: str = "eye-in-hand",
                                 perturbation: Perturbation = Perturbation(),
-                                noise_px: float = 0.3, n_holdout: int = 0) -> CameraSimulation:
+                                noise_px: float = 0.3, n_holdout: int = 0,
+                                place: bool = True) -> CameraSimulation:
     """``n_views`` images (and ``n_holdout`` held-out ones) of ``target`` from a camera
-    setup (:func:`camera_rig`) on a perturbed ``nominal`` (:func:`perturb_model`)."""
+    setup (:func:`camera_rig`) on a perturbed ``nominal`` (:func:`perturb_model`).
+    ``place=False``: ``nominal``'s own base and tool frames are the setup already (a true
+    or calibrated model with its camera and target frames), kept as they are."""
     require_model(nominal, "nominal")
     n_holdout = require_count(n_holdout, "n_holdout", 0)
-    true = camera_rig(perturb_model(nominal, rng, perturbation), camera, target, setup=setup)
+    true = perturb_model(nominal, rng, perturbation)
+    true = (camera_rig(true, camera, target, setup=setup) if place
+            else true.replace(base=nominal.base, home=true.home, camera=camera))
     q = view_configurations(true, target, n_views + n_holdout, rng, setup=setup)
 
     def measure(rows: np.ndarray) -> Measurements:

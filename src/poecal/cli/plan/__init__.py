@@ -1,7 +1,7 @@
 """``poecal plan``: the configurations to measure, chosen for the accuracy after calibration.
 
 The command (:func:`register`, :func:`run`); its options, checked once, are
-:class:`~poecal.cli.plan.options.PlanOptions`.
+:class:`~poecal.cli.plan.options.PlanOptions` (images: :class:`~.options.ViewOptions`).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from poecal.cli import arguments, plans
 from poecal.cli.context import Console, session, warn
 from poecal.cli.options import ModelSource
 from poecal.cli.plan import cell
-from poecal.cli.plan.options import PlanOptions, add_motion, add_tracker
+from poecal.cli.plan.options import PlanOptions, ViewOptions, add_motion, add_tracker, add_view
 from poecal.cli.plan.sight import SightOptions, add_sight
 from poecal.report import json_text
 
@@ -55,26 +55,26 @@ def register(sub, common) -> None:
     add_motion(p)
     cell.add_cell_options(p)
     add_sight(p)
-    p.add_argument("--degrees", action="store_true",
-                   help="write revolute joints in degrees (_deg columns)")
+    add_view(p)
+    p.add_argument("--degrees", action="store_true", help="revolute joints in degrees (_deg)")
     p.add_argument("--seed", type=arguments.integer(), default=0, help="random seed (default 0)")
     p.add_argument("--json", metavar="PATH", help="write the plan and its figures as JSON")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    opts, cells, sight = (PlanOptions.from_args(args), cell.CellOptions.from_args(args),
-                          SightOptions.from_args(args))
-    with session(ModelSource.from_args(args), joints=args.candidates,
+    opts, cells, sight, views = (PlanOptions.from_args(args), cell.CellOptions.from_args(args),
+                                 SightOptions.from_args(args), ViewOptions.from_args(args))
+    with session(ModelSource.from_args(args), joints=args.candidates, camera=views.camera,
                  outputs=[args.output, args.json]) as (inputs, out):
         motion, loaded = opts.motion(inputs.model), cells.loaded_cell()
         collision, said = cells.constraint(inputs.model, loaded)
         seen, sees = sight.kwargs(opts.instrument(), opts.tracker, inputs.model, opts.markers,
                                   collision.robot, loaded, cells.link_radius is not None)
         with plans.option_errors(inputs.model, args.model, args.candidates):
-            plan = poecal.plan_configurations(inputs.model, opts.n, candidates=inputs.joints,
-                                              constraints=(collision,),
-                                              **{**opts.kwargs(), **seen}, **motion)
+            plan = poecal.plan_configurations(
+                inputs.model, opts.n, candidates=inputs.joints, constraints=(collision,),
+                **views.kwargs(inputs.model, inputs.target, {**opts.kwargs(), **seen}), **motion)
         out.write_text(args.output, plans.joints_csv(inputs.model, plan.route.q, opts.degrees,
                                                      plan.route.measure))
         if args.json:
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
                                                  "parameter_set": opts.parameters,
                                                  "inputs": inputs.records(),
                                                  "options": {**opts.record(), **cells.record(),
-                                                             **sight.record()}}))
+                                                             **sight.record(), **views.record()}}))
     Console.from_args(args).echo(*plans.describe(plan, args.output), said, *sees,
                                  cell.removed_line(plan.stages))
     if (blocked := cell.blocked_warning(plan)) is not None:

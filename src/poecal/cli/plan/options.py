@@ -1,21 +1,24 @@
-"""The options of ``poecal plan`` as one frozen object (:class:`PlanOptions`): checked once
-from the command line, in SI where the library takes SI, and handed to
-:func:`poecal.plan_configurations` as its keyword arguments."""
+"""The options of ``poecal plan`` as frozen objects (:class:`PlanOptions`; the target in
+view of image points, :class:`ViewOptions`): checked once from the command line, in SI
+where the library takes SI, and handed to :func:`poecal.plan_configurations` as its
+keyword arguments."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 import poecal
 from poecal.cli import arguments
+from poecal.cli.camera import CameraOptions, add_camera
 from poecal.cli.options import numbers, positive, sigmas, split_names
 from poecal.cli.plans import option_errors
 from poecal.errors import DataError
 
-__all__ = ["PlanOptions", "add_motion", "add_tracker"]
+__all__ = ["PlanOptions", "ViewOptions", "add_motion", "add_tracker", "add_view"]
 
 
 def add_motion(p: argparse.ArgumentParser) -> None:
@@ -135,3 +138,77 @@ class PlanOptions:
     def record(self) -> dict:
         """The options as given, for the JSON's ``options``."""
         return asdict(self)
+
+
+#: ``--view-*`` options -> the fields of :class:`ViewOptions` they set.
+_VIEW = {"--view-fraction": "fraction", "--view-margin-px": "margin_px",
+         "--max-view-angle-deg": "max_angle_deg", "--view-distance": "distance_m"}
+
+
+def add_view(p: argparse.ArgumentParser) -> None:
+    """The image-point options (:func:`poecal.cli.camera.add_camera`) and what the
+    camera must see at every planned configuration."""
+    add_camera(p)
+    g = p.add_argument_group(
+        "target in view (with --target: a plan of images; the model must carry the camera "
+        "setup's frames, e.g. from calibrate --parameters frames on a few images)")
+    g.add_argument("--view-fraction", type=arguments.number(), metavar="F",
+                   help="share of the target's points every image must see, 0 < F <= 1 "
+                        "(default 1: all; a checkerboard is found only whole)")
+    g.add_argument("--view-margin-px", type=arguments.number(), metavar="PX",
+                   help="least distance of a seen point from the image's edge, px "
+                        "(default 20)")
+    g.add_argument("--max-view-angle-deg", type=arguments.number(), metavar="DEG",
+                   help="largest angle between the optical axis and a board's normal, "
+                        "degrees (default 60)")
+    g.add_argument("--view-distance", metavar="MIN,MAX",
+                   help="keep the target's centre MIN to MAX m from the camera (default "
+                        "any)")
+
+
+@dataclass(frozen=True)
+class ViewOptions:
+    """The camera options and the target-in-view limits as given (None: the library's
+    default)."""
+
+    camera: CameraOptions
+    fraction: float | None = None
+    margin_px: float | None = None
+    max_angle_deg: float | None = None
+    distance_m: tuple[float, ...] | None = None
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> ViewOptions:
+        distance = (None if args.view_distance is None else
+                    numbers(args.view_distance, "--view-distance", 2))
+        opts = cls(CameraOptions.from_args(args), args.view_fraction, args.view_margin_px,
+                   args.max_view_angle_deg, distance)
+        if opts.camera.target is None:
+            given = [o for o, f in _VIEW.items() if getattr(opts, f) is not None]
+            if given or opts.camera.camera is not None:
+                raise DataError("goes with --target (the target the camera is to see)",
+                                where=given[0] if given else "--camera")
+        return opts
+
+    def kwargs(self, model: poecal.RobotModel, target: poecal.Target | None,
+               kwargs: dict) -> dict:
+        """``kwargs`` of :func:`poecal.plan_configurations` with, given a ``target``, its
+        ``view`` (a :class:`poecal.TargetInView`) and ``sigmas`` with ``--sigma-pixel``
+        (the library's argument names in errors: :func:`poecal.cli.plans.option_errors`)."""
+        if target is None:
+            return kwargs
+        if model.camera is None:
+            raise DataError(f"the model {model.name!r} has no camera: give its intrinsics "
+                            "(--camera CAM.yaml) to plan images", where="--camera")
+        given = {"fraction": self.fraction, "margin_px": self.margin_px,
+                 "max_angle": None if self.max_angle_deg is None else
+                 float(np.deg2rad(self.max_angle_deg)), "distance_m": self.distance_m}
+        view = poecal.TargetInView(target, self.camera.setup,
+                                   **{k: v for k, v in given.items() if v is not None})
+        return {**kwargs, "view": view,
+                "sigmas": dataclasses.replace(kwargs["sigmas"], pixel=self.camera.sigma_pixel)}
+
+    def record(self) -> dict:
+        """The options as given, for the JSON's ``options``."""
+        camera = {k: v for k, v in self.camera.record().items() if k != "refine_intrinsics"}
+        return {**camera, **{k: v for k, v in asdict(self).items() if k != "camera"}}

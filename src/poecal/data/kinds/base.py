@@ -173,6 +173,14 @@ class MeasurementKind:
         scaled by ``sp``, ``sr`` (scaled back: m, rad)."""
         raise NotImplementedError
 
+    def as_poses(self, model: RobotModel, meas: MeasurementFields
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The data as measured tool poses in the world frame, for a closed-form
+        registration of the base: ``(q (k, n), poses (k, 4, 4), rows (k,))``, one per
+        configuration; None when the data are points or poses already (the registration
+        reads them as they are).  Image points: each view's pose by PnP."""
+        return None
+
     def start(self, model: RobotModel, meas: MeasurementFields) -> RobotModel | None:
         """Where a fit on these data starts when the model's frames cannot be registered
         from the data in closed form by the generic registration (image points: the
@@ -197,7 +205,7 @@ def check_magnitude(meas: MeasurementFields, a: np.ndarray, what: str, column: s
     if bad is None:
         return
     i, j, problem = bad
-    label = "xyz"[j] if column == "xyz" else f"{column} {j + 1}"
+    label = column[j] if column in ("xyz", "uv") else f"{column} {j + 1}"
     raise DataError(f"{what} ({label}) is {problem}", source=meas.source, where=meas.where(i))
 
 

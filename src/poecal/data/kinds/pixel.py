@@ -45,7 +45,7 @@ from poecal.data.kinds.base import (
 from poecal.data.kinds.position import MARKER_NAMES
 from poecal.errors import DataError
 from poecal.geometry.handeye import eye_in_hand_frames, eye_to_hand_frames
-from poecal.geometry.pnp import solve_pnp
+from poecal.geometry.pnp import faces_camera, solve_pnp
 from poecal.kinematics.fk import forward_kinematics
 
 if TYPE_CHECKING:
@@ -183,6 +183,15 @@ class PixelKind(MeasurementKind):
                     ) -> tuple[np.ndarray, np.ndarray | None]:
         return np.linalg.norm(e, axis=1) * sp, None
 
+    def as_poses(self, model: RobotModel, meas: MeasurementFields
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each view's tool pose in the world frame, from PnP: the camera in the target
+        frame (eye-in-hand), the target in the camera frame (eye-to-hand); the joint
+        readings and rows are each view's first."""
+        first, T_cam_target, _ = view_poses(model, meas)
+        poses = np.linalg.inv(T_cam_target) if meas.setup == "eye-in-hand" else T_cam_target
+        return meas.q[first], poses, meas.rows[first]
+
     def start(self, model: RobotModel, meas: MeasurementFields) -> RobotModel | None:
         """The model with the camera and target frames from the images alone: each view's
         pose by PnP (:func:`~poecal.geometry.pnp.solve_pnp`), then the robot-world /
@@ -212,6 +221,10 @@ def view_poses(model: RobotModel, meas: MeasurementFields
         except DataError as e:
             raise DataError(f"image {meas.view[rows[0]]!r}: {e.message}", source=meas.source,
                             where=where) from None
+        if meas.target is not None and meas.target.is_board and not faces_camera(T):
+            raise DataError(f"image {meas.view[rows[0]]!r}: the {meas.target.kind} is seen "
+                            "from behind (its points in mirrored order): check the point ids "
+                            "and the target's cols and rows", source=meas.source, where=where)
         poses[k] = T
         pred = camera.project(camera_points(_batch_last(np.linalg.inv(T)),
                                             meas.target_points[rows].T, "eye-in-hand"))
