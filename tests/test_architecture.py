@@ -411,6 +411,7 @@ def test_every_kind_is_read_and_written_by_its_columns(tmp_path):
 
     import poecal
     from poecal.data.kinds import KINDS, kind_of
+    from poecal.data.kinds.pixel import MIN_VIEW_POINTS
     from poecal.io.csv_columns import classify
     from poecal.io.csv_table import read_table
 
@@ -424,11 +425,11 @@ def test_every_kind_is_read_and_written_by_its_columns(tmp_path):
     for name, kind in KINDS.items():
         assert kind.rows > 0 and kind.csv_columns
         required = [c.name for c in kind.csv_columns if c.required]
-        n = 4 if kind.rank_like else 1
+        n = MIN_VIEW_POINTS if name == "pixel" else 1  # a view's least points
         for header in (required, [c.name for c in kind.csv_columns]):
             path = tmp_path / f"{name}-{len(header)}.csv"
             path.write_text(",".join([*model.joint_names, *header]) + "\n" + "".join(",".join(
-                ["0.1"] * model.n_joints + [str(i) if kind.rank_like and h == "marker"
+                ["0.1"] * model.n_joints + [str(i) if name == "pixel" and h == "marker"
                                             else cells.get(h, "0.5") for h in header]) + "\n"
                 for i in range(n)))
             assert classify(read_table(path), model, mode="measurements").kind == name, header

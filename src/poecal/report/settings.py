@@ -42,6 +42,10 @@ def _sigma(s: dict, si: str, given: str, show: Callable[[float | None], str]) ->
     return None
 
 
+def _pixels(v: float | None) -> str | None:
+    return None if v is None else f"{numbers.significant(v)} px"
+
+
 def _joint_sigma(s: dict) -> str | None:
     if "sigma_joint_urad" in s or "sigma_joint" in s:
         v = s.get("sigma_joint_urad")
@@ -109,6 +113,11 @@ _ROWS: tuple[tuple[str, Callable[[dict], str | None], tuple[str, ...]], ...] = (
     ("a priori rotation sigma (rows without a sigma_rotation column)",
      lambda s: _sigma(s, "sigma_rotation_rad", "sigma_rotation_urad", numbers.angle),
      ("sigma_rotation_rad", "sigma_rotation_urad")),
+    ("a priori pixel sigma (image points without a sigma_pixel column)",
+     lambda s: _pixels(s.get("sigma_pixel_px", s.get("sigma_pixel"))),
+     ("sigma_pixel_px", "sigma_pixel")),
+    ("camera intrinsics refined", _get("refine_intrinsics", _yes), ("refine_intrinsics",)),
+    ("camera setup", _get("setup"), ("setup",)),
     ("joint reading sigma (errors in variables)", _joint_sigma,
      ("sigma_joint", "sigma_joint_urad")),
     ("register the base frame first", _get("register", lambda v: _REGISTER.get(v, str(v))),
@@ -140,6 +149,12 @@ def settings_rows(summary: dict) -> list[tuple[str, str]]:
     if summary.get("kind") == "position":  # rotations: pose data only
         for key in ("sigma_rotation_rad", "sigma_rotation_urad"):
             merged.pop(key, None)
+    pixel = summary.get("kind") == "pixel"
+    for key in (("sigma_position_m", "sigma_position_um", "sigma_rotation_rad",
+                 "sigma_rotation_urad") if pixel else
+                ("sigma_pixel_px", "sigma_pixel", "refine_intrinsics", "setup", "camera",
+                 "target")):  # the sigmas and options of the other kinds
+        merged.pop(key, None)
     rows, seen = [], {"estimate_markers", "sigma_rotation_rad", "sigma_rotation_urad"}
     for label, value, keys in _ROWS:
         seen.update(keys)

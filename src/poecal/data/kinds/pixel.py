@@ -240,7 +240,7 @@ def _batch_last(T: np.ndarray) -> np.ndarray:
 def view_frames(model: RobotModel, meas: MeasurementFields) -> dict[str, np.ndarray]:
     """``{"base": ..., "home": ...}`` of :meth:`PixelKind.start`."""
     first, T_cam_target, _ = view_poses(model, meas)
-    T_base_tool = forward_kinematics(model.replace(base=np.eye(4)), meas.q[first])
+    T_base_tool = forward_kinematics(model, meas.q[first])  # the base frame: not the world
     try:
         if meas.setup == "eye-to-hand":
             X, Z = eye_to_hand_frames(T_base_tool, T_cam_target)
