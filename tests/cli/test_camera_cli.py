@@ -111,3 +111,12 @@ def test_the_readme_camera_commands_run_as_written(tmp_path, monkeypatch, capsys
     assert "held-out reprojection error" in out[0] and "px" in out[2]
     fitted = poecal.load_camera(tmp_path / "camera-demo" / "fitted-camera.yaml")
     assert abs(fitted.fx - 1000.0) < 1.0  # the camera file said 1005 px
+
+
+def test_term_selection_on_pixels_reads_in_pixels(files, cli):
+    d, common = files
+    r = cli("calibrate", "builtin:ur10", d / "px.csv", *common, "--sigma-pixel", "0.3",
+            "--select", "--folds", "3", "-o", d / "sel.yaml")
+    assert r.code == 0, r.err
+    table = r.out.split("gain:")[0]
+    assert "gain vs geometric (px²)" in table and " px " in table and "mm" not in table

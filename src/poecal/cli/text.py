@@ -111,14 +111,16 @@ def _table(head: list[str], body: list[list[str]]) -> str:
 
 def selection_table(sel: poecal.Selection) -> str:
     """The table ``--select`` decided from: terms, parameters, identifiable, CV errors, chosen."""
+    quantity = sel.result.after.quantity  # image points: px, px²
+    square, scale, places = ("px²", 1.0, 4) if quantity == "pixel" else ("µm²", 1e12, 1)
     head = ["terms", "parameters", "identifiable", "CV RMS", "CV max",
-            "gain vs geometric (µm²)", "chosen"]
+            f"gain vs geometric ({square})", "chosen"]
     body = []
     for i, c in enumerate(sel.candidates):
-        g, se = sel.gain[i] * 1e12, sel.gain_se[i] * 1e12
-        gain = f"{numbers.signed(g, 1, False)} ± {numbers.decimals(se, 1, False)}"
+        g, se = sel.gain[i] * scale, sel.gain_se[i] * scale
+        gain = f"{numbers.signed(g, places, False)} ± {numbers.decimals(se, places, False)}"
         body.append([c.name, str(c.n_parameters), f"{c.rank}/{c.n_parameters}",
-                     mm(c.cv_position_rms), mm(c.cv_position_max),
+                     error(c.cv_position_rms, quantity), error(c.cv_position_max, quantity),
                      "" if i == 0 else gain + (" *" if sel.supported[i] else ""),
                      "yes" if i == sel.chosen else ""])
     return "\n".join([
