@@ -28,7 +28,7 @@ from poecal.errors import DataError
 from poecal.lie import se3
 
 # the modules (the package exports functions of the same names)
-C = importlib.import_module("poecal.calibration.fit.calibrate")
+C = importlib.import_module("poecal.calibration.fit.start")  # the registration stage
 Rz = importlib.import_module("poecal.calibration.identification.residuals")
 MOVED = se3.exp([0.3, -0.2, 0.5, 2.0, -1.0, 0.5])  # an instrument metres away, rotated
 

@@ -48,7 +48,7 @@ import numpy as np
 
 from poecal.calibration.planning.constraints import Check, Constraint
 from poecal.calibration.simulate.camera import camera_poses
-from poecal.data.kinds.pixel import MIN_VIEW_POINTS, SETUPS, camera_points, require_camera
+from poecal.data.kinds.pixel import MIN_VIEW_POINTS, SETUPS, require_camera, target_in_camera
 from poecal.errors import DataError
 from poecal.geometry.target import Target
 from poecal.kinematics.camera import Camera
@@ -105,10 +105,8 @@ def view_points(model: RobotModel, q: np.ndarray, target: Target, setup: str
     """
     camera = require_camera(model)
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    T = forward_kinematics(model, q, frame="world")
     P = len(target)
-    TT = np.repeat(T[:, :3], P, axis=0).transpose(1, 2, 0)  # (3, 4, C * P)
-    p = camera_points(TT, np.tile(target.points, (len(q), 1)).T, setup)
+    p = target_in_camera(model, q, target.points, setup)
     uv = camera.project(p)
     with np.errstate(invalid="ignore", divide="ignore"):
         ab = p[:2] / np.where(p[2] > 0, p[2], np.nan)

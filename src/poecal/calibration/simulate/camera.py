@@ -20,7 +20,7 @@ import numpy as np
 
 from poecal.calibration.measurements import Measurements
 from poecal.calibration.simulate import Perturbation, perturb_model
-from poecal.data.kinds.pixel import SETUPS, camera_points
+from poecal.data.kinds.pixel import SETUPS, target_in_camera
 from poecal.errors import DataError
 from poecal.geometry.target import Target
 from poecal.kinematics.camera import Camera
@@ -163,11 +163,8 @@ def _view_candidates(model: RobotModel, target: Target, n_views: int,
 
 def _projected(model: RobotModel, q: np.ndarray, target: Target, setup: str) -> np.ndarray:
     """``(V, P, 2)`` pixels of every target point at each configuration (NaN behind)."""
-    T = forward_kinematics(model, q, frame="world")
-    P = len(target.points)
-    TT = np.repeat(T[:, :3], P, axis=0).transpose(1, 2, 0)  # (3, 4, V * P)
-    pts = np.tile(target.points, (len(q), 1))
-    return model.camera.project(camera_points(TT, pts.T, setup)).T.reshape(len(q), P, 2)
+    uv = model.camera.project(target_in_camera(model, q, target.points, setup))
+    return uv.T.reshape(len(q), len(target.points), 2)
 
 
 def _sees_all(model: RobotModel, q: np.ndarray, target: Target, setup: str) -> np.ndarray:

@@ -54,7 +54,7 @@ if TYPE_CHECKING:
     from poecal.kinematics.model import RobotModel
 
 __all__ = ["PIXEL", "PixelKind", "PixelRowMap", "SETUPS", "MIN_VIEW_POINTS", "camera_points",
-           "require_camera", "view_poses", "view_frames"]
+           "require_camera", "view_poses", "view_frames", "target_in_camera"]
 
 #: The setups: where the camera is (see the module docstring).
 SETUPS = ("eye-in-hand", "eye-to-hand")
@@ -105,6 +105,17 @@ def camera_points(T: np.ndarray, points: np.ndarray, setup: str) -> np.ndarray:
     if setup == "eye-to-hand":
         return np.einsum("ikn,kn->in", R, points) + t
     return np.einsum("kin,kn->in", R, points - t)
+
+
+def target_in_camera(model: RobotModel, q: np.ndarray, points: np.ndarray,
+                     setup: str) -> np.ndarray:
+    """Every target point ``points`` ``(P, 3)`` (target frame, m) in the camera frame at
+    each configuration of ``q`` ``(C, n)``: ``(3, C * P)``, configuration-major (what a
+    simulation or a plan of views projects)."""
+    T = forward_kinematics(model, q, frame="world")
+    P = len(points)
+    TT = np.repeat(T[:, :3], P, axis=0).transpose(1, 2, 0)  # (3, 4, C * P)
+    return camera_points(TT, np.tile(points, (len(q), 1)).T, setup)
 
 
 @dataclass(frozen=True)
