@@ -63,6 +63,7 @@ from poecal.io.programs import (
     load_program,
     program_texts,
 )
+from poecal.io.rosbag import STILL_RAD, BagJoin, DroppedReadingsWarning, bag_files, join_bag
 from poecal.io.source import Source, printable, read_bytes
 from poecal.io.srdf import srdf_disabled_pairs
 from poecal.io.target_file import load_target, target_from_dict
@@ -131,6 +132,12 @@ __all__ = [
     "dump_compensation",
     "TrackerJoin",
     "join_tracker",
+    # a ROS bag's joint states and readings joined by header stamp (issue 23; the ros extra)
+    "BagJoin",
+    "join_bag",
+    "bag_files",
+    "STILL_RAD",
+    "DroppedReadingsWarning",
     # the cell and the robot's collision geometry (issue 20; the cell extra for meshes)
     "load_cell",
     "cell_from_dict",

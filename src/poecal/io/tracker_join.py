@@ -84,7 +84,7 @@ from poecal.io.csv_values import (
 from poecal.kinematics.checks import require_model, require_real
 from poecal.kinematics.model import RobotModel
 
-__all__ = ["TrackerJoin", "join_tracker", "TIE_S"]
+__all__ = ["TrackerJoin", "join_tracker", "TIE_S", "Nearest", "nearest_in_time"]
 
 #: Two joint-log rows this close in their distance to a tracker reading are equally near.
 TIE_S = 1e-6
@@ -253,29 +253,75 @@ def _by_time(tr: Table, tc: Columns, jl: Table, jc: Columns, q: np.ndarray,
     if tkind != jkind:
         raise DataError(f"the time stamps of {tr.source} are {_KINDS[tkind]}, those of "
                         f"{jl.source} {_KINDS[jkind]}: both files need the same kind")
-    order = np.argsort(js, kind="stable")
-    s = js[order]
-    mt = _Match("time", np.full(len(ts), -1), ts, np.zeros(len(ts)), within=f" within {tol:g} s")
-    for i, t in enumerate(ts):
-        p = int(np.searchsorted(s, t))
-        d = min(abs(t - s[k]) for k in (p - 1, p) if 0 <= k < len(s))
-        mt.gap[i] = d
-        if d > tol + 1e-12:
-            mt.notes[i] = f" (nearest {d:.3g} s away)"
-            continue
-        lo, hi = np.searchsorted(s, t - d - TIE_S), np.searchsorted(s, t + d + TIE_S, "right")
-        near = np.sort(order[lo:hi])
-        differ = [k for k in near[1:] if np.any(q[k] != q[near[0]])]
+    near = nearest_in_time(ts, js, tol)
+    mt = _Match("time", near.match.copy(), ts, near.gap, within=f" within {tol:g} s")
+    for i in np.flatnonzero(near.match < 0):
+        mt.notes[int(i)] = f" (nearest {near.gap[i]:.3g} s away)"
+    for i in np.flatnonzero(near.ties):
+        rows = near.equally_near(int(i))
+        differ = [k for k in rows[1:] if np.any(q[k] != q[rows[0]])]
         if differ:
-            raise DataError(f"ambiguous match: the reading is as near in time ({d:.3g} s) to "
-                            f"line {jl.lines[near[0]]} as to line {jl.lines[differ[0]]} of the "
-                            f"joint log {jl.source}, and they hold different joint readings",
-                            source=tr.source, where=f"line {tr.lines[i]}")
-        mt.match[i] = near[0]
+            raise DataError(f"ambiguous match: the reading is as near in time "
+                            f"({near.gap[i]:.3g} s) to line {jl.lines[rows[0]]} as to line "
+                            f"{jl.lines[differ[0]]} of the joint log {jl.source}, and they "
+                            "hold different joint readings", source=tr.source,
+                            where=f"line {tr.lines[i]}")
     mt.hint = (f"; no tracker time is near a joint-log time (tracker {_span(tr, tc.time, ts)}"
                   f", joint log {_span(jl, jc.time, js)}): do both clocks count from the same "
                "origin?")
     return mt
+
+
+@dataclass(frozen=True, eq=False)
+class Nearest:
+    """The joint time nearest to each reading time (:func:`nearest_in_time`).
+
+    Attributes
+    ----------
+    match : ndarray of int, shape (m,)
+        Index into the joint times of each reading's nearest, -1 when none is within the
+        tolerance; of several equally near (within :data:`TIE_S`), the lowest index.
+    gap : ndarray, shape (m,)
+        Time from each reading to its nearest joint time, s (inf without joint times).
+    ties : ndarray of bool, shape (m,)
+        Matched readings with several joint times equally near.
+    """
+
+    match: np.ndarray
+    gap: np.ndarray
+    ties: np.ndarray
+    order: np.ndarray  # the joint times' stable sort order
+    lo: np.ndarray     # per reading: the equally near joint times are order[lo:hi]
+    hi: np.ndarray
+
+    def equally_near(self, i: int) -> np.ndarray:
+        """Indices of the joint times as near to reading ``i`` as its match, ascending."""
+        return np.sort(self.order[self.lo[i]:self.hi[i]])
+
+
+def nearest_in_time(reading_s: np.ndarray, joint_s: np.ndarray, tolerance_s: float) -> Nearest:
+    """For each reading time ``reading_s`` (m,), the nearest of the joint times ``joint_s``
+    (k,), any order, s: the matching rule of ``by="time"`` (the module docstring), shared
+    with :mod:`poecal.io.rosbag`.  A joint time more than ``tolerance_s`` (+ 1e-12 s for
+    rounding) away is no match."""
+    ts, js = np.asarray(reading_s, dtype=float), np.asarray(joint_s, dtype=float)
+    order = np.argsort(js, kind="stable")
+    s, m = js[order], len(ts)
+    if not len(s):
+        none = np.zeros(m, dtype=int)
+        return Nearest(none - 1, np.full(m, np.inf), none.astype(bool), order, none, none)
+    p = np.searchsorted(s, ts)
+    left = np.where(p > 0, np.abs(ts - s[np.maximum(p - 1, 0)]), np.inf)
+    right = np.where(p < len(s), np.abs(s[np.minimum(p, len(s) - 1)] - ts), np.inf)
+    gap = np.minimum(left, right)
+    lo = np.searchsorted(s, ts - gap - TIE_S)
+    hi = np.searchsorted(s, ts + gap + TIE_S, "right")
+    ok = gap <= tolerance_s + 1e-12
+    match = np.where(ok, order[np.minimum(lo, len(s) - 1)], -1)
+    ties = ok & (hi - lo > 1)
+    for i in np.flatnonzero(ties):  # rare: the lowest index of the equally near
+        match[i] = order[lo[i]:hi[i]].min()
+    return Nearest(match, gap, ties, order, lo, hi)
 
 
 def _span(t: Table, c: int, values: np.ndarray) -> str:
