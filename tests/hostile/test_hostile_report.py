@@ -26,12 +26,12 @@ class _Page(HTMLParser):
 
     def handle_starttag(self, tag, attrs):
         self.tags.append(tag)
-        self._skip += tag == "style"
+        self._skip += tag in ("style", "script")  # the 3D view's data and plotly.js: no text
         if tag in ("p", "td", "th", "tr", "li", "h1", "h2", "title"):
             self.text.append("\n")
 
     def handle_endtag(self, tag):
-        self._skip -= tag == "style"
+        self._skip -= tag in ("style", "script")
 
     def handle_data(self, data):
         if not self._skip:
@@ -73,7 +73,7 @@ def test_markup_in_names_is_shown_not_run(summary, no_figures):
     s["message"] = EVIL
     s["options"]["loss"] = EVIL
     tags, text = _parse(render_html(s))
-    assert "script" not in tags
+    assert tags.count("script") == 3  # the 3D view's three, none made of a name
     assert text.count('<script>alert("x")</script>') >= 6  # shown as text, literally
 
 

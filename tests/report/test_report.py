@@ -112,11 +112,13 @@ def _parse(text: str) -> _Numbers:
 def test_report_is_self_contained(demo):
     text = (demo / "report.html").read_text()
     p = _parse(text)
-    assert not any(t == "script" for t, _ in p.tags)
+    scripts = [a for t, a in p.tags if t == "script"]  # the 3D view's data, plotly.js, call
+    assert len(scripts) == 3 and not any("src" in a for a in scripts)
     imgs = [a for t, a in p.tags if t == "img"]
     assert len(imgs) >= 8  # 3 per data set x 2 sets, singular values, convergence
     assert all(a["src"].startswith("data:image/png;base64,") for a in imgs)
-    assert not re.search(r"(src|href)=\"https?://", text)
+    assert not [v for _, a in p.tags for k, v in a.items()  # (plotly.js's code has URLs)
+                if k in ("src", "href") and re.match(r"\s*https?:", v or "")]
     for section in ("Errors", "Identifiability", "Parameters", "Geometry", "Convergence",
                     "Outliers", "Inputs"):
         assert f"<h2>{section}</h2>" in text

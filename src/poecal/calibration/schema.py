@@ -51,6 +51,7 @@ class ErrorsDict(_Errors, total=False):
 
     rotation: list[float]  #: rad; pose data only
     uv_error: list[list[float]]  #: px, (m, 2): projected minus measured (u, v); image points
+    xyz_error: list[list[float]]  #: m, (p, 3): the model's point minus ``xyz``; with ``xyz``
 
 
 class _View(TypedDict):
@@ -81,6 +82,9 @@ class DataBlockDict(_DataBlock, total=False):
     """One measurement set and the errors of the models on it (the report's figures)."""
 
     station: list[str]  #: station label per row; data with a station column only
+    xyz: list[list[float]]  #: m, (p, 3): the measured points (the 3D view's,
+    #: :mod:`poecal.calibration.fit.spatial`): per row as read (the marker, a pose's origin)
+    #: in its station's frame; image points: per view (``views`` order), PnP's tool origin
     #: image points only (:mod:`poecal.calibration.fit.pixels`), with ``uv_error`` in the errors:
     quantity: str  #: "pixel": the errors are reprojection errors in px
     setup: str  #: "eye-in-hand" or "eye-to-hand"
@@ -254,6 +258,8 @@ class GeometryDict(TypedDict):
     tool: FrameGeometryDict
     markers: list[MarkerGeometryDict]
     base: FrameGeometryDict
+    base_start: list[list[float]]  #: 4x4, the base the fit started from (registered if it was)
+    base_calibrated: list[list[float]]  #: 4x4, the calibrated base in the measurement frame
 
 
 class StationDict(TypedDict):

@@ -1,12 +1,12 @@
 """The self-contained HTML report, rendered from the summary dict only.
 
-Every number in the page is produced by ``_Page.num`` from a dotted key into the
-summary, and carries that key (``data-key``), the exact value (``data-value``)
-and the unit it is shown in (``data-unit``, a code of :data:`UNIT_SCALE`), so a
-test -- or a reader -- can check the page against the JSON.  The shown text is
-for a reader (:mod:`poecal.report.numbers`): 3 significant digits, µm/mm and
-µrad/mrad by size, coordinates to 1 µm, round-off as 0 or ``< 1 nm``, never ``-0``;
-the JSON keeps full precision.  Figures are embedded PNGs; no script, no network.
+Every number in the page is produced by ``_Page.num`` from a dotted key into the summary, and
+carries that key (``data-key``), the exact value (``data-value``) and the unit it is shown in
+(``data-unit``, a code of :data:`UNIT_SCALE`), so a test -- or a reader -- can check the page
+against the JSON. The shown text is for a reader (:mod:`poecal.report.numbers`): 3 significant
+digits, µm/mm and µrad/mrad by size, coordinates to 1 µm, round-off as 0 or ``< 1 nm``, never
+``-0``; the JSON keeps full precision. Figures are embedded PNGs; one script, the 3D view's
+(:mod:`poecal.report.view3d`, plotly.js inline); no network.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import re
 
 from poecal import numbers
 from poecal.calibration.fit.compliance_notes import NEGATIVE_SIGMAS
-from poecal.report import plots
+from poecal.report import plots, view3d
 from poecal.report.reprojection import reprojection_section
 from poecal.report.settings import settings_rows
 from poecal.report.summary import lookup
@@ -37,6 +37,9 @@ td.l,th.l{text-align:left}tr.bad td{background:#fff3cd}
 tr.good td{background:#d1e7dd}.headline{font-size:1.3em;
 background:#eef5ff;padding:.6em 1em;border-left:4px solid #4f81bd}
 .muted{color:#555}code{background:#f4f4f4;padding:0 .2em}img{max-width:100%}
+@page{size:A4;margin:12mm}
+@media print{body{margin:0;max-width:none;font-size:10pt}table{font-size:8pt}
+tr,img{break-inside:avoid}thead{display:table-header-group}h2,h3{break-after:avoid}}
 """
 
 
@@ -441,6 +444,7 @@ def render_html(summary: dict) -> str:
         _data_figures(p, "calibration", "data")
         if u == "px":
             reprojection_section(p)
+    p.add(view3d.view3d_section(s))
     _inputs(p)
     p.add("</body></html>")
     return "\n".join(p.parts)

@@ -2,7 +2,8 @@
 
 The ``geometry`` key of the calibration summary
 (:class:`~poecal.calibration.schema.GeometryDict`): nominal against calibrated, in
-the robot base frame at home.
+the robot base frame at home; and the base poses that place them in the measurement
+frame (what the report's 3D view draws the axes by).
 """
 
 from __future__ import annotations
@@ -29,8 +30,11 @@ def frame_change(T0: np.ndarray, T1: np.ndarray) -> dict:
             "rotation_change_rad": _angle(T0[:3, :3].T @ T1[:3, :3])}
 
 
-def geometry(nominal: RobotModel, calibrated: RobotModel) -> GeometryDict:
-    """Per joint axis direction and point, tool, markers and base: nominal vs calibrated."""
+def geometry(nominal: RobotModel, calibrated: RobotModel,
+             start: RobotModel | None = None) -> GeometryDict:
+    """Per joint axis direction and point, tool, markers and base: nominal vs calibrated;
+    ``base_start`` is the base pose of ``start`` (the model the fit started from, its base
+    registered if it was; the nominal when None), ``base_calibrated`` the calibrated one."""
     joints = []
     for jn, jc in zip(nominal.joints, calibrated.joints):
         row = {"name": jn.name, "type": jn.type,
@@ -51,4 +55,6 @@ def geometry(nominal: RobotModel, calibrated: RobotModel) -> GeometryDict:
                         "position_calibrated": mc.position.tolist(),
                         "change_m": float(np.linalg.norm(mc.position - mn.position))})
     return {"joints": joints, "tool": frame_change(nominal.home, calibrated.home),
-            "markers": markers, "base": frame_change(nominal.base, calibrated.base)}
+            "markers": markers, "base": frame_change(nominal.base, calibrated.base),
+            "base_start": (nominal if start is None else start).base.tolist(),
+            "base_calibrated": calibrated.base.tolist()}

@@ -14,7 +14,8 @@ import numpy as np
 
 from poecal.calibration.fit.advice import VARIANCE_FACTOR_RANGE, fit_warnings
 from poecal.calibration.fit.changes import frame_change, geometry
-from poecal.calibration.fit.pixels import camera_dict, pixel_block
+from poecal.calibration.fit.pixels import camera_dict
+from poecal.calibration.fit.spatial import data_vectors
 from poecal.calibration.identifiability.analysis import (
     Identifiability,
     accuracy_summary,
@@ -139,8 +140,8 @@ class DataErrors:
     def as_dict(self, marker_names: tuple[str, ...],
                 models: tuple[RobotModel | None, RobotModel] | None = None) -> DataBlockDict:
         """The data block of the summary; with ``models`` (those of ``before``, None for
-        a validation, and ``after``) for image points also the residual vectors and the
-        views (:func:`~poecal.calibration.fit.pixels.pixel_block`)."""
+        a validation, and ``after``) also the measured points and error vectors, for image
+        points the pixel keys too (:func:`~poecal.calibration.fit.spatial.data_vectors`)."""
         meas = self.measurements
         d: DataBlockDict = {
             "source": None if meas.source is None else printable(meas.source),
@@ -156,13 +157,11 @@ class DataErrors:
         else:
             d["before"] = _errors_dict(self.before)
             d["after"] = _errors_dict(self.after)
-        if meas.kind == "pixel" and models is not None:
-            sets = {"errors": (models[1], self.after)} if self.before is None else {
-                "before": (models[0], self.before), "after": (models[1], self.after)}
-            block, uv = pixel_block(meas, sets)
+        if models is not None:
+            block, per_set = data_vectors(meas, models, self.before, self.after)
             d.update(block)  # type: ignore[typeddict-item]
-            for k, vectors in uv.items():
-                d[k]["uv_error"] = vectors  # type: ignore[literal-required]
+            for k, keys in per_set.items():
+                d[k].update(keys)  # type: ignore[literal-required]
         return d
 
 
@@ -418,7 +417,7 @@ class CalibrationResult:
             "predicted_accuracy": {
                 k: accuracy_summary(self.predicted_accuracy(np.unique(v.measurements.q, axis=0)))
                 for k, v in sets.items()},
-            "geometry": geometry(self.nominal, self.model),
+            "geometry": geometry(self.nominal, self.model, self.start),
             "stations": self.station_table(),
         }
         if self.holdout is not None:
