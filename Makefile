@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench docs browser clean
 
 # The runtime install (numpy, scipy, PyYAML, matplotlib, tqdm, orjson) is all the demo needs;
 # the test extras (pytest, ruff, hypothesis, modern_robotics, pinocchio, URDFs) come on top.
@@ -30,9 +30,23 @@ lint: $(VENV)/.installed-test
 test: lint
 	$(BIN)/pytest -n 2 -q
 
+## docs: the API reference and the format pages (MkDocs, docs/ as its pages) into site/;
+## --strict: a broken link or cross-reference, or a public name without a docstring, fails it
+docs: $(VENV)/.installed-test
+	$(BIN)/mkdocs build --strict --site-dir site
+
+## browser: Debian's Chromium for the report's real-browser test (tests/report/test_browser.py);
+## Playwright drives it, so no browser download of Playwright's own is needed
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  sudo=; [ "$$(id -u)" = 0 ] || sudo=sudo; \
+	  $$sudo apt-get install -y -q chromium >/dev/null 2>&1 || \
+	  { $$sudo apt-get update -q >/dev/null && $$sudo apt-get install -y -q chromium >/dev/null; }; }
+	@chromium --version
+
 ## bench: benchmarks against peer libraries (creates benchmarks/.venv*, writes docs/benchmarks.md)
 bench:
 	$(PYTHON) benchmarks/run.py
 
 clean:
-	rm -rf $(VENV) demo-output
+	rm -rf $(VENV) demo-output site
