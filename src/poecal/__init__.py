@@ -186,6 +186,7 @@ def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
 
 
+#: The package version (PEP 440), as ``poecal --version`` prints it.
 __version__ = "0.1.0"
 
 __all__ = [

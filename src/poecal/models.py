@@ -41,11 +41,14 @@ from poecal.numbers import short_quantity
 __all__ = ["BUILTIN_PREFIX", "MODEL_EXTENSIONS", "is_builtin", "load_any_model",
            "dump_any_model", "output_format", "OutputFormat", "FORMATS", "Written"]
 
+#: A model source naming a built-in robot: ``builtin:NAME`` (:mod:`poecal.robots`).
 BUILTIN_PREFIX = "builtin:"
+#: The file extensions of a model file (and ``.xacro``, a URDF to expand; module docstring).
 MODEL_EXTENSIONS = (".yaml", ".yml", ".json", ".urdf")
 
 #: What :func:`dump_any_model` writes (``FORMATS`` says what each is).
 OutputFormat = Literal["model", "urdf", "dh", "mdh", "hayati", "offsets", "ur-kinematics"]
+#: Each :data:`OutputFormat` and what it writes.
 FORMATS = {
     "model": "poecal model file",
     "urdf": "URDF",

@@ -57,7 +57,7 @@ _SUPER = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 
 #: Below these a length or an angle is round-off: shown as ``< 1 nm`` / ``< 1 nrad``.
 LENGTH_FLOOR_M = 1e-9
-ANGLE_FLOOR_RAD = 1e-9
+ANGLE_FLOOR_RAD = 1e-9  #: rad, as ``LENGTH_FLOOR_M`` (m) for lengths
 
 
 def unit_text(unit: str) -> str:

@@ -1,6 +1,6 @@
 """The robot's cell: a floor and the obstacles around the robot, in one frame.
 
-What :func:`poecal.io.cell.load_cell` reads from a ``CELL.yaml`` (docs/formats.md, "The
+What :func:`poecal.io.cell.load_cell` reads from a ``CELL.yaml`` (docs/formats/cell.md, "The
 cell file").  ``frame`` is ``"base"`` (the robot's base frame) or ``"world"`` (the
 measurement frame, where the model's ``base`` pose puts the robot); :meth:`Cell.in_base`
 gives the same solids in the base frame, which is where the collision queries

@@ -274,7 +274,7 @@ def eye_in_hand_frames(T_base_flange: ArrayLike, T_cam_target: ArrayLike,
         The robot's (nominal) flange poses in its base, ``K >= 3``.  OpenCV's
         ``gripper2base``.
     T_cam_target : array_like, shape (K, 4, 4)
-        The target's pose in the camera in the same views (:func:`solve_pnp`).
+        The target's pose in the camera in the same views (:func:`~poecal.geometry.pnp.solve_pnp`).
         OpenCV's ``target2cam``.
     method : {"shah", "li", "park"}
         :func:`robot_world_shah`, :func:`robot_world_li`, or :func:`hand_eye_park_martin`
@@ -320,7 +320,7 @@ def eye_to_hand_frames(T_base_flange: ArrayLike, T_cam_target: ArrayLike,
     T_base_flange : array_like, shape (K, 4, 4)
         The robot's (nominal) flange poses in its base, ``K >= 3``.
     T_cam_target : array_like, shape (K, 4, 4)
-        The target's pose in the camera in the same views (:func:`solve_pnp`).
+        The target's pose in the camera in the same views (:func:`~poecal.geometry.pnp.solve_pnp`).
     method : {"shah", "li", "park"}
         As in :func:`eye_in_hand_frames`; "park" solves
         ``(T_base_flange_j^-1 T_base_flange_i) X = X (T_cam_target_j^-1 T_cam_target_i)``

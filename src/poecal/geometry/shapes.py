@@ -5,7 +5,7 @@ its parent frame (a link frame, the cell's frame): a box is centred on its frame
 edges along the frame's axes, a sphere is centred on it, a cylinder and a capsule run
 along the frame's z axis, centred (the capsule's ``length`` is that of its axis segment,
 the hemispherical caps come on top), and a mesh's vertices are written in its frame.
-The shapes are frozen dataclasses; :meth:`placed` returns the same solid under another
+The shapes are frozen dataclasses; ``placed(T)`` returns the same solid under another
 parent transform (``T @ pose``).
 """
 

@@ -1,6 +1,6 @@
 """The cell file (``CELL.yaml``): the floor and the obstacles around the robot.
 
-The format is specified in docs/formats.md ("The cell file")::
+The format is specified in docs/formats/cell.md ("The cell file")::
 
     cell: 1
     frame: base            # or world (the measurement frame); default base

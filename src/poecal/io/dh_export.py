@@ -156,6 +156,8 @@ def model_to_dh(model: RobotModel, *, convention: Style = "modified", tol: float
         The table is checked against the model at random configurations; a mismatch
         above ``tol`` (relative to the reach) raises.
 
+    Notes
+    -----
     A table describes the geometry only: a model's non-zero joint errors
     (compliance, transmission harmonics) are dropped with an
     :class:`~poecal.io.ExportWarning`, and the table reproduces the model without them.

@@ -338,6 +338,8 @@ def compensate(model: RobotModel, q: ArrayLike, *, nominal: RobotModel | None = 
     **ik_options
         Passed to :func:`inverse_kinematics` (tolerances, iterations, limits).
 
+    Notes
+    -----
     The result's ``warnings`` name robot bases more than :data:`BASE_GAP_M` apart when
     the desired poses are ``nominal``'s in the measurement frame.
     """

@@ -54,6 +54,8 @@ class FitSettings:
     intrinsics : bool
         Refine the model camera's intrinsics with the rest (image points).
 
+    Notes
+    -----
     Building one checks ``register``, ``max_iterations`` and ``sigmas`` (in that order)
     as :func:`~poecal.calibration.fit.calibrate.calibrate` always has.
     """

@@ -43,7 +43,9 @@ from poecal.kinematics.model import RobotModel
 __all__ = ["Iteration", "SolveOutput", "solve", "LOSSES", "METHODS", "robust_weights",
            "chunk_size", "CHUNK_BYTES", "weighted_gram"]
 
+#: The losses of a fit (``loss``): least squares, or a robust loss (module docstring).
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
+#: The solvers (``method``): the paper's iterated least squares, Levenberg-Marquardt.
 METHODS = ("ils", "lm")
 
 

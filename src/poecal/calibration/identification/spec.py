@@ -50,6 +50,7 @@ from poecal.kinematics.model import RobotModel
 
 __all__ = ["ParameterSpec", "SUBSETS"]
 
+#: The named parameter sets (:meth:`ParameterSpec.named`; the default is ``"full"``).
 SUBSETS = ("offsets", "offsets+tool", "offsets+base+tool", "full", "full+base", "paper",
            "frames")
 

@@ -62,6 +62,7 @@ from poecal.kinematics.model import RobotModel
 
 __all__ = ["CRITERIA", "DesignSpace", "design_space", "spd_inverse", "update_objectives"]
 
+#: The design criteria a plan minimizes or maximizes (module docstring); ``"I"`` is the default.
 CRITERIA = ("I", "D", "O1", "O3")
 
 

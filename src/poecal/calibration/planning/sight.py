@@ -2,7 +2,7 @@
 
 Two constraints on the configurations measured (not on the moves between them: the
 tracker reads the reflectors where the robot stops; a tracker that follows the
-reflector during a move would need :meth:`check_moves` too, not done):
+reflector during a move would need :meth:`Constraint.check_moves` too, not done):
 
 * :class:`TrackerAcceptance` (``"acceptance"``): a reflector accepts the beam only
   within an angle of its axis (a standard 1.5" SMR about ±30°,

@@ -27,7 +27,7 @@ DEFAULT_LINK_RADIUS = 0.05
 def add_cell_options(p: argparse.ArgumentParser) -> None:
     """The cell options (the floor: the cell's, else the base plane)."""
     p.add_argument("--cell", metavar="CELL.yaml",
-                   help="the floor and obstacles to keep clear of (docs/formats.md)")
+                   help="the floor and obstacles to keep clear of (docs/formats/cell.md)")
     p.add_argument("--floor", type=arguments.number(), metavar="Z",
                    help="the floor's height in the base frame, m (replaces the cell's; "
                         "default: the cell's, else the base plane z = 0)")

@@ -107,7 +107,7 @@ class ProgramTarget:
         A pose's rotation literal convention (``"rotvec"``, ``"quaternion-wxyz"``,
         ``"zyx-deg"``), used to write the closest equivalent of the original numbers; a
         joint target's joint units in its reader's own notation (``"deg deg mm"``), for
-        :func:`written` of that reader.
+        ``written()`` of that reader.
     """
 
     kind: Literal["pose", "joints"]
