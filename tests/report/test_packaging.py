@@ -49,3 +49,21 @@ def test_classifiers_match_requires_python(root):
     assert versions and min(versions, key=lambda v: tuple(map(int, v.split(".")))) == lowest
     assert not any(c.startswith("License ::") for c in meta["classifiers"])  # PEP 639
     assert meta["keywords"]
+
+
+def test_the_readme_names_every_optional_extra_with_what_it_installs(root):
+    extras = tomllib.loads((root / "pyproject.toml").read_text())["project"][
+        "optional-dependencies"]
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Installing poecal as a tool", 1)[1].split("\n## ", 1)[0]
+    rows = dict(re.findall(r"^\| `([a-z]+)` \| ([^|]+) \|", section, re.M))
+    assert set(rows) == set(extras) - {"test"}
+    for name, packages in rows.items():
+        wanted = {re.split(r"[<>=\[ ]", r, maxsplit=1)[0].lower() for r in extras[name]}
+        assert {p.strip().lower() for p in packages.split(",")} == wanted, name
+
+
+def test_poecal_version_is_the_projects(root, cli):
+    want = tomllib.loads((root / "pyproject.toml").read_text())["project"]["version"]
+    r = cli("--version")
+    assert (r.code, r.out.strip()) == (0, f"poecal {want}")
