@@ -153,6 +153,25 @@ def test_readme_measurement_campaign(tmp_path, monkeypatch, capsys, root):
                                marker_links=["smr1", "smr2", "smr3"])
     before = poecal.validate(register_base(nominal, meas), meas).position_rms
     assert err < 0.1e-3 and 20 * err < before, (err, before)
+    # the ROS bag of the same run gives the same measurement file (the export's 0.1 µm
+    # rounding apart), whose calibration is the CSV path's
+    rehearse, bag = _block(root, "campaign-bag")
+    assert rehearse[:2] == ["python", "../examples/rehearse_campaign.py"]
+    script = root / "examples" / "rehearse_campaign.py"
+    monkeypatch.setattr(sys, "argv", [str(script), *rehearse[2:]])
+    runpy.run_path(str(script), run_name="__main__")
+    assert "recorded campaign-bag (/joint_states at 100 Hz, 45 points)" in \
+        capsys.readouterr().out
+    assert bag[:3] == ["poecal", "join", "ur10.urdf"]
+    assert main(bag[1:]) == 0, capsys.readouterr().err
+    assert "joined 45 readings of 3 topics" in capsys.readouterr().out
+    urdf = poecal.load_urdf(tmp_path / "ur10.urdf", "base_link", "tool0",
+                            marker_links=["smr1", "smr2", "smr3"])
+    a = poecal.io.load_measurements(tmp_path / "campaign.csv", urdf)
+    b = poecal.io.load_measurements(tmp_path / "campaign-bag.csv", urdf)
+    np.testing.assert_allclose(b.q, a.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.positions, a.positions, rtol=0, atol=0.1e-6)
+    np.testing.assert_array_equal(b.marker, a.marker)
     stations = json.loads((tmp_path / "stations.json").read_text())
     assert len(stations["stations"]) == 3
     assert all(st["after"]["position_rms"] < 1e-4 for st in stations["stations"])
