@@ -351,3 +351,25 @@ def test_the_demo_report_stays_a_few_mb(cli, tmp_path):
     assert r.code == 0, r.err
     size = (tmp_path / "demo" / "report.html").stat().st_size
     assert BUNDLE_FILE.stat().st_size < size < 3_000_000
+
+
+def test_a_large_data_set_carries_every_kth_reading_and_the_view_names_their_lines(
+        tracker, monkeypatch):
+    from poecal.calibration.fit import spatial
+
+    sim, meas, result, _, _ = tracker
+    monkeypatch.setattr(spatial, "VIEW_POINTS", 20)  # 90 readings: every 5th, 18 points
+    s = json.loads(json_text(calibration_summary(result)))
+    block = s["data"]["calibration"]
+    assert block["xyz_step"] == 5 and len(block["rows"]) == len(meas) == 90
+    np.testing.assert_array_equal(block["xyz"], meas.positions[::5])
+    np.testing.assert_allclose(np.array(block["after"]["xyz_error"]),
+                               (_predicted(result.model, meas) - meas.positions)[::5],
+                               rtol=0, atol=1e-12)
+    assert len(block["after"]["position"]) == 90  # the error sizes keep every reading
+    page = render_html(s)
+    pts = trace(figure(page), "calibration set: measured points")
+    assert [t.split("<br>")[0] for t in pts["text"]] == [f"line {r}" for r in block["rows"][::5]]
+    assert [t.split("<br>")[1] for t in pts["text"]] == [
+        f"marker {meas_marker}" for meas_marker in block["marker"][::5]]
+    assert "calibration set: every 5th reading" in page

@@ -84,7 +84,8 @@ class DataBlockDict(_DataBlock, total=False):
     station: list[str]  #: station label per row; data with a station column only
     xyz: list[list[float]]  #: m, (p, 3): the measured points (the 3D view's,
     #: :mod:`poecal.calibration.fit.spatial`): per row as read (the marker, a pose's origin)
-    #: in its station's frame; image points: per view (``views`` order), PnP's tool origin
+    #: in its station's frame, every ``xyz_step``-th row; image points: per view, PnP's origin
+    xyz_step: int  #: with ``xyz``: row ``i * xyz_step`` is ``xyz[i]`` (at most 5,000 points)
     #: image points only (:mod:`poecal.calibration.fit.pixels`), with ``uv_error`` in the errors:
     quantity: str  #: "pixel": the errors are reprojection errors in px
     setup: str  #: "eye-in-hand" or "eye-to-hand"

@@ -30,7 +30,7 @@ An interactive plotly.js figure (rotate, zoom, hover), drawn from the summary di
   for poses) and station if any, and each model's error size in mm; for image points the
   view, its first line and each model's RMS reprojection error of the view in px.
 
-At most :data:`MAX_POINTS` points per data block are drawn (every k-th reading; the
+At most :data:`VIEW_POINTS` points per data block are drawn (every k-th reading; the
 caption says so).  Coordinates are rounded to 0.1 µm.  The figure's data go into a
 ``<script type="application/json">`` with every ``<``, ``>`` and ``&`` escaped (``\\u003c``
 ...), so no name in the summary can end the script element; one short inline script hands
@@ -51,9 +51,10 @@ from importlib import resources
 import numpy as np
 
 from poecal import numbers
+from poecal.calibration.fit.spatial import VIEW_POINTS
 
 __all__ = ["view3d_section", "view_figure", "plotly_bundle", "nice_scale", "joint_lines",
-           "robot_size", "BUNDLE", "MAX_POINTS", "ARROW_SHARE", "AXIS_SHARE"]
+           "robot_size", "BUNDLE", "ARROW_SHARE", "AXIS_SHARE"]
 
 #: The vendored plotly.js bundle, in the package's ``report/vendor`` folder.
 BUNDLE = "plotly-gl3d.min.js"
@@ -61,8 +62,6 @@ BUNDLE = "plotly-gl3d.min.js"
 ARROW_SHARE = 0.15
 #: Each joint axis, and each axis of a station's frame, is this share of the robot's size long.
 AXIS_SHARE = 0.4
-#: Points drawn per data block at most (every k-th reading beyond).
-MAX_POINTS = 5000
 
 #: The element ids of the figure and of its data.
 DIV_ID, DATA_ID = "poecal-view3d", "poecal-view3d-data"
@@ -136,6 +135,7 @@ def _station_frame(summary: dict, block: dict, xyz: np.ndarray,
     labels = block.get("station")
     if not labels:
         return xyz, vectors, False
+    labels = labels[::_step(block)]
     poses = {st["name"]: np.asarray(st["pose"], float) for st in summary.get("stations", [])}
     labels = np.asarray(labels)
     xyz, vectors, missing = xyz.copy(), [v.copy() for v in vectors], False
@@ -165,11 +165,16 @@ def _blocks(summary: dict) -> list[dict]:
         sets = [s for s, k in zip(sets, keep) if k]
         vectors = [v for v, k in zip(vectors, keep) if k]
         xyz, vectors, missing = _station_frame(summary, block, xyz, vectors)
-        step = max(1, math.ceil(len(xyz) / MAX_POINTS))
+        step = _step(block)
         title = _TITLES.get(key, key) if "after" in summary else "data"
         out.append({"key": key, "title": title, "block": block, "xyz": xyz, "sets": sets,
                     "vectors": vectors, "step": step, "unplaced": missing})
     return out
+
+
+def _step(block: dict) -> int:
+    """The block's stride: ``xyz[i]`` is row ``i * step`` (1 for image points' views)."""
+    return int(block.get("xyz_step", 1))
 
 
 def _labels(b: dict) -> list[str]:
@@ -180,12 +185,12 @@ def _labels(b: dict) -> list[str]:
         return [f"{_esc(v['name'])}<br>first line {v['row']}" + "".join(
             f"<br>{label} RMS {numbers.in_unit(v[k]['position_rms'], 'px')}"
             for k, label in sets if k in v) for v in block["views"]]
-    where = "line" if block.get("source") else "row"
-    rows = block["rows"] if block.get("source") else range(len(b["xyz"]))
-    what = ([f"marker {_esc(m or 'tool origin')}" for m in block["marker"]]
+    where, sl = ("line" if block.get("source") else "row"), slice(None, None, b["step"])
+    rows = block["rows"][sl] if block.get("source") else range(0, len(block["q"]), b["step"])
+    what = ([f"marker {_esc(m or 'tool origin')}" for m in block["marker"][sl]]
             if block.get("marker") else ["tool pose"] * len(b["xyz"]))
     if block.get("station"):
-        what = [f"{w}<br>station {_esc(s)}" for w, s in zip(what, block["station"])]
+        what = [f"{w}<br>station {_esc(s)}" for w, s in zip(what, block["station"][sl])]
     return [f"{where} {r}<br>{w}" for r, w in zip(rows, what)]
 
 
@@ -193,10 +198,9 @@ def _point_traces(b: dict, scale: float) -> list[dict]:
     """The markers of a block's points and one arrow trace per model."""
     title = _esc(b["title"])
     colour, symbol = _POINT_STYLE.get(b["key"], ("#1f77b4", "circle"))
-    sl = slice(None, None, b["step"])
-    xyz = b["xyz"][sl]
-    sizes = [np.linalg.norm(v[sl], axis=1) for v in b["vectors"]]
-    texts = _labels(b)[sl]
+    xyz = b["xyz"]
+    sizes = [np.linalg.norm(v, axis=1) for v in b["vectors"]]
+    texts = _labels(b)
     for (_, label, _), e in zip(b["sets"], sizes):
         texts = [f"{t}<br>{label} error {numbers.in_unit(None if np.isnan(x) else x, 'mm')}"
                  for t, x in zip(texts, e.tolist())]
@@ -206,7 +210,7 @@ def _point_traces(b: dict, scale: float) -> list[dict]:
                "hovertemplate": "%{text}<extra></extra>",
                "marker": {"size": 3, "color": colour, "symbol": symbol}}]
     for (k, label, arrow), v in zip(b["sets"], b["vectors"]):
-        line = _segments(xyz, xyz + scale * v[sl])
+        line = _segments(xyz, xyz + scale * v)
         traces.append({"type": "scatter3d", "mode": "lines", "hoverinfo": "skip",
                        "name": f"{title}: {label} errors ×{scale:g}", "legendgroup": group,
                        **_xyz(line), "line": {"color": arrow, "width": 3 if k != "after" else 4}})
@@ -348,7 +352,7 @@ def _caption(fig: dict) -> str:
     thinned = [f"{_esc(_TITLES.get(k, k))}: every {s}th reading" for k, s in fig["step"].items()
                if s > 1]
     if thinned:
-        text += f" Drawn at most {MAX_POINTS} points per set ({'; '.join(thinned)})."
+        text += f" Drawn at most {VIEW_POINTS} points per set ({'; '.join(thinned)})."
     if fig["unplaced"]:
         text += " Readings of a station without a pose are drawn in that station's frame."
     return (f"{text} The page carries plotly.js (gl3d bundle, MIT) inline: it works "

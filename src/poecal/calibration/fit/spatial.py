@@ -5,12 +5,18 @@ section's vectors (:mod:`poecal.calibration.fit.pixels`).  A data block gets
 
 * ``xyz`` (m, ``(p, 3)``): the measured points.  Marker positions: each row's measured
   point; tool poses: each row's measured tool origin; both as read, in the frame of the
-  row's station (the measurement frame without a ``station`` column).  Image points: one
+  row's station (the measurement frame without a ``station`` column).  At most
+  :data:`VIEW_POINTS` of them: of ``m`` rows, rows ``0, k, 2k, ...`` with the stride
+  ``k = ceil(m / VIEW_POINTS)`` (1 up to that many rows), so ``xyz[i]`` is row ``i k``
+  of the block's per-row keys (``rows``, ``marker``, ``station``, ``position``...); the
+  block's ``xyz_step`` is ``k``.  (What the 3D view draws; a summary of 100,000 readings
+  stays the size of its error sizes.)  Image points: one
   point per view (image), in the order of the block's ``views``: the tool origin (the
   camera eye-in-hand, the target eye-to-hand) in the world frame (the target's frame
   eye-in-hand, the camera's eye-to-hand), from the view's image alone by PnP
   (:meth:`~poecal.data.kinds.base.MeasurementKind.as_poses`) with the camera of the model
-  validated or calibrated.  Left out when a view's PnP fails.
+  validated or calibrated, every view (``xyz_step`` 1).  Left out when a view's PnP
+  fails.
 * in each error set (``before``, ``after``; ``errors`` for a validation) ``xyz_error`` (m,
   ``(p, 3)``): the model's point minus ``xyz`` in the same frame.  Per row the last three
   residual rows of the kind
@@ -35,7 +41,10 @@ from poecal.errors import DataError
 from poecal.kinematics.fk import forward_kinematics
 from poecal.kinematics.model import RobotModel
 
-__all__ = ["data_vectors", "measured_points"]
+__all__ = ["data_vectors", "measured_points", "VIEW_POINTS"]
+
+#: Points a data block carries at most (every k-th row beyond; ``xyz_step``).
+VIEW_POINTS = 5000
 
 
 def measured_points(meas: Measurements, model: RobotModel
@@ -94,13 +103,16 @@ def data_vectors(meas: Measurements, models: tuple[RobotModel | None, RobotModel
         block, uv = pixel_block(meas, sets)  # type: ignore[arg-type]
         for k, vectors in uv.items():
             per_set[k]["uv_error"] = vectors
+    step = 1 if meas.kind == "pixel" else max(1, -(-len(meas) // VIEW_POINTS))
+    if step > 1:
+        meas = meas.subset(slice(None, None, step))
     try:
         points = measured_points(meas, models[1])
     except DataError:  # a view PnP cannot solve: no 3D points (the fit needs none)
         points = None
     if points is not None:
         xyz, first = points
-        block["xyz"] = xyz.tolist()
+        block["xyz"], block["xyz_step"] = xyz.tolist(), step
         for k, (model, _) in sets.items():
             per_set[k]["xyz_error"] = _vectors(meas, model, xyz, first).tolist()
     return block, per_set
