@@ -85,11 +85,13 @@ def segments(t: dict) -> tuple[np.ndarray, np.ndarray]:
     return v[:, 0], v[:, 1]
 
 
-def stated_scale(page: str) -> float:
-    m = re.search(r'<span data-view3d="scale" data-value="([^"]+)">×([^<]+)</span>', page)
-    assert m, "no arrow scale in the caption"
-    assert float(m.group(1)) == float(m.group(2))
-    return float(m.group(1))
+def stated_scale(page: str, key: str) -> float:
+    """The arrow scale the caption states for the error set ``key`` (before, after...)."""
+    m = re.findall(rf'<span data-view3d="scale" data-set="{key}" data-value="([^"]+)">'
+                   rf"×([^<]+)</span>", page)
+    assert len(m) == 1, f"no arrow scale of {key} in the caption"
+    assert float(m[0][0]) == float(m[0][1])
+    return float(m[0][0])
 
 
 def _base(angle: float, t) -> np.ndarray:
@@ -145,12 +147,13 @@ def test_points_and_error_vectors_are_the_measurements_and_the_models(tracker):
                                _predicted(result.model, sim.holdout) - sim.holdout.positions,
                                rtol=0, atol=1e-12)
     # the figure draws them: the points, and every arrow scale x the error from the point
-    fig, scale = figure(page), stated_scale(page)
+    fig = figure(page)
     for key, title in (("calibration", "calibration set"), ("holdout", "held-out set")):
         xyz = np.array(s["data"][key]["xyz"])
         np.testing.assert_allclose(points(trace(fig, f"{title}: measured points")), xyz,
                                    rtol=0, atol=1e-7)  # drawn to 0.1 µm
         for k, label in (("before", "nominal"), ("after", "calibrated")):
+            scale = stated_scale(page, k)
             t = trace(fig, f"{title}: {label} errors")
             assert t["name"].endswith(f"×{scale:g}")  # the legend states the scale
             start, end = segments(t)
@@ -160,16 +163,20 @@ def test_points_and_error_vectors_are_the_measurements_and_the_models(tracker):
                                        rtol=0, atol=2e-7)
 
 
-def test_the_scale_makes_the_largest_nominal_arrow_a_share_of_the_workspace(tracker):
+def test_each_models_scale_makes_its_largest_arrow_a_share_of_the_workspace(tracker):
     _, _, _, s, page = tracker
-    scale = stated_scale(page)
     xyz = np.vstack([s["data"][k]["xyz"] for k in ("calibration", "holdout")])
     extent = np.ptp(xyz, axis=0).max()
-    top = max(np.linalg.norm(s["data"][k]["before"]["xyz_error"], axis=1).max()
-              for k in ("calibration", "holdout"))
-    # rounded down to 1, 2 or 5 x 10^k: at most the share, more than 1/2.5 of it
-    assert ARROW_SHARE * extent / 2.5 < scale * top <= ARROW_SHARE * extent
-    assert re.fullmatch(r"[125]0*", f"{scale:g}") or re.fullmatch(r"0\.0*[125]", f"{scale:g}")
+    for key in ("before", "after"):
+        scale = stated_scale(page, key)
+        top = max(np.linalg.norm(s["data"][k][key]["xyz_error"], axis=1).max()
+                  for k in ("calibration", "holdout"))
+        # rounded down to 1, 2 or 5 x 10^k: at most the share, more than 1/2.5 of it
+        assert ARROW_SHARE * extent / 2.5 < scale * top <= ARROW_SHARE * extent
+        assert re.fullmatch(r"[125]0*", f"{scale:g}") or \
+            re.fullmatch(r"0\.0*[125]", f"{scale:g}")
+    # the calibrated residuals are far smaller: magnified far more, both stated
+    assert stated_scale(page, "after") >= 100 * stated_scale(page, "before")
 
 
 def _axis_check(fig: dict, which: str, model: poecal.RobotModel) -> float:
@@ -307,7 +314,8 @@ def test_stations_move_their_readings_into_the_measurement_frame():
     start, end = segments(trace(fig, "calibration set: calibrated errors"))
     e = np.einsum("nij,nj->ni", poses[:, :3, :3],
                   np.array(s["data"]["calibration"]["after"]["xyz_error"]))
-    np.testing.assert_allclose(end - start, stated_scale(page) * e, rtol=0, atol=2e-7)
+    np.testing.assert_allclose(end - start, stated_scale(page, "after") * e, rtol=0,
+                               atol=2e-7)
     origins = points(trace(fig, "stations", exact=True))
     station_origins = np.array([st["pose"] for st in s["stations"]])[:, :3, 3]
     np.testing.assert_allclose(origins, station_origins, rtol=0, atol=1e-7)

@@ -10,11 +10,12 @@ An interactive plotly.js figure (rotate, zoom, hover), drawn from the summary di
   moved into the measurement frame by that station's calibrated pose (``stations``);
 * their errors as arrows: a segment from the measured point along each model's
   ``xyz_error`` (the model's point minus the measured one: the arrow points to where the
-  model puts it) times one scale factor, :data:`ARROW_SHARE` of the points' extent over
-  the largest nominal error, rounded down to 1, 2 or 5 times a power of ten; the scale
-  is stated in the legend and the caption ("arrows ×200").  The nominal is the model the
-  fit started from (``before``), calibrated ``after``; for a validation the model
-  validated (``errors``);
+  model puts it) times that model's scale factor: :data:`ARROW_SHARE` of the points'
+  extent over the model's largest error (over all blocks), rounded down to 1, 2 or 5
+  times a power of ten, so the calibrated model's small residuals show their pattern
+  too; each scale is stated in the legend and the caption ("nominal arrows ×10,
+  calibrated arrows ×2000").  The nominal is the model the fit started from
+  (``before``), calibrated ``after``; for a validation the model validated (``errors``);
 * the joint axes of the nominal and the calibrated model: each joint's line (direction
   ``axis_*``, through ``point_*`` = omega x v of its screw ``(omega, v)``) placed by the
   base pose (``geometry.base_start``, ``geometry.base_calibrated``), drawn
@@ -194,7 +195,7 @@ def _labels(b: dict) -> list[str]:
     return [f"{where} {r}<br>{w}" for r, w in zip(rows, what)]
 
 
-def _point_traces(b: dict, scale: float) -> list[dict]:
+def _point_traces(b: dict, scales: dict[str, float]) -> list[dict]:
     """The markers of a block's points and one arrow trace per model."""
     title = _esc(b["title"])
     colour, symbol = _POINT_STYLE.get(b["key"], ("#1f77b4", "circle"))
@@ -210,6 +211,7 @@ def _point_traces(b: dict, scale: float) -> list[dict]:
                "hovertemplate": "%{text}<extra></extra>",
                "marker": {"size": 3, "color": colour, "symbol": symbol}}]
     for (k, label, arrow), v in zip(b["sets"], b["vectors"]):
+        scale = scales[k]
         line = _segments(xyz, xyz + scale * v)
         traces.append({"type": "scatter3d", "mode": "lines", "hoverinfo": "skip",
                        "name": f"{title}: {label} errors ×{scale:g}", "legendgroup": group,
@@ -300,8 +302,8 @@ def _frame_traces(summary: dict, length: float) -> list[dict]:
 
 def view_figure(summary: dict) -> dict | None:
     """The figure (plotly's ``data``, ``layout``, ``config``) and what the caption states
-    (``scale``, ``axis_length``, ``step`` per block, ``unplaced``); None with nothing to
-    show (no data block with ``xyz``)."""
+    (``scales`` per error set, ``axis_length``, ``step`` per block, ``unplaced``); None
+    with nothing to show (no data block with ``xyz``)."""
     blocks = _blocks(summary)
     if not blocks:
         return None
@@ -313,10 +315,13 @@ def view_figure(summary: dict) -> dict | None:
     size = robot_size(geometry) if axes else 0.0
     extent = extent or size or 1.0
     length = AXIS_SHARE * (size or extent)
-    top = max((float(np.nanmax(np.linalg.norm(b["vectors"][0], axis=1), initial=0.0))
-               for b in blocks if b["vectors"]), default=0.0)
-    scale = nice_scale(ARROW_SHARE * extent / top) if top > 0 else 1.0
-    data = [t for b in blocks for t in _point_traces(b, scale)]
+    top: dict[str, float] = {}
+    for b in blocks:
+        for (k, _, _), v in zip(b["sets"], b["vectors"]):
+            e = np.linalg.norm(v, axis=1)
+            top[k] = max(top.get(k, 0.0), float(np.max(e[np.isfinite(e)], initial=0.0)))
+    scales = {k: nice_scale(ARROW_SHARE * extent / t) if t > 0 else 1.0 for k, t in top.items()}
+    data = [t for b in blocks for t in _point_traces(b, scales)]
     if axes:
         data += _axis_traces(geometry, length)
     data += _frame_traces(summary, length)
@@ -325,20 +330,22 @@ def view_figure(summary: dict) -> dict | None:
               "margin": {"l": 0, "r": 0, "t": 10, "b": 0},
               "hoverlabel": {"align": "left"}}
     return {"data": data, "layout": layout, "config": {"displaylogo": False, "responsive": True},
-            "scale": scale, "axis_length": length if axes else None,
+            "scales": scales, "axis_length": length if axes else None,
             "step": {b["key"]: b["step"] for b in blocks},
             "unplaced": any(b["unplaced"] for b in blocks),
             "setup": blocks[0]["block"].get("setup")}
 
 
 def _caption(fig: dict) -> str:
-    scale = f'<span data-view3d="scale" data-value="{fig["scale"]!r}">×{fig["scale"]:g}</span>'
+    names = {k: label for k, label, _ in _SETS}
+    scale = ", ".join(f'{names[k]} arrows <span data-view3d="scale" data-set="{k}" '
+                      f'data-value="{v!r}">×{v:g}</span>' for k, v in fig["scales"].items())
     tool = {"eye-in-hand": "the camera's", "eye-to-hand": "the target's"}.get(fig["setup"])
     what = (f"Each view's tool position ({tool}, from its image by PnP)" if tool else
             "Each measured point")
     text = ("Drag to rotate, scroll to zoom, hover for a reading's line and errors; click a "
             f"legend entry to hide it. Measurement frame, metres. {what} with its errors "
-            f"as arrows, arrows {scale}: each from the measured point to where the model puts "
+            f"as arrows, {scale}: each from the measured point to where the model puts "
             "it, magnified; the nominal is the model the fit started from.")
     if tool:
         text += (" A view's position from its one image carries that image's noise, so the "
