@@ -92,6 +92,17 @@ def test_the_camera_demo_runs_end_to_end(tmp_path, cli):
     assert r.code == 0, r.err
 
 
+def test_the_default_robots_camera_demo_finds_a_few_views_too(tmp_path, cli):
+    # the PUMA reaches about one camera pose in eight tried: 16 views once fell short by
+    # one in the first round of 128 candidates
+    r = cli("demo", "--camera", "--poses", "12", "--holdout-poses", "4", "-o", tmp_path / "d")
+    assert r.code == 0, r.err
+    assert "held-out reprojection error" in r.out
+    summary = json.loads((tmp_path / "d" / "summary.json").read_text())
+    assert len(summary["data"]["calibration"]["views"]) == 12
+    assert len(summary["data"]["holdout"]["views"]) == 4
+
+
 def test_the_readme_camera_commands_run_as_written(tmp_path, monkeypatch, capsys, root):
     import re
     import shlex

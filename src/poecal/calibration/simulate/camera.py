@@ -124,6 +124,10 @@ def _reached(model: RobotModel, target: Target, setup: str) -> int:
     return int(_view_candidates(model, target, 6, np.random.default_rng(1), setup)[1].sum())
 
 
+#: Rounds of ``8 n_views`` candidate camera poses :func:`view_configurations` tries at most.
+VIEW_ROUNDS = 4
+
+
 def view_configurations(model: RobotModel, target: Target, n_views: int,
                         rng: np.random.Generator, *, setup: str = "eye-in-hand",
                         distance_m: tuple[float, float] = (0.35, 0.6),
@@ -131,12 +135,21 @@ def view_configurations(model: RobotModel, target: Target, n_views: int,
     """Joint readings ``(n_views, n)`` at which ``model`` (a :func:`camera_rig`) sees
     ``target`` whole: camera poses at ``distance_m`` from the target's centre, within
     ``tilt_deg`` of its normal, rolled at random, reached by inverse kinematics from
-    random seeds (several tries per view); a DataError if too few are reached."""
+    random seeds (``8 n_views`` tries a round, at most :data:`VIEW_ROUNDS` rounds); a
+    DataError if too few are reached."""
     require_model(model)
     require_rng(rng)
     n_views = require_count(n_views, "n_views")
     setup = _require_setup(setup)
     q, ok = _view_candidates(model, target, n_views, rng, setup, distance_m, tilt_deg)
+    # A robot reaching one in ten tries falls a view or two short of a small count by
+    # chance: more rounds of candidates, as many as it takes up to VIEW_ROUNDS.
+    for _ in range(VIEW_ROUNDS - 1):
+        if ok.sum() >= n_views:
+            break
+        more_q, more_ok = _view_candidates(model, target, n_views, rng, setup, distance_m,
+                                           tilt_deg)
+        q, ok = np.vstack([q, more_q]), np.concatenate([ok, more_ok])
     ok = np.flatnonzero(ok)
     if ok.size < n_views:
         raise DataError(f"only {ok.size} of {len(q)} camera poses tried are reachable with "
