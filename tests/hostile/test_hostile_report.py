@@ -59,7 +59,8 @@ def no_figures(monkeypatch):
     from poecal.report import plots
 
     for name in plots.__all__:
-        if callable(getattr(plots, name)) and name != "length_unit":
+        # the unit and scale helpers are numbers, not figures
+        if callable(getattr(plots, name)) and name not in ("length_unit", "nice_number"):
             monkeypatch.setattr(plots, name, lambda *a, **k: "")
 
 

@@ -120,8 +120,9 @@ def no_figures(monkeypatch):
     """The page without its PNG figures (matplotlib): what these tests look at is faster."""
     from poecal.report import plots
 
+    helpers = ("length_unit", "angle_unit", "nice_number")  # numbers, not figures
     for name in plots.__all__:
-        if callable(getattr(plots, name)) and name not in ("length_unit", "angle_unit"):
+        if callable(getattr(plots, name)) and name not in helpers:
             monkeypatch.setattr(plots, name, lambda *a, **k: "")
 
 

@@ -319,9 +319,10 @@ def join_bag(bag: str | os.PathLike, model: RobotModel, *, joint_topic: str,
     frame = _one_frame(source, readings)
     ns = np.concatenate([r.stamps for r in readings])
     values = np.concatenate([r.values for r in readings])
-    topics = np.array([r.topic for r in readings for _ in r.stamps], dtype=object)
-    marker = np.concatenate([np.full(len(r.stamps), -1 if measured[r.topic] is None
-                                     else measured[r.topic]) for r in readings])
+    counts = [len(r.stamps) for r in readings]
+    topics = np.repeat(np.array([r.topic for r in readings], dtype=object), counts)
+    marker = np.repeat([-1 if measured[r.topic] is None else measured[r.topic]
+                        for r in readings], counts)
     origin = int(joints.stamps.min())  # seconds from here: full precision in float
     jorder = np.argsort(joints.stamps, kind="stable")
     js = (joints.stamps[jorder] - origin) / 1e9

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import base64
 import io
+import math
 
 import numpy as np
 
@@ -186,8 +187,18 @@ def convergence(history: list[dict]) -> str:
     return _png(plt, fig)
 
 
-def nice_number(x: float) -> float:
-    """The number of the series 1, 2, 5, 10, 20, ... nearest ``x`` > 0 (on a log scale)."""
+def nice_number(x: float, *, down: bool = False) -> float:
+    """The number of the series 1, 2, 5, 10, 20, ... nearest ``x`` > 0 (on a log scale);
+    with ``down`` the largest not above ``x`` (an arrow scale that keeps a bound).
+
+    >>> nice_number(437.0), nice_number(437.0, down=True), nice_number(0.3, down=True)
+    (500.0, 200.0, 0.2)
+    """
+    if down:
+        e = math.floor(math.log10(x))
+        # 0.5: x a hair below a power of ten, whose log10 rounded up
+        m = next(m for m in (5.0, 2.0, 1.0, 0.5) if m * 10.0**e <= x * (1 + 1e-12))
+        return float(f"{m * 10.0**e:.12g}")
     e = np.floor(np.log10(x))
     steps = np.array([1.0, 2.0, 5.0, 10.0])
     return float(steps[np.argmin(np.abs(np.log10(steps * 10.0**e) - np.log10(x)))] * 10.0**e)

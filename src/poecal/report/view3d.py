@@ -53,8 +53,9 @@ import numpy as np
 
 from poecal import numbers
 from poecal.calibration.fit.spatial import VIEW_POINTS
+from poecal.report import plots
 
-__all__ = ["view3d_section", "view_figure", "plotly_bundle", "nice_scale", "joint_lines",
+__all__ = ["view3d_section", "view_figure", "plotly_bundle", "joint_lines",
            "robot_size", "BUNDLE", "ARROW_SHARE", "AXIS_SHARE"]
 
 #: The vendored plotly.js bundle, in the package's ``report/vendor`` folder.
@@ -91,19 +92,6 @@ def _json_for_script(value) -> str:
     """JSON text that cannot close or comment out the ``<script>`` element it is in."""
     text = json.dumps(value, separators=(",", ":"), allow_nan=False, ensure_ascii=False)
     return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
-
-
-def nice_scale(x: float) -> float:
-    """The largest of 1, 2, 5 times a power of ten not above ``x`` (> 0), else 1.
-
-    >>> nice_scale(437.0), nice_scale(0.3), nice_scale(20.0)
-    (200.0, 0.2, 20.0)
-    """
-    if not (x > 0 and math.isfinite(x)):
-        return 1.0
-    e = math.floor(math.log10(x))
-    m = next(m for m in (5.0, 2.0, 1.0, 0.5) if m * 10.0**e <= x * (1 + 1e-12))
-    return float(f"{m * 10.0**e:.12g}")
 
 
 def _column(a: np.ndarray) -> list:
@@ -320,7 +308,8 @@ def view_figure(summary: dict) -> dict | None:
         for (k, _, _), v in zip(b["sets"], b["vectors"]):
             e = np.linalg.norm(v, axis=1)
             top[k] = max(top.get(k, 0.0), float(np.max(e[np.isfinite(e)], initial=0.0)))
-    scales = {k: nice_scale(ARROW_SHARE * extent / t) if t > 0 else 1.0 for k, t in top.items()}
+    scales = {k: plots.nice_number(ARROW_SHARE * extent / t, down=True)
+              if t > 0 and math.isfinite(extent / t) else 1.0 for k, t in top.items()}
     data = [t for b in blocks for t in _point_traces(b, scales)]
     if axes:
         data += _axis_traces(geometry, length)
